@@ -1,0 +1,1 @@
+//! fluxcal-align (work in progress)

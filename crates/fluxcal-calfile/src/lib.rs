@@ -1,0 +1,1 @@
+//! fluxcal-calfile (work in progress)

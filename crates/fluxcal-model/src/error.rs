@@ -1,0 +1,55 @@
+use std::fmt;
+
+/// Why a set of numbers is not a valid fluxgate error model.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum ModelError {
+    /// A parameter is NaN or infinite.
+    NotFinite {
+        /// Which parameter (for example `"scale[1]"`).
+        parameter: &'static str,
+    },
+    /// A scale factor is zero or negative.
+    NonPositiveScale {
+        /// The axis, 0 = x.
+        axis: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// A non-orthogonality angle is not inside (−π/2, π/2) rad, so the axes are degenerate.
+    AngleOutOfRange {
+        /// The axis, 0 = x.
+        axis: usize,
+        /// The sine the conversion would need (|sin| ≥ 1).
+        sine: f64,
+    },
+    /// The quadratic form of a quadric is not positive definite: the samples do not lie on an
+    /// ellipsoid, so no fluxgate error model produces them.
+    NotEllipsoid,
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ModelError::NotFinite { parameter } => {
+                write!(f, "parameter {parameter} is not a finite number")
+            }
+            ModelError::NonPositiveScale { axis, value } => write!(
+                f,
+                "scale factor of axis {} is {value}; it must be positive",
+                ["x", "y", "z"][*axis]
+            ),
+            ModelError::AngleOutOfRange { axis, sine } => write!(
+                f,
+                "non-orthogonality of axis {} would need sin θ = {sine}; the axes are degenerate",
+                ["x", "y", "z"][*axis]
+            ),
+            ModelError::NotEllipsoid => write!(
+                f,
+                "the fitted quadric is not an ellipsoid (its quadratic form is not positive definite)"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ModelError {}

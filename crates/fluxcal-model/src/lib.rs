@@ -1,0 +1,35 @@
+//! The error model of a three-axis fluxgate magnetometer (seed paper, Eq. 1–15).
+//!
+//! A fluxgate with scale factors `K = diag(kx, ky, kz)`, non-orthogonality angles
+//! `θ = (θx, θy, θz)` (rad, Eq. 2) and offsets `b` (nT, added in the true frame) measures
+//!
+//! ```text
+//! Bm = A(θ) K (Bt + b)                       (Eq. 5)
+//! Bt = K⁻¹ A⁻¹ Bm − b = L Bm − b             (Eq. 6, 9)
+//! |Bt|² = Bmᵀ M Bm + pᵀ Bm + c10             (Eq. 14, 15), M = LᵀL, p = −2 Lᵀ b, c10 = |b|²
+//! ```
+//!
+//! This crate is pure arithmetic on `[f64; 3]` and `[[f64; 3]; 3]` (row-major): the forward and
+//! inverse model, the correction matrix `L` (the paper's l1..l6), the ten quadric coefficients
+//! c1..c10, the conversions between them and the analytic derivatives the solver needs.
+//! It must not know about files, solvers, sessions or probes: it depends on serde only.
+//! The conventions are written down once, in `docs/model.md`.
+#![warn(missing_docs)]
+#![deny(clippy::float_cmp)]
+
+mod error;
+mod mat3;
+mod model;
+mod quadric;
+
+pub use error::ModelError;
+pub use mat3::{Mat3, Vec3};
+pub use model::{ErrorModel, PARAMETER_NAMES, PARAMETER_UNITS};
+pub use quadric::Quadric;
+
+/// Small 3×3 helpers shared by the crates of the pipeline (row-major, no allocation).
+pub mod linalg {
+    pub use crate::mat3::{
+        det3, dot, mat_mul, mat_t_vec, mat_vec, norm, transpose, upper_inverse, upper_t_solve,
+    };
+}

@@ -1,0 +1,120 @@
+//! The session description (a RON file): which files, which columns, which sensors.
+//!
+//! Paths inside are relative to the RON file's own directory. Every field beyond the minimal form
+//! has a default, documented in `docs/formats.md`.
+
+use serde::{Deserialize, Serialize};
+
+/// A synchronous multi-sensor session: one vector stream (all probes, one time column), an optional
+/// scalar reference on its own clock, and the probes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionSpec {
+    /// The vector logger's file.
+    pub vector: VectorSource,
+    /// The scalar reference's file; a survey session may omit it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scalar: Option<ScalarSource>,
+    /// The probes, in order; the first is the default reference of the aligner.
+    pub sensors: Vec<SensorSpec>,
+    /// Time alignment of the two streams.
+    #[serde(default)]
+    pub timing: TimingSpec,
+    /// Static-plateau detection and what the fit uses.
+    #[serde(default)]
+    pub plateaus: PlateauSpec,
+    /// The probe whose frame is the common frame of the gradiometer (default: the first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_sensor: Option<String>,
+}
+
+/// The vector stream: one file, one time column shared by all probes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VectorSource {
+    /// File path (CSV, Parquet or XYZ by extension), relative to the RON file.
+    pub path: String,
+    /// Name of the time column: seconds (float) or ISO-8601 date-times.
+    pub time: String,
+}
+
+/// The scalar reference stream.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScalarSource {
+    /// File path (CSV, Parquet or XYZ by extension), relative to the RON file.
+    pub path: String,
+    /// Name of the time column: seconds (float) or ISO-8601 date-times.
+    pub time: String,
+    /// Name of the total-field column, nT.
+    pub field: String,
+}
+
+/// One probe: its three component columns (nT) and its position on the bar (m).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorSpec {
+    /// The probe's name, used in the calibration file.
+    pub name: String,
+    /// Column of the x component, nT.
+    pub x: String,
+    /// Column of the y component, nT.
+    pub y: String,
+    /// Column of the z component, nT.
+    pub z: String,
+    /// Position of the probe in the bar frame, m.
+    #[serde(default)]
+    pub position: [f64; 3],
+}
+
+/// How the scalar reference is brought to the vector time stamps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimingSpec {
+    /// Known constant clock offset, s: a reference sample stamped `t_ref` was taken at vector time
+    /// `t_ref − clock_offset_s`.
+    pub clock_offset_s: f64,
+    /// Estimate the clock offset from the data (reported with its uncertainty) instead of using
+    /// `clock_offset_s` alone.
+    pub estimate_clock_offset: bool,
+    /// Vector samples across a reference gap longer than this are dropped, s.
+    pub max_reference_gap_s: f64,
+}
+
+impl Default for TimingSpec {
+    fn default() -> Self {
+        TimingSpec { clock_offset_s: 0.0, estimate_clock_offset: false, max_reference_gap_s: 10.0 }
+    }
+}
+
+/// Static-plateau (turntable dwell) detection on the vector stream.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlateauSpec {
+    /// Length of the moving window, s.
+    pub window_s: f64,
+    /// A window is static when the standard deviation of every component of every probe is below
+    /// this, nT.
+    pub max_std_nt: f64,
+    /// Shortest plateau kept, s.
+    pub min_duration_s: f64,
+    /// What the fit uses.
+    pub mode: SampleMode,
+}
+
+impl Default for PlateauSpec {
+    fn default() -> Self {
+        PlateauSpec { window_s: 2.0, max_std_nt: 2.0, min_duration_s: 4.0, mode: SampleMode::Plateaus }
+    }
+}
+
+/// Which samples the fit uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SampleMode {
+    /// One averaged sample per static plateau (the paper's attitude groups).
+    Plateaus,
+    /// Every vector sample inside a plateau, each with the interpolated reference.
+    StaticSamples,
+    /// Every vector sample that has a reference.
+    All,
+}

@@ -1,0 +1,1 @@
+//! fluxcal-sim (work in progress)

@@ -1,0 +1,1 @@
+//! fluxcal-solve (work in progress)
