@@ -1,1 +1,54 @@
-fn main() {}
+//! `fluxcal`: the command line over the fluxcal crates. It parses arguments, calls the library and
+//! prints; every computation lives in the library crates, so the CLI must not know any numerics.
+
+mod cmd;
+mod output;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Scalar calibration of three-axis fluxgate magnetometers and inline gradiometers.
+#[derive(Parser)]
+#[command(name = "fluxcal", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Calibrate one fluxgate from paired samples (components and reference total field).
+    Fit(cmd::fit::FitArgs),
+    /// Calibrate every probe of a session (RON description) in parallel, and align them.
+    Calibrate(cmd::calibrate::CalibrateArgs),
+    /// Apply a calibration to a survey session: corrected vectors, total fields, gradients.
+    Apply(cmd::apply::ApplyArgs),
+    /// Write simulated data: the paper's §4 experiment, or a laboratory gradiometer session.
+    Simulate(cmd::simulate::SimulateArgs),
+    /// Simulate the embedded laboratory gradiometer session and calibrate it (the main job).
+    Demo(cmd::demo::DemoArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Fit(args) => cmd::fit::run(&args),
+        Command::Calibrate(args) => cmd::calibrate::run(&args),
+        Command::Apply(args) => cmd::apply::run(&args),
+        Command::Simulate(args) => cmd::simulate::run(&args),
+        Command::Demo(args) => cmd::demo::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            // One or two plain lines: the error, then its causes on the same line.
+            let mut message = format!("error: {err}");
+            for cause in err.chain().skip(1) {
+                message.push_str(&format!(": {cause}"));
+            }
+            eprintln!("{message}");
+            ExitCode::from(2)
+        }
+    }
+}

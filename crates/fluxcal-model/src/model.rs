@@ -55,7 +55,10 @@ impl ErrorModel {
         }
         for (axis, &t) in self.theta_rad.iter().enumerate() {
             if t.abs() >= std::f64::consts::FRAC_PI_2 {
-                return Err(ModelError::AngleOutOfRange { axis, sine: t.sin() });
+                return Err(ModelError::AngleOutOfRange {
+                    axis,
+                    sine: t.sin(),
+                });
             }
         }
         Ok(())
@@ -111,7 +114,11 @@ impl ErrorModel {
 
     /// Forward model (Eq. 5): what the sensor reads, in nT, for the true field `bt` (nT).
     pub fn measure(&self, bt: &Vec3) -> Vec3 {
-        let shifted = [bt[0] + self.offset_nt[0], bt[1] + self.offset_nt[1], bt[2] + self.offset_nt[2]];
+        let shifted = [
+            bt[0] + self.offset_nt[0],
+            bt[1] + self.offset_nt[1],
+            bt[2] + self.offset_nt[2],
+        ];
         mat_vec(&self.sensitivity_matrix(), &shifted)
     }
 
@@ -152,7 +159,10 @@ impl ErrorModel {
     pub fn from_correction(l: &Mat3, offset_nt: Vec3) -> Result<Self, ModelError> {
         for (axis, &d) in [l[0][0], l[1][1], l[2][2]].iter().enumerate() {
             if !d.is_finite() || d <= 0.0 {
-                return Err(ModelError::NonPositiveScale { axis, value: 1.0 / d });
+                return Err(ModelError::NonPositiveScale {
+                    axis,
+                    value: 1.0 / d,
+                });
             }
         }
         Self::from_sensitivity(&upper_inverse(l), offset_nt)
@@ -165,7 +175,9 @@ impl ErrorModel {
     pub fn from_sensitivity(u: &Mat3, offset_nt: Vec3) -> Result<Self, ModelError> {
         let entries = [u[0][0], u[0][1], u[0][2], u[1][1], u[1][2], u[2][2]];
         if entries.iter().chain(&offset_nt).any(|v| !v.is_finite()) {
-            return Err(ModelError::NotFinite { parameter: "sensitivity matrix" });
+            return Err(ModelError::NotFinite {
+                parameter: "sensitivity matrix",
+            });
         }
         for (axis, &d) in [u[0][0], u[1][1], u[2][2]].iter().enumerate() {
             if d <= 0.0 {
@@ -185,11 +197,18 @@ impl ErrorModel {
         let ky = u[1][1] / ty.cos();
         let sin_tx = u[0][1] / (tz.cos() * ky);
         if sin_tx.abs() >= 1.0 {
-            return Err(ModelError::AngleOutOfRange { axis: 0, sine: sin_tx });
+            return Err(ModelError::AngleOutOfRange {
+                axis: 0,
+                sine: sin_tx,
+            });
         }
         let tx = sin_tx.asin();
         let kx = u[0][0] / (tz.cos() * tx.cos());
-        Ok(ErrorModel { scale: [kx, ky, kz], theta_rad: [tx, ty, tz], offset_nt })
+        Ok(ErrorModel {
+            scale: [kx, ky, kz],
+            theta_rad: [tx, ty, tz],
+            offset_nt,
+        })
     }
 
     /// The model behind a quadric (Eq. 15 read backwards): `L` is the upper Cholesky factor of
@@ -197,7 +216,9 @@ impl ErrorModel {
     /// [`Quadric::constraint_residual`]).
     pub fn from_quadric(q: &Quadric) -> Result<Self, ModelError> {
         if q.c.iter().any(|c| !c.is_finite()) {
-            return Err(ModelError::NotFinite { parameter: "quadric" });
+            return Err(ModelError::NotFinite {
+                parameter: "quadric",
+            });
         }
         let l = q.cholesky_upper().ok_or(ModelError::NotEllipsoid)?;
         let p = q.linear_part();
@@ -210,14 +231,22 @@ impl ErrorModel {
     pub fn correct_with_jacobian(&self, bm: &Vec3) -> (Vec3, [[f64; 9]; 3]) {
         let l = self.correction_matrix();
         let w = mat_vec(&l, bm); // = Bt + b
-        let bt = [w[0] - self.offset_nt[0], w[1] - self.offset_nt[1], w[2] - self.offset_nt[2]];
+        let bt = [
+            w[0] - self.offset_nt[0],
+            w[1] - self.offset_nt[1],
+            w[2] - self.offset_nt[2],
+        ];
         let mut jac = [[0.0; 9]; 3];
         // ∂L/∂k_j = −(1/k_j) E_jj L, so only component j of Bt moves.
         for j in 0..3 {
             jac[j][j] = -w[j] / self.scale[j];
         }
         // ∂L/∂θ = −L (∂A/∂θ) K L, so ∂Bt/∂θ = −L (∂A/∂θ) (K w); ∂A/∂θ has a single non-zero row.
-        let kw = [self.scale[0] * w[0], self.scale[1] * w[1], self.scale[2] * w[2]];
+        let kw = [
+            self.scale[0] * w[0],
+            self.scale[1] * w[1],
+            self.scale[2] * w[2],
+        ];
         let [tx, ty, tz] = self.theta_rad;
         let (sx, cx) = tx.sin_cos();
         let (sy, cy) = ty.sin_cos();
@@ -243,7 +272,11 @@ impl ErrorModel {
 #[inline]
 pub(crate) fn correct_with(l: &Mat3, offset_nt: &Vec3, bm: &Vec3) -> Vec3 {
     let w = mat_vec(l, bm);
-    [w[0] - offset_nt[0], w[1] - offset_nt[1], w[2] - offset_nt[2]]
+    [
+        w[0] - offset_nt[0],
+        w[1] - offset_nt[1],
+        w[2] - offset_nt[2],
+    ]
 }
 
 #[cfg(test)]
@@ -302,7 +335,11 @@ mod tests {
             for i in 0..3 {
                 let fdiff = (fu[i] - fd[i]) / (2.0 * h);
                 let tol = 1e-6 * fdiff.abs().max(1.0);
-                assert!((fdiff - jac[i][j]).abs() < tol, "∂Bt{i}/∂p{j}: {} vs {fdiff}", jac[i][j]);
+                assert!(
+                    (fdiff - jac[i][j]).abs() < tol,
+                    "∂Bt{i}/∂p{j}: {} vs {fdiff}",
+                    jac[i][j]
+                );
             }
         }
     }
@@ -311,8 +348,14 @@ mod tests {
     fn invalid_models_are_named() {
         let mut m = table1();
         m.scale[1] = -1.0;
-        assert!(matches!(m.validate(), Err(ModelError::NonPositiveScale { axis: 1, .. })));
+        assert!(matches!(
+            m.validate(),
+            Err(ModelError::NonPositiveScale { axis: 1, .. })
+        ));
         m.scale[1] = f64::NAN;
-        assert!(matches!(m.validate(), Err(ModelError::NotFinite { parameter: "ky" })));
+        assert!(matches!(
+            m.validate(),
+            Err(ModelError::NotFinite { parameter: "ky" })
+        ));
     }
 }

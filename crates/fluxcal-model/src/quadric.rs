@@ -24,7 +24,11 @@ impl Quadric {
 
     /// `q(bm) = Σ cᵢ φᵢ(bm)`.
     pub fn eval(&self, bm: &Vec3) -> f64 {
-        Self::regressors(bm).iter().zip(&self.c).map(|(f, c)| f * c).sum()
+        Self::regressors(bm)
+            .iter()
+            .zip(&self.c)
+            .map(|(f, c)| f * c)
+            .sum()
     }
 
     /// The symmetric matrix `M` of the quadratic part: `q = Bmᵀ M Bm + pᵀ Bm + c10`.
@@ -66,19 +70,19 @@ impl Quadric {
         let m = self.quadratic_part();
         // M = LᵀL with L upper triangular: fill L row by row.
         let l11 = m[0][0].sqrt();
-        if !(l11 > 0.0) {
+        if l11.is_nan() || l11 <= 0.0 {
             return None;
         }
         let l12 = m[0][1] / l11;
         let l13 = m[0][2] / l11;
         let d22 = m[1][1] - l12 * l12;
-        if !(d22 > 0.0) {
+        if d22.is_nan() || d22 <= 0.0 {
             return None;
         }
         let l22 = d22.sqrt();
         let l23 = (m[1][2] - l12 * l13) / l22;
         let d33 = m[2][2] - l13 * l13 - l23 * l23;
-        if !(d33 > 0.0) {
+        if d33.is_nan() || d33 <= 0.0 {
             return None;
         }
         Some([[l11, l12, l13], [0.0, l22, l23], [0.0, 0.0, d33.sqrt()]])

@@ -10,7 +10,11 @@ fn model() -> impl Strategy<Value = ErrorModel> {
         prop::array::uniform3(-0.2f64..0.2),
         prop::array::uniform3(-2000.0f64..2000.0),
     )
-        .prop_map(|(scale, theta_rad, offset_nt)| ErrorModel { scale, theta_rad, offset_nt })
+        .prop_map(|(scale, theta_rad, offset_nt)| ErrorModel {
+            scale,
+            theta_rad,
+            offset_nt,
+        })
 }
 
 fn field() -> impl Strategy<Value = [f64; 3]> {
@@ -18,7 +22,9 @@ fn field() -> impl Strategy<Value = [f64; 3]> {
 }
 
 fn close(a: &[f64], b: &[f64], rel: f64) -> bool {
-    a.iter().zip(b).all(|(x, y)| (x - y).abs() <= rel * x.abs().max(y.abs()).max(1.0))
+    a.iter()
+        .zip(b)
+        .all(|(x, y)| (x - y).abs() <= rel * x.abs().max(y.abs()).max(1.0))
 }
 
 proptest! {
@@ -83,6 +89,8 @@ proptest! {
 
 #[test]
 fn a_non_ellipsoid_is_refused() {
-    let q = Quadric { c: [1.0, -1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] };
+    let q = Quadric {
+        c: [1.0, -1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    };
     assert!(ErrorModel::from_quadric(&q).is_err());
 }

@@ -104,7 +104,7 @@ pub struct PlateauSpec {
 
 impl Default for PlateauSpec {
     fn default() -> Self {
-        PlateauSpec { window_s: 2.0, max_std_nt: 2.0, min_duration_s: 4.0, mode: SampleMode::Plateaus }
+        PlateauSpec { window_s: 1.0, max_std_nt: 3.0, min_duration_s: 2.0, mode: SampleMode::Plateaus }
     }
 }
 

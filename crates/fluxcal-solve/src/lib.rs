@@ -1,1 +1,51 @@
-//! fluxcal-solve (work in progress)
+//! Scalar calibration of a three-axis fluxgate: from vector readings `Bm(n)` and a reference
+//! magnitude `B0(n)`, estimate the nine parameters of `Bm = A(θ) K (Bt + b)` (fluxcal-model) with
+//! their uncertainty.
+//!
+//! The pipeline of [`fit`] (equations in `docs/solver.md`):
+//! 1. **Validation** of the input, once, at the edge ([`SolveError`] names the sample and value).
+//! 2. **Identifiability gate** ([`assess`], [`Identifiability`]): attitudes on one cone, near one
+//!    direction or too ill-conditioned are refused with the measured numbers and advice.
+//! 3. **Linear step** ([`linear_fit`]): the quadric regressors regressed on `B0²` (not `B0`, as
+//!    the paper's Eq. 16 has it) by Householder QR and a small SVD; the weak direction (exactly
+//!    null for a constant reference) fixed by the physical constraint `c10 = |b|²`, a quartic.
+//! 4. **Gauss-Newton** with Levenberg-Marquardt damping on the nine physical parameters
+//!    ([`refine`]), analytic Jacobian, column scaling, cost never increasing; optional Huber IRLS.
+//! 5. **Uncertainty**: `σ̂²(JᵀJ)⁻¹`, or a cluster-robust sandwich when samples share reference
+//!    epochs.
+//!
+//! This crate must not know about files, command lines, sessions, probes or data frames (no
+//! polars): it takes slices and returns plain, serialisable structs. It uses faer for the tall
+//! least-squares problems and the small decompositions (always sequential, so results do not
+//! depend on the thread count) and plain `[f64; 3]` arithmetic in the per-sample hot loops, where
+//! faer is not the right tool. A fit is single-threaded and deterministic; parallelise across
+//! probes.
+#![warn(missing_docs)]
+#![deny(clippy::float_cmp)]
+
+mod covariance;
+mod data;
+mod dense;
+mod error;
+mod fit;
+mod gate;
+mod gauss_newton;
+mod kernel;
+mod linear;
+mod poly;
+mod robust;
+mod types;
+
+pub use error::{Degeneracy, SolveError};
+pub use fit::{assess, field_error, fit, linear_fit, refine};
+pub use gate::{
+    CONE_EIGENVALUE, ConditionSource, Identifiability, MAX_CONDITION, MIN_DESIGN_RATIO,
+    MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE,
+};
+pub use types::{
+    Convergence, Fit, FitOptions, GnSolver, LinearFit, ModelKind, Reference, ResidualStats, Robust,
+    RobustReport, Samples, StopReason,
+};
+
+/// The largest magnitude (nT) accepted for a vector component or a reference value.
+pub const MAX_ABS_NT: f64 = data::MAX_ABS_NT;

@@ -1,0 +1,7 @@
+//! One module per subcommand.
+
+pub mod apply;
+pub mod calibrate;
+pub mod demo;
+pub mod fit;
+pub mod simulate;

@@ -1,0 +1,135 @@
+//! What the subcommands share: solver options, output checks and the terminal tables.
+
+use std::path::Path;
+
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use fluxcal_model::{PARAMETER_NAMES, PARAMETER_UNITS};
+use fluxcal_solve::{Fit, FitOptions, GnSolver, ModelKind, Robust};
+
+/// Which parameters to estimate.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ModelArg {
+    /// All nine: scale factors, non-orthogonality, offsets.
+    Full,
+    /// Offsets only (K = 1, θ = 0 held fixed): for data with too little attitude spread.
+    Offsets,
+}
+
+/// Re-weighting of outliers.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum RobustArg {
+    /// Plain least squares.
+    None,
+    /// Huber weights (IRLS).
+    Huber,
+}
+
+/// The linear algebra of the Gauss-Newton step.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum GnArg {
+    /// Normal equations accumulated in one pass (fast).
+    Normal,
+    /// Householder QR of the Jacobian (slower, for comparison).
+    Qr,
+}
+
+/// Solver options shared by `fit` and `calibrate`.
+#[derive(Args, Debug)]
+pub struct SolverArgs {
+    /// Parameters to estimate.
+    #[arg(long, value_enum, default_value = "full")]
+    pub model: ModelArg,
+    /// Outlier handling.
+    #[arg(long, value_enum, default_value = "none")]
+    pub robust: RobustArg,
+    /// Huber threshold in units of the robust residual scale.
+    #[arg(long, default_value_t = 1.345)]
+    pub huber_k: f64,
+    /// Stop after the linear (quadric) step; no Gauss-Newton refinement.
+    #[arg(long)]
+    pub linear_only: bool,
+    /// Most Gauss-Newton iterations.
+    #[arg(long, default_value_t = 50)]
+    pub max_iterations: usize,
+    /// Linear algebra of the Gauss-Newton step.
+    #[arg(long, value_enum, default_value = "normal")]
+    pub gn: GnArg,
+}
+
+impl SolverArgs {
+    /// The solver's options.
+    pub fn options(&self) -> Result<FitOptions> {
+        if !(self.huber_k.is_finite() && self.huber_k > 0.0) {
+            bail!("--huber-k {}: must be a positive number", self.huber_k);
+        }
+        if self.max_iterations == 0 && !self.linear_only {
+            bail!("--max-iterations 0: give at least 1, or --linear-only");
+        }
+        Ok(FitOptions {
+            max_iterations: self.max_iterations,
+            refine: !self.linear_only,
+            robust: match self.robust {
+                RobustArg::None => None,
+                RobustArg::Huber => Some(Robust::Huber { k: self.huber_k }),
+            },
+            model: match self.model {
+                ModelArg::Full => ModelKind::Full,
+                ModelArg::Offsets => ModelKind::OffsetsOnly,
+            },
+            gn_solver: match self.gn {
+                GnArg::Normal => GnSolver::NormalEquations,
+                GnArg::Qr => GnSolver::Qr,
+            },
+            ..FitOptions::default()
+        })
+    }
+}
+
+/// Refuses early (before any work) an output that exists without `--force`, or whose directory
+/// does not exist, so a run that would fail at the end writes nothing and wastes no time.
+pub fn check_output(path: &Path, force: bool) -> Result<()> {
+    if path.is_dir() {
+        bail!("{} is a directory; give a file name ending in .json or .ron", path.display());
+    }
+    if path.exists() && !force {
+        bail!("{} exists; pass --force to overwrite it", path.display());
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            bail!("{}: directory {} does not exist", path.display(), dir.display());
+        }
+    }
+    Ok(())
+}
+
+/// One probe's table: each parameter ± σ, the total-field error before and after, iterations.
+pub fn print_fit(name: &str, fit: &Fit) {
+    println!("sensor {name}: {} samples, model {:?}", fit.n_samples, fit.model_kind);
+    println!("  {:<4} {:>16} {:>12}  unit", "", "estimate", "± σ");
+    let value = fit.model.to_params();
+    for i in 0..9 {
+        println!(
+            "  {:<4} {:>16.9} {:>12.3e}  {}",
+            PARAMETER_NAMES[i], value[i], fit.std_error[i], PARAMETER_UNITS[i]
+        );
+    }
+    println!(
+        "  total-field error  before: rms {:.3} nT, max {:.3} nT   after: rms {:.4} nT, max {:.4} nT",
+        fit.before.rms_nt, fit.before.max_nt, fit.after.rms_nt, fit.after.max_nt
+    );
+    println!(
+        "  residual σ {:.4} nT; {} Gauss-Newton iterations ({:?})",
+        fit.sigma_nt, fit.convergence.iterations, fit.convergence.stop
+    );
+    if let Some(r) = &fit.robust {
+        println!("  robust: {:.2} % of samples down-weighted", 100.0 * r.downweighted_fraction);
+    }
+}
+
+/// Says how many malformed rows `--skip-invalid` dropped, and why.
+pub fn report_skipped(skipped: &fluxcal_session::SkipReport) {
+    if skipped.total() > 0 {
+        eprintln!("skipped {} invalid rows: {skipped}", skipped.total());
+    }
+}

@@ -1,0 +1,538 @@
+//! The figures: each drawn once per backend, so the SVG and the PNG show the same thing.
+
+use crate::decimate::{MAX_DRAWN_POINTS, min_max_indices, padded_range, rms_and_max_abs};
+use crate::error::{ReportError, Result};
+use crate::input::{PairSeries, ProbeSeries, ReportInput};
+use image::ImageEncoder;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::ops::Range;
+use std::path::Path;
+
+/// Pixel size of every figure (the SVG uses the same user units).
+const FIGURE_SIZE: (u32, u32) = (1000, 600);
+const FONT: &str = "sans-serif";
+
+// Okabe–Ito colours: distinguishable with the common colour-vision deficiencies.
+const BEFORE_COLOUR: RGBColor = RGBColor(213, 94, 0);
+const AFTER_COLOUR: RGBColor = RGBColor(0, 114, 178);
+const PAIR_COLOURS: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(0, 0, 0),
+];
+
+/// One figure as written: file names relative to the report folder, and its caption.
+#[derive(Debug, Clone)]
+pub(crate) struct FigureFiles {
+    pub heading: String,
+    pub caption: String,
+    pub svg: String,
+    pub png: String,
+}
+
+/// A figure that can be drawn on any plotters backend.
+trait Figure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
+}
+
+type DrawResult<DB> =
+    std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// Draws and writes every figure of the report, in the order the index shows them.
+pub(crate) fn write_all(dir: &Path, input: &ReportInput) -> Result<Vec<FigureFiles>> {
+    let mut figures = Vec::new();
+    for (i, probe) in input.probes.iter().enumerate() {
+        let stem = format!("probe{}-{}", i + 1, slug(&probe.name));
+        let name = display_name(&probe.name, i);
+        figures.push(write_figure(
+            dir,
+            &format!("{stem}-error-vs-index"),
+            &ErrorVsIndex { probe, name: &name },
+            format!("{name}: total-field error against sample index"),
+            format!(
+                "Total-field error of {name} against sample index: |Bm| − B0 before calibration \
+                 (top) and |Bt| − B0 after calibration (bottom), each panel on its own scale, nT."
+            ),
+        )?);
+        figures.push(write_figure(
+            dir,
+            &format!("{stem}-residual-vs-attitude"),
+            &ResidualVsAttitude { probe, name: &name },
+            format!("{name}: residual against attitude"),
+            format!(
+                "Residual |Bt| − B0 of {name} after calibration against the direction of the \
+                 corrected field in the probe frame: azimuth (left) and elevation (right). A pattern \
+                 here is error the model did not capture."
+            ),
+        )?);
+    }
+    if !input.inter_probe.is_empty() {
+        figures.push(write_figure(
+            dir,
+            "inter-probe-differences",
+            &InterProbe {
+                pairs: &input.inter_probe,
+            },
+            "Inter-probe differences".to_string(),
+            "Difference |B_i − B_ref| between each probe and the reference probe per epoch, before \
+             alignment (top) and after alignment (bottom), each panel on its own scale, nT."
+                .to_string(),
+        )?);
+    }
+    Ok(figures)
+}
+
+fn write_figure(
+    dir: &Path,
+    stem: &str,
+    figure: &impl Figure,
+    heading: String,
+    caption: String,
+) -> Result<FigureFiles> {
+    let svg = format!("{stem}.svg");
+    let png = format!("{stem}.png");
+    write_svg(&dir.join(&svg), figure)?;
+    write_png(&dir.join(&png), figure)?;
+    Ok(FigureFiles {
+        heading,
+        caption,
+        svg,
+        png,
+    })
+}
+
+fn write_svg(path: &Path, figure: &impl Figure) -> Result<()> {
+    let draw_error = |e: &dyn std::fmt::Display| ReportError::Draw {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, FIGURE_SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| draw_error(&e))?;
+        figure.draw(&root).map_err(|e| draw_error(&e))?;
+        root.present().map_err(|e| draw_error(&e))?;
+    }
+    write_file(path, text.as_bytes())
+}
+
+fn write_png(path: &Path, figure: &impl Figure) -> Result<()> {
+    let draw_error = |e: &dyn std::fmt::Display| ReportError::Draw {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let (w, h) = FIGURE_SIZE;
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, FIGURE_SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| draw_error(&e))?;
+        figure.draw(&root).map_err(|e| draw_error(&e))?;
+        root.present().map_err(|e| draw_error(&e))?;
+    }
+    // Encoding in memory keeps file-system errors as io::Error, named by `write_file`.
+    let mut encoded = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut encoded)
+        .write_image(&rgb, w, h, image::ColorType::Rgb8)
+        .map_err(|e| draw_error(&e))?;
+    write_file(path, &encoded)
+}
+
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    std::fs::write(path, bytes).map_err(|source| ReportError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Total-field error before (top) and after (bottom) calibration against sample index.
+struct ErrorVsIndex<'a> {
+    probe: &'a ProbeSeries,
+    name: &'a str,
+}
+
+impl Figure for ErrorVsIndex<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let body = root.titled(
+            &format!(
+                "{}: total-field error before and after calibration",
+                self.name
+            ),
+            (FONT, 24),
+        )?;
+        let panels = body.split_evenly((2, 1));
+        let before = &self.probe.before_error_nt;
+        let after = &self.probe.after_error_nt;
+        // Both panels share the x range so the same sample sits at the same place.
+        let x_range = index_range(before.len().max(after.len()));
+        line_panel(
+            &panels[0],
+            "before calibration",
+            "sample index",
+            "|Bm| − B0 (nT)",
+            x_range.clone(),
+            &[Line {
+                legend: error_legend("before", before),
+                values: before,
+                colour: BEFORE_COLOUR,
+            }],
+        )?;
+        line_panel(
+            &panels[1],
+            "after calibration",
+            "sample index",
+            "|Bt| − B0 (nT)",
+            x_range,
+            &[Line {
+                legend: error_legend("after", after),
+                values: after,
+                colour: AFTER_COLOUR,
+            }],
+        )
+    }
+}
+
+/// Residual after calibration against azimuth (left) and elevation (right) of the field.
+struct ResidualVsAttitude<'a> {
+    probe: &'a ProbeSeries,
+    name: &'a str,
+}
+
+impl Figure for ResidualVsAttitude<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let body = root.titled(
+            &format!("{}: residual after calibration against attitude", self.name),
+            (FONT, 24),
+        )?;
+        let panels = body.split_evenly((1, 2));
+        let residual = &self.probe.after_error_nt;
+        // Decimate on the residual so the largest residuals stay in the scatter.
+        let kept = min_max_indices(residual, MAX_DRAWN_POINTS);
+        let y_range = padded_range(kept.iter().map(|&i| residual[i]));
+        scatter_panel(
+            &panels[0],
+            "against azimuth",
+            "field azimuth in probe frame (°)",
+            angle_range(&self.probe.direction_azimuth_deg, &[(-180.0, 180.0), (0.0, 360.0)]),
+            y_range.clone(),
+            points_against(&self.probe.direction_azimuth_deg, residual, &kept),
+        )?;
+        scatter_panel(
+            &panels[1],
+            "against elevation",
+            "field elevation in probe frame (°)",
+            angle_range(&self.probe.direction_elevation_deg, &[(-90.0, 90.0)]),
+            y_range,
+            points_against(&self.probe.direction_elevation_deg, residual, &kept),
+        )
+    }
+}
+
+/// Inter-probe differences before (top) and after (bottom) alignment, a line per pair.
+struct InterProbe<'a> {
+    pairs: &'a [PairSeries],
+}
+
+impl Figure for InterProbe<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let body = root.titled(
+            "Inter-probe differences before and after alignment",
+            (FONT, 24),
+        )?;
+        let panels = body.split_evenly((2, 1));
+        let longest = self
+            .pairs
+            .iter()
+            .map(|p| p.before_nt.len().max(p.after_nt.len()))
+            .max()
+            .unwrap_or(0);
+        let lines = |pick: fn(&PairSeries) -> &Vec<f64>| -> Vec<Line<'_>> {
+            self.pairs
+                .iter()
+                .enumerate()
+                .map(|(i, pair)| Line {
+                    legend: error_legend(&display_name(&pair.name, i), pick(pair)),
+                    values: pick(pair),
+                    colour: PAIR_COLOURS[i % PAIR_COLOURS.len()],
+                })
+                .collect()
+        };
+        line_panel(
+            &panels[0],
+            "before alignment",
+            "epoch index",
+            "|B_i − B_ref| (nT)",
+            index_range(longest),
+            &lines(|p| &p.before_nt),
+        )?;
+        line_panel(
+            &panels[1],
+            "after alignment",
+            "epoch index",
+            "|B_i − B_ref| (nT)",
+            index_range(longest),
+            &lines(|p| &p.after_nt),
+        )
+    }
+}
+
+/// One series of a line panel.
+struct Line<'a> {
+    legend: String,
+    values: &'a [f64],
+    colour: RGBColor,
+}
+
+fn line_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    x_desc: &str,
+    y_desc: &str,
+    x_range: Range<f64>,
+    lines: &[Line<'_>],
+) -> DrawResult<DB> {
+    let decimated: Vec<Vec<(f64, f64)>> = lines
+        .iter()
+        .map(|line| {
+            min_max_indices(line.values, MAX_DRAWN_POINTS)
+                .into_iter()
+                .map(|i| (i as f64, line.values[i]))
+                .collect()
+        })
+        .collect();
+    let y_range = legend_headroom(
+        padded_range(decimated.iter().flatten().map(|&(_, y)| y)),
+        lines.len(),
+    );
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 18))
+        .margin(8)
+        .margin_right(24)
+        .x_label_area_size(44)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x_range.clone(), y_range.clone())?;
+    let y_format = tick_format(&y_range);
+    let x_format = tick_format(&x_range);
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .axis_desc_style((FONT, 16))
+        .label_style((FONT, 13))
+        .x_labels(8)
+        .y_labels(6)
+        .x_label_formatter(&x_format)
+        .y_label_formatter(&y_format)
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()?;
+    let mut any_point = false;
+    for (line, points) in lines.iter().zip(&decimated) {
+        any_point |= !points.is_empty();
+        let colour = line.colour;
+        chart
+            .draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(1)))?
+            .label(line.legend.as_str())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+    }
+    if !any_point {
+        draw_no_data(&chart.plotting_area().strip_coord_spec())?;
+    }
+    if !lines.is_empty() {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FONT, 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .draw()?;
+    }
+    Ok(())
+}
+
+fn scatter_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    x_desc: &str,
+    x_range: Range<f64>,
+    y_range: Range<f64>,
+    points: Vec<(f64, f64)>,
+) -> DrawResult<DB> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 18))
+        .margin(8)
+        .margin_right(20)
+        .x_label_area_size(44)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x_range.clone(), y_range.clone())?;
+    let y_format = tick_format(&y_range);
+    let x_format = tick_format(&x_range);
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc("|Bt| − B0 (nT)")
+        .axis_desc_style((FONT, 16))
+        .label_style((FONT, 13))
+        .x_labels(7)
+        .y_labels(6)
+        .x_label_formatter(&x_format)
+        .y_label_formatter(&y_format)
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()?;
+    if points.is_empty() {
+        return draw_no_data(&chart.plotting_area().strip_coord_spec());
+    }
+    let style = AFTER_COLOUR.mix(0.45).filled();
+    chart.draw_series(points.into_iter().map(|p| Circle::new(p, 2, style)))?;
+    Ok(())
+}
+
+fn draw_no_data<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+    let (w, h) = area.dim_in_pixel();
+    let style = TextStyle::from((FONT, 18).into_font())
+        .color(&RGBColor(120, 120, 120))
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    area.draw(&Text::new(
+        "no finite samples",
+        (w as i32 / 2, h as i32 / 2),
+        style,
+    ))
+}
+
+/// Raises the top of `range` so the legend (upper right, one line per series) sits above the
+/// data instead of hiding its peaks.
+fn legend_headroom(range: Range<f64>, legend_lines: usize) -> Range<f64> {
+    if legend_lines == 0 {
+        return range;
+    }
+    let span = range.end - range.start;
+    range.start..range.end + span * (0.06 + 0.16 * legend_lines as f64)
+}
+
+/// (angle, residual) for the kept samples whose angle is finite.
+fn points_against(angle_deg: &[f64], residual: &[f64], kept: &[usize]) -> Vec<(f64, f64)> {
+    kept.iter()
+        .filter_map(|&i| Some((*angle_deg.get(i)?, residual[i])))
+        .filter(|(a, _)| a.is_finite())
+        .collect()
+}
+
+/// The first conventional range (e.g. −180..180°) that holds every finite angle, else a padded
+/// data range: fixed ranges make figures of different probes comparable.
+fn angle_range(angles_deg: &[f64], conventional: &[(f64, f64)]) -> Range<f64> {
+    match crate::decimate::finite_min_max(angles_deg.iter().copied()) {
+        None => conventional[0].0..conventional[0].1,
+        Some((lo, hi)) => conventional
+            .iter()
+            .find(|&&(start, end)| lo >= start && hi <= end)
+            .map(|&(start, end)| start..end)
+            .unwrap_or_else(|| padded_range([lo, hi])),
+    }
+}
+
+/// x range for `len` samples; never empty, so a single sample still gets an axis.
+fn index_range(len: usize) -> Range<f64> {
+    0.0..(len.saturating_sub(1).max(1) as f64)
+}
+
+/// Tick labels with as many decimals as the tick spacing needs, so "0.30000000000000004" and
+/// "250.000000" never reach the axis.
+fn tick_format(range: &Range<f64>) -> impl Fn(&f64) -> String {
+    let step = (range.end - range.start) / 6.0;
+    let decimals = if step > 0.0 && step.is_finite() {
+        (-step.log10().floor()).clamp(0.0, 9.0) as usize
+    } else {
+        0
+    };
+    let scientific = range.start.abs().max(range.end.abs()) >= 1e7;
+    move |v: &f64| {
+        if scientific {
+            format!("{v:.2e}")
+        } else {
+            // Avoid "-0" for a tick that lands on zero.
+            let v = if v.abs() < 0.5 * 10f64.powi(-(decimals as i32)) { 0.0 } else { *v };
+            format!("{v:.decimals$}")
+        }
+    }
+}
+
+fn error_legend(label: &str, values: &[f64]) -> String {
+    match rms_and_max_abs(values) {
+        Some((rms, max)) => format!(
+            "{label}: RMS {} nT, max |·| {} nT",
+            significant(rms),
+            significant(max)
+        ),
+        None => format!("{label}: no finite samples"),
+    }
+}
+
+/// Four significant digits without exponent for the usual nT magnitudes.
+pub(crate) fn significant(v: f64) -> String {
+    if !v.is_finite() {
+        return "n/a".to_string();
+    }
+    let magnitude = if v.abs() > 0.0 { v.abs().log10().floor() as i32 } else { 0 };
+    if !(-4..7).contains(&magnitude) {
+        return format!("{v:.3e}");
+    }
+    let decimals = (3 - magnitude).max(0) as usize;
+    format!("{v:.decimals$}")
+}
+
+/// A probe's name for titles; unnamed probes are numbered.
+pub(crate) fn display_name(name: &str, index: usize) -> String {
+    let trimmed = name.trim();
+    if trimmed.is_empty() {
+        format!("probe {}", index + 1)
+    } else {
+        trimmed.to_string()
+    }
+}
+
+/// File-name-safe form of a probe name: lowercase ASCII letters, digits and single dashes.
+fn slug(name: &str) -> String {
+    let mut out = String::new();
+    for c in name.chars() {
+        if c.is_ascii_alphanumeric() {
+            out.push(c.to_ascii_lowercase());
+        } else if !out.ends_with('-') && !out.is_empty() {
+            out.push('-');
+        }
+    }
+    let out = out.trim_end_matches('-').to_string();
+    if out.is_empty() { "unnamed".to_string() } else { out }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slugs_are_file_safe() {
+        assert_eq!(slug("P2 − P1"), "p2-p1");
+        assert_eq!(slug("  "), "unnamed");
+        assert_eq!(slug("../etc/passwd"), "etc-passwd");
+    }
+
+    #[test]
+    fn tick_labels_fit_the_spacing() {
+        let f = tick_format(&(-0.003..0.003));
+        assert_eq!(f(&0.001), "0.001");
+        let f = tick_format(&(0.0..1000.0));
+        assert_eq!(f(&250.0), "250");
+        assert_eq!(tick_format(&(-1.0..1.0))(&-0.00001), "0.0");
+    }
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(significant(1234.5678), "1235");
+        assert_eq!(significant(0.012345), "0.01235");
+        assert_eq!(significant(0.0), "0.000");
+        assert_eq!(significant(f64::NAN), "n/a");
+    }
+}

@@ -1,0 +1,111 @@
+//! The vector stream of a session in chunks, for surveys larger than memory: only one chunk's
+//! rows (and the reader's buffer) are held at a time.
+
+use std::path::Path;
+
+use crate::error::Result;
+use crate::load::{check_spec, probe_triples, read_spec, spec_dir, vector_plan};
+use crate::read::{Accumulator, RowSource, SkipReport, open_source};
+use crate::spec::SessionSpec;
+
+/// Consecutive vector samples of every probe.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VectorChunk {
+    /// Index of the chunk's first sample among the samples kept so far (0 for the first chunk).
+    pub first_sample: u64,
+    /// Sample times, s, strictly increasing (also across chunks).
+    pub time_s: Vec<f64>,
+    /// One entry per probe, in the order of the session description: (x, y, z) readings, nT.
+    pub field_nt: Vec<Vec<[f64; 3]>>,
+    /// Rows dropped while reading this chunk (missing-value markers).
+    pub skipped: SkipReport,
+}
+
+/// An iterator over the vector file's chunks; see [`vector_chunks`]. After an error it ends.
+pub struct VectorChunks {
+    source: Box<dyn RowSource>,
+    acc: Accumulator,
+    chunk_rows: usize,
+    probes: usize,
+    samples_done: u64,
+    finished: bool,
+}
+
+impl std::fmt::Debug for VectorChunks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VectorChunks")
+            .field("file", &self.acc.file())
+            .field("chunk_rows", &self.chunk_rows)
+            .field("samples_done", &self.samples_done)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Streams the vector file of a session description (paths relative to `base_dir`) in chunks of
+/// `chunk_rows` samples (at least 1; the last chunk may be shorter). The checks are those of
+/// [`crate::load_session`]; an invalid row ends the iteration with its error.
+pub fn vector_chunks(spec: &SessionSpec, base_dir: &Path, chunk_rows: usize) -> Result<VectorChunks> {
+    check_spec(spec, base_dir)?;
+    let path = base_dir.join(&spec.vector.path);
+    let plan = vector_plan(spec);
+    let source = open_source(&path, &plan)?;
+    Ok(VectorChunks {
+        source,
+        acc: Accumulator::new(&path, plan, false),
+        chunk_rows: chunk_rows.max(1),
+        probes: spec.sensors.len(),
+        samples_done: 0,
+        finished: false,
+    })
+}
+
+/// [`vector_chunks`] of the session described by the RON file `spec_path`.
+pub fn vector_chunks_from_file(spec_path: &Path, chunk_rows: usize) -> Result<VectorChunks> {
+    let spec = read_spec(spec_path)?;
+    vector_chunks(&spec, &spec_dir(spec_path), chunk_rows)
+}
+
+impl VectorChunks {
+    /// Bytes of the vector file read so far and its size, for a progress bar.
+    pub fn progress(&self) -> (u64, u64) {
+        (self.source.bytes_done(), self.source.bytes_total())
+    }
+
+    fn next_chunk(&mut self) -> Result<Option<VectorChunk>> {
+        let more = self.source.fill(&mut self.acc, self.chunk_rows)?;
+        if !more {
+            self.finished = true;
+        }
+        if self.acc.rows() == 0 {
+            self.acc.check_not_empty(self.samples_done)?;
+            // Rows dropped after the last kept sample still get reported, in an empty chunk.
+            let skipped = self.acc.take_skipped();
+            let empty = vec![Vec::new(); self.probes];
+            let tail = VectorChunk { first_sample: self.samples_done, time_s: Vec::new(), field_nt: empty, skipped };
+            return Ok((tail.skipped.total() > 0).then_some(tail));
+        }
+        let columns = self.acc.take_columns();
+        let field_nt = (0..self.probes).map(|p| probe_triples(&columns, p)).collect();
+        let time_s = columns.into_iter().next().unwrap_or_default();
+        let chunk = VectorChunk { first_sample: self.samples_done, time_s, field_nt, skipped: self.acc.take_skipped() };
+        self.samples_done += chunk.time_s.len() as u64;
+        Ok(Some(chunk))
+    }
+}
+
+impl Iterator for VectorChunks {
+    type Item = Result<VectorChunk>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.finished {
+            return None;
+        }
+        match self.next_chunk() {
+            Ok(chunk) => chunk.map(Ok),
+            Err(e) => {
+                self.finished = true;
+                Some(Err(e))
+            }
+        }
+    }
+}

@@ -1,0 +1,379 @@
+//! The crate's error: every variant names the file and, where there is one, the line (or Parquet
+//! row) and the column, and says what to do about it.
+
+use std::fmt;
+use std::io;
+use std::path::PathBuf;
+
+use crate::read::SkipReport;
+
+/// `std::result::Result` with [`SessionError`].
+pub type Result<T> = std::result::Result<T, SessionError>;
+
+/// Where in a data file a problem is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Place {
+    /// A line of a text file (CSV, XYZ), 1-based, as a text editor shows it.
+    Line(u64),
+    /// A data row of a Parquet file, 1-based (Parquet has no lines).
+    Row(u64),
+}
+
+impl Place {
+    /// The 1-based line or row number.
+    pub fn number(self) -> u64 {
+        match self {
+            Place::Line(n) | Place::Row(n) => n,
+        }
+    }
+}
+
+impl fmt::Display for Place {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Place::Line(n) => write!(f, "line {n}"),
+            Place::Row(n) => write!(f, "row {n}"),
+        }
+    }
+}
+
+/// Why a session, a data file or a session description could not be read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SessionError {
+    /// The file does not exist.
+    #[error(
+        "{}: no such file; check the path (paths in a session file are relative to the session file's directory)",
+        file.display()
+    )]
+    NotFound {
+        /// The path as resolved.
+        file: PathBuf,
+    },
+    /// The path names a directory.
+    #[error("{}: is a directory; name a .csv, .parquet or .xyz file", file.display())]
+    IsDirectory {
+        /// The path.
+        file: PathBuf,
+    },
+    /// The file exists but could not be read.
+    #[error("{}: cannot read it ({source}); check its permissions", file.display())]
+    Unreadable {
+        /// The path.
+        file: PathBuf,
+        /// What the operating system said.
+        #[source]
+        source: io::Error,
+    },
+    /// The file is empty (or only blank lines and comments).
+    #[error("{}: the file is empty; expected a header of column names, then data rows", file.display())]
+    EmptyFile {
+        /// The path.
+        file: PathBuf,
+    },
+    /// The file has a header but no data rows.
+    #[error("{}: only a header, no data rows", file.display())]
+    HeaderOnly {
+        /// The path.
+        file: PathBuf,
+    },
+    /// Every data row was dropped (missing values, or malformed rows with `skip_invalid`).
+    #[error("{}: no usable rows: every data row was dropped ({skipped})", file.display())]
+    NoValidRows {
+        /// The path.
+        file: PathBuf,
+        /// Why the rows were dropped.
+        skipped: SkipReport,
+    },
+    /// An XYZ file has data before any line of channel names.
+    #[error(
+        "{}: {at}: data, but no channel names before it; add a header line of names (plain, or after `/`) with one name per field",
+        file.display()
+    )]
+    NoHeader {
+        /// The path.
+        file: PathBuf,
+        /// The first data line.
+        at: Place,
+    },
+    /// A line is too long to be a row of numbers (a binary file, or a missing line break).
+    #[error("{}: {at}: a line longer than {limit} bytes; is this a text file with line breaks?", file.display())]
+    LineTooLong {
+        /// The path.
+        file: PathBuf,
+        /// The line.
+        at: Place,
+        /// The longest line accepted, bytes.
+        limit: usize,
+    },
+    /// A column the session or the command names is not in the file.
+    #[error("{}: no column '{column}'; the file has: {}", file.display(), list_names(available))]
+    MissingColumn {
+        /// The path.
+        file: PathBuf,
+        /// The column asked for.
+        column: String,
+        /// The columns the file has, in file order.
+        available: Vec<String>,
+    },
+    /// The file's header has the asked-for column more than once.
+    #[error("{}: the header names column '{column}' {count} times; rename the copies so the name is unique", file.display())]
+    AmbiguousColumn {
+        /// The path.
+        file: PathBuf,
+        /// The repeated name.
+        column: String,
+        /// How many times the header has it.
+        count: usize,
+    },
+    /// The session description uses one data column for two roles.
+    #[error(
+        "{}: column '{column}' is used twice, as {first} and as {second}; every sensor component needs its own column",
+        file.display()
+    )]
+    DuplicateColumn {
+        /// The session description.
+        file: PathBuf,
+        /// The column used twice.
+        column: String,
+        /// Its first role, e.g. `sensor P1 x`.
+        first: String,
+        /// Its second role.
+        second: String,
+    },
+    /// A row has more or fewer fields than the header.
+    #[error(
+        "{}: {at}: {found} fields, but the header has {expected}; fix the row or pass skip_invalid (--skip-invalid) to drop such rows",
+        file.display()
+    )]
+    FieldCount {
+        /// The path.
+        file: PathBuf,
+        /// The row.
+        at: Place,
+        /// Fields in the header.
+        expected: usize,
+        /// Fields in this row.
+        found: usize,
+    },
+    /// A field is not a number (or, in a time column, not a date-time either).
+    #[error("{}: {at}, column '{column}': '{text}' is not {expected}", file.display())]
+    Unparsable {
+        /// The path.
+        file: PathBuf,
+        /// The row.
+        at: Place,
+        /// The column.
+        column: String,
+        /// The field's text (lossily decoded, cut to 64 characters).
+        text: String,
+        /// What was expected there.
+        expected: &'static str,
+    },
+    /// A field is `NaN`, infinite or overflows an `f64`.
+    #[error("{}: {at}, column '{column}': '{text}' is not a finite number; fix or remove the row", file.display())]
+    NonFinite {
+        /// The path.
+        file: PathBuf,
+        /// The row.
+        at: Place,
+        /// The column.
+        column: String,
+        /// The field's text.
+        text: String,
+    },
+    /// A total-field (scalar reference) value is zero or negative.
+    #[error(
+        "{}: {at}, column '{column}': total field {value} nT is not positive; a scalar magnetometer reads a positive magnitude",
+        file.display()
+    )]
+    NotPositive {
+        /// The path.
+        file: PathBuf,
+        /// The row.
+        at: Place,
+        /// The column.
+        column: String,
+        /// The value read.
+        value: f64,
+    },
+    /// A time stamp equals the one before it.
+    #[error(
+        "{}: {at}, column '{column}': time {time} s repeats the time at {previous_at}; time stamps must be strictly increasing (remove the duplicate row)",
+        file.display()
+    )]
+    DuplicateTime {
+        /// The path.
+        file: PathBuf,
+        /// The repeated row.
+        at: Place,
+        /// The time column.
+        column: String,
+        /// The time, s.
+        time: f64,
+        /// The earlier row with the same time.
+        previous_at: Place,
+    },
+    /// A time stamp is earlier than the one before it.
+    #[error(
+        "{}: {at}, column '{column}': time {time} s is before {previous_time} s at {previous_at}; time stamps must be strictly increasing (sort the file by time)",
+        file.display()
+    )]
+    TimeNotIncreasing {
+        /// The path.
+        file: PathBuf,
+        /// The row that goes back in time.
+        at: Place,
+        /// The time column.
+        column: String,
+        /// Its time, s.
+        time: f64,
+        /// The row before it.
+        previous_at: Place,
+        /// The time of the row before, s.
+        previous_time: f64,
+    },
+    /// The session description is not valid RON.
+    #[error("{}:{line}:{col}: {message}", file.display())]
+    Ron {
+        /// The session description.
+        file: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        col: usize,
+        /// What the RON parser said.
+        message: String,
+    },
+    /// The session description lacks a required field.
+    #[error("{}:{line}:{col}: missing field '{field}'{}; see docs/sessions.md for the format", file.display(), within_text(within))]
+    SpecMissingField {
+        /// The session description.
+        file: PathBuf,
+        /// 1-based line where the parser noticed.
+        line: usize,
+        /// 1-based column.
+        col: usize,
+        /// The missing field.
+        field: String,
+        /// The struct that lacks it, if known.
+        within: Option<String>,
+    },
+    /// The session description parses but is not usable.
+    #[error("{}: {message}", file.display())]
+    InvalidSpec {
+        /// The session description.
+        file: PathBuf,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+    /// The file's extension is not one this crate reads.
+    #[error("{}: unsupported file type '{extension}'; use .csv, .parquet or .xyz", file.display())]
+    UnsupportedFormat {
+        /// The path.
+        file: PathBuf,
+        /// The extension found (empty when there is none).
+        extension: String,
+    },
+    /// The file is not text (binary bytes, or not UTF-8, where text is expected).
+    #[error("{}: {at}: not UTF-8 text (a binary file, or another encoding); save it as UTF-8", file.display())]
+    NotText {
+        /// The path.
+        file: PathBuf,
+        /// Where the first bad bytes are.
+        at: Place,
+    },
+    /// A Parquet column has a type this crate cannot read as numbers or times.
+    #[error("{}: column '{column}' has type {dtype}; expected {expected}", file.display())]
+    UnsupportedColumnType {
+        /// The path.
+        file: PathBuf,
+        /// The column.
+        column: String,
+        /// Its Parquet/Arrow type.
+        dtype: String,
+        /// What the column's role accepts.
+        expected: &'static str,
+    },
+    /// The Parquet reader or writer failed (a corrupt or truncated file, an I/O error).
+    #[error("{}: Parquet: {message}", file.display())]
+    Parquet {
+        /// The path.
+        file: PathBuf,
+        /// What polars said.
+        message: String,
+    },
+    /// The CSV reader failed below the record level (an I/O error while reading).
+    #[error("{}: {at}: CSV: {message}", file.display())]
+    Csv {
+        /// The path.
+        file: PathBuf,
+        /// Where.
+        at: Place,
+        /// What the CSV reader said.
+        message: String,
+    },
+    /// Writing a file failed.
+    #[error("{}: cannot write: {message}", file.display())]
+    Write {
+        /// The path.
+        file: PathBuf,
+        /// Why.
+        message: String,
+    },
+    /// The caller's arguments do not make sense (not a problem of any file).
+    #[error("invalid request: {message}")]
+    InvalidRequest {
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Names as `'a', 'b', …`, cut after 40 so a 98-channel XYZ header stays readable.
+fn list_names(names: &[String]) -> String {
+    const SHOWN: usize = 40;
+    if names.is_empty() {
+        return "no columns".to_owned();
+    }
+    let mut text =
+        names.iter().take(SHOWN).map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", ");
+    if names.len() > SHOWN {
+        text.push_str(&format!(" and {} more", names.len() - SHOWN));
+    }
+    text
+}
+
+fn within_text(within: &Option<String>) -> String {
+    within.as_ref().map(|w| format!(" in {w}")).unwrap_or_default()
+}
+
+/// Field text for a message: lossy UTF-8, at most 64 characters.
+pub(crate) fn excerpt(bytes: &[u8]) -> String {
+    let text = String::from_utf8_lossy(bytes);
+    let mut out: String = text.chars().take(64).collect();
+    if text.chars().nth(64).is_some() {
+        out.push('…');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_column_lists_at_most_forty_names() {
+        let available: Vec<String> = (0..50).map(|i| format!("c{i}")).collect();
+        let e = SessionError::MissingColumn { file: "a.xyz".into(), column: "F".into(), available };
+        let text = e.to_string();
+        assert!(text.contains("a.xyz") && text.contains("'F'") && text.contains("'c39'"));
+        assert!(text.contains("and 10 more") && !text.contains("'c40'"));
+    }
+
+    #[test]
+    fn excerpt_cuts_long_text() {
+        let long = vec![b'a'; 100];
+        assert_eq!(excerpt(&long).chars().count(), 65);
+        assert_eq!(excerpt(b"1.2x"), "1.2x");
+    }
+}

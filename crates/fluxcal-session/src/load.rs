@@ -1,0 +1,281 @@
+//! A session from its RON description: parse and check the description once, then read the
+//! vector and scalar files into a [`Session`].
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Result, SessionError};
+use crate::read::{ColumnPlan, ColumnRole, SkipReport, Table, read_table};
+use crate::session::{ProbeStream, ReferenceStream, Session, VectorStream};
+use crate::spec::SessionSpec;
+
+/// A session description larger than this is not one (a data file named by mistake).
+const MAX_SPEC_BYTES: u64 = 4 << 20;
+
+/// What loading dropped: rows with missing-value markers (XYZ `*`, Parquet null).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct LoadReport {
+    /// Rows dropped from the vector file.
+    pub vector_skipped: SkipReport,
+    /// Rows dropped from the scalar file.
+    pub reference_skipped: SkipReport,
+}
+
+/// Loads the session described by the RON file `spec_path` (see `docs/sessions.md`).
+///
+/// Data paths are relative to the RON file's directory. Every value must be a finite number,
+/// time stamps strictly increasing, the reference field positive; the first offence is an error
+/// naming file, line and column.
+pub fn load_session(spec_path: &Path) -> Result<Session> {
+    load_session_with_progress(spec_path, &mut |_, _| {})
+}
+
+/// [`load_session`], calling `progress(bytes read, bytes total)` over both data files now and
+/// then (every 65 536 rows), e.g. to draw a progress bar.
+pub fn load_session_with_progress(spec_path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Session> {
+    load_session_with_report(spec_path, progress).map(|(session, _)| session)
+}
+
+/// [`load_session_with_progress`], also saying which rows were dropped for missing values.
+pub fn load_session_with_report(
+    spec_path: &Path,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<(Session, LoadReport)> {
+    let spec = read_spec(spec_path)?;
+    load_session_from_spec(spec, &spec_dir(spec_path), progress)
+}
+
+/// Loads a session from a description already in memory, its paths relative to `base_dir`.
+pub fn load_session_from_spec(
+    spec: SessionSpec,
+    base_dir: &Path,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<(Session, LoadReport)> {
+    check_spec(&spec, base_dir)?;
+    let vector_path = base_dir.join(&spec.vector.path);
+    let scalar_path = spec.scalar.as_ref().map(|s| base_dir.join(&s.path));
+    let size = |p: &Path| std::fs::metadata(p).map_or(0, |m| m.len());
+    let vector_size = size(&vector_path);
+    let total = vector_size + scalar_path.as_deref().map_or(0, size);
+
+    let vector = read_table(&vector_path, vector_plan(&spec), false, &mut |done, _| progress(done, total))?;
+    let vector_skipped = vector.skipped.clone();
+    let vector = vector_stream(&spec, vector);
+
+    let mut reference_skipped = SkipReport::default();
+    let reference = match (&spec.scalar, &scalar_path) {
+        (Some(scalar), Some(path)) => {
+            let plan = ColumnPlan {
+                names: vec![scalar.time.clone(), scalar.field.clone()],
+                roles: vec![ColumnRole::Time, ColumnRole::Positive],
+            };
+            let mut table = read_table(path, plan, false, &mut |done, _| progress(vector_size + done, total))?;
+            reference_skipped = std::mem::take(&mut table.skipped);
+            let mut columns = table.columns.into_iter();
+            Some(ReferenceStream {
+                time_s: columns.next().unwrap_or_default(),
+                field_nt: columns.next().unwrap_or_default(),
+            })
+        }
+        _ => None,
+    };
+    progress(total, total);
+    let session = Session { spec, base_dir: base_dir.to_path_buf(), vector, reference };
+    Ok((session, LoadReport { vector_skipped, reference_skipped }))
+}
+
+/// The directory a session file's paths are relative to.
+pub(crate) fn spec_dir(spec_path: &Path) -> PathBuf {
+    spec_path.parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// The vector file's columns: time, then x, y, z of each sensor in order.
+pub(crate) fn vector_plan(spec: &SessionSpec) -> ColumnPlan {
+    let mut names = vec![spec.vector.time.clone()];
+    let mut roles = vec![ColumnRole::Time];
+    for sensor in &spec.sensors {
+        names.extend([sensor.x.clone(), sensor.y.clone(), sensor.z.clone()]);
+        roles.extend([ColumnRole::Number; 3]);
+    }
+    ColumnPlan { names, roles }
+}
+
+/// Columns laid out as by [`vector_plan`] into per-probe triples.
+pub(crate) fn probe_triples(columns: &[Vec<f64>], probe: usize) -> Vec<[f64; 3]> {
+    let component = |k: usize| columns.get(1 + 3 * probe + k).map_or(&[][..], Vec::as_slice);
+    let (x, y, z) = (component(0), component(1), component(2));
+    x.iter().zip(y).zip(z).map(|((&x, &y), &z)| [x, y, z]).collect()
+}
+
+fn vector_stream(spec: &SessionSpec, table: Table) -> VectorStream {
+    let probes = spec
+        .sensors
+        .iter()
+        .enumerate()
+        .map(|(p, sensor)| ProbeStream {
+            name: sensor.name.clone(),
+            position_m: sensor.position,
+            field_nt: probe_triples(&table.columns, p),
+        })
+        .collect();
+    VectorStream { time_s: table.columns.into_iter().next().unwrap_or_default(), probes }
+}
+
+/// Parses and checks a session description (RON).
+pub fn read_spec(spec_path: &Path) -> Result<SessionSpec> {
+    let file = spec_path.to_path_buf();
+    let metadata = std::fs::metadata(spec_path).map_err(|source| match source.kind() {
+        std::io::ErrorKind::NotFound => SessionError::NotFound { file: file.clone() },
+        _ => SessionError::Unreadable { file: file.clone(), source },
+    })?;
+    if metadata.is_dir() {
+        return Err(SessionError::IsDirectory { file });
+    }
+    if metadata.len() > MAX_SPEC_BYTES {
+        return Err(SessionError::InvalidSpec {
+            file,
+            message: format!("{} bytes is too large for a session description; is this a data file?", metadata.len()),
+        });
+    }
+    let bytes = std::fs::read(spec_path).map_err(|source| SessionError::Unreadable { file: file.clone(), source })?;
+    let spec = parse_spec(spec_path, &bytes)?;
+    check_spec(&spec, spec_path)?;
+    Ok(spec)
+}
+
+/// RON bytes to a description, errors carrying the line and column.
+pub(crate) fn parse_spec(spec_path: &Path, bytes: &[u8]) -> Result<SessionSpec> {
+    let file = spec_path.to_path_buf();
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        let line = 1 + bytes.get(..e.valid_up_to()).unwrap_or_default().iter().filter(|&&b| b == b'\n').count();
+        SessionError::NotText { file: file.clone(), at: crate::error::Place::Line(line as u64) }
+    })?;
+    if text.trim().is_empty() {
+        return Err(SessionError::EmptyFile { file });
+    }
+    // Implicit `Some`: `scalar: (…)` as in the documented minimal form (`Some((…))` also works).
+    let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+    options.from_str::<SessionSpec>(text).map_err(|e| {
+        let (line, col) = (e.span.start.line, e.span.start.col);
+        match e.code {
+            ron::Error::MissingStructField { field, outer } => {
+                SessionError::SpecMissingField { file, line, col, field: field.to_owned(), within: outer }
+            }
+            code => SessionError::Ron { file, line, col, message: code.to_string() },
+        }
+    })
+}
+
+/// What serde cannot check: sensors present and uniquely named, no column used twice, finite
+/// positions, a known reference sensor. `origin` names the description in messages.
+pub(crate) fn check_spec(spec: &SessionSpec, origin: &Path) -> Result<()> {
+    let invalid = |message: String| SessionError::InvalidSpec { file: origin.to_path_buf(), message };
+    if spec.sensors.is_empty() {
+        return Err(invalid("no sensors; list at least one as (name: …, x: …, y: …, z: …)".to_owned()));
+    }
+    if spec.vector.path.is_empty() {
+        return Err(invalid("vector.path is empty; name the vector logger's file".to_owned()));
+    }
+    let mut roles: Vec<(&str, String)> = vec![(spec.vector.time.as_str(), "the vector time".to_owned())];
+    for (i, sensor) in spec.sensors.iter().enumerate() {
+        if sensor.name.trim().is_empty() {
+            return Err(invalid(format!("sensor {} has an empty name", i + 1)));
+        }
+        if spec.sensors.iter().take(i).any(|s| s.name == sensor.name) {
+            return Err(invalid(format!("two sensors are named '{}'; give each its own name", sensor.name)));
+        }
+        if sensor.position.iter().any(|p| !p.is_finite()) {
+            return Err(invalid(format!("sensor '{}': position {:?} is not finite (metres)", sensor.name, sensor.position)));
+        }
+        for (axis, column) in [("x", &sensor.x), ("y", &sensor.y), ("z", &sensor.z)] {
+            roles.push((column.as_str(), format!("sensor {} {axis}", sensor.name)));
+        }
+    }
+    if let Some(scalar) = &spec.scalar {
+        if scalar.path.is_empty() {
+            return Err(invalid("scalar.path is empty; name the scalar reference's file".to_owned()));
+        }
+        if scalar.time == scalar.field {
+            return Err(SessionError::DuplicateColumn {
+                file: origin.to_path_buf(),
+                column: scalar.time.clone(),
+                first: "the scalar time".to_owned(),
+                second: "the scalar field".to_owned(),
+            });
+        }
+    }
+    for (i, (column, role)) in roles.iter().enumerate() {
+        if let Some((_, first)) = roles.iter().take(i).find(|(c, _)| c == column) {
+            return Err(SessionError::DuplicateColumn {
+                file: origin.to_path_buf(),
+                column: (*column).to_owned(),
+                first: first.clone(),
+                second: role.clone(),
+            });
+        }
+    }
+    if let Some(reference) = &spec.reference_sensor {
+        if !spec.sensors.iter().any(|s| &s.name == reference) {
+            let names: Vec<&str> = spec.sensors.iter().map(|s| s.name.as_str()).collect();
+            return Err(invalid(format!("reference_sensor '{reference}' is not a sensor; the sensors are {names:?}")));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"(
+    vector: (path: "fluxgates.csv", time: "t"),
+    scalar: (path: "scalar.csv", time: "t", field: "F"),
+    sensors: [
+        (name: "P1", x: "p1_x", y: "p1_y", z: "p1_z", position: (0.0, 0.0, 0.0)),
+        (name: "P2", x: "p2_x", y: "p2_y", z: "p2_z", position: (0.5, 0.0, 0.0)),
+    ],
+)"#;
+
+    fn parse(text: &str) -> Result<SessionSpec> {
+        let spec = parse_spec(Path::new("s.ron"), text.as_bytes())?;
+        check_spec(&spec, Path::new("s.ron"))?;
+        Ok(spec)
+    }
+
+    #[test]
+    fn minimal_form_parses() {
+        let spec = parse(MINIMAL).unwrap();
+        assert_eq!(spec.sensors.len(), 2);
+        assert_eq!(vector_plan(&spec).names, ["t", "p1_x", "p1_y", "p1_z", "p2_x", "p2_y", "p2_z"]);
+        let explicit = parse(&MINIMAL.replace("scalar: (path: \"scalar.csv\", time: \"t\", field: \"F\")", "scalar: Some((path: \"scalar.csv\", time: \"t\", field: \"F\"))")).unwrap();
+        assert_eq!(explicit, spec);
+        assert_eq!(spec.timing, crate::spec::TimingSpec::default());
+    }
+
+    #[test]
+    fn a_column_used_twice_is_refused() {
+        let e = parse(&MINIMAL.replace("p2_y", "p1_x")).unwrap_err();
+        assert!(matches!(&e, SessionError::DuplicateColumn { column, .. } if column == "p1_x"), "{e}");
+        assert!(e.to_string().contains("sensor P1 x") && e.to_string().contains("sensor P2 y"), "{e}");
+        let e = parse(&MINIMAL.replace("p1_z", "t")).unwrap_err();
+        assert!(e.to_string().contains("the vector time"), "{e}");
+    }
+
+    #[test]
+    fn ron_errors_carry_line_and_column() {
+        let e = parse(&MINIMAL.replace("position: (0.5", "position: (0.5 0.1")).unwrap_err();
+        assert!(matches!(e, SessionError::Ron { line: 6, .. }), "{e:?}");
+        let e = parse(&MINIMAL.replace(", time: \"t\", field", ", field")).unwrap_err();
+        assert!(matches!(&e, SessionError::SpecMissingField { field, .. } if field == "time"), "{e:?}");
+        assert!(e.to_string().starts_with("s.ron:3:"), "{e}");
+    }
+
+    #[test]
+    fn nonsense_specs_are_refused() {
+        assert!(matches!(parse(""), Err(SessionError::EmptyFile { .. })));
+        assert!(matches!(parse(&MINIMAL.replace("\"P2\"", "\"P1\"")), Err(SessionError::InvalidSpec { .. })));
+        let no_sensors = "(vector: (path: \"v.csv\", time: \"t\"), sensors: [])";
+        assert!(matches!(parse(no_sensors), Err(SessionError::InvalidSpec { .. })));
+        let e = parse_spec(Path::new("s.ron"), b"(\xff\xfe)").unwrap_err();
+        assert!(matches!(e, SessionError::NotText { .. }));
+    }
+}

@@ -1,0 +1,152 @@
+//! The parameters' covariance at the solution (docs/solver.md, "Uncertainty").
+//!
+//! - Least squares: `Σ = σ̂² (JᵀJ)⁻¹`, `σ̂² = Σ rₙ² / (N − p)`.
+//! - With clusters or Huber weights, a sandwich `Σ = A⁻¹ B A⁻¹ · f`, with `A = Σ ψ′(rₙ) gₙ gₙᵀ`
+//!   (`ψ′ = 1` for least squares) and `B = Σ_g s_g s_gᵀ`, `s_g = Σ_{n∈g} ψ(rₙ) gₙ` (one sample
+//!   per group without clusters). `f = G/(G−1)·(N−1)/(N−p)` for G clusters, `N/(N−p)` otherwise.
+
+use std::collections::HashMap;
+
+use crate::data::Data;
+use crate::dense::{spd_inverse, symmetrize};
+use crate::error::{Degeneracy, SolveError};
+use crate::gauss_newton::for_each_sample;
+use crate::kernel::Kernel;
+
+/// The covariance of the fitted parameters and the residual scale.
+pub(crate) struct Uncertainty<const P: usize> {
+    pub covariance: [[f64; P]; P],
+    /// `sqrt(Σ ψ(rₙ)² / (N − p))` (nT); ψ(r) = r for least squares.
+    pub sigma_nt: f64,
+}
+
+/// Huber's ψ and ψ′ with threshold `c` (`None`: least squares).
+#[inline(always)]
+fn psi(r: f64, c: Option<f64>) -> (f64, f64) {
+    match c {
+        Some(c) if r.abs() > c => (c * r.signum(), 0.0),
+        _ => (r, 1.0),
+    }
+}
+
+pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
+    kernel: &K,
+    data: &Data,
+    huber_threshold: Option<f64>,
+) -> Result<Uncertainty<P>, SolveError> {
+    let n = data.len();
+    if n <= P {
+        return Err(SolveError::TooFewSamples { n, needed: P + 1 });
+    }
+    let dof = (n - P) as f64;
+    let mut a = [[0.0; P]; P];
+    let mut b = [[0.0; P]; P];
+    let mut sum_psi2 = 0.0;
+    // Per-cluster score sums, in order of first appearance (deterministic).
+    let mut index: HashMap<u32, usize> = HashMap::new();
+    let mut scores: Vec<[f64; P]> = Vec::new();
+    let clusters = data.cluster;
+    let mut sample = 0usize;
+    for_each_sample(data, None, |bm, b0, _| {
+        let (r, g) = kernel.eval(bm, b0);
+        let (p, dp) = psi(r, huber_threshold);
+        sum_psi2 += p * p;
+        for i in 0..P {
+            for j in i..P {
+                a[i][j] += dp * g[i] * g[j];
+            }
+        }
+        match clusters.and_then(|c| c.get(sample)) {
+            Some(&id) => {
+                let k = *index.entry(id).or_insert_with(|| {
+                    scores.push([0.0; P]);
+                    scores.len() - 1
+                });
+                if let Some(s) = scores.get_mut(k) {
+                    for (si, gi) in s.iter_mut().zip(g) {
+                        *si += p * gi;
+                    }
+                }
+            }
+            None if huber_threshold.is_some() => {
+                for i in 0..P {
+                    for j in i..P {
+                        b[i][j] += p * p * g[i] * g[j];
+                    }
+                }
+            }
+            None => {}
+        }
+        sample += 1;
+    });
+    symmetrize(&mut a);
+    let sigma2 = sum_psi2 / dof;
+    let a_inv = spd_inverse(&a).ok_or_else(|| SolveError::Unidentifiable {
+        reason: Degeneracy::IllConditioned,
+        measured: "the normal matrix JᵀJ at the solution is singular".into(),
+        advice: "the attitudes do not determine every parameter: add attitudes, or fit the offsets-only model".into(),
+    })?;
+    let factor = if clusters.is_some() {
+        let groups = scores.len();
+        if groups < 2 {
+            return Err(SolveError::InvalidOption {
+                option: "cluster".into(),
+                reason: "all samples share one group; the cluster-robust covariance needs at least two (and should have many more than the parameters)".into(),
+            });
+        }
+        for s in &scores {
+            for i in 0..P {
+                for j in i..P {
+                    b[i][j] += s[i] * s[j];
+                }
+            }
+        }
+        let g = groups as f64;
+        g / (g - 1.0) * (n as f64 - 1.0) / dof
+    } else {
+        n as f64 / dof
+    };
+    let covariance = if clusters.is_none() && huber_threshold.is_none() {
+        let mut c = a_inv;
+        for row in c.iter_mut() {
+            for x in row.iter_mut() {
+                *x *= sigma2;
+            }
+        }
+        c
+    } else {
+        symmetrize(&mut b);
+        sandwich(&a_inv, &b, factor)
+    };
+    Ok(Uncertainty { covariance, sigma_nt: sigma2.sqrt() })
+}
+
+/// `f · A⁻¹ B A⁻¹`, symmetrised.
+fn sandwich<const P: usize>(a_inv: &[[f64; P]; P], b: &[[f64; P]; P], f: f64) -> [[f64; P]; P] {
+    let mut tmp = [[0.0; P]; P];
+    for i in 0..P {
+        for j in 0..P {
+            tmp[i][j] = (0..P).map(|k| a_inv[i][k] * b[k][j]).sum();
+        }
+    }
+    let mut out = [[0.0; P]; P];
+    for i in 0..P {
+        for j in i..P {
+            let v: f64 = (0..P).map(|k| tmp[i][k] * a_inv[k][j]).sum::<f64>() * f;
+            out[i][j] = v;
+            out[j][i] = v;
+        }
+    }
+    out
+}
+
+/// Standard errors and correlations of a 9×9 covariance (zero rows stay zero).
+pub(crate) fn std_and_correlation(cov: &[[f64; 9]; 9]) -> ([f64; 9], [[f64; 9]; 9]) {
+    let std: [f64; 9] = std::array::from_fn(|i| cov[i][i].max(0.0).sqrt());
+    let corr = std::array::from_fn(|i| {
+        std::array::from_fn(|j| {
+            if std[i] > 0.0 && std[j] > 0.0 { cov[i][j] / (std[i] * std[j]) } else { 0.0 }
+        })
+    });
+    (std, corr)
+}

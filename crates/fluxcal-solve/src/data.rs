@@ -1,0 +1,152 @@
+//! Input validation, once, at the edge: the numerical code takes a [`Data`] and never re-checks.
+
+use std::borrow::Cow;
+
+use crate::error::SolveError;
+use crate::types::{FitOptions, Reference, Robust, Samples};
+
+/// Larger components are not a magnetometer reading (1e12 nT = 1000 T) and their squares would
+/// lose the arithmetic's headroom.
+pub(crate) const MAX_ABS_NT: f64 = 1e12;
+
+/// Validated samples: finite, in range, references positive, lengths consistent.
+pub(crate) struct Data<'a> {
+    pub bm: &'a [[f64; 3]],
+    /// `B0(n)`, one per sample (borrowed for a per-sample reference).
+    pub b0: Cow<'a, [f64]>,
+    pub cluster: Option<&'a [u32]>,
+}
+
+impl Data<'_> {
+    pub fn len(&self) -> usize {
+        self.bm.len()
+    }
+}
+
+pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError> {
+    let n = samples.vector_nt.len();
+    for (index, v) in samples.vector_nt.iter().enumerate() {
+        for (c, &x) in v.iter().enumerate() {
+            let what = format!("vector {}", ["x", "y", "z"][c]);
+            if !x.is_finite() {
+                return Err(SolveError::NonFiniteSample { index, what });
+            }
+            if x.abs() > MAX_ABS_NT {
+                return Err(SolveError::SampleOutOfRange {
+                    index,
+                    what,
+                    value_nt: x,
+                    limit_nt: MAX_ABS_NT,
+                });
+            }
+        }
+    }
+    let check_ref = |index: usize, x: f64| -> Result<(), SolveError> {
+        if !x.is_finite() {
+            return Err(SolveError::NonFiniteSample { index, what: "reference".into() });
+        }
+        if x <= 0.0 {
+            return Err(SolveError::NonPositiveReference { index, value_nt: x });
+        }
+        if x > MAX_ABS_NT {
+            return Err(SolveError::SampleOutOfRange {
+                index,
+                what: "reference".into(),
+                value_nt: x,
+                limit_nt: MAX_ABS_NT,
+            });
+        }
+        Ok(())
+    };
+    let b0 = match samples.reference {
+        Reference::PerSample(r) => {
+            if r.len() != n {
+                return Err(SolveError::LengthMismatch {
+                    what: "reference".into(),
+                    expected: n,
+                    found: r.len(),
+                });
+            }
+            for (i, &x) in r.iter().enumerate() {
+                check_ref(i, x)?;
+            }
+            Cow::Borrowed(r)
+        }
+        Reference::Constant(x) => {
+            check_ref(0, x)?;
+            Cow::Owned(vec![x; n])
+        }
+    };
+    if let Some(c) = samples.cluster {
+        if c.len() != n {
+            return Err(SolveError::LengthMismatch {
+                what: "cluster".into(),
+                expected: n,
+                found: c.len(),
+            });
+        }
+    }
+    Ok(Data { bm: samples.vector_nt, b0, cluster: samples.cluster })
+}
+
+pub(crate) fn validate_options(options: &FitOptions) -> Result<(), SolveError> {
+    if !(options.tolerance.is_finite() && options.tolerance > 0.0 && options.tolerance < 1.0) {
+        return Err(SolveError::InvalidOption {
+            option: "tolerance".into(),
+            reason: format!("{} must be in (0, 1); 1e-10 is the default", options.tolerance),
+        });
+    }
+    if let Some(Robust::Huber { k }) = options.robust {
+        if !(k.is_finite() && k > 0.0) {
+            return Err(SolveError::InvalidOption {
+                option: "huber k".into(),
+                reason: format!("{k} must be a positive number; 1.345 is typical"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The median of `values` (NaN-safe ordering; NaN for an empty slice).
+pub(crate) fn median(values: &mut [f64]) -> f64 {
+    let n = values.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let mid = n / 2;
+    let (lower, upper, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
+    let upper = *upper;
+    if n % 2 == 1 {
+        upper
+    } else {
+        let lower_max = lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (lower_max + upper)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_odd_and_even() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert!(median(&mut []).is_nan());
+    }
+
+    #[test]
+    fn bad_inputs_are_named() {
+        let v = [[1.0, 2.0, f64::NAN]];
+        let s = Samples { vector_nt: &v, reference: Reference::Constant(1.0), cluster: None };
+        assert!(matches!(validate(&s), Err(SolveError::NonFiniteSample { index: 0, .. })));
+        let v = [[1.0, 2.0, 3.0]];
+        let s = Samples { vector_nt: &v, reference: Reference::PerSample(&[]), cluster: None };
+        assert!(matches!(validate(&s), Err(SolveError::LengthMismatch { .. })));
+        let s = Samples { vector_nt: &v, reference: Reference::Constant(-1.0), cluster: None };
+        assert!(matches!(validate(&s), Err(SolveError::NonPositiveReference { .. })));
+        let v = [[1e300, 2.0, 3.0]];
+        let s = Samples { vector_nt: &v, reference: Reference::Constant(1.0), cluster: None };
+        assert!(matches!(validate(&s), Err(SolveError::SampleOutOfRange { .. })));
+    }
+}

@@ -1,0 +1,244 @@
+//! The public entry points: validation, gate, linear step, refinement, uncertainty.
+
+use fluxcal_model::ErrorModel;
+use fluxcal_model::linalg::norm;
+
+use crate::covariance::{std_and_correlation, uncertainty};
+use crate::data::{Data, validate, validate_options};
+use crate::error::SolveError;
+use crate::gate::{Identifiability, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, measure, measure_with};
+use crate::gauss_newton::{evaluate, levenberg_marquardt};
+use crate::kernel::{FullKernel, Kernel, OffsetsKernel};
+use crate::linear::linear_step;
+use crate::robust::huber;
+use crate::types::{
+    Convergence, Fit, FitOptions, LinearFit, ModelKind, Reference, ResidualStats, Robust,
+    RobustReport, Samples, StopReason,
+};
+
+/// Calibrates one fluxgate: validates the input, runs the identifiability gate, the linear step
+/// and (unless `options.refine` is false) the Gauss-Newton refinement, optionally robust, and
+/// estimates the parameters' covariance.
+///
+/// The gate refuses, with the measured numbers and advice, attitudes that do not determine the
+/// model (see [`assess`] and docs/solver.md).
+pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
+    validate_options(options)?;
+    let data = validate(samples)?;
+    let n = data.len();
+    match options.model {
+        ModelKind::Full => {
+            if n < MIN_SAMPLES {
+                return Err(SolveError::TooFewSamples { n, needed: MIN_SAMPLES });
+            }
+            let (ident, linear) = measure(&data);
+            if let Some(err) = ident.refusal(ModelKind::Full) {
+                return Err(err);
+            }
+            let linear = linear.ok_or(SolveError::TooFewSamples { n, needed: MIN_SAMPLES })??;
+            finish_full(&data, linear.model, ident, options)
+        }
+        ModelKind::OffsetsOnly => {
+            if n < MIN_SAMPLES_OFFSETS {
+                return Err(SolveError::TooFewSamples { n, needed: MIN_SAMPLES_OFFSETS });
+            }
+            let ident = measure_with(&data, None, Vec::new());
+            if let Some(err) = ident.refusal(ModelKind::OffsetsOnly) {
+                return Err(err);
+            }
+            finish_offsets(&data, [0.0; 3], ident, options)
+        }
+    }
+}
+
+/// The linear step alone: the quadric regression on `B0²` with the constraint `c10 = |b|²`
+/// fixing its weak direction (docs/solver.md). It refuses (`Unidentifiable`) only a design that
+/// has lost more than the one direction; the direction gate of [`fit`] is not applied.
+pub fn linear_fit(samples: &Samples) -> Result<LinearFit, SolveError> {
+    let data = validate(samples)?;
+    linear_step(&data)
+}
+
+/// Gauss-Newton refinement from a given model (for example a previous calibration), with the
+/// same covariance and reports as [`fit`]. The direction gate is measured (centred on `start`)
+/// and reported but not enforced; a singular problem still fails at the covariance.
+pub fn refine(samples: &Samples, start: &ErrorModel, options: &FitOptions) -> Result<Fit, SolveError> {
+    validate_options(options)?;
+    start.validate().map_err(|e| SolveError::InvalidStart { reason: e.to_string() })?;
+    let data = validate(samples)?;
+    let n = data.len();
+    let ident = measure_with(&data, Some(start), Vec::new());
+    match options.model {
+        ModelKind::Full => {
+            if n < MIN_SAMPLES {
+                return Err(SolveError::TooFewSamples { n, needed: MIN_SAMPLES });
+            }
+            let options = FitOptions { refine: true, ..*options };
+            finish_full(&data, *start, ident, &options)
+        }
+        ModelKind::OffsetsOnly => {
+            if n < MIN_SAMPLES_OFFSETS {
+                return Err(SolveError::TooFewSamples { n, needed: MIN_SAMPLES_OFFSETS });
+            }
+            finish_offsets(&data, start.offset_nt, ident, options)
+        }
+    }
+}
+
+/// The gate's measurements for the full model, without refusing: direction spread, design
+/// singular values, condition numbers and the verdicts the gate would give.
+pub fn assess(samples: &Samples) -> Result<Identifiability, SolveError> {
+    let data = validate(samples)?;
+    Ok(measure(&data).0)
+}
+
+/// `| |L Bm − b| − B0 |` over the samples. NaN statistics for no samples or a per-sample reference
+/// of the wrong length; non-finite inputs propagate.
+pub fn field_error(model: &ErrorModel, samples: &Samples) -> ResidualStats {
+    let l = model.correction_matrix();
+    let b = model.offset_nt;
+    let corrected = |bm: &[f64; 3]| {
+        let w = fluxcal_model::linalg::mat_vec(&l, bm);
+        norm(&[w[0] - b[0], w[1] - b[1], w[2] - b[2]])
+    };
+    stats(samples, corrected)
+}
+
+/// `| |Bm| − B0 |`: the raw readings' total-field error.
+fn raw_error(samples: &Samples) -> ResidualStats {
+    stats(samples, norm)
+}
+
+fn stats(samples: &Samples, magnitude: impl Fn(&[f64; 3]) -> f64) -> ResidualStats {
+    let n = samples.vector_nt.len();
+    let nan = ResidualStats { rms_nt: f64::NAN, max_nt: f64::NAN };
+    let reference = |i: usize| -> Option<f64> {
+        match samples.reference {
+            Reference::Constant(c) => Some(c),
+            Reference::PerSample(r) => r.get(i).copied(),
+        }
+    };
+    if n == 0 {
+        return nan;
+    }
+    if let Reference::PerSample(r) = samples.reference {
+        if r.len() != n {
+            return nan;
+        }
+    }
+    let (mut ss, mut max) = (0.0, 0.0f64);
+    for (i, bm) in samples.vector_nt.iter().enumerate() {
+        let e = (magnitude(bm) - reference(i).unwrap_or(f64::NAN)).abs();
+        ss += e * e;
+        max = if e > max || e.is_nan() { e } else { max };
+    }
+    ResidualStats { rms_nt: (ss / n as f64).sqrt(), max_nt: max }
+}
+
+fn finish_full(
+    data: &Data,
+    start: ErrorModel,
+    ident: Identifiability,
+    options: &FitOptions,
+) -> Result<Fit, SolveError> {
+    let solved = solve::<FullKernel, 9>(data, start.to_params(), options, options.refine)?;
+    let model = ErrorModel::from_params(&solved.params);
+    let covariance = solved.covariance;
+    Ok(assemble(data, model, start, covariance, solved, ident, ModelKind::Full))
+}
+
+fn finish_offsets(
+    data: &Data,
+    start: [f64; 3],
+    ident: Identifiability,
+    options: &FitOptions,
+) -> Result<Fit, SolveError> {
+    let solved = solve::<OffsetsKernel, 3>(data, start, options, true)?;
+    let model = ErrorModel { offset_nt: solved.params, ..ErrorModel::IDEAL };
+    // K and θ are held fixed: their rows and columns stay zero.
+    let mut covariance = [[0.0; 9]; 9];
+    for i in 0..3 {
+        for j in 0..3 {
+            covariance[6 + i][6 + j] = solved.covariance[i][j];
+        }
+    }
+    let linear = ErrorModel { offset_nt: start, ..ErrorModel::IDEAL };
+    Ok(assemble(data, model, linear, covariance, solved, ident, ModelKind::OffsetsOnly))
+}
+
+/// What `solve` returns, before it is dressed as a [`Fit`].
+struct Solved<const P: usize> {
+    params: [f64; P],
+    covariance: [[f64; P]; P],
+    sigma_nt: f64,
+    convergence: Convergence,
+    robust: Option<RobustReport>,
+}
+
+fn solve<K: Kernel<P>, const P: usize>(
+    data: &Data,
+    start: [f64; P],
+    options: &FitOptions,
+    iterate: bool,
+) -> Result<Solved<P>, SolveError> {
+    let (params, convergence, threshold, robust) = match (iterate, options.robust) {
+        (false, _) => {
+            let kernel = K::new(&start).ok_or_else(|| SolveError::InvalidStart {
+                reason: "the linear estimate is not a valid sensor model".into(),
+            })?;
+            let cost = evaluate::<K, P>(&kernel, data, None, options.gn_solver).cost;
+            let convergence = Convergence {
+                iterations: 0,
+                initial_cost_nt2: cost,
+                final_cost_nt2: cost,
+                stop: StopReason::LinearOnly,
+            };
+            (start, convergence, None, None)
+        }
+        (true, None) => {
+            let out = levenberg_marquardt::<K, P>(data, None, start, options)?;
+            (out.params, out.convergence, None, None)
+        }
+        (true, Some(Robust::Huber { k })) => {
+            let out = huber::<K, P>(data, start, k, options)?;
+            (out.stage.params, out.stage.convergence, Some(out.threshold_nt), Some(out.report))
+        }
+    };
+    let kernel = K::new(&params).ok_or_else(|| SolveError::Numerical {
+        what: "the refined parameters are not a valid sensor model".into(),
+    })?;
+    let u = uncertainty::<K, P>(&kernel, data, threshold)?;
+    Ok(Solved { params, covariance: u.covariance, sigma_nt: u.sigma_nt, convergence, robust })
+}
+
+fn assemble<const P: usize>(
+    data: &Data,
+    model: ErrorModel,
+    linear: ErrorModel,
+    covariance: [[f64; 9]; 9],
+    solved: Solved<P>,
+    identifiability: Identifiability,
+    model_kind: ModelKind,
+) -> Fit {
+    let (std_error, correlation) = std_and_correlation(&covariance);
+    let samples = Samples {
+        vector_nt: data.bm,
+        reference: Reference::PerSample(&data.b0),
+        cluster: data.cluster,
+    };
+    Fit {
+        model,
+        linear,
+        std_error,
+        covariance,
+        correlation,
+        sigma_nt: solved.sigma_nt,
+        before: raw_error(&samples),
+        after: field_error(&model, &samples),
+        n_samples: data.len(),
+        convergence: solved.convergence,
+        identifiability,
+        robust: solved.robust,
+        model_kind,
+    }
+}

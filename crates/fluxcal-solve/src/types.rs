@@ -1,0 +1,197 @@
+//! The inputs, options and results of a fit.
+
+use fluxcal_model::{ErrorModel, Quadric};
+use serde::{Deserialize, Serialize};
+
+use crate::gate::Identifiability;
+
+/// The known field magnitude `B0(n)` (nT, > 0) at each vector sample.
+///
+/// Serialize only: the borrowed slice cannot be deserialized.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub enum Reference<'a> {
+    /// One reference magnitude per vector sample (for example an Overhauser or helium magnetometer).
+    PerSample(&'a [f64]),
+    /// One field magnitude for the whole session (a stable, known field).
+    Constant(f64),
+}
+
+/// The data of one fit: vector readings, the reference magnitude and optional clusters.
+///
+/// Serialize only: the borrowed slices cannot be deserialized.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Samples<'a> {
+    /// The fluxgate's readings `Bm(n)` in nT.
+    pub vector_nt: &'a [[f64; 3]],
+    /// The reference magnitude `B0(n)`.
+    pub reference: Reference<'a>,
+    /// Optional group id per sample: samples sharing one reference epoch share its noise. When
+    /// given, the covariance is cluster-robust (a sandwich that sums `J_gᵀ r_g` over each group,
+    /// small-sample factor `G/(G−1)·(N−1)/(N−p)`), so the standard errors stay honest when many
+    /// vector samples share one reference sample.
+    pub cluster: Option<&'a [u32]>,
+}
+
+/// Which error model to fit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ModelKind {
+    /// The nine-parameter model: scale factors, non-orthogonality angles, offsets.
+    #[default]
+    Full,
+    /// Offsets only (`K = 1`, `θ = 0`, three parameters): the reduced model for nearly
+    /// single-axis data, such as straight survey lines.
+    OffsetsOnly,
+}
+
+/// Robust re-weighting of the residuals.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Robust {
+    /// Huber IRLS: residuals beyond `k` robust scales (1.4826·MAD) are down-weighted by
+    /// `k·scale/|r|`. `k = 1.345` keeps 95 % efficiency for Gaussian noise.
+    Huber {
+        /// The threshold in units of the robust residual scale (> 0).
+        k: f64,
+    },
+}
+
+/// The linear algebra of each Gauss-Newton step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum GnSolver {
+    /// Accumulate `JᵀJ` and `Jᵀr` in one pass without forming `J` (fast, no per-sample allocation;
+    /// squares the condition number of the column-scaled Jacobian, harmless below the gate's limit).
+    #[default]
+    NormalEquations,
+    /// Form `J` and use a Householder QR (slower; for comparison and for nearly degenerate data).
+    Qr,
+}
+
+/// The options of [`crate::fit`] and [`crate::refine`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FitOptions {
+    /// The maximum number of Gauss-Newton (Levenberg-Marquardt) iterations per stage (default 50).
+    pub max_iterations: usize,
+    /// Relative tolerance of the stopping tests (default 1e-10): stop when the column-scaled step
+    /// is below `tolerance` times the column-scaled parameter vector, or when an accepted step
+    /// lowers the cost by less than `tolerance` of itself.
+    pub tolerance: f64,
+    /// Refine the linear estimate by Gauss-Newton (default true). When false, the full model is
+    /// the linear step's estimate and `robust` is ignored; the offsets-only model always iterates.
+    pub refine: bool,
+    /// Robust re-weighting (default none: plain least squares).
+    pub robust: Option<Robust>,
+    /// Which model to fit (default full).
+    pub model: ModelKind,
+    /// The linear algebra of the Gauss-Newton steps (default normal equations).
+    pub gn_solver: GnSolver,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            max_iterations: 50,
+            tolerance: 1e-10,
+            refine: true,
+            robust: None,
+            model: ModelKind::Full,
+            gn_solver: GnSolver::NormalEquations,
+        }
+    }
+}
+
+/// Statistics of a total-field error `| |Bt| − B0 |` in nT.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ResidualStats {
+    /// Root mean square (NaN for no samples).
+    pub rms_nt: f64,
+    /// Maximum absolute value (NaN for no samples).
+    pub max_nt: f64,
+}
+
+/// The result of the linear step alone (quadric regression plus the physical constraint).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LinearFit {
+    /// The fitted quadric `|Bt|² = Σ cᵢ φᵢ(Bm)` in nT units.
+    pub quadric: Quadric,
+    /// The sensor model read off the quadric (Cholesky of its quadratic part).
+    pub model: ErrorModel,
+    /// Singular values of the scaled design (Bm divided by the median |Bm|, unit-norm columns),
+    /// descending. With a constant reference the tenth is zero up to noise.
+    pub singular_values: [f64; 10],
+    /// True when the weakest singular direction was set by the constraint `c10 = |b|²` (the
+    /// normal case); false when no admissible root existed and the plain least-squares solution
+    /// was used.
+    pub weak_direction_used: bool,
+    /// The scale `s` (nT) the readings were divided by.
+    pub scale_nt: f64,
+    /// The rms of the linear equation's residual `q(Bm) − B0²`, in nT².
+    pub residual_rms_nt2: f64,
+}
+
+/// Why the Gauss-Newton iteration stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StopReason {
+    /// The column-scaled step fell below the tolerance.
+    StepTolerance,
+    /// An accepted step lowered the cost by less than the tolerance.
+    CostTolerance,
+    /// `max_iterations` reached.
+    MaxIterations,
+    /// No iteration was asked for (`refine = false`): the linear estimate is the result.
+    LinearOnly,
+}
+
+/// How the Gauss-Newton iteration went.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Convergence {
+    /// Iterations (Jacobian evaluations), summed over the robust stages.
+    pub iterations: usize,
+    /// `Σ wₙ rₙ²` (nT²) at the start of the last stage.
+    pub initial_cost_nt2: f64,
+    /// `Σ wₙ rₙ²` (nT²) at the end of the last stage (never above the initial cost).
+    pub final_cost_nt2: f64,
+    /// Why the last stage stopped.
+    pub stop: StopReason,
+}
+
+/// What the robust re-weighting did.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobustReport {
+    /// Fraction of samples with weight below one (residual beyond `k` robust scales).
+    pub downweighted_fraction: f64,
+    /// The robust residual scale 1.4826·MAD (nT) at the solution.
+    pub scale_nt: f64,
+    /// Re-weighting stages run.
+    pub irls_iterations: usize,
+}
+
+/// A calibration: the estimate, its uncertainty and how it was obtained.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Fit {
+    /// The estimate (refined, unless `refine = false`).
+    pub model: ErrorModel,
+    /// The linear step's estimate (for the offsets-only model: the ideal sensor it starts from).
+    pub linear: ErrorModel,
+    /// Standard errors of `[kx, ky, kz, θx, θy, θz, bx, by, bz]` (units 1, rad, nT). For the
+    /// offsets-only model the entries of K and θ are 0: they are held fixed.
+    pub std_error: [f64; 9],
+    /// Covariance of the nine parameters; rows and columns of held-fixed parameters are 0.
+    pub covariance: [[f64; 9]; 9],
+    /// Correlation matrix of the nine parameters; rows and columns of held-fixed parameters are 0.
+    pub correlation: [[f64; 9]; 9],
+    /// Residual standard deviation σ̂ (nT): `sqrt(Σ r²/(N − p))`, with Huber's ψ(r) for robust fits.
+    pub sigma_nt: f64,
+    /// `| |Bm| − B0 |` of the raw readings.
+    pub before: ResidualStats,
+    /// `| |L Bm − b| − B0 |` after correction with `model`.
+    pub after: ResidualStats,
+    /// Samples used.
+    pub n_samples: usize,
+    /// How the iteration went.
+    pub convergence: Convergence,
+    /// The gate's measurements.
+    pub identifiability: Identifiability,
+    /// What the robust re-weighting did, when asked for.
+    pub robust: Option<RobustReport>,
+    /// Which model was fitted.
+    pub model_kind: ModelKind,
+}
