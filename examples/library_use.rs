@@ -4,7 +4,9 @@
 //! Run: `cargo run --example library_use`
 
 use fluxcal::model::PARAMETER_NAMES;
-use fluxcal::{CalibrationFile, Corrector, ErrorModel, FitOptions, Reference, Samples, SensorCalibration, fit};
+use fluxcal::{
+    CalibrationFile, Corrector, ErrorModel, FitOptions, Reference, Samples, SensorCalibration, fit,
+};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     // 1. Paired samples from the application's own buffers: here a sensor with known errors read at
@@ -17,11 +19,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (readings, reference) = simulated_readings(&truth);
 
     // 2. Fit. The reference is used sample by sample.
-    let samples = Samples { vector_nt: &readings, reference: Reference::PerSample(&reference), cluster: None };
+    let samples = Samples {
+        vector_nt: &readings,
+        reference: Reference::PerSample(&reference),
+        cluster: None,
+    };
     let result = fit(&samples, &FitOptions::default())?;
 
     // 3. Inspect the estimates with their standard errors.
-    let (value, sigma, want) = (result.model.to_params(), result.std_error, truth.to_params());
+    let (value, sigma, want) = (
+        result.model.to_params(),
+        result.std_error,
+        truth.to_params(),
+    );
     for i in 0..9 {
         println!(
             "{:>3} = {:>12.6} ± {:.2e}   (truth {:>12.6}, off by {:.1} σ)",
@@ -32,13 +42,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (value[i] - want[i]) / sigma[i]
         );
     }
-    println!("total-field error: {:.2} nT rms before, {:.3} nT rms after", result.before.rms_nt, result.after.rms_nt);
+    println!(
+        "total-field error: {:.2} nT rms before, {:.3} nT rms after",
+        result.before.rms_nt, result.after.rms_nt
+    );
 
     // 4. Save the calibration (atomically; JSON by extension).
     let dir = std::env::temp_dir().join(format!("fluxcal-example-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let path = dir.join("probe.json");
-    let file = CalibrationFile { sensors: vec![SensorCalibration::from_fit("probe", &result)], reference_sensor: None };
+    let file = CalibrationFile {
+        sensors: vec![SensorCalibration::from_fit("probe", &result)],
+        reference_sensor: None,
+    };
     file.save(&path, true)?;
 
     // 5. Later, elsewhere: load it and correct new readings.
@@ -71,8 +87,15 @@ fn simulated_readings(truth: &ErrorModel) -> (Vec<[f64; 3]>, Vec<f64>) {
         for j in 0..8 {
             let n = (i * 8 + j) as f64;
             let field = 49_000.0 + 0.5 * n; // a slow drift of 24 nT over the session
-            let (a1, a2) = ((-75.0 + 30.0 * i as f64).to_radians(), (45.0 * j as f64 + 10.0 * i as f64).to_radians());
-            let bt = [field * a1.cos() * a2.cos(), field * a1.cos() * a2.sin(), field * a1.sin()];
+            let (a1, a2) = (
+                (-75.0 + 30.0 * i as f64).to_radians(),
+                (45.0 * j as f64 + 10.0 * i as f64).to_radians(),
+            );
+            let bt = [
+                field * a1.cos() * a2.cos(),
+                field * a1.cos() * a2.sin(),
+                field * a1.sin(),
+            ];
             let bm = truth.measure(&bt);
             readings.push([bm[0] + noise(), bm[1] + noise(), bm[2] + noise()]);
             reference.push(field + noise());

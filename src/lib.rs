@@ -45,11 +45,13 @@ pub use fluxcal_model as model;
 pub use fluxcal_solve as solve;
 
 #[cfg(feature = "session")]
+pub mod pipeline;
+#[cfg(feature = "session")]
 pub use fluxcal_align as align;
 #[cfg(feature = "session")]
 pub use fluxcal_session as session;
 #[cfg(feature = "session")]
-pub use fluxcal_sim as sim;
-#[cfg(feature = "session")]
 #[doc(no_inline)]
 pub use fluxcal_session::Session;
+#[cfg(feature = "session")]
+pub use fluxcal_sim as sim;

@@ -49,13 +49,13 @@ impl AlignOptions {
                 text: format!("{s} is outside [0, π/2) rad"),
             });
         }
-        if let Some(m) = self.max_residual_nt {
-            if !(m.is_finite() && m > 0.0) {
-                return Err(AlignError::InvalidOption {
-                    name: "max_residual_nt",
-                    text: format!("{m} must be a positive number of nT"),
-                });
-            }
+        if let Some(m) = self.max_residual_nt
+            && !(m.is_finite() && m > 0.0)
+        {
+            return Err(AlignError::InvalidOption {
+                name: "max_residual_nt",
+                text: format!("{m} must be a positive number of nT"),
+            });
         }
         if let Some(w) = &self.weights {
             for (epoch, &value) in w.iter().enumerate() {
@@ -194,14 +194,14 @@ pub fn align(probes: &[&[Vec3]], reference: usize, options: &AlignOptions) -> Re
                 d2.sqrt()
             }));
         let sigma_r = (weighted_sum2 / dof).sqrt();
-        if let Some(limit_nt) = options.max_residual_nt {
-            if sigma_r > limit_nt {
-                return Err(AlignError::ResidualTooLarge {
-                    probe,
-                    rms_nt: sigma_r,
-                    limit_nt,
-                });
-            }
+        if let Some(limit_nt) = options.max_residual_nt
+            && sigma_r > limit_nt
+        {
+            return Err(AlignError::ResidualTooLarge {
+                probe,
+                rms_nt: sigma_r,
+                limit_nt,
+            });
         }
         // The spread check above makes J invertible; keep a typed error rather than trusting it.
         let (cov, sigma) =

@@ -59,7 +59,8 @@ impl Baselines {
             let d = [w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]];
             let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             // 1 µm: anything shorter is a typo, and its inverse would amplify noise by 1e6.
-            if !(len >= 1e-6) {
+            // (Positions are finite here, so `len` is not NaN.)
+            if len < 1e-6 {
                 return Err(AlignError::InvalidPositions {
                     text: format!(
                         "probes {i} and {} are {len:e} m apart: baselines must be ≥ 1 µm",
@@ -333,6 +334,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::float_cmp)] // the batch and single-epoch paths do the same arithmetic: bit-equal
     fn batch_matches_single_epoch_and_checks_shapes() {
         let pos = [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [1.0, 0.0, 0.0]];
         let b = Baselines::new(&pos).unwrap();

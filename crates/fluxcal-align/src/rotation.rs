@@ -170,7 +170,7 @@ mod tests {
             0.5,
             2.0,
             3.0,
-            3.14159,
+            std::f64::consts::PI - 3e-6,
             std::f64::consts::PI,
         ] {
             let axis = [0.3, -0.5, 0.81];

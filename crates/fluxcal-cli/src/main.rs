@@ -3,6 +3,8 @@
 
 mod cmd;
 mod output;
+mod report;
+mod staging;
 
 use std::process::ExitCode;
 

@@ -90,14 +90,21 @@ impl SolverArgs {
 /// does not exist, so a run that would fail at the end writes nothing and wastes no time.
 pub fn check_output(path: &Path, force: bool) -> Result<()> {
     if path.is_dir() {
-        bail!("{} is a directory; give a file name ending in .json or .ron", path.display());
+        bail!(
+            "{} is a directory; give a file name ending in .json or .ron",
+            path.display()
+        );
     }
     if path.exists() && !force {
         bail!("{} exists; pass --force to overwrite it", path.display());
     }
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         if !dir.is_dir() {
-            bail!("{}: directory {} does not exist", path.display(), dir.display());
+            bail!(
+                "{}: directory {} does not exist",
+                path.display(),
+                dir.display()
+            );
         }
     }
     Ok(())
@@ -105,7 +112,10 @@ pub fn check_output(path: &Path, force: bool) -> Result<()> {
 
 /// One probe's table: each parameter ± σ, the total-field error before and after, iterations.
 pub fn print_fit(name: &str, fit: &Fit) {
-    println!("sensor {name}: {} samples, model {:?}", fit.n_samples, fit.model_kind);
+    println!(
+        "sensor {name}: {} samples, model {:?}",
+        fit.n_samples, fit.model_kind
+    );
     println!("  {:<4} {:>16} {:>12}  unit", "", "estimate", "± σ");
     let value = fit.model.to_params();
     for i in 0..9 {
@@ -123,7 +133,10 @@ pub fn print_fit(name: &str, fit: &Fit) {
         fit.sigma_nt, fit.convergence.iterations, fit.convergence.stop
     );
     if let Some(r) = &fit.robust {
-        println!("  robust: {:.2} % of samples down-weighted", 100.0 * r.downweighted_fraction);
+        println!(
+            "  robust: {:.2} % of samples down-weighted",
+            100.0 * r.downweighted_fraction
+        );
     }
 }
 

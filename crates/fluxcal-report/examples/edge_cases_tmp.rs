@@ -26,8 +26,16 @@ fn main() {
         ],
         inter_probe: vec![
             PairSeries::default(),
-            PairSeries { name: "P3 − P1".into(), before_nt: vec![nan, 1.0, nan, 3.0], after_nt: vec![2.0; 10] },
-            PairSeries { name: "P4 − P1".into(), before_nt: vec![5.0, 1.0, 4.0, 3.0], after_nt: vec![2.5; 10] },
+            PairSeries {
+                name: "P3 − P1".into(),
+                before_nt: vec![nan, 1.0, nan, 3.0],
+                after_nt: vec![2.0; 10],
+            },
+            PairSeries {
+                name: "P4 − P1".into(),
+                before_nt: vec![5.0, 1.0, 4.0, 3.0],
+                after_nt: vec![2.5; 10],
+            },
         ],
         notes: vec![],
     };

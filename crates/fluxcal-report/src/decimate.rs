@@ -40,6 +40,28 @@ pub(crate) fn min_max_indices(values: &[f64], max_points: usize) -> Vec<usize> {
     kept
 }
 
+/// Indices for a scatter plot of `values`, in sample order: half of `max_points` spread evenly over
+/// the samples (so the bulk of the distribution shows) and half by [`min_max_indices`] (so the
+/// extremes do). Extremes alone would draw only the envelope of the cloud.
+pub(crate) fn scatter_indices(values: &[f64], max_points: usize) -> Vec<usize> {
+    let finite: Vec<usize> = (0..values.len())
+        .filter(|&i| values[i].is_finite())
+        .collect();
+    if finite.len() <= max_points {
+        return finite;
+    }
+    let half = (max_points / 2).max(1);
+    let stride = finite.len().div_ceil(half);
+    let mut kept: Vec<usize> = finite.iter().copied().step_by(stride).collect();
+    kept.extend(min_max_indices(
+        values,
+        max_points - kept.len().min(max_points),
+    ));
+    kept.sort_unstable();
+    kept.dedup();
+    kept
+}
+
 /// Smallest and largest finite value, or `None` when there is none.
 pub(crate) fn finite_min_max(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
     values
@@ -100,6 +122,20 @@ mod tests {
         assert!(kept.contains(&654_321) && kept.contains(&123_456));
         assert!(kept.windows(2).all(|w| w[0] < w[1]), "sample order");
         assert!(!kept.contains(&777));
+    }
+
+    #[test]
+    fn scatter_keeps_the_bulk_and_the_extremes() {
+        let mut v: Vec<f64> = (0..200_000).map(|i| ((i * 7919) % 1000) as f64).collect();
+        v[4242] = 1e9;
+        let kept = scatter_indices(&v, 1000);
+        assert!(kept.len() <= 1000 && kept.len() > 500);
+        assert!(kept.contains(&4242));
+        let middling = kept
+            .iter()
+            .filter(|&&i| (100.0..900.0).contains(&v[i]))
+            .count();
+        assert!(middling > 300, "only {middling} points from the bulk");
     }
 
     #[test]

@@ -1,6 +1,9 @@
 //! The figures: each drawn once per backend, so the SVG and the PNG show the same thing.
 
-use crate::decimate::{MAX_DRAWN_POINTS, min_max_indices, padded_range, rms_and_max_abs};
+use crate::decimate::{
+    MAX_DRAWN_POINTS, finite_min_max, min_max_indices, padded_range, rms_and_max_abs,
+    scatter_indices,
+};
 use crate::error::{ReportError, Result};
 use crate::input::{PairSeries, ProbeSeries, ReportInput};
 use image::ImageEncoder;
@@ -49,7 +52,7 @@ pub(crate) fn write_all(dir: &Path, input: &ReportInput) -> Result<Vec<FigureFil
     let mut figures = Vec::new();
     for (i, probe) in input.probes.iter().enumerate() {
         let stem = format!("probe{}-{}", i + 1, slug(&probe.name));
-        let name = display_name(&probe.name, i);
+        let name = display_name(&probe.name, "probe", i);
         figures.push(write_figure(
             dir,
             &format!("{stem}-error-vs-index"),
@@ -212,13 +215,16 @@ impl Figure for ResidualVsAttitude<'_> {
         let panels = body.split_evenly((1, 2));
         let residual = &self.probe.after_error_nt;
         // Decimate on the residual so the largest residuals stay in the scatter.
-        let kept = min_max_indices(residual, MAX_DRAWN_POINTS);
+        let kept = scatter_indices(residual, MAX_DRAWN_POINTS);
         let y_range = padded_range(kept.iter().map(|&i| residual[i]));
         scatter_panel(
             &panels[0],
             "against azimuth",
             "field azimuth in probe frame (°)",
-            angle_range(&self.probe.direction_azimuth_deg, &[(-180.0, 180.0), (0.0, 360.0)]),
+            angle_range(
+                &self.probe.direction_azimuth_deg,
+                &[(-180.0, 180.0), (0.0, 360.0)],
+            ),
             y_range.clone(),
             points_against(&self.probe.direction_azimuth_deg, residual, &kept),
         )?;
@@ -256,7 +262,7 @@ impl Figure for InterProbe<'_> {
                 .iter()
                 .enumerate()
                 .map(|(i, pair)| Line {
-                    legend: error_legend(&display_name(&pair.name, i), pick(pair)),
+                    legend: error_legend(&display_name(&pair.name, "pair", i), pick(pair)),
                     values: pick(pair),
                     colour: PAIR_COLOURS[i % PAIR_COLOURS.len()],
                 })
@@ -335,7 +341,10 @@ fn line_panel<DB: DrawingBackend>(
         any_point |= !points.is_empty();
         let colour = line.colour;
         chart
-            .draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(1)))?
+            .draw_series(LineSeries::new(
+                points.iter().copied(),
+                colour.stroke_width(1),
+            ))?
             .label(line.legend.as_str())
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
     }
@@ -424,7 +433,7 @@ fn points_against(angle_deg: &[f64], residual: &[f64], kept: &[usize]) -> Vec<(f
 /// The first conventional range (e.g. −180..180°) that holds every finite angle, else a padded
 /// data range: fixed ranges make figures of different probes comparable.
 fn angle_range(angles_deg: &[f64], conventional: &[(f64, f64)]) -> Range<f64> {
-    match crate::decimate::finite_min_max(angles_deg.iter().copied()) {
+    match finite_min_max(angles_deg.iter().copied()) {
         None => conventional[0].0..conventional[0].1,
         Some((lo, hi)) => conventional
             .iter()
@@ -454,7 +463,11 @@ fn tick_format(range: &Range<f64>) -> impl Fn(&f64) -> String {
             format!("{v:.2e}")
         } else {
             // Avoid "-0" for a tick that lands on zero.
-            let v = if v.abs() < 0.5 * 10f64.powi(-(decimals as i32)) { 0.0 } else { *v };
+            let v = if v.abs() < 0.5 * 10f64.powi(-(decimals as i32)) {
+                0.0
+            } else {
+                *v
+            };
             format!("{v:.decimals$}")
         }
     }
@@ -476,7 +489,11 @@ pub(crate) fn significant(v: f64) -> String {
     if !v.is_finite() {
         return "n/a".to_string();
     }
-    let magnitude = if v.abs() > 0.0 { v.abs().log10().floor() as i32 } else { 0 };
+    let magnitude = if v.abs() > 0.0 {
+        v.abs().log10().floor() as i32
+    } else {
+        0
+    };
     if !(-4..7).contains(&magnitude) {
         return format!("{v:.3e}");
     }
@@ -484,11 +501,11 @@ pub(crate) fn significant(v: f64) -> String {
     format!("{v:.decimals$}")
 }
 
-/// A probe's name for titles; unnamed probes are numbered.
-pub(crate) fn display_name(name: &str, index: usize) -> String {
+/// A name for titles and tables; unnamed items are numbered, e.g. "probe 2".
+pub(crate) fn display_name(name: &str, kind: &str, index: usize) -> String {
     let trimmed = name.trim();
     if trimmed.is_empty() {
-        format!("probe {}", index + 1)
+        format!("{kind} {}", index + 1)
     } else {
         trimmed.to_string()
     }
@@ -505,7 +522,11 @@ fn slug(name: &str) -> String {
         }
     }
     let out = out.trim_end_matches('-').to_string();
-    if out.is_empty() { "unnamed".to_string() } else { out }
+    if out.is_empty() {
+        "unnamed".to_string()
+    } else {
+        out
+    }
 }
 
 #[cfg(test)]

@@ -62,7 +62,7 @@ impl SummaryTable {
             .enumerate()
             .map(|(i, r)| {
                 let mut cells = vec![
-                    display_name(&r.name, i),
+                    display_name(&r.name, "probe", i),
                     r.n_samples.to_string(),
                     significant(r.before_rms_nt),
                     significant(r.before_max_nt),
@@ -234,7 +234,12 @@ mod tests {
             extra: vec![("fit iterations".into(), "7".into())],
             ..SummaryRow::default()
         }]);
-        assert!(aligned.headers.iter().any(|h| h == "alignment angle (mrad)"));
+        assert!(
+            aligned
+                .headers
+                .iter()
+                .any(|h| h == "alignment angle (mrad)")
+        );
         assert_eq!(aligned.rows[0][7], "2.000");
         assert_eq!(aligned.rows[0][8], "—");
         assert_eq!(aligned.rows[0][9], "7");

@@ -63,7 +63,10 @@ fn check_files(dir: &Path, input: &ReportInput) -> Vec<String> {
         let bytes = std::fs::read(path).unwrap();
         assert!(!bytes.is_empty(), "{} is empty", path.display());
         let name = path.file_name().unwrap().to_str().unwrap();
-        assert!(md.contains(name) || html.contains(name), "{name} not in the index");
+        assert!(
+            md.contains(name) || html.contains(name),
+            "{name} not in the index"
+        );
         match path.extension().and_then(|e| e.to_str()) {
             Some("png") => assert_eq!(bytes[..8], PNG_SIGNATURE, "{}", path.display()),
             Some("svg") => {

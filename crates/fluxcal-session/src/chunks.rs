@@ -44,7 +44,11 @@ impl std::fmt::Debug for VectorChunks {
 /// Streams the vector file of a session description (paths relative to `base_dir`) in chunks of
 /// `chunk_rows` samples (at least 1; the last chunk may be shorter). The checks are those of
 /// [`crate::load_session`]; an invalid row ends the iteration with its error.
-pub fn vector_chunks(spec: &SessionSpec, base_dir: &Path, chunk_rows: usize) -> Result<VectorChunks> {
+pub fn vector_chunks(
+    spec: &SessionSpec,
+    base_dir: &Path,
+    chunk_rows: usize,
+) -> Result<VectorChunks> {
     check_spec(spec, base_dir)?;
     let path = base_dir.join(&spec.vector.path);
     let plan = vector_plan(spec);
@@ -81,13 +85,25 @@ impl VectorChunks {
             // Rows dropped after the last kept sample still get reported, in an empty chunk.
             let skipped = self.acc.take_skipped();
             let empty = vec![Vec::new(); self.probes];
-            let tail = VectorChunk { first_sample: self.samples_done, time_s: Vec::new(), field_nt: empty, skipped };
+            let tail = VectorChunk {
+                first_sample: self.samples_done,
+                time_s: Vec::new(),
+                field_nt: empty,
+                skipped,
+            };
             return Ok((tail.skipped.total() > 0).then_some(tail));
         }
         let columns = self.acc.take_columns();
-        let field_nt = (0..self.probes).map(|p| probe_triples(&columns, p)).collect();
+        let field_nt = (0..self.probes)
+            .map(|p| probe_triples(&columns, p))
+            .collect();
         let time_s = columns.into_iter().next().unwrap_or_default();
-        let chunk = VectorChunk { first_sample: self.samples_done, time_s, field_nt, skipped: self.acc.take_skipped() };
+        let chunk = VectorChunk {
+            first_sample: self.samples_done,
+            time_s,
+            field_nt,
+            skipped: self.acc.take_skipped(),
+        };
         self.samples_done += chunk.time_s.len() as u64;
         Ok(Some(chunk))
     }

@@ -335,8 +335,12 @@ fn list_names(names: &[String]) -> String {
     if names.is_empty() {
         return "no columns".to_owned();
     }
-    let mut text =
-        names.iter().take(SHOWN).map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", ");
+    let mut text = names
+        .iter()
+        .take(SHOWN)
+        .map(|n| format!("'{n}'"))
+        .collect::<Vec<_>>()
+        .join(", ");
     if names.len() > SHOWN {
         text.push_str(&format!(" and {} more", names.len() - SHOWN));
     }
@@ -344,7 +348,10 @@ fn list_names(names: &[String]) -> String {
 }
 
 fn within_text(within: &Option<String>) -> String {
-    within.as_ref().map(|w| format!(" in {w}")).unwrap_or_default()
+    within
+        .as_ref()
+        .map(|w| format!(" in {w}"))
+        .unwrap_or_default()
 }
 
 /// Field text for a message: lossy UTF-8, at most 64 characters.
@@ -364,7 +371,11 @@ mod tests {
     #[test]
     fn missing_column_lists_at_most_forty_names() {
         let available: Vec<String> = (0..50).map(|i| format!("c{i}")).collect();
-        let e = SessionError::MissingColumn { file: "a.xyz".into(), column: "F".into(), available };
+        let e = SessionError::MissingColumn {
+            file: "a.xyz".into(),
+            column: "F".into(),
+            available,
+        };
         let text = e.to_string();
         assert!(text.contains("a.xyz") && text.contains("'F'") && text.contains("'c39'"));
         assert!(text.contains("and 10 more") && !text.contains("'c40'"));

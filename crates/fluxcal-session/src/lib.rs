@@ -24,20 +24,22 @@ mod session;
 mod spec;
 mod write;
 // Time alignment, plateaus and fit samples (written alongside).
-mod timing;
 mod plateau;
 mod prepare;
+mod timing;
 
 pub use chunks::{VectorChunk, VectorChunks, vector_chunks, vector_chunks_from_file};
 pub use error::{Place, Result, SessionError};
 pub use load::{
-    LoadReport, load_session, load_session_from_spec, load_session_with_progress, load_session_with_report,
-    read_spec,
+    LoadReport, load_session, load_session_from_spec, load_session_with_progress,
+    load_session_with_report, read_spec,
 };
 pub use paired::{PairedColumns, PairedTable, read_paired};
 pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns};
 pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
-pub use spec::{PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, TimingSpec, VectorSource};
+pub use spec::{
+    PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, TimingSpec, VectorSource,
+};
 pub use write::{write_csv, write_parquet, write_parquet_with_row_groups};
 // These modules choose their own public items.
 pub use plateau::*;

@@ -31,7 +31,10 @@ pub fn load_session(spec_path: &Path) -> Result<Session> {
 
 /// [`load_session`], calling `progress(bytes read, bytes total)` over both data files now and
 /// then (every 65 536 rows), e.g. to draw a progress bar.
-pub fn load_session_with_progress(spec_path: &Path, progress: &mut dyn FnMut(u64, u64)) -> Result<Session> {
+pub fn load_session_with_progress(
+    spec_path: &Path,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Session> {
     load_session_with_report(spec_path, progress).map(|(session, _)| session)
 }
 
@@ -57,7 +60,9 @@ pub fn load_session_from_spec(
     let vector_size = size(&vector_path);
     let total = vector_size + scalar_path.as_deref().map_or(0, size);
 
-    let vector = read_table(&vector_path, vector_plan(&spec), false, &mut |done, _| progress(done, total))?;
+    let vector = read_table(&vector_path, vector_plan(&spec), false, &mut |done, _| {
+        progress(done, total)
+    })?;
     let vector_skipped = vector.skipped.clone();
     let vector = vector_stream(&spec, vector);
 
@@ -68,7 +73,9 @@ pub fn load_session_from_spec(
                 names: vec![scalar.time.clone(), scalar.field.clone()],
                 roles: vec![ColumnRole::Time, ColumnRole::Positive],
             };
-            let mut table = read_table(path, plan, false, &mut |done, _| progress(vector_size + done, total))?;
+            let mut table = read_table(path, plan, false, &mut |done, _| {
+                progress(vector_size + done, total)
+            })?;
             reference_skipped = std::mem::take(&mut table.skipped);
             let mut columns = table.columns.into_iter();
             Some(ReferenceStream {
@@ -79,13 +86,27 @@ pub fn load_session_from_spec(
         _ => None,
     };
     progress(total, total);
-    let session = Session { spec, base_dir: base_dir.to_path_buf(), vector, reference };
-    Ok((session, LoadReport { vector_skipped, reference_skipped }))
+    let session = Session {
+        spec,
+        base_dir: base_dir.to_path_buf(),
+        vector,
+        reference,
+    };
+    Ok((
+        session,
+        LoadReport {
+            vector_skipped,
+            reference_skipped,
+        },
+    ))
 }
 
 /// The directory a session file's paths are relative to.
 pub(crate) fn spec_dir(spec_path: &Path) -> PathBuf {
-    spec_path.parent().map(Path::to_path_buf).unwrap_or_default()
+    spec_path
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
 }
 
 /// The vector file's columns: time, then x, y, z of each sensor in order.
@@ -101,9 +122,17 @@ pub(crate) fn vector_plan(spec: &SessionSpec) -> ColumnPlan {
 
 /// Columns laid out as by [`vector_plan`] into per-probe triples.
 pub(crate) fn probe_triples(columns: &[Vec<f64>], probe: usize) -> Vec<[f64; 3]> {
-    let component = |k: usize| columns.get(1 + 3 * probe + k).map_or(&[][..], Vec::as_slice);
+    let component = |k: usize| {
+        columns
+            .get(1 + 3 * probe + k)
+            .map_or(&[][..], Vec::as_slice)
+    };
     let (x, y, z) = (component(0), component(1), component(2));
-    x.iter().zip(y).zip(z).map(|((&x, &y), &z)| [x, y, z]).collect()
+    x.iter()
+        .zip(y)
+        .zip(z)
+        .map(|((&x, &y), &z)| [x, y, z])
+        .collect()
 }
 
 fn vector_stream(spec: &SessionSpec, table: Table) -> VectorStream {
@@ -117,7 +146,10 @@ fn vector_stream(spec: &SessionSpec, table: Table) -> VectorStream {
             field_nt: probe_triples(&table.columns, p),
         })
         .collect();
-    VectorStream { time_s: table.columns.into_iter().next().unwrap_or_default(), probes }
+    VectorStream {
+        time_s: table.columns.into_iter().next().unwrap_or_default(),
+        probes,
+    }
 }
 
 /// Parses and checks a session description (RON).
@@ -125,7 +157,10 @@ pub fn read_spec(spec_path: &Path) -> Result<SessionSpec> {
     let file = spec_path.to_path_buf();
     let metadata = std::fs::metadata(spec_path).map_err(|source| match source.kind() {
         std::io::ErrorKind::NotFound => SessionError::NotFound { file: file.clone() },
-        _ => SessionError::Unreadable { file: file.clone(), source },
+        _ => SessionError::Unreadable {
+            file: file.clone(),
+            source,
+        },
     })?;
     if metadata.is_dir() {
         return Err(SessionError::IsDirectory { file });
@@ -133,10 +168,16 @@ pub fn read_spec(spec_path: &Path) -> Result<SessionSpec> {
     if metadata.len() > MAX_SPEC_BYTES {
         return Err(SessionError::InvalidSpec {
             file,
-            message: format!("{} bytes is too large for a session description; is this a data file?", metadata.len()),
+            message: format!(
+                "{} bytes is too large for a session description; is this a data file?",
+                metadata.len()
+            ),
         });
     }
-    let bytes = std::fs::read(spec_path).map_err(|source| SessionError::Unreadable { file: file.clone(), source })?;
+    let bytes = std::fs::read(spec_path).map_err(|source| SessionError::Unreadable {
+        file: file.clone(),
+        source,
+    })?;
     let spec = parse_spec(spec_path, &bytes)?;
     check_spec(&spec, spec_path)?;
     Ok(spec)
@@ -146,21 +187,39 @@ pub fn read_spec(spec_path: &Path) -> Result<SessionSpec> {
 pub(crate) fn parse_spec(spec_path: &Path, bytes: &[u8]) -> Result<SessionSpec> {
     let file = spec_path.to_path_buf();
     let text = std::str::from_utf8(bytes).map_err(|e| {
-        let line = 1 + bytes.get(..e.valid_up_to()).unwrap_or_default().iter().filter(|&&b| b == b'\n').count();
-        SessionError::NotText { file: file.clone(), at: crate::error::Place::Line(line as u64) }
+        let line = 1 + bytes
+            .get(..e.valid_up_to())
+            .unwrap_or_default()
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count();
+        SessionError::NotText {
+            file: file.clone(),
+            at: crate::error::Place::Line(line as u64),
+        }
     })?;
     if text.trim().is_empty() {
         return Err(SessionError::EmptyFile { file });
     }
     // Implicit `Some`: `scalar: (…)` as in the documented minimal form (`Some((…))` also works).
-    let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+    let options =
+        ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
     options.from_str::<SessionSpec>(text).map_err(|e| {
         let (line, col) = (e.span.start.line, e.span.start.col);
         match e.code {
-            ron::Error::MissingStructField { field, outer } => {
-                SessionError::SpecMissingField { file, line, col, field: field.to_owned(), within: outer }
-            }
-            code => SessionError::Ron { file, line, col, message: code.to_string() },
+            ron::Error::MissingStructField { field, outer } => SessionError::SpecMissingField {
+                file,
+                line,
+                col,
+                field: field.to_owned(),
+                within: outer,
+            },
+            code => SessionError::Ron {
+                file,
+                line,
+                col,
+                message: code.to_string(),
+            },
         }
     })
 }
@@ -168,23 +227,37 @@ pub(crate) fn parse_spec(spec_path: &Path, bytes: &[u8]) -> Result<SessionSpec> 
 /// What serde cannot check: sensors present and uniquely named, no column used twice, finite
 /// positions, a known reference sensor. `origin` names the description in messages.
 pub(crate) fn check_spec(spec: &SessionSpec, origin: &Path) -> Result<()> {
-    let invalid = |message: String| SessionError::InvalidSpec { file: origin.to_path_buf(), message };
+    let invalid = |message: String| SessionError::InvalidSpec {
+        file: origin.to_path_buf(),
+        message,
+    };
     if spec.sensors.is_empty() {
-        return Err(invalid("no sensors; list at least one as (name: …, x: …, y: …, z: …)".to_owned()));
+        return Err(invalid(
+            "no sensors; list at least one as (name: …, x: …, y: …, z: …)".to_owned(),
+        ));
     }
     if spec.vector.path.is_empty() {
-        return Err(invalid("vector.path is empty; name the vector logger's file".to_owned()));
+        return Err(invalid(
+            "vector.path is empty; name the vector logger's file".to_owned(),
+        ));
     }
-    let mut roles: Vec<(&str, String)> = vec![(spec.vector.time.as_str(), "the vector time".to_owned())];
+    let mut roles: Vec<(&str, String)> =
+        vec![(spec.vector.time.as_str(), "the vector time".to_owned())];
     for (i, sensor) in spec.sensors.iter().enumerate() {
         if sensor.name.trim().is_empty() {
             return Err(invalid(format!("sensor {} has an empty name", i + 1)));
         }
         if spec.sensors.iter().take(i).any(|s| s.name == sensor.name) {
-            return Err(invalid(format!("two sensors are named '{}'; give each its own name", sensor.name)));
+            return Err(invalid(format!(
+                "two sensors are named '{}'; give each its own name",
+                sensor.name
+            )));
         }
         if sensor.position.iter().any(|p| !p.is_finite()) {
-            return Err(invalid(format!("sensor '{}': position {:?} is not finite (metres)", sensor.name, sensor.position)));
+            return Err(invalid(format!(
+                "sensor '{}': position {:?} is not finite (metres)",
+                sensor.name, sensor.position
+            )));
         }
         for (axis, column) in [("x", &sensor.x), ("y", &sensor.y), ("z", &sensor.z)] {
             roles.push((column.as_str(), format!("sensor {} {axis}", sensor.name)));
@@ -192,7 +265,9 @@ pub(crate) fn check_spec(spec: &SessionSpec, origin: &Path) -> Result<()> {
     }
     if let Some(scalar) = &spec.scalar {
         if scalar.path.is_empty() {
-            return Err(invalid("scalar.path is empty; name the scalar reference's file".to_owned()));
+            return Err(invalid(
+                "scalar.path is empty; name the scalar reference's file".to_owned(),
+            ));
         }
         if scalar.time == scalar.field {
             return Err(SessionError::DuplicateColumn {
@@ -216,7 +291,9 @@ pub(crate) fn check_spec(spec: &SessionSpec, origin: &Path) -> Result<()> {
     if let Some(reference) = &spec.reference_sensor {
         if !spec.sensors.iter().any(|s| &s.name == reference) {
             let names: Vec<&str> = spec.sensors.iter().map(|s| s.name.as_str()).collect();
-            return Err(invalid(format!("reference_sensor '{reference}' is not a sensor; the sensors are {names:?}")));
+            return Err(invalid(format!(
+                "reference_sensor '{reference}' is not a sensor; the sensors are {names:?}"
+            )));
         }
     }
     Ok(())
@@ -245,8 +322,15 @@ mod tests {
     fn minimal_form_parses() {
         let spec = parse(MINIMAL).unwrap();
         assert_eq!(spec.sensors.len(), 2);
-        assert_eq!(vector_plan(&spec).names, ["t", "p1_x", "p1_y", "p1_z", "p2_x", "p2_y", "p2_z"]);
-        let explicit = parse(&MINIMAL.replace("scalar: (path: \"scalar.csv\", time: \"t\", field: \"F\")", "scalar: Some((path: \"scalar.csv\", time: \"t\", field: \"F\"))")).unwrap();
+        assert_eq!(
+            vector_plan(&spec).names,
+            ["t", "p1_x", "p1_y", "p1_z", "p2_x", "p2_y", "p2_z"]
+        );
+        let explicit = parse(&MINIMAL.replace(
+            "scalar: (path: \"scalar.csv\", time: \"t\", field: \"F\")",
+            "scalar: Some((path: \"scalar.csv\", time: \"t\", field: \"F\"))",
+        ))
+        .unwrap();
         assert_eq!(explicit, spec);
         assert_eq!(spec.timing, crate::spec::TimingSpec::default());
     }
@@ -254,8 +338,14 @@ mod tests {
     #[test]
     fn a_column_used_twice_is_refused() {
         let e = parse(&MINIMAL.replace("p2_y", "p1_x")).unwrap_err();
-        assert!(matches!(&e, SessionError::DuplicateColumn { column, .. } if column == "p1_x"), "{e}");
-        assert!(e.to_string().contains("sensor P1 x") && e.to_string().contains("sensor P2 y"), "{e}");
+        assert!(
+            matches!(&e, SessionError::DuplicateColumn { column, .. } if column == "p1_x"),
+            "{e}"
+        );
+        assert!(
+            e.to_string().contains("sensor P1 x") && e.to_string().contains("sensor P2 y"),
+            "{e}"
+        );
         let e = parse(&MINIMAL.replace("p1_z", "t")).unwrap_err();
         assert!(e.to_string().contains("the vector time"), "{e}");
     }
@@ -265,16 +355,25 @@ mod tests {
         let e = parse(&MINIMAL.replace("position: (0.5", "position: (0.5 0.1")).unwrap_err();
         assert!(matches!(e, SessionError::Ron { line: 6, .. }), "{e:?}");
         let e = parse(&MINIMAL.replace(", time: \"t\", field", ", field")).unwrap_err();
-        assert!(matches!(&e, SessionError::SpecMissingField { field, .. } if field == "time"), "{e:?}");
+        assert!(
+            matches!(&e, SessionError::SpecMissingField { field, .. } if field == "time"),
+            "{e:?}"
+        );
         assert!(e.to_string().starts_with("s.ron:3:"), "{e}");
     }
 
     #[test]
     fn nonsense_specs_are_refused() {
         assert!(matches!(parse(""), Err(SessionError::EmptyFile { .. })));
-        assert!(matches!(parse(&MINIMAL.replace("\"P2\"", "\"P1\"")), Err(SessionError::InvalidSpec { .. })));
+        assert!(matches!(
+            parse(&MINIMAL.replace("\"P2\"", "\"P1\"")),
+            Err(SessionError::InvalidSpec { .. })
+        ));
         let no_sensors = "(vector: (path: \"v.csv\", time: \"t\"), sensors: [])";
-        assert!(matches!(parse(no_sensors), Err(SessionError::InvalidSpec { .. })));
+        assert!(matches!(
+            parse(no_sensors),
+            Err(SessionError::InvalidSpec { .. })
+        ));
         let e = parse_spec(Path::new("s.ron"), b"(\xff\xfe)").unwrap_err();
         assert!(matches!(e, SessionError::NotText { .. }));
     }

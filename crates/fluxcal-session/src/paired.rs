@@ -21,7 +21,12 @@ pub struct PairedColumns {
 
 impl Default for PairedColumns {
     fn default() -> Self {
-        PairedColumns { x: "x".into(), y: "y".into(), z: "z".into(), reference: Some("F".into()) }
+        PairedColumns {
+            x: "x".into(),
+            y: "y".into(),
+            z: "z".into(),
+            reference: Some("F".into()),
+        }
     }
 }
 
@@ -72,6 +77,15 @@ pub fn read_paired(path: &Path, cols: &PairedColumns, skip_invalid: bool) -> Res
         columns.next().unwrap_or_default(),
         columns.next().unwrap_or_default(),
     );
-    let vector_nt = x.iter().zip(&y).zip(&z).map(|((&x, &y), &z)| [x, y, z]).collect();
-    Ok(PairedTable { vector_nt, reference_nt: columns.next(), skipped: table.skipped })
+    let vector_nt = x
+        .iter()
+        .zip(&y)
+        .zip(&z)
+        .map(|((&x, &y), &z)| [x, y, z])
+        .collect();
+    Ok(PairedTable {
+        vector_nt,
+        reference_nt: columns.next(),
+        skipped: table.skipped,
+    })
 }

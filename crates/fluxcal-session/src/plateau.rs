@@ -96,7 +96,10 @@ pub enum PlateauError {
 /// Finds the static plateaus of the vector stream. An empty or two-sample stream has none.
 ///
 /// Cost: O(N·P) for N samples and P probes (running sums over the sliding window).
-pub fn detect_plateaus(vector: &VectorStream, spec: &PlateauSpec) -> Result<Vec<Plateau>, PlateauError> {
+pub fn detect_plateaus(
+    vector: &VectorStream,
+    spec: &PlateauSpec,
+) -> Result<Vec<Plateau>, PlateauError> {
     let mask = static_mask(vector, spec)?;
     let time = &vector.time_s;
     let half_s = 0.5 * spec.window_s;
@@ -118,7 +121,12 @@ pub fn detect_plateaus(vector: &VectorStream, spec: &PlateauSpec) -> Result<Vec<
         let start = a + run.partition_point(|&t| t < time[a] + half_s);
         let end = a + run.partition_point(|&t| t <= time[b] - half_s);
         if start < end && time[end - 1] - time[start] >= spec.min_duration_s {
-            plateaus.push(Plateau { start, end, start_s: time[start], end_s: time[end - 1] });
+            plateaus.push(Plateau {
+                start,
+                end,
+                start_s: time[start],
+                end_s: time[end - 1],
+            });
         }
     }
     Ok(plateaus)
@@ -138,7 +146,10 @@ pub fn static_mask(vector: &VectorStream, spec: &PlateauSpec) -> Result<Vec<bool
     }
     let sample_period_s = median_step(time);
     if spec.window_s < (MIN_WINDOW_SAMPLES - 1) as f64 * sample_period_s {
-        return Err(PlateauError::WindowTooShort { window_s: spec.window_s, sample_period_s });
+        return Err(PlateauError::WindowTooShort {
+            window_s: spec.window_s,
+            sample_period_s,
+        });
     }
     // Rebuild the sums exactly about once per window, so rounding errors cannot accumulate.
     let rebuild_every = ((spec.window_s / sample_period_s).ceil() as usize).max(16);
@@ -182,14 +193,22 @@ struct RunningWindow<'a> {
 impl<'a> RunningWindow<'a> {
     fn new(vector: &'a VectorStream) -> Self {
         let series = 3 * vector.probes.len();
-        let mut window =
-            RunningWindow { vector, centre: vec![0.0; series], sum: vec![0.0; series], sum_sq: vec![0.0; series], non_finite: 0 };
+        let mut window = RunningWindow {
+            vector,
+            centre: vec![0.0; series],
+            sum: vec![0.0; series],
+            sum_sq: vec![0.0; series],
+            non_finite: 0,
+        };
         window.recentre(0);
         window
     }
 
     fn reading(&self, index: usize) -> impl Iterator<Item = f64> + '_ {
-        self.vector.probes.iter().flat_map(move |p| p.field_nt[index])
+        self.vector
+            .probes
+            .iter()
+            .flat_map(move |p| p.field_nt[index])
     }
 
     fn add(&mut self, index: usize) {
@@ -202,7 +221,11 @@ impl<'a> RunningWindow<'a> {
 
     fn accumulate(&mut self, index: usize, sign: f64) {
         let vector = self.vector;
-        if !vector.probes.iter().all(|p| p.field_nt[index].iter().all(|v| v.is_finite())) {
+        if !vector
+            .probes
+            .iter()
+            .all(|p| p.field_nt[index].iter().all(|v| v.is_finite()))
+        {
             if sign > 0.0 {
                 self.non_finite += 1;
             } else {
@@ -210,7 +233,12 @@ impl<'a> RunningWindow<'a> {
             }
             return;
         }
-        for (s, v) in vector.probes.iter().flat_map(|p| p.field_nt[index]).enumerate() {
+        for (s, v) in vector
+            .probes
+            .iter()
+            .flat_map(|p| p.field_nt[index])
+            .enumerate()
+        {
             let d = v - self.centre[s];
             self.sum[s] += sign * d;
             self.sum_sq[s] += sign * d * d;
@@ -244,7 +272,10 @@ impl<'a> RunningWindow<'a> {
             return false;
         }
         let n = count as f64;
-        self.sum.iter().zip(&self.sum_sq).all(|(&s, &ss)| (ss - s * s / n) / (n - 1.0) <= max_variance)
+        self.sum
+            .iter()
+            .zip(&self.sum_sq)
+            .all(|(&s, &ss)| (ss - s * s / n) / (n - 1.0) <= max_variance)
     }
 }
 
@@ -257,7 +288,11 @@ fn check_spec(spec: &PlateauSpec) -> Result<(), PlateauError> {
             Err(PlateauError::InvalidParameter {
                 parameter,
                 value,
-                reason: if allow_zero { "must be finite and not negative" } else { "must be finite and positive" },
+                reason: if allow_zero {
+                    "must be finite and not negative"
+                } else {
+                    "must be finite and positive"
+                },
             })
         }
     };
@@ -272,7 +307,11 @@ fn check_stream(vector: &VectorStream) -> Result<(), PlateauError> {
     }
     let times = vector.time_s.len();
     if let Some(p) = vector.probes.iter().find(|p| p.field_nt.len() != times) {
-        return Err(PlateauError::LengthMismatch { probe: p.name.clone(), times, values: p.field_nt.len() });
+        return Err(PlateauError::LengthMismatch {
+            probe: p.name.clone(),
+            times,
+            values: p.field_nt.len(),
+        });
     }
     if let Some(index) = vector.time_s.iter().position(|t| !t.is_finite()) {
         return Err(PlateauError::BadTime { index });
@@ -307,11 +346,23 @@ mod tests {
                 [48_000.0 + moved, -12_000.0, 20_000.0]
             })
             .collect();
-        VectorStream { time_s, probes: vec![ProbeStream { name: "a".into(), position_m: [0.0; 3], field_nt }] }
+        VectorStream {
+            time_s,
+            probes: vec![ProbeStream {
+                name: "a".into(),
+                position_m: [0.0; 3],
+                field_nt,
+            }],
+        }
     }
 
     fn spec() -> PlateauSpec {
-        PlateauSpec { window_s: 1.0, max_std_nt: 3.0, min_duration_s: 2.0, ..PlateauSpec::default() }
+        PlateauSpec {
+            window_s: 1.0,
+            max_std_nt: 3.0,
+            min_duration_s: 2.0,
+            ..PlateauSpec::default()
+        }
     }
 
     #[test]
@@ -320,7 +371,10 @@ mod tests {
         let vector = stream(201, Some((10.0, 13.0)), 1000.0);
         let plateaus = detect_plateaus(&vector, &spec()).unwrap();
         assert_eq!(plateaus.len(), 2, "{plateaus:?}");
-        assert!(plateaus[0].end_s <= 10.0 - 0.5 && plateaus[1].start_s >= 13.0 + 0.5, "{plateaus:?}");
+        assert!(
+            plateaus[0].end_s <= 10.0 - 0.5 && plateaus[1].start_s >= 13.0 + 0.5,
+            "{plateaus:?}"
+        );
     }
 
     #[test]
@@ -330,9 +384,19 @@ mod tests {
         for (i, f) in vector.probes[0].field_nt.iter_mut().enumerate() {
             f[0] = 1.0e6 + if i % 2 == 0 { 0.5 } else { -0.5 };
         }
-        let tight = PlateauSpec { max_std_nt: 0.53, ..spec() };
-        assert!(static_mask(&vector, &tight).unwrap()[10..2990].iter().all(|&s| s));
-        let tighter = PlateauSpec { max_std_nt: 0.49, ..spec() };
+        let tight = PlateauSpec {
+            max_std_nt: 0.53,
+            ..spec()
+        };
+        assert!(
+            static_mask(&vector, &tight).unwrap()[10..2990]
+                .iter()
+                .all(|&s| s)
+        );
+        let tighter = PlateauSpec {
+            max_std_nt: 0.49,
+            ..spec()
+        };
         assert!(static_mask(&vector, &tighter).unwrap().iter().all(|&s| !s));
     }
 
@@ -348,17 +412,41 @@ mod tests {
     #[test]
     fn invalid_inputs_are_errors() {
         let vector = stream(100, None, 0.0);
-        let bad = PlateauSpec { window_s: f64::NAN, ..spec() };
-        assert!(matches!(detect_plateaus(&vector, &bad), Err(PlateauError::InvalidParameter { .. })));
-        let short = PlateauSpec { window_s: 0.15, ..spec() };
-        assert!(matches!(detect_plateaus(&vector, &short), Err(PlateauError::WindowTooShort { .. })));
+        let bad = PlateauSpec {
+            window_s: f64::NAN,
+            ..spec()
+        };
+        assert!(matches!(
+            detect_plateaus(&vector, &bad),
+            Err(PlateauError::InvalidParameter { .. })
+        ));
+        let short = PlateauSpec {
+            window_s: 0.15,
+            ..spec()
+        };
+        assert!(matches!(
+            detect_plateaus(&vector, &short),
+            Err(PlateauError::WindowTooShort { .. })
+        ));
         let mut unsorted = vector.clone();
         unsorted.time_s[50] = 0.0;
-        assert_eq!(detect_plateaus(&unsorted, &spec()), Err(PlateauError::BadTime { index: 50 }));
+        assert_eq!(
+            detect_plateaus(&unsorted, &spec()),
+            Err(PlateauError::BadTime { index: 50 })
+        );
         let mut mismatched = vector.clone();
         mismatched.probes[0].field_nt.pop();
-        assert!(matches!(detect_plateaus(&mismatched, &spec()), Err(PlateauError::LengthMismatch { .. })));
-        let no_probe = VectorStream { time_s: vec![0.0, 1.0], probes: vec![] };
-        assert_eq!(detect_plateaus(&no_probe, &spec()), Err(PlateauError::NoProbes));
+        assert!(matches!(
+            detect_plateaus(&mismatched, &spec()),
+            Err(PlateauError::LengthMismatch { .. })
+        ));
+        let no_probe = VectorStream {
+            time_s: vec![0.0, 1.0],
+            probes: vec![],
+        };
+        assert_eq!(
+            detect_plateaus(&no_probe, &spec()),
+            Err(PlateauError::NoProbes)
+        );
     }
 }

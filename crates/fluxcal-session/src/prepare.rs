@@ -120,25 +120,35 @@ pub fn prepare_fit_samples(
     timing: &TimingSpec,
     plateaus: &PlateauSpec,
 ) -> Result<FitSamples, PrepareError> {
-    let reference = session.reference.as_ref().ok_or(PrepareError::NoReference)?;
+    let reference = session
+        .reference
+        .as_ref()
+        .ok_or(PrepareError::NoReference)?;
     let vector = &session.vector;
     let detected = detect_plateaus(vector, plateaus)?;
     let aligned = align_reference(&vector.time_s, reference, timing)?;
-    let plateau_means: Vec<PlateauMean> =
-        detected.iter().map(|p| plateau_mean(vector, reference, &aligned, p)).collect();
+    let plateau_means: Vec<PlateauMean> = detected
+        .iter()
+        .map(|p| plateau_mean(vector, reference, &aligned, p))
+        .collect();
 
     let in_plateau = membership(vector.time_s.len(), &detected);
     let kept = |i: &usize| matches!(aligned.samples[*i], SampleAlignment::Kept { .. });
     let dropped_moving = match plateaus.mode {
         SampleMode::All => 0,
-        _ => (0..vector.time_s.len()).filter(kept).filter(|&i| !in_plateau[i]).count(),
+        _ => (0..vector.time_s.len())
+            .filter(kept)
+            .filter(|&i| !in_plateau[i])
+            .count(),
     };
 
     let rows = match plateaus.mode {
         SampleMode::Plateaus => Rows::from_plateaus(&plateau_means, vector.probes.len()),
-        SampleMode::StaticSamples => {
-            Rows::from_samples(vector, &aligned, (0..vector.time_s.len()).filter(|&i| in_plateau[i]))
-        }
+        SampleMode::StaticSamples => Rows::from_samples(
+            vector,
+            &aligned,
+            (0..vector.time_s.len()).filter(|&i| in_plateau[i]),
+        ),
         SampleMode::All => Rows::from_samples(vector, &aligned, 0..vector.time_s.len()),
     };
 
@@ -148,7 +158,10 @@ pub fn prepare_fit_samples(
         dropped_reference_gap: aligned.dropped_reference_gap,
         dropped_moving,
         plateaus_found: detected.len(),
-        plateaus_without_reference: plateau_means.iter().filter(|m| m.reference.is_none()).count(),
+        plateaus_without_reference: plateau_means
+            .iter()
+            .filter(|m| m.reference.is_none())
+            .count(),
         samples_fitted: rows.time_s.len(),
         mode: plateaus.mode,
         clock_offset_s: timing.clock_offset_s,
@@ -165,7 +178,12 @@ pub fn prepare_fit_samples(
             cluster: rows.cluster.clone(),
         })
         .collect();
-    Ok(FitSamples { probes, time_s: rows.time_s, plateau_means, report })
+    Ok(FitSamples {
+        probes,
+        time_s: rows.time_s,
+        plateau_means,
+        report,
+    })
 }
 
 /// Rows common to all probes, and each probe's vectors.
@@ -179,8 +197,10 @@ struct Rows {
 
 impl Rows {
     fn from_plateaus(means: &[PlateauMean], probe_count: usize) -> Rows {
-        let with_reference: Vec<(&PlateauMean, f64)> =
-            means.iter().filter_map(|m| Some((m, m.reference?.field_nt))).collect();
+        let with_reference: Vec<(&PlateauMean, f64)> = means
+            .iter()
+            .filter_map(|m| Some((m, m.reference?.field_nt)))
+            .collect();
         Rows {
             time_s: with_reference.iter().map(|(m, _)| m.time_s).collect(),
             reference_nt: with_reference.iter().map(|(_, f)| *f).collect(),
@@ -191,7 +211,11 @@ impl Rows {
         }
     }
 
-    fn from_samples(vector: &VectorStream, aligned: &Aligned, candidates: impl Iterator<Item = usize>) -> Rows {
+    fn from_samples(
+        vector: &VectorStream,
+        aligned: &Aligned,
+        candidates: impl Iterator<Item = usize>,
+    ) -> Rows {
         let mut rows = Rows {
             time_s: Vec::new(),
             reference_nt: Vec::new(),
@@ -199,7 +223,11 @@ impl Rows {
             vector_nt: vec![Vec::new(); vector.probes.len()],
         };
         for i in candidates {
-            let SampleAlignment::Kept { reference_nt, interval } = aligned.samples[i] else {
+            let SampleAlignment::Kept {
+                reference_nt,
+                interval,
+            } = aligned.samples[i]
+            else {
                 continue;
             };
             rows.time_s.push(vector.time_s[i]);
@@ -216,17 +244,34 @@ impl Rows {
 }
 
 /// Each probe's mean vector over the plateau and the reference over it.
-fn plateau_mean(vector: &VectorStream, reference: &ReferenceStream, aligned: &Aligned, plateau: &Plateau) -> PlateauMean {
+fn plateau_mean(
+    vector: &VectorStream,
+    reference: &ReferenceStream,
+    aligned: &Aligned,
+    plateau: &Plateau,
+) -> PlateauMean {
     let range = plateau.start..plateau.end;
-    let vector_nt = vector.probes.iter().map(|p| mean_vector(&p.field_nt[range.clone()])).collect();
+    let vector_nt = vector
+        .probes
+        .iter()
+        .map(|p| mean_vector(&p.field_nt[range.clone()]))
+        .collect();
     let time_s = mean(&vector.time_s[range.clone()]);
 
     // Raw reference samples whose vector-clock time t_ref − offset lies inside the plateau.
     let offset = aligned.clock_offset_s;
-    let first = reference.time_s.partition_point(|&t| t - offset < plateau.start_s);
-    let last = reference.time_s.partition_point(|&t| t - offset <= plateau.end_s);
+    let first = reference
+        .time_s
+        .partition_point(|&t| t - offset < plateau.start_s);
+    let last = reference
+        .time_s
+        .partition_point(|&t| t - offset <= plateau.end_s);
     let reference = if first < last {
-        Some(PlateauReference { field_nt: mean(&reference.field_nt[first..last]), count: last - first, raw: true })
+        Some(PlateauReference {
+            field_nt: mean(&reference.field_nt[first..last]),
+            count: last - first,
+            raw: true,
+        })
     } else {
         let interpolated: Vec<f64> = range.filter_map(|i| aligned.reference_nt(i)).collect();
         (!interpolated.is_empty()).then(|| PlateauReference {
@@ -235,7 +280,12 @@ fn plateau_mean(vector: &VectorStream, reference: &ReferenceStream, aligned: &Al
             raw: false,
         })
     };
-    PlateauMean { plateau: *plateau, time_s, vector_nt, reference }
+    PlateauMean {
+        plateau: *plateau,
+        time_s,
+        vector_nt,
+        reference,
+    }
 }
 
 fn membership(n: usize, plateaus: &[Plateau]) -> Vec<bool> {

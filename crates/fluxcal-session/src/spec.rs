@@ -83,7 +83,11 @@ pub struct TimingSpec {
 
 impl Default for TimingSpec {
     fn default() -> Self {
-        TimingSpec { clock_offset_s: 0.0, estimate_clock_offset: false, max_reference_gap_s: 10.0 }
+        TimingSpec {
+            clock_offset_s: 0.0,
+            estimate_clock_offset: false,
+            max_reference_gap_s: 10.0,
+        }
     }
 }
 
@@ -104,7 +108,12 @@ pub struct PlateauSpec {
 
 impl Default for PlateauSpec {
     fn default() -> Self {
-        PlateauSpec { window_s: 1.0, max_std_nt: 3.0, min_duration_s: 2.0, mode: SampleMode::Plateaus }
+        PlateauSpec {
+            window_s: 1.0,
+            max_std_nt: 3.0,
+            min_duration_s: 2.0,
+            mode: SampleMode::Plateaus,
+        }
     }
 }
 

@@ -43,7 +43,9 @@ pub enum AlignError {
         index: usize,
     },
     /// Time stamps must be strictly increasing.
-    #[error("{stream}: time stamps are not strictly increasing at index {index}; sort the file or remove duplicates")]
+    #[error(
+        "{stream}: time stamps are not strictly increasing at index {index}; sort the file or remove duplicates"
+    )]
     NotIncreasing {
         /// Which stream.
         stream: &'static str,
@@ -143,7 +145,11 @@ pub fn align_reference(
     };
     for &t in vector_time_s {
         // The vector sample at t sees the reference at reference-clock time t + offset.
-        let outcome = interpolate(reference, t + timing.clock_offset_s, timing.max_reference_gap_s);
+        let outcome = interpolate(
+            reference,
+            t + timing.clock_offset_s,
+            timing.max_reference_gap_s,
+        );
         match outcome {
             SampleAlignment::OutsideReference => aligned.dropped_outside_reference += 1,
             SampleAlignment::AcrossGap => aligned.dropped_reference_gap += 1,
@@ -222,7 +228,10 @@ pub(crate) fn check_reference(reference: &ReferenceStream) -> Result<(), AlignEr
     }
     check_increasing_times("reference", &reference.time_s)?;
     if let Some(index) = reference.field_nt.iter().position(|f| !f.is_finite()) {
-        return Err(AlignError::NonFiniteValue { stream: "reference", index });
+        return Err(AlignError::NonFiniteValue {
+            stream: "reference",
+            index,
+        });
     }
     Ok(())
 }
@@ -234,10 +243,16 @@ pub(crate) fn check_finite_times(stream: &'static str, time_s: &[f64]) -> Result
     }
 }
 
-pub(crate) fn check_increasing_times(stream: &'static str, time_s: &[f64]) -> Result<(), AlignError> {
+pub(crate) fn check_increasing_times(
+    stream: &'static str,
+    time_s: &[f64],
+) -> Result<(), AlignError> {
     check_finite_times(stream, time_s)?;
     match time_s.windows(2).position(|w| w[1] <= w[0]) {
-        Some(i) => Err(AlignError::NotIncreasing { stream, index: i + 1 }),
+        Some(i) => Err(AlignError::NotIncreasing {
+            stream,
+            index: i + 1,
+        }),
         None => Ok(()),
     }
 }
@@ -274,7 +289,10 @@ mod tests {
         // Reference stamped t_ref was taken at vector time t_ref - offset: with offset = 2 s the
         // vector sample at t = 0 sees the reference stamped 2 s, i.e. F = 50006.
         let reference = linear_reference();
-        let timing = TimingSpec { clock_offset_s: 2.0, ..TimingSpec::default() };
+        let timing = TimingSpec {
+            clock_offset_s: 2.0,
+            ..TimingSpec::default()
+        };
         let aligned = align_reference(&[0.0, 18.0, 18.5], &reference, &timing).unwrap();
         assert!((aligned.reference_nt(0).unwrap() - 50_006.0).abs() < 1e-9);
         assert!((aligned.reference_nt(1).unwrap() - 50_060.0).abs() < 1e-9);
@@ -287,7 +305,10 @@ mod tests {
             time_s: vec![0.0, 2.0, 4.0, 20.0, 22.0],
             field_nt: vec![1.0; 5],
         };
-        let timing = TimingSpec { max_reference_gap_s: 10.0, ..TimingSpec::default() };
+        let timing = TimingSpec {
+            max_reference_gap_s: 10.0,
+            ..TimingSpec::default()
+        };
         let times = [-1.0, 0.0, 3.0, 4.0, 5.0, 19.9, 20.0, 22.0, 22.1];
         let aligned = align_reference(&times, &reference, &timing).unwrap();
         assert_eq!(aligned.dropped_outside_reference, 2);
@@ -302,28 +323,54 @@ mod tests {
         let empty = ReferenceStream::default();
         let aligned = align_reference(&[0.0, 1.0], &empty, &timing).unwrap();
         assert_eq!(aligned.dropped_outside_reference, 2);
-        let single = ReferenceStream { time_s: vec![0.0], field_nt: vec![1.0] };
+        let single = ReferenceStream {
+            time_s: vec![0.0],
+            field_nt: vec![1.0],
+        };
         assert_eq!(align_reference(&[0.0], &single, &timing).unwrap().kept(), 0);
-        assert!(align_reference(&[], &linear_reference(), &timing).unwrap().samples.is_empty());
+        assert!(
+            align_reference(&[], &linear_reference(), &timing)
+                .unwrap()
+                .samples
+                .is_empty()
+        );
 
-        let unsorted = ReferenceStream { time_s: vec![0.0, 2.0, 1.0], field_nt: vec![1.0; 3] };
+        let unsorted = ReferenceStream {
+            time_s: vec![0.0, 2.0, 1.0],
+            field_nt: vec![1.0; 3],
+        };
         assert_eq!(
             align_reference(&[0.0], &unsorted, &timing),
-            Err(AlignError::NotIncreasing { stream: "reference", index: 2 })
+            Err(AlignError::NotIncreasing {
+                stream: "reference",
+                index: 2
+            })
         );
-        let short = ReferenceStream { time_s: vec![0.0, 2.0], field_nt: vec![1.0] };
+        let short = ReferenceStream {
+            time_s: vec![0.0, 2.0],
+            field_nt: vec![1.0],
+        };
         assert!(matches!(
             align_reference(&[0.0], &short, &timing),
             Err(AlignError::LengthMismatch { .. })
         ));
         assert!(matches!(
             align_reference(&[f64::NAN], &linear_reference(), &timing),
-            Err(AlignError::NonFiniteTime { stream: "vector", index: 0 })
+            Err(AlignError::NonFiniteTime {
+                stream: "vector",
+                index: 0
+            })
         ));
-        let bad_gap = TimingSpec { max_reference_gap_s: f64::NAN, ..timing };
+        let bad_gap = TimingSpec {
+            max_reference_gap_s: f64::NAN,
+            ..timing
+        };
         assert!(matches!(
             align_reference(&[0.0], &linear_reference(), &bad_gap),
-            Err(AlignError::InvalidParameter { parameter: "max_reference_gap_s", .. })
+            Err(AlignError::InvalidParameter {
+                parameter: "max_reference_gap_s",
+                ..
+            })
         ));
     }
 }

@@ -5,7 +5,9 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use polars::prelude::{Column, DataFrame, IntoColumn, NamedFrom, ParquetWriter, PolarsError, Series};
+use polars::prelude::{
+    Column, DataFrame, IntoColumn, NamedFrom, ParquetWriter, PolarsError, Series,
+};
 
 use crate::error::{Result, SessionError};
 use crate::read::parquet_guarded;
@@ -16,21 +18,29 @@ use crate::read::parquet_guarded;
 /// the same `f64` bit for bit; names are quoted when they need it.
 pub fn write_csv(path: &Path, columns: &[(&str, &[f64])]) -> Result<()> {
     let rows = check_columns(columns)?;
-    let failed = |e: &dyn std::fmt::Display| SessionError::Write { file: path.to_path_buf(), message: e.to_string() };
+    let failed = |e: &dyn std::fmt::Display| SessionError::Write {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    };
     let file = File::create(path).map_err(|e| failed(&e))?;
     let mut writer = csv::Writer::from_writer(BufWriter::with_capacity(1 << 16, file));
-    writer.write_record(columns.iter().map(|(name, _)| *name)).map_err(|e| failed(&e))?;
+    writer
+        .write_record(columns.iter().map(|(name, _)| *name))
+        .map_err(|e| failed(&e))?;
     let mut text = String::new();
     for r in 0..rows {
         for (_, values) in columns {
             text.clear();
             let value = values.get(r).copied().unwrap_or(f64::NAN);
-            std::fmt::Write::write_fmt(&mut text, format_args!("{value:?}")).map_err(|e| failed(&e))?;
+            std::fmt::Write::write_fmt(&mut text, format_args!("{value:?}"))
+                .map_err(|e| failed(&e))?;
             writer.write_field(&text).map_err(|e| failed(&e))?;
         }
         writer.write_record(None::<&[u8]>).map_err(|e| failed(&e))?;
     }
-    let mut inner = writer.into_inner().map_err(|e| failed(&e.error().to_string()))?;
+    let mut inner = writer
+        .into_inner()
+        .map_err(|e| failed(&e.error().to_string()))?;
     inner.flush().map_err(|e| failed(&e))
 }
 
@@ -47,9 +57,14 @@ pub fn write_parquet_with_row_groups(
     rows_per_group: Option<usize>,
 ) -> Result<()> {
     let rows = check_columns(columns)?;
-    let failed = |e: &dyn std::fmt::Display| SessionError::Write { file: path.to_path_buf(), message: e.to_string() };
-    let series: Vec<Column> =
-        columns.iter().map(|(name, values)| Series::new((*name).into(), *values).into_column()).collect();
+    let failed = |e: &dyn std::fmt::Display| SessionError::Write {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let series: Vec<Column> = columns
+        .iter()
+        .map(|(name, values)| Series::new((*name).into(), *values).into_column())
+        .collect();
     let file = File::create(path).map_err(|e| failed(&e))?;
     parquet_guarded(path, || {
         let mut frame = DataFrame::new(rows, series)?;
@@ -69,7 +84,11 @@ fn check_columns(columns: &[(&str, &[f64])]) -> Result<usize> {
     };
     for (i, (name, values)) in columns.iter().enumerate() {
         if values.len() != first.len() {
-            return Err(invalid(format!("column '{name}' has {} values, the first has {}", values.len(), first.len())));
+            return Err(invalid(format!(
+                "column '{name}' has {} values, the first has {}",
+                values.len(),
+                first.len()
+            )));
         }
         if columns.iter().take(i).any(|(other, _)| other == name) {
             return Err(invalid(format!("column '{name}' is given twice")));

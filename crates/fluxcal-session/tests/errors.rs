@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use common::{Fixture, session_ron, write_xyz};
 use fluxcal_session::{
-    PairedColumns, Place, ReadOptions, SessionError, load_session, read_columns, read_paired, vector_chunks_from_file,
-    write_parquet,
+    PairedColumns, Place, ReadOptions, SessionError, load_session, read_columns, read_paired,
+    vector_chunks_from_file, write_parquet,
 };
 
 fn file_with(dir: &Path, name: &str, contents: &[u8]) -> PathBuf {
@@ -63,10 +63,17 @@ fn empty_and_header_only() {
         assert!(matches!(e, SessionError::EmptyFile { .. }), "{name}: {e:?}");
         says(&e, &path, &["empty"]);
     }
-    for (name, contents) in [("header.csv", &b"x,y,z,F\n"[..]), ("header.xyz", b"/ x y z F\n"), ("plain.xyz", b"x y z F\n")] {
+    for (name, contents) in [
+        ("header.csv", &b"x,y,z,F\n"[..]),
+        ("header.xyz", b"/ x y z F\n"),
+        ("plain.xyz", b"x y z F\n"),
+    ] {
         let path = file_with(dir.path(), name, contents);
         let e = paired(&path);
-        assert!(matches!(e, SessionError::HeaderOnly { .. }), "{name}: {e:?}");
+        assert!(
+            matches!(e, SessionError::HeaderOnly { .. }),
+            "{name}: {e:?}"
+        );
         says(&e, &path, &["no data rows"]);
     }
     let path = dir.path().join("header.parquet");
@@ -79,7 +86,10 @@ fn every_row_dropped() {
     let dir = tempfile::tempdir().unwrap();
     let path = file_with(dir.path(), "stars.xyz", b"/ x y z F\n1 2 3 *\n* 2 3 4\n");
     let e = paired(&path);
-    assert!(matches!(e, SessionError::NoValidRows { ref skipped, .. } if skipped.missing_value.rows == 2), "{e:?}");
+    assert!(
+        matches!(e, SessionError::NoValidRows { ref skipped, .. } if skipped.missing_value.rows == 2),
+        "{e:?}"
+    );
     says(&e, &path, &["2 with a missing value (lines 2, 3)"]);
 }
 
@@ -95,7 +105,10 @@ fn missing_column_lists_the_columns() {
     let e = paired(&parquet);
     says(&e, &parquet, &["'F'", "'x', 'y', 'z'"]);
     let xyz = dir.path().join("a.xyz");
-    write_xyz(&xyz, &[("x", &[1.0]), ("y", &[1.0]), ("Z", &[1.0]), ("F", &[1.0])]);
+    write_xyz(
+        &xyz,
+        &[("x", &[1.0]), ("y", &[1.0]), ("Z", &[1.0]), ("F", &[1.0])],
+    );
     says(&paired(&xyz), &xyz, &["no column 'z'", "'Z'"]);
 }
 
@@ -111,12 +124,24 @@ fn header_with_a_repeated_name() {
 #[test]
 fn column_named_twice() {
     let dir = tempfile::tempdir().unwrap();
-    let spec = file_with(dir.path(), "s.ron", session_ron("v.csv", "s.csv").replace("p2_z", "p1_y").as_bytes());
+    let spec = file_with(
+        dir.path(),
+        "s.ron",
+        session_ron("v.csv", "s.csv")
+            .replace("p2_z", "p1_y")
+            .as_bytes(),
+    );
     let e = load_session(&spec).unwrap_err();
-    assert!(matches!(e, SessionError::DuplicateColumn { ref column, .. } if column == "p1_y"), "{e:?}");
+    assert!(
+        matches!(e, SessionError::DuplicateColumn { ref column, .. } if column == "p1_y"),
+        "{e:?}"
+    );
     says(&e, &spec, &["'p1_y'", "sensor P1 y", "sensor P2 z"]);
     let path = file_with(dir.path(), "a.csv", b"x,y,z\n1,2,3\n");
-    let columns = PairedColumns { z: "x".into(), ..PairedColumns::default() };
+    let columns = PairedColumns {
+        z: "x".into(),
+        ..PairedColumns::default()
+    };
     let e = read_paired(&path, &columns, false).unwrap_err();
     assert!(matches!(e, SessionError::DuplicateColumn { .. }));
     says(&e, &path, &["'x'"]);
@@ -125,7 +150,11 @@ fn column_named_twice() {
 #[test]
 fn bad_numbers_name_line_and_column() {
     let dir = tempfile::tempdir().unwrap();
-    let path = file_with(dir.path(), "bad.csv", b"x,y,z,F\n1,2,3,50000\n\"1\",2.5.1,3,50000\n");
+    let path = file_with(
+        dir.path(),
+        "bad.csv",
+        b"x,y,z,F\n1,2,3,50000\n\"1\",2.5.1,3,50000\n",
+    );
     let e = paired(&path);
     assert!(
         matches!(&e, SessionError::Unparsable { at: Place::Line(3), column, text, .. } if column == "y" && text == "2.5.1"),
@@ -133,45 +162,123 @@ fn bad_numbers_name_line_and_column() {
     );
     says(&e, &path, &["line 3", "'y'", "'2.5.1'", "not a number"]);
 
-    let path = file_with(dir.path(), "nan.csv", b"x,y,z,F\n1,2,3,50000\n\n1,2,inf,50000\n");
+    let path = file_with(
+        dir.path(),
+        "nan.csv",
+        b"x,y,z,F\n1,2,3,50000\n\n1,2,inf,50000\n",
+    );
     let e = paired(&path);
-    assert!(matches!(&e, SessionError::NonFinite { at: Place::Line(4), column, .. } if column == "z"), "{e:?}");
+    assert!(
+        matches!(&e, SessionError::NonFinite { at: Place::Line(4), column, .. } if column == "z"),
+        "{e:?}"
+    );
     says(&e, &path, &["line 4", "'z'", "'inf'", "finite"]);
 
     let path = file_with(dir.path(), "neg.xyz", b"/ x y z F\n1 2 3 0\n");
     let e = paired(&path);
-    assert!(matches!(&e, SessionError::NotPositive { at: Place::Line(2), value, .. } if *value == 0.0), "{e:?}");
+    assert!(
+        matches!(&e, SessionError::NotPositive { at: Place::Line(2), value, .. } if *value == 0.0),
+        "{e:?}"
+    );
     says(&e, &path, &["line 2", "'F'", "not positive"]);
 
     let path = file_with(dir.path(), "count.csv", b"x,y,z,F\n1,2,3,4\n1,2,3\n");
     let e = paired(&path);
-    assert!(matches!(e, SessionError::FieldCount { at: Place::Line(3), expected: 4, found: 3, .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            SessionError::FieldCount {
+                at: Place::Line(3),
+                expected: 4,
+                found: 3,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
     says(&e, &path, &["line 3", "3 fields", "header has 4", "skip"]);
 
     let path = dir.path().join("nan.parquet");
-    write_parquet(&path, &[("x", &[1.0, 2.0]), ("y", &[1.0, f64::NAN]), ("z", &[1.0, 1.0]), ("F", &[1.0, 1.0])]).unwrap();
+    write_parquet(
+        &path,
+        &[
+            ("x", &[1.0, 2.0]),
+            ("y", &[1.0, f64::NAN]),
+            ("z", &[1.0, 1.0]),
+            ("F", &[1.0, 1.0]),
+        ],
+    )
+    .unwrap();
     let e = paired(&path);
-    assert!(matches!(e, SessionError::NonFinite { at: Place::Row(2), .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            SessionError::NonFinite {
+                at: Place::Row(2),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
     says(&e, &path, &["row 2", "'y'"]);
 }
 
 #[test]
 fn time_must_increase() {
     let dir = tempfile::tempdir().unwrap();
-    let options = ReadOptions { time_column: Some("t".into()), ..ReadOptions::default() };
+    let options = ReadOptions {
+        time_column: Some("t".into()),
+        ..ReadOptions::default()
+    };
     let path = file_with(dir.path(), "dup.csv", b"t,v\n0.0,1\n0.1,1\n0.1,1\n");
     let e = read_columns(&path, &["t", "v"], &options).unwrap_err();
-    assert!(matches!(e, SessionError::DuplicateTime { at: Place::Line(4), previous_at: Place::Line(3), .. }), "{e:?}");
-    says(&e, &path, &["line 4", "0.1", "line 3", "strictly increasing"]);
+    assert!(
+        matches!(
+            e,
+            SessionError::DuplicateTime {
+                at: Place::Line(4),
+                previous_at: Place::Line(3),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    says(
+        &e,
+        &path,
+        &["line 4", "0.1", "line 3", "strictly increasing"],
+    );
 
     let path = file_with(dir.path(), "back.xyz", b"/ t v\n0.0 1\n0.2 1\n0.1 1\n");
     let e = read_columns(&path, &["t", "v"], &options).unwrap_err();
-    assert!(matches!(e, SessionError::TimeNotIncreasing { at: Place::Line(4), .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            SessionError::TimeNotIncreasing {
+                at: Place::Line(4),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
     says(&e, &path, &["line 4", "0.1 s", "0.2 s", "line 3", "sort"]);
 
-    let path = file_with(dir.path(), "iso.csv", b"t,v\n2026-03-01T12:00:01Z,1\n2026-03-01T12:00:00Z,1\n");
+    let path = file_with(
+        dir.path(),
+        "iso.csv",
+        b"t,v\n2026-03-01T12:00:01Z,1\n2026-03-01T12:00:00Z,1\n",
+    );
     let e = read_columns(&path, &["t", "v"], &options).unwrap_err();
-    assert!(matches!(e, SessionError::TimeNotIncreasing { at: Place::Line(3), .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            SessionError::TimeNotIncreasing {
+                at: Place::Line(3),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
 
     let path = file_with(dir.path(), "word.csv", b"t,v\nnoon,1\n");
     let e = read_columns(&path, &["t", "v"], &options).unwrap_err();
@@ -185,7 +292,16 @@ fn time_must_increase() {
     text.push_str("0.5,1,2,3,4,5,6\n");
     std::fs::write(&vector, text).unwrap();
     let e = load_session(&spec).unwrap_err();
-    assert!(matches!(e, SessionError::TimeNotIncreasing { at: Place::Line(42), .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            SessionError::TimeNotIncreasing {
+                at: Place::Line(42),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
     let last = vector_chunks_from_file(&spec, 16).unwrap().last().unwrap();
     assert!(matches!(last, Err(SessionError::TimeNotIncreasing { .. })));
 }
@@ -194,20 +310,40 @@ fn time_must_increase() {
 fn ron_errors() {
     let dir = tempfile::tempdir().unwrap();
     let good = session_ron("v.csv", "s.csv");
-    let bad = file_with(dir.path(), "syntax.ron", good.replace("(name: \"P2\"", "(name: \"P2\" oops").as_bytes());
+    let bad = file_with(
+        dir.path(),
+        "syntax.ron",
+        good.replace("(name: \"P2\"", "(name: \"P2\" oops")
+            .as_bytes(),
+    );
     let e = load_session(&bad).unwrap_err();
     assert!(matches!(e, SessionError::Ron { line: 6, .. }), "{e:?}");
     assert!(e.to_string().contains("syntax.ron:6:"), "{e}");
-    let lacking = file_with(dir.path(), "lacking.ron", good.replace(" time: \"t\"),", "),").as_bytes());
+    let lacking = file_with(
+        dir.path(),
+        "lacking.ron",
+        good.replace(" time: \"t\"),", "),").as_bytes(),
+    );
     let e = load_session(&lacking).unwrap_err();
-    assert!(matches!(e, SessionError::SpecMissingField { ref field, .. } if field == "time"), "{e:?}");
+    assert!(
+        matches!(e, SessionError::SpecMissingField { ref field, .. } if field == "time"),
+        "{e:?}"
+    );
     says(&e, &lacking, &["missing field 'time'"]);
-    let unknown = file_with(dir.path(), "unknown.ron", good.replace("time: \"t\"),", "time: \"t\", colour: 1),").as_bytes());
+    let unknown = file_with(
+        dir.path(),
+        "unknown.ron",
+        good.replace("time: \"t\"),", "time: \"t\", colour: 1),")
+            .as_bytes(),
+    );
     let e = load_session(&unknown).unwrap_err();
     assert!(matches!(e, SessionError::Ron { line: 2, .. }), "{e:?}");
     says(&e, &unknown, &["colour"]);
     let binary = file_with(dir.path(), "binary.ron", b"(vector: \xff\xfe\x00)");
-    assert!(matches!(load_session(&binary).unwrap_err(), SessionError::NotText { .. }));
+    assert!(matches!(
+        load_session(&binary).unwrap_err(),
+        SessionError::NotText { .. }
+    ));
 }
 
 #[test]
@@ -215,10 +351,19 @@ fn unsupported_extension() {
     let dir = tempfile::tempdir().unwrap();
     let path = file_with(dir.path(), "data.xlsx", b"x");
     let e = paired(&path);
-    assert!(matches!(e, SessionError::UnsupportedFormat { ref extension, .. } if extension == "xlsx"));
+    assert!(
+        matches!(e, SessionError::UnsupportedFormat { ref extension, .. } if extension == "xlsx")
+    );
     says(&e, &path, &[".csv, .parquet or .xyz"]);
-    let spec = file_with(dir.path(), "s.ron", session_ron("v.txt", "s.csv").as_bytes());
-    assert!(matches!(load_session(&spec).unwrap_err(), SessionError::UnsupportedFormat { .. }));
+    let spec = file_with(
+        dir.path(),
+        "s.ron",
+        session_ron("v.txt", "s.csv").as_bytes(),
+    );
+    assert!(matches!(
+        load_session(&spec).unwrap_err(),
+        SessionError::UnsupportedFormat { .. }
+    ));
 }
 
 #[test]
@@ -226,15 +371,46 @@ fn binary_garbage() {
     let dir = tempfile::tempdir().unwrap();
     let nul = file_with(dir.path(), "nul.csv", b"x,y,z,F\n1,2,3,4\n\x00\x01\x02");
     let e = paired(&nul);
-    assert!(matches!(e, SessionError::NotText { at: Place::Line(3), .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            SessionError::NotText {
+                at: Place::Line(3),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
     says(&e, &nul, &["line 3", "UTF-8"]);
     let latin1 = file_with(dir.path(), "latin1.csv", b"x,y,z,F\xe9\n1,2,3,4\n");
-    assert!(matches!(paired(&latin1), SessionError::NotText { at: Place::Line(1), .. }));
+    assert!(matches!(
+        paired(&latin1),
+        SessionError::NotText {
+            at: Place::Line(1),
+            ..
+        }
+    ));
     let field = file_with(dir.path(), "field.csv", b"x,y,z,F\n1,2,\xff,4\n");
-    assert!(matches!(paired(&field), SessionError::NotText { at: Place::Line(2), .. }));
+    assert!(matches!(
+        paired(&field),
+        SessionError::NotText {
+            at: Place::Line(2),
+            ..
+        }
+    ));
     let xyz = file_with(dir.path(), "nul.xyz", b"/ x y z F\n1 2 3 4\n\x00\n");
-    assert!(matches!(paired(&xyz), SessionError::NotText { at: Place::Line(3), .. }));
-    let parquet = file_with(dir.path(), "junk.parquet", b"PAR1 this is not parquet at all PAR1");
+    assert!(matches!(
+        paired(&xyz),
+        SessionError::NotText {
+            at: Place::Line(3),
+            ..
+        }
+    ));
+    let parquet = file_with(
+        dir.path(),
+        "junk.parquet",
+        b"PAR1 this is not parquet at all PAR1",
+    );
     let e = paired(&parquet);
     assert!(matches!(e, SessionError::Parquet { .. }), "{e:?}");
     says(&e, &parquet, &["Parquet"]);
@@ -245,7 +421,16 @@ fn xyz_data_before_any_names() {
     let dir = tempfile::tempdir().unwrap();
     let path = file_with(dir.path(), "nonames.xyz", b"1 2 3 4\n");
     let e = paired(&path);
-    assert!(matches!(e, SessionError::NoHeader { at: Place::Line(1), .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            SessionError::NoHeader {
+                at: Place::Line(1),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
 }
 
 #[test]
@@ -253,11 +438,23 @@ fn truncated_parquet() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("cut.parquet");
     let values: Vec<f64> = (0..1000).map(f64::from).collect();
-    write_parquet(&path, &[("x", &values), ("y", &values), ("z", &values), ("F", &values)]).unwrap();
+    write_parquet(
+        &path,
+        &[
+            ("x", &values),
+            ("y", &values),
+            ("z", &values),
+            ("F", &values),
+        ],
+    )
+    .unwrap();
     let bytes = std::fs::read(&path).unwrap();
     for cut in [8, bytes.len() / 2, bytes.len() - 5] {
         std::fs::write(&path, &bytes[..cut]).unwrap();
-        assert!(matches!(paired(&path), SessionError::Parquet { .. }), "cut at {cut}");
+        assert!(
+            matches!(paired(&path), SessionError::Parquet { .. }),
+            "cut at {cut}"
+        );
     }
 }
 
@@ -265,13 +462,52 @@ fn truncated_parquet() {
 fn csv_lines_are_editor_lines() {
     let dir = tempfile::tempdir().unwrap();
     // CRLF, blank lines, a quoted field with a line break, no final line break.
-    let path = file_with(dir.path(), "crlf.csv", b"\r\nx,y,z,F\r\n1,2,3,4\r\n\r\n\"1\r\n\",2,3,4\r\n1,2,3,x");
+    let path = file_with(
+        dir.path(),
+        "crlf.csv",
+        b"\r\nx,y,z,F\r\n1,2,3,4\r\n\r\n\"1\r\n\",2,3,4\r\n1,2,3,x",
+    );
     let e = paired(&path);
-    assert!(matches!(e, SessionError::Unparsable { at: Place::Line(7), .. }), "{e:?}");
-    let path = file_with(dir.path(), "lf.csv", b"x,y,z,F\n1,2,3,4\n\n\n\"1\n\",2,3,4\n1,2,3,x\n");
+    assert!(
+        matches!(
+            e,
+            SessionError::Unparsable {
+                at: Place::Line(7),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let path = file_with(
+        dir.path(),
+        "lf.csv",
+        b"x,y,z,F\n1,2,3,4\n\n\n\"1\n\",2,3,4\n1,2,3,x\n",
+    );
     let e = paired(&path);
-    assert!(matches!(e, SessionError::Unparsable { at: Place::Line(7), .. }), "{e:?}");
-    let path = file_with(dir.path(), "quoted.csv", b"x,y,z,F\n1,2,3,4\n\"a\nb\",2,3,4\n");
+    assert!(
+        matches!(
+            e,
+            SessionError::Unparsable {
+                at: Place::Line(7),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let path = file_with(
+        dir.path(),
+        "quoted.csv",
+        b"x,y,z,F\n1,2,3,4\n\"a\nb\",2,3,4\n",
+    );
     let e = paired(&path);
-    assert!(matches!(e, SessionError::Unparsable { at: Place::Line(3), .. }), "{e:?}");
+    assert!(
+        matches!(
+            e,
+            SessionError::Unparsable {
+                at: Place::Line(3),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
 }

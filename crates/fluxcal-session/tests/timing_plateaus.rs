@@ -3,16 +3,19 @@
 
 mod lab_sim;
 
-use lab_sim::{LabConfig, LabSession, simulate};
 use fluxcal_model::ErrorModel;
 use fluxcal_session::{
     ClockOffsetError, PlateauSpec, PrepareError, ProbeStream, ReferenceStream, SampleMode,
     TimingSpec, VectorStream, align_reference, detect_plateaus, estimate_clock_offset,
     prepare_fit_samples,
 };
+use lab_sim::{LabConfig, LabSession, simulate};
 
 fn timing_with_offset(offset_s: f64) -> TimingSpec {
-    TimingSpec { clock_offset_s: offset_s, ..TimingSpec::default() }
+    TimingSpec {
+        clock_offset_s: offset_s,
+        ..TimingSpec::default()
+    }
 }
 
 fn rms(values: impl Iterator<Item = f64>) -> f64 {
@@ -44,10 +47,14 @@ fn interpolation_is_exact_on_a_linear_reference_with_an_offset() {
     let offset_s = -0.75;
     // F(t_vector) = 48000 + 0.5 t; the reference stamps t_ref = t_vector + offset.
     let time_s: Vec<f64> = (0..100).map(|j| 1.9 * j as f64 + 0.3).collect();
-    let field_nt = time_s.iter().map(|&t_ref| 48_000.0 + 0.5 * (t_ref - offset_s)).collect();
+    let field_nt = time_s
+        .iter()
+        .map(|&t_ref| 48_000.0 + 0.5 * (t_ref - offset_s))
+        .collect();
     let reference = ReferenceStream { time_s, field_nt };
     let vector_time_s: Vec<f64> = (0..4000).map(|i| 0.04 * i as f64 + 1.5).collect();
-    let aligned = align_reference(&vector_time_s, &reference, &timing_with_offset(offset_s)).unwrap();
+    let aligned =
+        align_reference(&vector_time_s, &reference, &timing_with_offset(offset_s)).unwrap();
     assert_eq!(aligned.dropped_reference_gap, 0);
     let mut kept = 0;
     for (i, &t) in vector_time_s.iter().enumerate() {
@@ -64,27 +71,58 @@ fn interpolation_is_exact_on_a_linear_reference_with_an_offset() {
 
 #[test]
 fn span_and_gap_drops_are_counted() {
-    let mut lab = simulate(&LabConfig { attitudes: 10, ..LabConfig::default() });
+    let mut lab = simulate(&LabConfig {
+        attitudes: 10,
+        ..LabConfig::default()
+    });
     let offset = lab.config.clock_offset_s;
     // Cut a 30 s hole in the reference (vector clock 60–90 s).
     let reference = lab.session.reference.as_mut().unwrap();
-    let keep: Vec<bool> = reference.time_s.iter().map(|&t| !(60.0..90.0).contains(&(t - offset))).collect();
+    let keep: Vec<bool> = reference
+        .time_s
+        .iter()
+        .map(|&t| !(60.0..90.0).contains(&(t - offset)))
+        .collect();
     let mut k = keep.iter();
     reference.time_s.retain(|_| *k.next().unwrap());
     let mut k = keep.iter();
     reference.field_nt.retain(|_| *k.next().unwrap());
 
-    let (first, last) = (reference.time_s[0] - offset, reference.time_s[reference.time_s.len() - 1] - offset);
-    let gap_start = reference.time_s.iter().map(|&t| t - offset).filter(|&t| t < 60.0).fold(f64::MIN, f64::max);
-    let gap_end = reference.time_s.iter().map(|&t| t - offset).find(|&t| t >= 90.0).unwrap();
+    let (first, last) = (
+        reference.time_s[0] - offset,
+        reference.time_s[reference.time_s.len() - 1] - offset,
+    );
+    let gap_start = reference
+        .time_s
+        .iter()
+        .map(|&t| t - offset)
+        .filter(|&t| t < 60.0)
+        .fold(f64::MIN, f64::max);
+    let gap_end = reference
+        .time_s
+        .iter()
+        .map(|&t| t - offset)
+        .find(|&t| t >= 90.0)
+        .unwrap();
     let times = &lab.session.vector.time_s;
     let expected_outside = times.iter().filter(|&&t| t < first || t > last).count();
-    let expected_gap = times.iter().filter(|&&t| t >= gap_start && t < gap_end).count();
+    let expected_gap = times
+        .iter()
+        .filter(|&&t| t >= gap_start && t < gap_end)
+        .count();
 
-    let aligned = align_reference(times, lab.session.reference.as_ref().unwrap(), &timing_with_offset(offset)).unwrap();
+    let aligned = align_reference(
+        times,
+        lab.session.reference.as_ref().unwrap(),
+        &timing_with_offset(offset),
+    )
+    .unwrap();
     assert_eq!(aligned.dropped_outside_reference, expected_outside);
     assert_eq!(aligned.dropped_reference_gap, expected_gap);
-    assert_eq!(aligned.kept(), times.len() - expected_outside - expected_gap);
+    assert_eq!(
+        aligned.kept(),
+        times.len() - expected_outside - expected_gap
+    );
     println!(
         "drops: {} outside the reference span, {} in the 30 s gap, {} kept of {}",
         expected_outside,
@@ -96,15 +134,22 @@ fn span_and_gap_drops_are_counted() {
 
 #[test]
 fn the_clock_offset_is_applied_with_the_right_sign() {
-    let lab = simulate(&LabConfig { clock_offset_s: 3.0, fast_variation_nt: 3.0, ..LabConfig::default() });
+    let lab = simulate(&LabConfig {
+        clock_offset_s: 3.0,
+        fast_variation_nt: 3.0,
+        ..LabConfig::default()
+    });
     let reference = lab.session.reference.as_ref().unwrap();
     let times = &lab.session.vector.time_s;
     let error_rms = |offset: f64| {
         let aligned = align_reference(times, reference, &timing_with_offset(offset)).unwrap();
-        rms((0..times.len()).filter_map(|i| Some(aligned.reference_nt(i)? - lab.true_magnitude_nt(times[i]))))
+        rms((0..times.len())
+            .filter_map(|i| Some(aligned.reference_nt(i)? - lab.true_magnitude_nt(times[i]))))
     };
     let (right, none, wrong) = (error_rms(3.0), error_rms(0.0), error_rms(-3.0));
-    println!("interpolated reference − truth, rms: offset +3 s {right:.3} nT, 0 s {none:.3} nT, −3 s {wrong:.3} nT");
+    println!(
+        "interpolated reference − truth, rms: offset +3 s {right:.3} nT, 0 s {none:.3} nT, −3 s {wrong:.3} nT"
+    );
     assert!(right < 0.35, "{right}");
     assert!(none > right && wrong > none, "{right} {none} {wrong}");
 }
@@ -114,8 +159,14 @@ fn interpolated_reference_error_against_truth() {
     let lab = simulate(&LabConfig::default());
     let reference = lab.session.reference.as_ref().unwrap();
     let times = &lab.session.vector.time_s;
-    let aligned = align_reference(times, reference, &timing_with_offset(lab.config.clock_offset_s)).unwrap();
-    let error = rms((0..times.len()).filter_map(|i| Some(aligned.reference_nt(i)? - lab.true_magnitude_nt(times[i]))));
+    let aligned = align_reference(
+        times,
+        reference,
+        &timing_with_offset(lab.config.clock_offset_s),
+    )
+    .unwrap();
+    let error = rms((0..times.len())
+        .filter_map(|i| Some(aligned.reference_nt(i)? - lab.true_magnitude_nt(times[i]))));
     println!(
         "interpolated reference − truth: {error:.3} nT rms (reference noise {} nT, {} of {} samples kept)",
         lab.config.reference_noise_nt,
@@ -133,11 +184,19 @@ fn the_estimate_recovers_a_known_offset_within_its_sigma() {
     let mut z = Vec::new();
     for seed in 1..=12 {
         let offset_s = -2.0 + 0.37 * seed as f64;
-        let lab = simulate(&LabConfig { seed, clock_offset_s: offset_s, ..LabConfig::default() });
+        let lab = simulate(&LabConfig {
+            seed,
+            clock_offset_s: offset_s,
+            ..LabConfig::default()
+        });
         let modulus = calibrated_modulus(&lab, 0);
-        let estimate =
-            estimate_clock_offset(&lab.session.vector.time_s, &modulus, lab.session.reference.as_ref().unwrap(), (-6.0, 6.0))
-                .unwrap();
+        let estimate = estimate_clock_offset(
+            &lab.session.vector.time_s,
+            &modulus,
+            lab.session.reference.as_ref().unwrap(),
+            (-6.0, 6.0),
+        )
+        .unwrap();
         let error = estimate.offset_s - offset_s;
         println!(
             "seed {seed:2}: true {offset_s:+.3} s, estimate {:+.4} ± {:.4} s (error {:+.4} s, {:+.2} σ), \
@@ -150,7 +209,10 @@ fn the_estimate_recovers_a_known_offset_within_its_sigma() {
             estimate.rms_residual_nt,
             estimate.reference_std_nt
         );
-        assert!(error.abs() < 3.5 * estimate.std_error_s, "seed {seed}: {estimate:?}");
+        assert!(
+            error.abs() < 3.5 * estimate.std_error_s,
+            "seed {seed}: {estimate:?}"
+        );
         assert!(estimate.std_error_s < 0.2);
         z.push(error / estimate.std_error_s);
     }
@@ -161,10 +223,18 @@ fn the_estimate_recovers_a_known_offset_within_its_sigma() {
 
 #[test]
 fn the_estimate_refuses_a_field_without_variation() {
-    let lab = simulate(&LabConfig { slow_drift_nt: 0.0, fast_variation_nt: 0.0, ..LabConfig::default() });
+    let lab = simulate(&LabConfig {
+        slow_drift_nt: 0.0,
+        fast_variation_nt: 0.0,
+        ..LabConfig::default()
+    });
     let modulus = calibrated_modulus(&lab, 0);
-    let result =
-        estimate_clock_offset(&lab.session.vector.time_s, &modulus, lab.session.reference.as_ref().unwrap(), (-6.0, 6.0));
+    let result = estimate_clock_offset(
+        &lab.session.vector.time_s,
+        &modulus,
+        lab.session.reference.as_ref().unwrap(),
+        (-6.0, 6.0),
+    );
     println!("constant field: {result:?}");
     assert!(matches!(
         result,
@@ -176,10 +246,18 @@ fn the_estimate_refuses_a_field_without_variation() {
 
 #[test]
 fn a_slow_drift_alone_gives_a_wide_sigma_or_a_refusal() {
-    let lab = simulate(&LabConfig { slow_drift_nt: 3.0, fast_variation_nt: 0.0, ..LabConfig::default() });
+    let lab = simulate(&LabConfig {
+        slow_drift_nt: 3.0,
+        fast_variation_nt: 0.0,
+        ..LabConfig::default()
+    });
     let modulus = calibrated_modulus(&lab, 0);
-    let result =
-        estimate_clock_offset(&lab.session.vector.time_s, &modulus, lab.session.reference.as_ref().unwrap(), (-6.0, 6.0));
+    let result = estimate_clock_offset(
+        &lab.session.vector.time_s,
+        &modulus,
+        lab.session.reference.as_ref().unwrap(),
+        (-6.0, 6.0),
+    );
     println!("3 nT slow drift only: {result:?}");
     if let Ok(estimate) = result {
         assert!((estimate.offset_s - lab.config.clock_offset_s).abs() < 3.5 * estimate.std_error_s);
@@ -193,7 +271,10 @@ fn check_detection(config: &LabConfig, spec: &PlateauSpec) -> (usize, f64) {
     let lab = simulate(config);
     let plateaus = detect_plateaus(&lab.session.vector, spec).unwrap();
     for p in &plateaus {
-        let inside_a_dwell = lab.dwells.iter().any(|&(a, b)| a <= p.start_s && p.end_s <= b);
+        let inside_a_dwell = lab
+            .dwells
+            .iter()
+            .any(|&(a, b)| a <= p.start_s && p.end_s <= b);
         assert!(inside_a_dwell, "plateau {p:?} includes move samples");
     }
     let used: f64 = plateaus.iter().map(|p| p.duration_s()).sum();
@@ -207,40 +288,59 @@ fn plateaus_match_the_dwells_across_rates_noises_and_dwell_lengths() {
     let spec = PlateauSpec::default();
     let cases = [
         ("25 Hz, 0.2 nT, dwells 10–20 s", LabConfig::default()),
-        ("10 Hz, 1 nT, dwells 5–6 s", LabConfig {
-            seed: 2,
-            rate_hz: 10.0,
-            vector_noise_nt: 1.0,
-            dwell_s: (5.0, 6.0),
-            ..LabConfig::default()
-        }),
-        ("100 Hz, 0.1 nT, dwells 25–30 s", LabConfig {
-            seed: 3,
-            rate_hz: 100.0,
-            vector_noise_nt: 0.1,
-            dwell_s: (25.0, 30.0),
-            attitudes: 30,
-            probes: vec![lab_sim::probe_a()],
-            ..LabConfig::default()
-        }),
-        ("10 Hz, 1 nT, dwells 5–30 s, fast moves", LabConfig {
-            seed: 4,
-            rate_hz: 10.0,
-            vector_noise_nt: 1.0,
-            dwell_s: (5.0, 30.0),
-            move_s: (1.5, 3.0),
-            ..LabConfig::default()
-        }),
+        (
+            "10 Hz, 1 nT, dwells 5–6 s",
+            LabConfig {
+                seed: 2,
+                rate_hz: 10.0,
+                vector_noise_nt: 1.0,
+                dwell_s: (5.0, 6.0),
+                ..LabConfig::default()
+            },
+        ),
+        (
+            "100 Hz, 0.1 nT, dwells 25–30 s",
+            LabConfig {
+                seed: 3,
+                rate_hz: 100.0,
+                vector_noise_nt: 0.1,
+                dwell_s: (25.0, 30.0),
+                attitudes: 30,
+                probes: vec![lab_sim::probe_a()],
+                ..LabConfig::default()
+            },
+        ),
+        (
+            "10 Hz, 1 nT, dwells 5–30 s, fast moves",
+            LabConfig {
+                seed: 4,
+                rate_hz: 10.0,
+                vector_noise_nt: 1.0,
+                dwell_s: (5.0, 30.0),
+                move_s: (1.5, 3.0),
+                ..LabConfig::default()
+            },
+        ),
     ];
     for (name, config) in cases {
         let (found, fraction) = check_detection(&config, &spec);
-        println!("{name}: {found} plateaus = dwells, none includes a move; {:.0} % of dwell time kept", 100.0 * fraction);
+        println!(
+            "{name}: {found} plateaus = dwells, none includes a move; {:.0} % of dwell time kept",
+            100.0 * fraction
+        );
     }
 }
 
 fn one_probe(time_s: Vec<f64>, field: impl Fn(f64) -> [f64; 3]) -> VectorStream {
     let field_nt = time_s.iter().map(|&t| field(t)).collect();
-    VectorStream { time_s, probes: vec![ProbeStream { name: "p".into(), position_m: [0.0; 3], field_nt }] }
+    VectorStream {
+        time_s,
+        probes: vec![ProbeStream {
+            name: "p".into(),
+            position_m: [0.0; 3],
+            field_nt,
+        }],
+    }
 }
 
 #[test]
@@ -252,10 +352,15 @@ fn edge_cases_give_empty_results_not_panics() {
         assert_eq!(detect_plateaus(&vector, &spec).unwrap(), vec![]);
     }
     // All static: one plateau, trimmed by half a window at both ends.
-    let vector = one_probe((0..600).map(|i| 0.04 * i as f64).collect(), |_| [30_000.0, -5_000.0, 40_000.0]);
+    let vector = one_probe((0..600).map(|i| 0.04 * i as f64).collect(), |_| {
+        [30_000.0, -5_000.0, 40_000.0]
+    });
     let plateaus = detect_plateaus(&vector, &spec).unwrap();
     assert_eq!(plateaus.len(), 1);
-    assert!((plateaus[0].start_s - 0.5).abs() < 0.05 && (plateaus[0].end_s - (23.96 - 0.5)).abs() < 0.05);
+    assert!(
+        (plateaus[0].start_s - 0.5).abs() < 0.05
+            && (plateaus[0].end_s - (23.96 - 0.5)).abs() < 0.05
+    );
     // All moving: a continuous rotation at 10 °/s.
     let vector = one_probe((0..600).map(|i| 0.04 * i as f64).collect(), |t| {
         let a = t * 10f64.to_radians();
@@ -263,8 +368,13 @@ fn edge_cases_give_empty_results_not_panics() {
     });
     assert!(detect_plateaus(&vector, &spec).unwrap().is_empty());
     // Window longer than the stream.
-    let vector = one_probe((0..50).map(|i| 0.04 * i as f64).collect(), |_| [1.0, 2.0, 3.0]);
-    let long = PlateauSpec { window_s: 10.0, ..spec.clone() };
+    let vector = one_probe((0..50).map(|i| 0.04 * i as f64).collect(), |_| {
+        [1.0, 2.0, 3.0]
+    });
+    let long = PlateauSpec {
+        window_s: 10.0,
+        ..spec.clone()
+    };
     assert!(detect_plateaus(&vector, &long).unwrap().is_empty());
     // A slow creep (0.005 °/s) under the default threshold is static; the same at 1 °/s is not.
     let creep = |rate_deg_s: f64| {
@@ -280,14 +390,26 @@ fn edge_cases_give_empty_results_not_panics() {
 // ---------------------------------------------------------------- fit samples
 
 fn prepare(lab: &LabSession, mode: SampleMode) -> fluxcal_session::FitSamples {
-    let plateaus = PlateauSpec { mode, ..PlateauSpec::default() };
-    prepare_fit_samples(&lab.session, &timing_with_offset(lab.config.clock_offset_s), &plateaus).unwrap()
+    let plateaus = PlateauSpec {
+        mode,
+        ..PlateauSpec::default()
+    };
+    prepare_fit_samples(
+        &lab.session,
+        &timing_with_offset(lab.config.clock_offset_s),
+        &plateaus,
+    )
+    .unwrap()
 }
 
 #[test]
 fn the_three_modes_give_the_same_rows_for_every_probe() {
     let lab = simulate(&LabConfig::default());
-    for mode in [SampleMode::Plateaus, SampleMode::StaticSamples, SampleMode::All] {
+    for mode in [
+        SampleMode::Plateaus,
+        SampleMode::StaticSamples,
+        SampleMode::All,
+    ] {
         let samples = prepare(&lab, mode);
         let r = &samples.report;
         println!("{mode:?}: {r:?}");
@@ -319,11 +441,17 @@ fn plateau_rows_carry_the_ambient_magnitude() {
         let reference = m.reference?;
         raw_counts.push(reference.count);
         let range = m.plateau.start..m.plateau.end;
-        let truth = range.clone().map(|i| lab.true_magnitude_nt(times[i])).sum::<f64>() / range.len() as f64;
+        let truth = range
+            .clone()
+            .map(|i| lab.true_magnitude_nt(times[i]))
+            .sum::<f64>()
+            / range.len() as f64;
         Some(reference.field_nt - truth)
     }));
     let mean_count = raw_counts.iter().sum::<usize>() as f64 / raw_counts.len() as f64;
-    println!("plateau reference − true mean magnitude: {error:.3} nT rms ({mean_count:.1} raw epochs per plateau)");
+    println!(
+        "plateau reference − true mean magnitude: {error:.3} nT rms ({mean_count:.1} raw epochs per plateau)"
+    );
     assert!(error < 0.25);
     // The calibrated mean vectors of the two probes have the same magnitude at each plateau.
     for m in &samples.plateau_means {
@@ -337,9 +465,16 @@ fn plateau_rows_carry_the_ambient_magnitude() {
 
 #[test]
 fn a_session_without_reference_is_refused() {
-    let mut lab = simulate(&LabConfig { attitudes: 5, ..LabConfig::default() });
+    let mut lab = simulate(&LabConfig {
+        attitudes: 5,
+        ..LabConfig::default()
+    });
     lab.session.reference = None;
-    let result = prepare_fit_samples(&lab.session, &TimingSpec::default(), &PlateauSpec::default());
+    let result = prepare_fit_samples(
+        &lab.session,
+        &TimingSpec::default(),
+        &PlateauSpec::default(),
+    );
     assert_eq!(result, Err(PrepareError::NoReference));
 }
 
@@ -349,13 +484,26 @@ fn a_session_without_reference_is_refused() {
 /// and cluster-robust (clusters = reference intervals).
 #[test]
 fn which_mode_gives_honest_standard_errors() {
-    let seed_count: u64 = std::env::var("FLUXCAL_MC_SEEDS").ok().and_then(|v| v.parse().ok()).unwrap_or(20);
+    let seed_count: u64 = std::env::var("FLUXCAL_MC_SEEDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20);
     let seeds = 1..=seed_count;
-    for mode in [SampleMode::Plateaus, SampleMode::StaticSamples, SampleMode::All] {
-        let (mut estimates, mut plain, mut clustered, mut rows) = (Vec::new(), Vec::new(), Vec::new(), 0);
+    for mode in [
+        SampleMode::Plateaus,
+        SampleMode::StaticSamples,
+        SampleMode::All,
+    ] {
+        let (mut estimates, mut plain, mut clustered, mut rows) =
+            (Vec::new(), Vec::new(), Vec::new(), 0);
         let (mut blocks, mut by_plateau) = (Vec::<f64>::new(), Vec::<f64>::new());
         for seed in seeds.clone() {
-            let lab = simulate(&LabConfig { seed, attitudes: 30, probes: vec![lab_sim::probe_a()], ..LabConfig::default() });
+            let lab = simulate(&LabConfig {
+                seed,
+                attitudes: 30,
+                probes: vec![lab_sim::probe_a()],
+                ..LabConfig::default()
+            });
             let samples = prepare(&lab, mode);
             let probe = &samples.probes[0];
             let residual: Vec<f64> = probe
@@ -385,15 +533,25 @@ fn which_mode_gives_honest_standard_errors() {
                 // Plateau of the row (by time), for StaticSamples.
                 let t = samples.time_s.clone();
                 let means = samples.plateau_means.clone();
-                by_plateau.push(cr(&|i| means.iter().position(|m| m.plateau.contains_time(t[i])).unwrap_or(usize::MAX) as u64));
+                by_plateau.push(cr(&|i| {
+                    means
+                        .iter()
+                        .position(|m| m.plateau.contains_time(t[i]))
+                        .unwrap_or(usize::MAX) as u64
+                }));
             }
             rows += residual.len();
         }
         let k = estimates.len() as f64;
         let grand = estimates.iter().sum::<f64>() / k;
-        let spread = (estimates.iter().map(|e| (e - grand).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
+        let spread =
+            (estimates.iter().map(|e| (e - grand).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
         let quoted = plain.iter().sum::<f64>() / k;
-        let quoted_cluster = if clustered.is_empty() { f64::NAN } else { clustered.iter().sum::<f64>() / k };
+        let quoted_cluster = if clustered.is_empty() {
+            f64::NAN
+        } else {
+            clustered.iter().sum::<f64>() / k
+        };
         println!(
             "{mode:?}: {:.0} rows/session; spread of the mean over seeds {spread:.4} nT; plain σ {quoted:.4} nT \
              (ratio {:.2}); cluster-robust σ {quoted_cluster:.4} nT (ratio {:.2})",
@@ -404,11 +562,18 @@ fn which_mode_gives_honest_standard_errors() {
         if !blocks.is_empty() {
             let b = blocks.iter().sum::<f64>() / k;
             let p = by_plateau.iter().sum::<f64>() / k;
-            println!("{mode:?}: blocks of 5 intervals σ {b:.4} (ratio {:.2}); by plateau σ {p:.4} (ratio {:.2})", spread / b, spread / p);
+            println!(
+                "{mode:?}: blocks of 5 intervals σ {b:.4} (ratio {:.2}); by plateau σ {p:.4} (ratio {:.2})",
+                spread / b,
+                spread / p
+            );
         }
         if mode == SampleMode::Plateaus {
             // Honest within the precision of a 20-seed spread (±~30 %).
-            assert!((0.6..1.6).contains(&(spread / quoted)), "{spread} vs {quoted}");
+            assert!(
+                (0.6..1.6).contains(&(spread / quoted)),
+                "{spread} vs {quoted}"
+            );
         } else {
             // Per-sample rows share the reference's noise: the plain σ is far too small.
             assert!(spread / quoted > 3.0, "{spread} vs {quoted}");

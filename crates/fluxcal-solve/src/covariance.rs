@@ -118,7 +118,10 @@ pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
         symmetrize(&mut b);
         sandwich(&a_inv, &b, factor)
     };
-    Ok(Uncertainty { covariance, sigma_nt: sigma2.sqrt() })
+    Ok(Uncertainty {
+        covariance,
+        sigma_nt: sigma2.sqrt(),
+    })
 }
 
 /// `f · A⁻¹ B A⁻¹`, symmetrised.
@@ -145,7 +148,11 @@ pub(crate) fn std_and_correlation(cov: &[[f64; 9]; 9]) -> ([f64; 9], [[f64; 9]; 
     let std: [f64; 9] = std::array::from_fn(|i| cov[i][i].max(0.0).sqrt());
     let corr = std::array::from_fn(|i| {
         std::array::from_fn(|j| {
-            if std[i] > 0.0 && std[j] > 0.0 { cov[i][j] / (std[i] * std[j]) } else { 0.0 }
+            if std[i] > 0.0 && std[j] > 0.0 {
+                cov[i][j] / (std[i] * std[j])
+            } else {
+                0.0
+            }
         })
     });
     (std, corr)

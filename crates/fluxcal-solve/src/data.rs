@@ -43,7 +43,10 @@ pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError
     }
     let check_ref = |index: usize, x: f64| -> Result<(), SolveError> {
         if !x.is_finite() {
-            return Err(SolveError::NonFiniteSample { index, what: "reference".into() });
+            return Err(SolveError::NonFiniteSample {
+                index,
+                what: "reference".into(),
+            });
         }
         if x <= 0.0 {
             return Err(SolveError::NonPositiveReference { index, value_nt: x });
@@ -86,14 +89,21 @@ pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError
             });
         }
     }
-    Ok(Data { bm: samples.vector_nt, b0, cluster: samples.cluster })
+    Ok(Data {
+        bm: samples.vector_nt,
+        b0,
+        cluster: samples.cluster,
+    })
 }
 
 pub(crate) fn validate_options(options: &FitOptions) -> Result<(), SolveError> {
     if !(options.tolerance.is_finite() && options.tolerance > 0.0 && options.tolerance < 1.0) {
         return Err(SolveError::InvalidOption {
             option: "tolerance".into(),
-            reason: format!("{} must be in (0, 1); 1e-10 is the default", options.tolerance),
+            reason: format!(
+                "{} must be in (0, 1); 1e-10 is the default",
+                options.tolerance
+            ),
         });
     }
     if let Some(Robust::Huber { k }) = options.robust {
@@ -138,15 +148,43 @@ mod tests {
     #[test]
     fn bad_inputs_are_named() {
         let v = [[1.0, 2.0, f64::NAN]];
-        let s = Samples { vector_nt: &v, reference: Reference::Constant(1.0), cluster: None };
-        assert!(matches!(validate(&s), Err(SolveError::NonFiniteSample { index: 0, .. })));
+        let s = Samples {
+            vector_nt: &v,
+            reference: Reference::Constant(1.0),
+            cluster: None,
+        };
+        assert!(matches!(
+            validate(&s),
+            Err(SolveError::NonFiniteSample { index: 0, .. })
+        ));
         let v = [[1.0, 2.0, 3.0]];
-        let s = Samples { vector_nt: &v, reference: Reference::PerSample(&[]), cluster: None };
-        assert!(matches!(validate(&s), Err(SolveError::LengthMismatch { .. })));
-        let s = Samples { vector_nt: &v, reference: Reference::Constant(-1.0), cluster: None };
-        assert!(matches!(validate(&s), Err(SolveError::NonPositiveReference { .. })));
+        let s = Samples {
+            vector_nt: &v,
+            reference: Reference::PerSample(&[]),
+            cluster: None,
+        };
+        assert!(matches!(
+            validate(&s),
+            Err(SolveError::LengthMismatch { .. })
+        ));
+        let s = Samples {
+            vector_nt: &v,
+            reference: Reference::Constant(-1.0),
+            cluster: None,
+        };
+        assert!(matches!(
+            validate(&s),
+            Err(SolveError::NonPositiveReference { .. })
+        ));
         let v = [[1e300, 2.0, 3.0]];
-        let s = Samples { vector_nt: &v, reference: Reference::Constant(1.0), cluster: None };
-        assert!(matches!(validate(&s), Err(SolveError::SampleOutOfRange { .. })));
+        let s = Samples {
+            vector_nt: &v,
+            reference: Reference::Constant(1.0),
+            cluster: None,
+        };
+        assert!(matches!(
+            validate(&s),
+            Err(SolveError::SampleOutOfRange { .. })
+        ));
     }
 }

@@ -2,12 +2,12 @@
 //! `Par::Seq` so a fit is byte-identical whatever the thread pool (the CLI parallelises across
 //! probes); plain arrays for the `p × p` (p ≤ 9) Cholesky work of the Gauss-Newton steps.
 
+use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::qr::no_pivoting::factor::{
     qr_in_place, qr_in_place_scratch, recommended_block_size,
 };
 use faer::linalg::svd::{ComputeSvdVectors, svd, svd_scratch};
-use faer::diag::Diag;
 use faer::{Mat, MatRef, Par};
 
 /// The `min(m, n) × n` upper-trapezoidal factor `R` of a Householder QR of `a` (`Q` is dropped).
@@ -19,9 +19,20 @@ pub(crate) fn qr_r(mut a: Mat<f64>) -> Mat<f64> {
     }
     let block = recommended_block_size::<f64>(m, n);
     let mut coeff = Mat::<f64>::zeros(block, size);
-    let mut buffer =
-        MemBuffer::new(qr_in_place_scratch::<f64>(m, n, block, Par::Seq, Default::default()));
-    qr_in_place(a.as_mut(), coeff.as_mut(), Par::Seq, MemStack::new(&mut buffer), Default::default());
+    let mut buffer = MemBuffer::new(qr_in_place_scratch::<f64>(
+        m,
+        n,
+        block,
+        Par::Seq,
+        Default::default(),
+    ));
+    qr_in_place(
+        a.as_mut(),
+        coeff.as_mut(),
+        Par::Seq,
+        MemStack::new(&mut buffer),
+        Default::default(),
+    );
     Mat::from_fn(size, n, |i, j| if j >= i { a[(i, j)] } else { 0.0 })
 }
 

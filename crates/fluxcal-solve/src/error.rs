@@ -76,7 +76,9 @@ pub enum SolveError {
         limit_nt: f64,
     },
     /// A reference magnitude is zero or negative.
-    #[error("sample {index}: reference field {value_nt} nT is not positive; check the reference column")]
+    #[error(
+        "sample {index}: reference field {value_nt} nT is not positive; check the reference column"
+    )]
     NonPositiveReference {
         /// 0-based sample index (0 for a constant reference).
         index: usize,

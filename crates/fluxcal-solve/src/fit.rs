@@ -29,18 +29,27 @@ pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
     match options.model {
         ModelKind::Full => {
             if n < MIN_SAMPLES {
-                return Err(SolveError::TooFewSamples { n, needed: MIN_SAMPLES });
+                return Err(SolveError::TooFewSamples {
+                    n,
+                    needed: MIN_SAMPLES,
+                });
             }
             let (ident, linear) = measure(&data);
             if let Some(err) = ident.refusal(ModelKind::Full) {
                 return Err(err);
             }
-            let linear = linear.ok_or(SolveError::TooFewSamples { n, needed: MIN_SAMPLES })??;
+            let linear = linear.ok_or(SolveError::TooFewSamples {
+                n,
+                needed: MIN_SAMPLES,
+            })??;
             finish_full(&data, linear.model, ident, options)
         }
         ModelKind::OffsetsOnly => {
             if n < MIN_SAMPLES_OFFSETS {
-                return Err(SolveError::TooFewSamples { n, needed: MIN_SAMPLES_OFFSETS });
+                return Err(SolveError::TooFewSamples {
+                    n,
+                    needed: MIN_SAMPLES_OFFSETS,
+                });
             }
             let ident = measure_with(&data, None, Vec::new());
             if let Some(err) = ident.refusal(ModelKind::OffsetsOnly) {
@@ -62,23 +71,38 @@ pub fn linear_fit(samples: &Samples) -> Result<LinearFit, SolveError> {
 /// Gauss-Newton refinement from a given model (for example a previous calibration), with the
 /// same covariance and reports as [`fit`]. The direction gate is measured (centred on `start`)
 /// and reported but not enforced; a singular problem still fails at the covariance.
-pub fn refine(samples: &Samples, start: &ErrorModel, options: &FitOptions) -> Result<Fit, SolveError> {
+pub fn refine(
+    samples: &Samples,
+    start: &ErrorModel,
+    options: &FitOptions,
+) -> Result<Fit, SolveError> {
     validate_options(options)?;
-    start.validate().map_err(|e| SolveError::InvalidStart { reason: e.to_string() })?;
+    start.validate().map_err(|e| SolveError::InvalidStart {
+        reason: e.to_string(),
+    })?;
     let data = validate(samples)?;
     let n = data.len();
     let ident = measure_with(&data, Some(start), Vec::new());
     match options.model {
         ModelKind::Full => {
             if n < MIN_SAMPLES {
-                return Err(SolveError::TooFewSamples { n, needed: MIN_SAMPLES });
+                return Err(SolveError::TooFewSamples {
+                    n,
+                    needed: MIN_SAMPLES,
+                });
             }
-            let options = FitOptions { refine: true, ..*options };
+            let options = FitOptions {
+                refine: true,
+                ..*options
+            };
             finish_full(&data, *start, ident, &options)
         }
         ModelKind::OffsetsOnly => {
             if n < MIN_SAMPLES_OFFSETS {
-                return Err(SolveError::TooFewSamples { n, needed: MIN_SAMPLES_OFFSETS });
+                return Err(SolveError::TooFewSamples {
+                    n,
+                    needed: MIN_SAMPLES_OFFSETS,
+                });
             }
             finish_offsets(&data, start.offset_nt, ident, options)
         }
@@ -111,7 +135,10 @@ fn raw_error(samples: &Samples) -> ResidualStats {
 
 fn stats(samples: &Samples, magnitude: impl Fn(&[f64; 3]) -> f64) -> ResidualStats {
     let n = samples.vector_nt.len();
-    let nan = ResidualStats { rms_nt: f64::NAN, max_nt: f64::NAN };
+    let nan = ResidualStats {
+        rms_nt: f64::NAN,
+        max_nt: f64::NAN,
+    };
     let reference = |i: usize| -> Option<f64> {
         match samples.reference {
             Reference::Constant(c) => Some(c),
@@ -132,7 +159,10 @@ fn stats(samples: &Samples, magnitude: impl Fn(&[f64; 3]) -> f64) -> ResidualSta
         ss += e * e;
         max = if e > max || e.is_nan() { e } else { max };
     }
-    ResidualStats { rms_nt: (ss / n as f64).sqrt(), max_nt: max }
+    ResidualStats {
+        rms_nt: (ss / n as f64).sqrt(),
+        max_nt: max,
+    }
 }
 
 fn finish_full(
@@ -144,7 +174,15 @@ fn finish_full(
     let solved = solve::<FullKernel, 9>(data, start.to_params(), options, options.refine)?;
     let model = ErrorModel::from_params(&solved.params);
     let covariance = solved.covariance;
-    Ok(assemble(data, model, start, covariance, solved, ident, ModelKind::Full))
+    Ok(assemble(
+        data,
+        model,
+        start,
+        covariance,
+        solved,
+        ident,
+        ModelKind::Full,
+    ))
 }
 
 fn finish_offsets(
@@ -154,7 +192,10 @@ fn finish_offsets(
     options: &FitOptions,
 ) -> Result<Fit, SolveError> {
     let solved = solve::<OffsetsKernel, 3>(data, start, options, true)?;
-    let model = ErrorModel { offset_nt: solved.params, ..ErrorModel::IDEAL };
+    let model = ErrorModel {
+        offset_nt: solved.params,
+        ..ErrorModel::IDEAL
+    };
     // K and θ are held fixed: their rows and columns stay zero.
     let mut covariance = [[0.0; 9]; 9];
     for i in 0..3 {
@@ -162,8 +203,19 @@ fn finish_offsets(
             covariance[6 + i][6 + j] = solved.covariance[i][j];
         }
     }
-    let linear = ErrorModel { offset_nt: start, ..ErrorModel::IDEAL };
-    Ok(assemble(data, model, linear, covariance, solved, ident, ModelKind::OffsetsOnly))
+    let linear = ErrorModel {
+        offset_nt: start,
+        ..ErrorModel::IDEAL
+    };
+    Ok(assemble(
+        data,
+        model,
+        linear,
+        covariance,
+        solved,
+        ident,
+        ModelKind::OffsetsOnly,
+    ))
 }
 
 /// What `solve` returns, before it is dressed as a [`Fit`].
@@ -201,14 +253,25 @@ fn solve<K: Kernel<P>, const P: usize>(
         }
         (true, Some(Robust::Huber { k })) => {
             let out = huber::<K, P>(data, start, k, options)?;
-            (out.stage.params, out.stage.convergence, Some(out.threshold_nt), Some(out.report))
+            (
+                out.stage.params,
+                out.stage.convergence,
+                Some(out.threshold_nt),
+                Some(out.report),
+            )
         }
     };
     let kernel = K::new(&params).ok_or_else(|| SolveError::Numerical {
         what: "the refined parameters are not a valid sensor model".into(),
     })?;
     let u = uncertainty::<K, P>(&kernel, data, threshold)?;
-    Ok(Solved { params, covariance: u.covariance, sigma_nt: u.sigma_nt, convergence, robust })
+    Ok(Solved {
+        params,
+        covariance: u.covariance,
+        sigma_nt: u.sigma_nt,
+        convergence,
+        robust,
+    })
 }
 
 fn assemble<const P: usize>(

@@ -134,12 +134,19 @@ impl Identifiability {
                 }
             }
         };
-        Some(SolveError::Unidentifiable { reason, measured, advice })
+        Some(SolveError::Unidentifiable {
+            reason,
+            measured,
+            advice,
+        })
     }
 
     /// `σ9/σ1` of the scaled design (NaN when not computed).
     pub fn design_ratio(&self) -> f64 {
-        match (self.design_singular_values.first(), self.design_singular_values.get(8)) {
+        match (
+            self.design_singular_values.first(),
+            self.design_singular_values.get(8),
+        ) {
             (Some(&s1), Some(&s9)) if s1 > 0.0 => s9 / s1,
             (Some(_), Some(_)) => 0.0,
             _ => f64::NAN,
@@ -189,7 +196,10 @@ pub(crate) fn measure(data: &Data) -> (Identifiability, Option<Result<LinearFit,
         Some(Err(e)) => Some(Err(e.clone())),
         None => None,
     };
-    let start = linear.as_ref().and_then(|l| l.as_ref().ok()).map(|l| l.model);
+    let start = linear
+        .as_ref()
+        .and_then(|l| l.as_ref().ok())
+        .map(|l| l.model);
     let sv = match &design {
         Some(Ok(d)) => d.sv.to_vec(),
         _ => Vec::new(),
@@ -207,16 +217,24 @@ pub(crate) fn measure_with(
     let n = data.len();
     let mut mags: Vec<f64> = data.bm.iter().map(norm).collect();
     let typical = median(&mut mags);
-    let centre = start.map(ErrorModel::measured_centre).filter(|c| norm(c) <= 0.5 * typical);
+    let centre = start
+        .map(ErrorModel::measured_centre)
+        .filter(|c| norm(c) <= 0.5 * typical);
     let centred_on_linear_fit = centre.is_some();
     let centre_nt = centre.unwrap_or([0.0; 3]);
     let raw = direction_eigenvalues(data, &[0.0; 3]);
-    let centred = if centred_on_linear_fit { direction_eigenvalues(data, &centre_nt) } else { raw };
+    let centred = if centred_on_linear_fit {
+        direction_eigenvalues(data, &centre_nt)
+    } else {
+        raw
+    };
 
-    let jacobian_condition = start.and_then(|m| FullKernel::new(&m.to_params())).map(|k| {
-        let e = evaluate_normal::<FullKernel, 9>(&k, data, None);
-        scaled_condition(&e.jtj)
-    });
+    let jacobian_condition = start
+        .and_then(|m| FullKernel::new(&m.to_params()))
+        .map(|k| {
+            let e = evaluate_normal::<FullKernel, 9>(&k, data, None);
+            scaled_condition(&e.jtj)
+        });
     let mut ident = Identifiability {
         n_samples: n,
         direction_eigenvalues: centred,

@@ -75,7 +75,12 @@ pub(crate) fn evaluate_normal<K: Kernel<P>, const P: usize>(
         }
     });
     symmetrize(&mut jtj);
-    Evaluation { cost, jtj, jtr, qr: None }
+    Evaluation {
+        cost,
+        jtj,
+        jtr,
+        qr: None,
+    }
 }
 
 /// The QR variant: forms `[√W J | √W r]` (N × (P+1)) and factors it.
@@ -111,7 +116,12 @@ pub(crate) fn evaluate_qr<K: Kernel<P>, const P: usize>(
         }
         jtr[i] = (0..P).map(|k| rj[k][i] * qtr[k]).sum();
     }
-    Evaluation { cost, jtj, jtr, qr: Some((rj, qtr)) }
+    Evaluation {
+        cost,
+        jtj,
+        jtr,
+        qr: Some((rj, qtr)),
+    }
 }
 
 pub(crate) fn evaluate<K: Kernel<P>, const P: usize>(
@@ -205,7 +215,9 @@ pub(crate) fn levenberg_marquardt<K: Kernel<P>, const P: usize>(
     let mut params = start;
     let mut current = evaluate(&kernel, data, weights, solver);
     if !current.cost.is_finite() {
-        return Err(SolveError::Numerical { what: "the cost at the start is not finite".into() });
+        return Err(SolveError::Numerical {
+            what: "the cost at the start is not finite".into(),
+        });
     }
     let initial_cost = current.cost;
     let mut lambda = INITIAL_DAMPING;
@@ -230,8 +242,9 @@ pub(crate) fn levenberg_marquardt<K: Kernel<P>, const P: usize>(
         };
         let step_size = norm(&step);
         let trial: [f64; P] = std::array::from_fn(|j| params[j] + step[j] / d[j]);
-        let evaluated =
-            K::new(&trial).map(|k| evaluate(&k, data, weights, solver)).filter(|e| e.cost.is_finite());
+        let evaluated = K::new(&trial)
+            .map(|k| evaluate(&k, data, weights, solver))
+            .filter(|e| e.cost.is_finite());
         match evaluated {
             Some(e) if e.cost <= current.cost => {
                 let reduction = current.cost - e.cost;

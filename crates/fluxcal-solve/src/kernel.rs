@@ -44,7 +44,11 @@ impl Kernel<9> for FullKernel {
             b: model.offset_nt,
             k: model.scale,
             inv_k: [1.0 / p[0], 1.0 / p[1], 1.0 / p[2]],
-            dtheta: [[-cz * sx, cz * cx, 0.0], [0.0, -sy, cy], [-sz * cx, -sz * sx, cz]],
+            dtheta: [
+                [-cz * sx, cz * cx, 0.0],
+                [0.0, -sy, cy],
+                [-sz * cx, -sz * sx, cz],
+            ],
         })
     }
 
@@ -92,7 +96,9 @@ pub(crate) struct OffsetsKernel {
 
 impl Kernel<3> for OffsetsKernel {
     fn new(p: &[f64; 3]) -> Option<Self> {
-        p.iter().all(|x| x.is_finite()).then_some(OffsetsKernel { b: *p })
+        p.iter()
+            .all(|x| x.is_finite())
+            .then_some(OffsetsKernel { b: *p })
     }
 
     #[inline(always)]
@@ -129,7 +135,11 @@ mod tests {
             assert!((k.residual(&bm, 1000.0) - r).abs() < 1e-9);
             for j in 0..9 {
                 let want: f64 = (0..3).map(|i| bt[i] / mag * jac[i][j]).sum();
-                assert!((g[j] - want).abs() < 1e-9 * want.abs().max(1.0), "{j}: {} vs {want}", g[j]);
+                assert!(
+                    (g[j] - want).abs() < 1e-9 * want.abs().max(1.0),
+                    "{j}: {} vs {want}",
+                    g[j]
+                );
             }
         }
     }

@@ -91,89 +91,103 @@ impl Design {
 
     /// `σ9/σ1`: how far the design is from losing a second direction (0 when σ1 = 0).
     pub(crate) fn ratio(&self) -> f64 {
-        if self.sv[0] > 0.0 { self.sv[8] / self.sv[0] } else { 0.0 }
+        if self.sv[0] > 0.0 {
+            self.sv[8] / self.sv[0]
+        } else {
+            0.0
+        }
     }
 
     /// The constrained solution.
     pub(crate) fn solve(&self, data: &Data) -> Result<LinearFit, SolveError> {
-        let Design { scale, col_norm, sv, g, v } = self;
+        let Design {
+            scale,
+            col_norm,
+            sv,
+            g,
+            v,
+        } = self;
         let (scale, sv, g) = (*scale, *sv, *g);
         let n = data.len();
-    let ratio = self.ratio();
-    if !(ratio >= MIN_DESIGN_RATIO) {
-        return Err(SolveError::Unidentifiable {
+        let ratio = self.ratio();
+        if !(ratio >= MIN_DESIGN_RATIO) {
+            return Err(SolveError::Unidentifiable {
             reason: Degeneracy::IllConditioned,
             measured: format!(
                 "singular values σ9/σ1 = {ratio:.3e} of the scaled quadric design (limit {MIN_DESIGN_RATIO:.0e})"
             ),
             advice: "the attitudes do not determine the quadric: add attitudes that tilt the sensor about at least two axes".into(),
         });
-    }
-
-    // The truncated solution over the nine strong directions, in scaled-column coordinates.
-    let mut base = [0.0; 10];
-    for i in 0..9 {
-        let vi = v[i];
-        let coef = g[i] / sv[i];
-        for (b, vk) in base.iter_mut().zip(vi) {
-            *b += coef * vk;
         }
-    }
-    let weak = v[9];
-    // Back to the coefficients of the quadric in x = Bm/s.
-    let line = Line {
-        base: std::array::from_fn(|k| base[k] / col_norm[k]),
-        dir: std::array::from_fn(|k| weak[k] / col_norm[k]),
-    };
-    let misfit = |t: f64| (sv[9] * t - g[9]).powi(2);
 
-    let tau = {
-        let norm = base.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if norm > 0.0 && norm.is_finite() { norm } else { 1.0 }
-    };
-    let mut best: Option<(f64, f64)> = None; // (misfit, t)
-    for t in constraint_roots(&line, tau) {
-        // Keep roots of the constraint itself: M positive definite and c10 = |b|² to rounding.
-        // This drops the roots `h` gains from its factor det M (a triple root where M(t) = 0).
-        let q = line.at(t);
-        let Some(residual) = q.constraint_residual() else {
-            continue;
+        // The truncated solution over the nine strong directions, in scaled-column coordinates.
+        let mut base = [0.0; 10];
+        for i in 0..9 {
+            let vi = v[i];
+            let coef = g[i] / sv[i];
+            for (b, vk) in base.iter_mut().zip(vi) {
+                *b += coef * vk;
+            }
+        }
+        let weak = v[9];
+        // Back to the coefficients of the quadric in x = Bm/s.
+        let line = Line {
+            base: std::array::from_fn(|k| base[k] / col_norm[k]),
+            dir: std::array::from_fn(|k| weak[k] / col_norm[k]),
         };
-        if !(residual.abs() <= CONSTRAINT_TOLERANCE * (1.0 + q.c[9].abs())) {
-            continue;
+        let misfit = |t: f64| (sv[9] * t - g[9]).powi(2);
+
+        let tau = {
+            let norm = base.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm > 0.0 && norm.is_finite() {
+                norm
+            } else {
+                1.0
+            }
+        };
+        let mut best: Option<(f64, f64)> = None; // (misfit, t)
+        for t in constraint_roots(&line, tau) {
+            // Keep roots of the constraint itself: M positive definite and c10 = |b|² to rounding.
+            // This drops the roots `h` gains from its factor det M (a triple root where M(t) = 0).
+            let q = line.at(t);
+            let Some(residual) = q.constraint_residual() else {
+                continue;
+            };
+            if !(residual.abs() <= CONSTRAINT_TOLERANCE * (1.0 + q.c[9].abs())) {
+                continue;
+            }
+            let m = misfit(t);
+            if best.is_none_or(|(bm, _)| m < bm) {
+                best = Some((m, t));
+            }
         }
-        let m = misfit(t);
-        if best.is_none_or(|(bm, _)| m < bm) {
-            best = Some((m, t));
-        }
+        let (t, weak_direction_used) = match best {
+            Some((_, t)) => (t, true),
+            // No admissible root: fall back on the plain least-squares value, if there is one.
+            None if sv[9] > 0.0 => (g[9] / sv[9], false),
+            None => return Err(SolveError::NotEllipsoid),
+        };
+        let qx = line.at(t);
+        let quadric = unscale(&qx, scale);
+        let model = ErrorModel::from_quadric(&quadric).map_err(|_| SolveError::NotEllipsoid)?;
+        let residual_rms_nt2 = {
+            let ss: f64 = data
+                .bm
+                .iter()
+                .zip(data.b0.iter())
+                .map(|(bm, &b0)| (quadric.eval(bm) - b0 * b0).powi(2))
+                .sum();
+            (ss / n as f64).sqrt()
+        };
+        Ok(LinearFit {
+            quadric,
+            model,
+            singular_values: sv,
+            weak_direction_used,
+            scale_nt: scale,
+            residual_rms_nt2,
+        })
     }
-    let (t, weak_direction_used) = match best {
-        Some((_, t)) => (t, true),
-        // No admissible root: fall back on the plain least-squares value, if there is one.
-        None if sv[9] > 0.0 => (g[9] / sv[9], false),
-        None => return Err(SolveError::NotEllipsoid),
-    };
-    let qx = line.at(t);
-    let quadric = unscale(&qx, scale);
-    let model = ErrorModel::from_quadric(&quadric).map_err(|_| SolveError::NotEllipsoid)?;
-    let residual_rms_nt2 = {
-        let ss: f64 = data
-            .bm
-            .iter()
-            .zip(data.b0.iter())
-            .map(|(bm, &b0)| (quadric.eval(bm) - b0 * b0).powi(2))
-            .sum();
-        (ss / n as f64).sqrt()
-    };
-    Ok(LinearFit {
-        quadric,
-        model,
-        singular_values: sv,
-        weak_direction_used,
-        scale_nt: scale,
-        residual_rms_nt2,
-    })
-}
 }
 
 /// The scale `s` the readings are divided by: the median `|Bm|`, or the median reference when
@@ -206,7 +220,9 @@ struct Line {
 
 impl Line {
     fn at(&self, t: f64) -> Quadric {
-        Quadric { c: std::array::from_fn(|k| self.base[k] + t * self.dir[k]) }
+        Quadric {
+            c: std::array::from_fn(|k| self.base[k] + t * self.dir[k]),
+        }
     }
 
     /// `h(t) = det M · c10 − ¼ pᵀ adj(M) p`, which is `det M · (c10 − |b|²)`: a quartic in t.
@@ -215,14 +231,17 @@ impl Line {
         let m = q.quadratic_part();
         let p = q.linear_part();
         let adj = adjugate(&m);
-        let padjp: f64 = (0..3).map(|i| (0..3).map(|j| p[i] * adj[i][j] * p[j]).sum::<f64>()).sum();
+        let padjp: f64 = (0..3)
+            .map(|i| (0..3).map(|j| p[i] * adj[i][j] * p[j]).sum::<f64>())
+            .sum();
         det3(&m) * q.c[9] - 0.25 * padjp
     }
 }
 
 /// The adjugate (transposed cofactor matrix) of a 3×3 matrix: `M adj(M) = det(M) I`.
 fn adjugate(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let c = |r0: usize, r1: usize, c0: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
+    let c =
+        |r0: usize, r1: usize, c0: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
     [
         [c(1, 2, 1, 2), -c(0, 2, 1, 2), c(0, 1, 1, 2)],
         [-c(1, 2, 0, 2), c(0, 2, 0, 2), -c(0, 1, 0, 2)],
@@ -288,7 +307,10 @@ mod tests {
             offset_nt: [0.03, -0.02, 0.01],
         };
         let q = model.quadric();
-        let line = Line { base: q.c, dir: [0.0; 10] };
+        let line = Line {
+            base: q.c,
+            dir: [0.0; 10],
+        };
         assert!(line.constraint(0.0).abs() < 1e-15);
     }
 }

@@ -12,7 +12,11 @@ pub(crate) fn eval(a: &[f64], x: f64) -> f64 {
 
 /// The coefficients of the derivative.
 pub(crate) fn derivative(a: &[f64]) -> Vec<f64> {
-    a.iter().enumerate().skip(1).map(|(k, &c)| k as f64 * c).collect()
+    a.iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, &c)| k as f64 * c)
+        .collect()
 }
 
 /// The real roots of `Σ a[k] xᵏ`, ascending. Leading coefficients below `1e-13` of the largest are
@@ -36,13 +40,22 @@ pub(crate) fn real_roots(a: &[f64]) -> Vec<f64> {
         _ => {}
     }
     let lead = a[degree];
-    let bound = 1.0 + a[..degree].iter().fold(0.0f64, |m, c| m.max((c / lead).abs()));
+    let bound = 1.0
+        + a[..degree]
+            .iter()
+            .fold(0.0f64, |m, c| m.max((c / lead).abs()));
     let mut points = vec![-bound];
-    points.extend(real_roots(&derivative(a)).into_iter().filter(|c| c.abs() < bound));
+    points.extend(
+        real_roots(&derivative(a))
+            .into_iter()
+            .filter(|c| c.abs() < bound),
+    );
     points.push(bound);
     let mut roots: Vec<f64> = Vec::new();
     let push = |roots: &mut Vec<f64>, x: f64| {
-        let close = roots.last().is_some_and(|&r| (x - r).abs() <= 1e-12 * (1.0 + x.abs()));
+        let close = roots
+            .last()
+            .is_some_and(|&r| (x - r).abs() <= 1e-12 * (1.0 + x.abs()));
         if !close {
             roots.push(x);
         }

@@ -34,8 +34,12 @@ fn weights_at<K: Kernel<P>, const P: usize>(
     let kernel = K::new(params).ok_or_else(|| SolveError::Numerical {
         what: "the robust iteration left the valid parameter range".into(),
     })?;
-    let residuals: Vec<f64> =
-        data.bm.iter().zip(data.b0.iter()).map(|(bm, &b0)| kernel.residual(bm, b0)).collect();
+    let residuals: Vec<f64> = data
+        .bm
+        .iter()
+        .zip(data.b0.iter())
+        .map(|(bm, &b0)| kernel.residual(bm, b0))
+        .collect();
     let mut work = residuals.clone();
     let centre = median(&mut work);
     for (w, r) in work.iter_mut().zip(&residuals) {
@@ -46,7 +50,16 @@ fn weights_at<K: Kernel<P>, const P: usize>(
     let floor = 1e-12 * median(&mut b0);
     let scale = (MAD_TO_SIGMA * median(&mut work)).max(floor);
     let threshold = k * scale;
-    let weights = residuals.iter().map(|r| if r.abs() > threshold { threshold / r.abs() } else { 1.0 }).collect();
+    let weights = residuals
+        .iter()
+        .map(|r| {
+            if r.abs() > threshold {
+                threshold / r.abs()
+            } else {
+                1.0
+            }
+        })
+        .collect();
     Ok((scale, threshold, weights))
 }
 

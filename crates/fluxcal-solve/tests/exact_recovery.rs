@@ -10,32 +10,60 @@ use fluxcal_solve::{
 /// Relative error of K and θ (θ relative to its own size) and absolute error of b (nT).
 fn errors(got: &ErrorModel, want: &ErrorModel) -> ([f64; 6], [f64; 3]) {
     let (g, w) = (got.to_params(), want.to_params());
-    (std::array::from_fn(|i| (g[i] - w[i]).abs() / w[i].abs()), std::array::from_fn(|i| (g[6 + i] - w[6 + i]).abs()))
+    (
+        std::array::from_fn(|i| (g[i] - w[i]).abs() / w[i].abs()),
+        std::array::from_fn(|i| (g[6 + i] - w[6 + i]).abs()),
+    )
 }
 
 fn assert_exact(got: &ErrorModel, want: &ErrorModel, what: &str) {
     let (rel, abs) = errors(got, want);
-    println!("{what}: max relative error of K, θ {:.2e}; max offset error {:.2e} nT",
-        rel.iter().fold(0.0f64, |a, &b| a.max(b)), abs.iter().fold(0.0f64, |a, &b| a.max(b)));
-    assert!(rel.iter().all(|&e| e < 1e-9), "{what}: K, θ relative errors {rel:?}");
-    assert!(abs.iter().all(|&e| e < 1e-6), "{what}: offset errors {abs:?} nT");
+    println!(
+        "{what}: max relative error of K, θ {:.2e}; max offset error {:.2e} nT",
+        rel.iter().fold(0.0f64, |a, &b| a.max(b)),
+        abs.iter().fold(0.0f64, |a, &b| a.max(b))
+    );
+    assert!(
+        rel.iter().all(|&e| e < 1e-9),
+        "{what}: K, θ relative errors {rel:?}"
+    );
+    assert!(
+        abs.iter().all(|&e| e < 1e-6),
+        "{what}: offset errors {abs:?} nT"
+    );
 }
 
-fn linear(dirs: &[[f64; 3]], b0: &dyn Fn(usize) -> f64, constant: Option<f64>) -> (LinearFit, Vec<[f64; 3]>, Vec<f64>) {
+fn linear(
+    dirs: &[[f64; 3]],
+    b0: &dyn Fn(usize) -> f64,
+    constant: Option<f64>,
+) -> (LinearFit, Vec<[f64; 3]>, Vec<f64>) {
     let s = simulate(&table1(), dirs, b0, 0.0, 0.0, &mut rng(0));
     let reference = match constant {
         Some(c) => Reference::Constant(c),
         None => Reference::PerSample(&s.reference_nt),
     };
-    let samples = Samples { vector_nt: &s.vector_nt, reference, cluster: None };
-    (linear_fit(&samples).expect("linear fit"), s.vector_nt.clone(), s.reference_nt.clone())
+    let samples = Samples {
+        vector_nt: &s.vector_nt,
+        reference,
+        cluster: None,
+    };
+    (
+        linear_fit(&samples).expect("linear fit"),
+        s.vector_nt.clone(),
+        s.reference_nt.clone(),
+    )
 }
 
 #[test]
 fn linear_step_is_exact_for_a_constant_5000_nt_field() {
     let (lin, _, _) = linear(&eq18_directions(), &|_| 5000.0, Some(5000.0));
     // The design is exactly rank 9 with a constant reference.
-    assert!(lin.singular_values[9] < 1e-12 * lin.singular_values[0], "{:?}", lin.singular_values);
+    assert!(
+        lin.singular_values[9] < 1e-12 * lin.singular_values[0],
+        "{:?}",
+        lin.singular_values
+    );
     assert!(lin.weak_direction_used);
     assert_exact(&lin.model, &table1(), "constant 5000 nT, Eq. 18");
 }
@@ -68,15 +96,25 @@ fn the_constraint_fixes_what_a_minimum_norm_solution_gets_wrong() {
     let mut c = q.c;
     let t = 1e-3;
     for (k, ck) in c.iter_mut().enumerate() {
-        let null = if k == 9 { q.c[9] - 5000.0f64.powi(2) } else { q.c[k] };
+        let null = if k == 9 {
+            q.c[9] - 5000.0f64.powi(2)
+        } else {
+            q.c[k]
+        };
         *ck += t * null;
     }
     let shifted = fluxcal_model::Quadric { c };
     // Same data misfit...
     let misfit = |q: &fluxcal_model::Quadric| {
-        bm.iter().map(|b| (q.eval(b) - 5000.0f64.powi(2)).abs()).fold(0.0f64, f64::max)
+        bm.iter()
+            .map(|b| (q.eval(b) - 5000.0f64.powi(2)).abs())
+            .fold(0.0f64, f64::max)
     };
-    assert!(misfit(&shifted) < 1e-6 * 5000.0f64.powi(2), "{}", misfit(&shifted));
+    assert!(
+        misfit(&shifted) < 1e-6 * 5000.0f64.powi(2),
+        "{}",
+        misfit(&shifted)
+    );
     // ...but K wrong by about t/2, and the constraint violated.
     let wrong = ErrorModel::from_quadric(&shifted).unwrap();
     let (rel, _) = errors(&wrong, &table1());
@@ -87,10 +125,28 @@ fn the_constraint_fixes_what_a_minimum_norm_solution_gets_wrong() {
 
 #[test]
 fn full_fit_is_exact_and_stops_at_once_both_solvers() {
-    let s = simulate(&table1(), &eq18_directions(), &|_| 5000.0, 0.0, 0.0, &mut rng(0));
-    let samples = Samples { vector_nt: &s.vector_nt, reference: Reference::Constant(5000.0), cluster: None };
+    let s = simulate(
+        &table1(),
+        &eq18_directions(),
+        &|_| 5000.0,
+        0.0,
+        0.0,
+        &mut rng(0),
+    );
+    let samples = Samples {
+        vector_nt: &s.vector_nt,
+        reference: Reference::Constant(5000.0),
+        cluster: None,
+    };
     for gn_solver in [GnSolver::NormalEquations, GnSolver::Qr] {
-        let f = fit(&samples, &FitOptions { gn_solver, ..FitOptions::default() }).unwrap();
+        let f = fit(
+            &samples,
+            &FitOptions {
+                gn_solver,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
         assert_exact(&f.model, &table1(), "fit");
         assert_exact(&f.linear, &table1(), "fit (linear)");
         assert!(f.after.max_nt < 1e-9, "{:?}", f.after);
@@ -99,7 +155,14 @@ fn full_fit_is_exact_and_stops_at_once_both_solvers() {
         assert!(f.convergence.iterations <= 3, "{:?}", f.convergence);
         assert_ne!(f.convergence.stop, StopReason::MaxIterations);
     }
-    let f = fit(&samples, &FitOptions { refine: false, ..FitOptions::default() }).unwrap();
+    let f = fit(
+        &samples,
+        &FitOptions {
+            refine: false,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
     assert_eq!(f.convergence.stop, StopReason::LinearOnly);
     assert_eq!(f.model, f.linear);
 }
@@ -107,9 +170,23 @@ fn full_fit_is_exact_and_stops_at_once_both_solvers() {
 /// The paper's Figure 3 claim (405.1 nT) against what the preset gives (NOTES.md: about 215 nT).
 #[test]
 fn raw_worst_case_error_of_the_preset() {
-    let s = simulate(&table1(), &eq18_directions(), &|_| 5000.0, 0.0, 0.0, &mut rng(0));
-    let samples = Samples { vector_nt: &s.vector_nt, reference: Reference::Constant(5000.0), cluster: None };
+    let s = simulate(
+        &table1(),
+        &eq18_directions(),
+        &|_| 5000.0,
+        0.0,
+        0.0,
+        &mut rng(0),
+    );
+    let samples = Samples {
+        vector_nt: &s.vector_nt,
+        reference: Reference::Constant(5000.0),
+        cluster: None,
+    };
     let f = fit(&samples, &FitOptions::default()).unwrap();
-    println!("raw | |Bm| − B0 |: rms {:.1} nT, max {:.1} nT", f.before.rms_nt, f.before.max_nt);
+    println!(
+        "raw | |Bm| − B0 |: rms {:.1} nT, max {:.1} nT",
+        f.before.rms_nt, f.before.max_nt
+    );
     assert!(f.before.max_nt > 100.0 && f.before.max_nt < 300.0);
 }

@@ -37,11 +37,15 @@ fn run(trials: usize, n: usize, sigma_v: f64, sigma_r: f64, seed: u64) -> Summar
         let var = est.iter().map(|e| (e[j] - mean).powi(2)).sum::<f64>() / (trials - 1) as f64;
         let reported = sig.iter().map(|s| s[j]).sum::<f64>() / trials as f64;
         sigma_ratio[j] = reported / var.sqrt();
-        let covered =
-            (0..trials).filter(|&t| (est[t][j] - truth[j]).abs() <= 1.96 * sig[t][j]).count();
+        let covered = (0..trials)
+            .filter(|&t| (est[t][j] - truth[j]).abs() <= 1.96 * sig[t][j])
+            .count();
         coverage[j] = covered as f64 / trials as f64;
     }
-    Summary { sigma_ratio, coverage }
+    Summary {
+        sigma_ratio,
+        coverage,
+    }
 }
 
 #[test]
@@ -54,8 +58,18 @@ fn reported_sigma_matches_the_spread_and_intervals_cover() {
         );
     }
     for j in 0..9 {
-        assert!((0.85..=1.15).contains(&s.sigma_ratio[j]), "{}: ratio {}", NAMES[j], s.sigma_ratio[j]);
-        assert!((0.92..=0.98).contains(&s.coverage[j]), "{}: coverage {}", NAMES[j], s.coverage[j]);
+        assert!(
+            (0.85..=1.15).contains(&s.sigma_ratio[j]),
+            "{}: ratio {}",
+            NAMES[j],
+            s.sigma_ratio[j]
+        );
+        assert!(
+            (0.92..=0.98).contains(&s.coverage[j]),
+            "{}: coverage {}",
+            NAMES[j],
+            s.coverage[j]
+        );
     }
 }
 
@@ -64,10 +78,24 @@ fn every_parameter_within_four_sigma_at_0p1_nt() {
     let truth = table1().to_params();
     let mut worst: f64 = 0.0;
     for seed in 0..100u64 {
-        let dirs = if seed % 2 == 0 { eq18_directions() } else { random_directions(40, seed) };
-        let s = simulate(&table1(), &dirs, &|_| 50_000.0, 0.1, 0.0, &mut rng(1000 + seed));
-        let samples =
-            Samples { vector_nt: &s.vector_nt, reference: Reference::Constant(50_000.0), cluster: None };
+        let dirs = if seed % 2 == 0 {
+            eq18_directions()
+        } else {
+            random_directions(40, seed)
+        };
+        let s = simulate(
+            &table1(),
+            &dirs,
+            &|_| 50_000.0,
+            0.1,
+            0.0,
+            &mut rng(1000 + seed),
+        );
+        let samples = Samples {
+            vector_nt: &s.vector_nt,
+            reference: Reference::Constant(50_000.0),
+            cluster: None,
+        };
         let f = fit(&samples, &FitOptions::default()).expect("fit");
         let p = f.model.to_params();
         for j in 0..9 {
@@ -92,7 +120,11 @@ fn cluster_robust_sigma_is_honest_when_samples_share_reference_noise() {
     for (g, base) in bases.iter().enumerate() {
         for k in 0..per_group {
             let wobble = 0.02 * (k as f64 - 1.5);
-            dirs.push(normalize([base[0] + wobble, base[1] - 0.5 * wobble, base[2] + 0.3 * wobble]));
+            dirs.push(normalize([
+                base[0] + wobble,
+                base[1] - 0.5 * wobble,
+                base[2] + 0.3 * wobble,
+            ]));
             cluster.push(g as u32);
         }
     }
@@ -101,7 +133,9 @@ fn cluster_robust_sigma_is_honest_when_samples_share_reference_noise() {
     for _ in 0..trials {
         let s = simulate(&truth, &dirs, &|_| 50_000.0, 0.05, 0.0, &mut rng);
         // One reference reading per group, with its own noise, shared by the group's samples.
-        let shared: Vec<f64> = (0..groups).map(|_| 50_000.0 + 1.0 * gaussian(&mut rng)).collect();
+        let shared: Vec<f64> = (0..groups)
+            .map(|_| 50_000.0 + 1.0 * gaussian(&mut rng))
+            .collect();
         let reference: Vec<f64> = cluster.iter().map(|&g| shared[g as usize]).collect();
         let mut samples = Samples {
             vector_nt: &s.vector_nt,
@@ -111,19 +145,30 @@ fn cluster_robust_sigma_is_honest_when_samples_share_reference_noise() {
         let plain = fit(&samples, &FitOptions::default()).expect("fit");
         samples.cluster = Some(&cluster);
         let clustered = fit(&samples, &FitOptions::default()).expect("fit");
-        assert_eq!(plain.model, clustered.model, "clusters change only the covariance");
+        assert_eq!(
+            plain.model, clustered.model,
+            "clusters change only the covariance"
+        );
         est.push(plain.model.to_params());
         naive.push(plain.std_error);
         robust.push(clustered.std_error);
     }
     for j in 0..9 {
         let mean = est.iter().map(|e| e[j]).sum::<f64>() / trials as f64;
-        let sd = (est.iter().map(|e| (e[j] - mean).powi(2)).sum::<f64>() / (trials - 1) as f64).sqrt();
+        let sd =
+            (est.iter().map(|e| (e[j] - mean).powi(2)).sum::<f64>() / (trials - 1) as f64).sqrt();
         let rn = naive.iter().map(|s| s[j]).sum::<f64>() / trials as f64 / sd;
         let rc = robust.iter().map(|s| s[j]).sum::<f64>() / trials as f64 / sd;
-        println!("{:>3}: naive σ / empirical = {rn:.3}, cluster σ / empirical = {rc:.3}", NAMES[j]);
+        println!(
+            "{:>3}: naive σ / empirical = {rn:.3}, cluster σ / empirical = {rc:.3}",
+            NAMES[j]
+        );
         assert!(rn < 0.6, "{}: naive ratio {rn}", NAMES[j]);
-        assert!((0.85..=1.15).contains(&rc), "{}: cluster ratio {rc}", NAMES[j]);
+        assert!(
+            (0.85..=1.15).contains(&rc),
+            "{}: cluster ratio {rc}",
+            NAMES[j]
+        );
     }
 }
 

@@ -65,19 +65,31 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let reference = match (&table.reference_nt, args.field) {
         (_, Some(f)) => Reference::Constant(f),
         (Some(r), None) => Reference::PerSample(r),
-        (None, None) => bail!("{}: no reference column; give --reference NAME or --field NT", args.file.display()),
+        (None, None) => bail!(
+            "{}: no reference column; give --reference NAME or --field NT",
+            args.file.display()
+        ),
     };
-    let samples = Samples { vector_nt: &table.vector_nt, reference, cluster: None };
+    let samples = Samples {
+        vector_nt: &table.vector_nt,
+        reference,
+        cluster: None,
+    };
     let options: FitOptions = args.solver.options()?;
     let result = fit(&samples, &options).with_context(|| format!("{}", args.file.display()))?;
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
     output::print_fit(&name, &result);
-    let file = CalibrationFile { sensors: vec![SensorCalibration::from_fit(name, &result)], reference_sensor: None };
+    let file = CalibrationFile {
+        sensors: vec![SensorCalibration::from_fit(name, &result)],
+        reference_sensor: None,
+    };
     file.save(&args.out, args.force)?;
     println!("wrote {}", args.out.display());
     Ok(())
 }
 
 fn stem(path: &Path) -> String {
-    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sensor".into())
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "sensor".into())
 }

@@ -67,7 +67,11 @@ impl CsvSource {
                 Ok(false) => return Ok(false),
                 Err(e) => return Err(csv_error(&self.file, &e)),
             }
-            let blank = self.record.len() == 1 && self.record.get(0).is_some_and(|f| f.trim_ascii().is_empty());
+            let blank = self.record.len() == 1
+                && self
+                    .record
+                    .get(0)
+                    .is_some_and(|f| f.trim_ascii().is_empty());
             if !blank {
                 return Ok(true);
             }
@@ -79,8 +83,17 @@ impl CsvSource {
     fn line_of_record(&self) -> Place {
         let after = self.reader.position();
         let at_unterminated_end = after.byte() >= self.size && !self.ends_with_newline;
-        let last_line = if at_unterminated_end { after.line() } else { after.line().saturating_sub(1) };
-        let inner_breaks = self.record.as_slice().iter().filter(|&&b| b == b'\n').count() as u64;
+        let last_line = if at_unterminated_end {
+            after.line()
+        } else {
+            after.line().saturating_sub(1)
+        };
+        let inner_breaks = self
+            .record
+            .as_slice()
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count() as u64;
         Place::Line(last_line.saturating_sub(inner_breaks).max(1))
     }
 }
@@ -93,13 +106,19 @@ impl RowSource for CsvSource {
             }
             let at = self.line_of_record();
             if self.record.len() != self.width {
-                let problem = RowProblem::FieldCount { expected: self.width, found: self.record.len() };
+                let problem = RowProblem::FieldCount {
+                    expected: self.width,
+                    found: self.record.len(),
+                };
                 acc.push_bad_row(at, problem)?;
                 continue;
             }
             let (record, indices) = (&self.record, &self.indices);
             acc.push_row(at, |i, role| {
-                let field = indices.get(i).and_then(|&c| record.get(c)).unwrap_or_default();
+                let field = indices
+                    .get(i)
+                    .and_then(|&c| record.get(c))
+                    .unwrap_or_default();
                 parse_field(role, i, field)
             })?;
         }
@@ -117,7 +136,10 @@ impl RowSource for CsvSource {
 
 /// The file's last byte (to tell whether its last line has a line break).
 fn last_byte(path: &Path, handle: &mut File) -> Result<Option<u8>> {
-    let unreadable = |source| SessionError::Unreadable { file: path.to_path_buf(), source };
+    let unreadable = |source| SessionError::Unreadable {
+        file: path.to_path_buf(),
+        source,
+    };
     let mut byte = [0u8; 1];
     let found = match handle.seek(SeekFrom::End(-1)) {
         Ok(_) => handle.read(&mut byte).map_err(unreadable)? == 1,
@@ -130,12 +152,27 @@ fn last_byte(path: &Path, handle: &mut File) -> Result<Option<u8>> {
 /// A NUL byte near the start means binary data, not CSV text.
 fn refuse_binary(path: &Path, handle: &mut File) -> Result<()> {
     let mut start = Vec::with_capacity(SNIFF_BYTES);
-    let unreadable = |source| SessionError::Unreadable { file: path.to_path_buf(), source };
-    handle.by_ref().take(SNIFF_BYTES as u64).read_to_end(&mut start).map_err(unreadable)?;
+    let unreadable = |source| SessionError::Unreadable {
+        file: path.to_path_buf(),
+        source,
+    };
+    handle
+        .by_ref()
+        .take(SNIFF_BYTES as u64)
+        .read_to_end(&mut start)
+        .map_err(unreadable)?;
     handle.seek(SeekFrom::Start(0)).map_err(unreadable)?;
     if let Some(nul) = start.iter().position(|&b| b == 0) {
-        let line = 1 + start.get(..nul).unwrap_or_default().iter().filter(|&&b| b == b'\n').count() as u64;
-        return Err(SessionError::NotText { file: path.to_path_buf(), at: Place::Line(line) });
+        let line = 1 + start
+            .get(..nul)
+            .unwrap_or_default()
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count() as u64;
+        return Err(SessionError::NotText {
+            file: path.to_path_buf(),
+            at: Place::Line(line),
+        });
     }
     Ok(())
 }
@@ -146,20 +183,33 @@ fn header_names(path: &Path, header: &ByteRecord, at: Place) -> Result<Vec<Strin
         .iter()
         .enumerate()
         .map(|(i, field)| {
-            let field = if i == 0 { field.strip_prefix(UTF8_BOM).unwrap_or(field) } else { field };
+            let field = if i == 0 {
+                field.strip_prefix(UTF8_BOM).unwrap_or(field)
+            } else {
+                field
+            };
             std::str::from_utf8(field)
                 .map(|s| unquote(s.trim()).to_owned())
-                .map_err(|_| SessionError::NotText { file: path.to_path_buf(), at })
+                .map_err(|_| SessionError::NotText {
+                    file: path.to_path_buf(),
+                    at,
+                })
         })
         .collect()
 }
 
 /// `"name"` → `name`: the csv crate leaves quotes in place when blanks precede them (`a, "b"`).
 fn unquote(name: &str) -> &str {
-    name.strip_prefix('"').and_then(|n| n.strip_suffix('"')).unwrap_or(name)
+    name.strip_prefix('"')
+        .and_then(|n| n.strip_suffix('"'))
+        .unwrap_or(name)
 }
 
 fn csv_error(path: &Path, error: &csv::Error) -> SessionError {
     let line = error.position().map_or(0, |p| p.line());
-    SessionError::Csv { file: path.to_path_buf(), at: Place::Line(line), message: error.to_string() }
+    SessionError::Csv {
+        file: path.to_path_buf(),
+        at: Place::Line(line),
+        message: error.to_string(),
+    }
 }

@@ -36,12 +36,19 @@ pub enum Format {
 impl Format {
     /// The format of `path` by its extension.
     pub fn from_path(path: &Path) -> Result<Format> {
-        let extension = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        let extension = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
         match extension.as_str() {
             "csv" => Ok(Format::Csv),
             "parquet" => Ok(Format::Parquet),
             "xyz" => Ok(Format::Xyz),
-            _ => Err(SessionError::UnsupportedFormat { file: path.to_path_buf(), extension }),
+            _ => Err(SessionError::UnsupportedFormat {
+                file: path.to_path_buf(),
+                extension,
+            }),
         }
     }
 }
@@ -104,14 +111,18 @@ pub fn read_columns(path: &Path, columns: &[&str], options: &ReadOptions) -> Res
 fn plan_for(columns: &[&str], options: &ReadOptions) -> Result<ColumnPlan> {
     for (i, name) in columns.iter().enumerate() {
         if columns.get(..i).is_some_and(|before| before.contains(name)) {
-            return Err(SessionError::InvalidRequest { message: format!("column '{name}' is asked for twice") });
+            return Err(SessionError::InvalidRequest {
+                message: format!("column '{name}' is asked for twice"),
+            });
         }
     }
     let mentioned = options.time_column.iter().chain(&options.positive_columns);
     for name in mentioned {
         if !columns.contains(&name.as_str()) {
             return Err(SessionError::InvalidRequest {
-                message: format!("column '{name}' has a role in the read options but is not among the columns asked for"),
+                message: format!(
+                    "column '{name}' has a role in the read options but is not among the columns asked for"
+                ),
             });
         }
     }
@@ -127,7 +138,10 @@ fn plan_for(columns: &[&str], options: &ReadOptions) -> Result<ColumnPlan> {
             }
         })
         .collect();
-    Ok(ColumnPlan { names: columns.iter().map(|s| (*s).to_owned()).collect(), roles })
+    Ok(ColumnPlan {
+        names: columns.iter().map(|s| (*s).to_owned()).collect(),
+        roles,
+    })
 }
 
 /// Reads a whole file into a table, calling `progress(bytes done, bytes total)` between steps.
@@ -150,7 +164,11 @@ pub(crate) fn read_table(
     }
     acc.check_not_empty(acc.rows() as u64)?;
     let names = acc.plan().names.clone();
-    Ok(Table { names, columns: acc.take_columns(), skipped: acc.take_skipped() })
+    Ok(Table {
+        names,
+        columns: acc.take_columns(),
+        skipped: acc.take_skipped(),
+    })
 }
 
 /// A file's rows, offered to an accumulator a step at a time.
@@ -179,7 +197,10 @@ pub(crate) fn open_data_file(path: &Path) -> Result<(File, u64)> {
     let file = path.to_path_buf();
     let metadata = std::fs::metadata(path).map_err(|source| match source.kind() {
         std::io::ErrorKind::NotFound => SessionError::NotFound { file: file.clone() },
-        _ => SessionError::Unreadable { file: file.clone(), source },
+        _ => SessionError::Unreadable {
+            file: file.clone(),
+            source,
+        },
     })?;
     if metadata.is_dir() {
         return Err(SessionError::IsDirectory { file });
@@ -192,7 +213,11 @@ pub(crate) fn open_data_file(path: &Path) -> Result<(File, u64)> {
 }
 
 /// Index of each wanted name in `header`, or the error naming the missing or repeated one.
-pub(crate) fn find_columns(file: &Path, header: &[String], wanted: &[String]) -> Result<Vec<usize>> {
+pub(crate) fn find_columns(
+    file: &Path,
+    header: &[String],
+    wanted: &[String],
+) -> Result<Vec<usize>> {
     wanted
         .iter()
         .map(|name| {
@@ -222,19 +247,33 @@ mod tests {
 
     #[test]
     fn format_by_extension() {
-        assert_eq!(Format::from_path(Path::new("a/b.CSV")).unwrap(), Format::Csv);
-        assert_eq!(Format::from_path(Path::new("b.parquet")).unwrap(), Format::Parquet);
+        assert_eq!(
+            Format::from_path(Path::new("a/b.CSV")).unwrap(),
+            Format::Csv
+        );
+        assert_eq!(
+            Format::from_path(Path::new("b.parquet")).unwrap(),
+            Format::Parquet
+        );
         assert_eq!(Format::from_path(Path::new("b.xyz")).unwrap(), Format::Xyz);
         let e = Format::from_path(Path::new("b.xlsx")).unwrap_err();
-        assert!(matches!(e, SessionError::UnsupportedFormat { ref extension, .. } if extension == "xlsx"));
+        assert!(
+            matches!(e, SessionError::UnsupportedFormat { ref extension, .. } if extension == "xlsx")
+        );
         assert!(Format::from_path(Path::new("noext")).is_err());
     }
 
     #[test]
     fn plan_refuses_repeats_and_stray_roles() {
         let options = ReadOptions::default();
-        assert!(matches!(plan_for(&["a", "a"], &options), Err(SessionError::InvalidRequest { .. })));
-        let options = ReadOptions { time_column: Some("t".into()), ..ReadOptions::default() };
+        assert!(matches!(
+            plan_for(&["a", "a"], &options),
+            Err(SessionError::InvalidRequest { .. })
+        ));
+        let options = ReadOptions {
+            time_column: Some("t".into()),
+            ..ReadOptions::default()
+        };
         assert!(plan_for(&["a"], &options).is_err());
         let plan = plan_for(&["t", "a"], &options).unwrap();
         assert_eq!(plan.roles, vec![ColumnRole::Time, ColumnRole::Number]);
@@ -247,6 +286,9 @@ mod tests {
         assert_eq!(find_columns(f, &header, &["t".into()]).unwrap(), vec![0]);
         let e = find_columns(f, &header, &["F".into()]).unwrap_err();
         assert!(e.to_string().contains("'t', 'x', 'x'"));
-        assert!(matches!(find_columns(f, &header, &["x".into()]), Err(SessionError::AmbiguousColumn { count: 2, .. })));
+        assert!(matches!(
+            find_columns(f, &header, &["x".into()]),
+            Err(SessionError::AmbiguousColumn { count: 2, .. })
+        ));
     }
 }

@@ -59,7 +59,10 @@ impl ParquetSource {
             let clone = self.handle.try_clone().map_err(PolarsError::from)?;
             let mut reader = ParquetReader::new(clone);
             reader.set_metadata(self.metadata.clone());
-            reader.with_columns(Some(self.names.clone())).with_slice(Some((self.offset, rows))).finish()
+            reader
+                .with_columns(Some(self.names.clone()))
+                .with_slice(Some((self.offset, rows)))
+                .finish()
         })
     }
 }
@@ -70,11 +73,15 @@ impl RowSource for ParquetSource {
             if self.offset >= self.rows_total {
                 return Ok(false);
             }
-            let rows = (max_rows - acc.rows()).clamp(1, STEP_ROWS).min(self.rows_total - self.offset);
+            let rows = (max_rows - acc.rows())
+                .clamp(1, STEP_ROWS)
+                .min(self.rows_total - self.offset);
             let frame = self.read_slice(rows)?;
             let mut cells = Vec::with_capacity(self.names.len());
             for (name, &role) in self.names.iter().zip(&self.roles) {
-                let column = frame.column(name).map_err(|e| polars_error(&self.file, &e))?;
+                let column = frame
+                    .column(name)
+                    .map_err(|e| polars_error(&self.file, &e))?;
                 cells.push(column_cells(&self.file, name, role, column, cells.len())?);
             }
             let first_row = self.offset;
@@ -87,7 +94,9 @@ impl RowSource for ParquetSource {
                     cells
                         .get_mut(i)
                         .and_then(|c| c.get_mut(r))
-                        .map_or(Err(RowProblem::Missing), |cell| std::mem::replace(cell, Err(RowProblem::Missing)))
+                        .map_or(Err(RowProblem::Missing), |cell| {
+                            std::mem::replace(cell, Err(RowProblem::Missing))
+                        })
                 })?;
             }
         }
@@ -95,7 +104,11 @@ impl RowSource for ParquetSource {
     }
 
     fn bytes_done(&self) -> u64 {
-        let fraction = if self.rows_total == 0 { 1.0 } else { self.offset as f64 / self.rows_total as f64 };
+        let fraction = if self.rows_total == 0 {
+            1.0
+        } else {
+            self.offset as f64 / self.rows_total as f64
+        };
         (self.size as f64 * fraction.min(1.0)) as u64
     }
 
@@ -107,7 +120,13 @@ impl RowSource for ParquetSource {
 type Cell = std::result::Result<f64, RowProblem>;
 
 /// One column of a slice as checked values: nulls are missing, floats must be finite.
-fn column_cells(file: &Path, name: &str, role: ColumnRole, column: &Column, index: usize) -> Result<Vec<Cell>> {
+fn column_cells(
+    file: &Path,
+    name: &str,
+    role: ColumnRole,
+    column: &Column,
+    index: usize,
+) -> Result<Vec<Cell>> {
     let unsupported = |expected: &'static str| SessionError::UnsupportedColumnType {
         file: file.to_path_buf(),
         column: name.to_owned(),
@@ -127,28 +146,45 @@ fn column_cells(file: &Path, name: &str, role: ColumnRole, column: &Column, inde
             return Ok(times
                 .physical()
                 .iter()
-                .map(|v| v.map_or(Err(RowProblem::Missing), |v| Ok(epoch_seconds(v, per_second))))
+                .map(|v| {
+                    v.map_or(Err(RowProblem::Missing), |v| {
+                        Ok(epoch_seconds(v, per_second))
+                    })
+                })
                 .collect());
         }
         if let DataType::String = dtype {
             let texts = column.str().map_err(|e| polars_error(file, &e))?;
             return Ok(texts
                 .iter()
-                .map(|s| s.map_or(Err(RowProblem::Missing), |s| parse_field(role, index, s.as_bytes())))
+                .map(|s| {
+                    s.map_or(Err(RowProblem::Missing), |s| {
+                        parse_field(role, index, s.as_bytes())
+                    })
+                })
                 .collect());
         }
     }
     if !(dtype.is_primitive_numeric()) {
-        return Err(unsupported(if role == ColumnRole::Time { TIME } else { NUMERIC }));
+        return Err(unsupported(if role == ColumnRole::Time {
+            TIME
+        } else {
+            NUMERIC
+        }));
     }
-    let floats = column.cast(&DataType::Float64).map_err(|e| polars_error(file, &e))?;
+    let floats = column
+        .cast(&DataType::Float64)
+        .map_err(|e| polars_error(file, &e))?;
     let floats = floats.f64().map_err(|e| polars_error(file, &e))?;
     Ok(floats
         .iter()
         .map(|v| match v {
             None => Err(RowProblem::Missing),
             Some(v) if v.is_finite() => Ok(v),
-            Some(v) => Err(RowProblem::NonFinite { column: index, text: v.to_string() }),
+            Some(v) => Err(RowProblem::NonFinite {
+                column: index,
+                text: v.to_string(),
+            }),
         })
         .collect())
 }
@@ -160,7 +196,10 @@ fn epoch_seconds(ticks: i64, per_second: i64) -> f64 {
 }
 
 /// Runs a polars call, turning its errors — and its panics on corrupt input — into ours.
-pub(crate) fn guarded<T>(file: &Path, call: impl FnOnce() -> std::result::Result<T, PolarsError>) -> Result<T> {
+pub(crate) fn guarded<T>(
+    file: &Path,
+    call: impl FnOnce() -> std::result::Result<T, PolarsError>,
+) -> Result<T> {
     match catch_unwind(AssertUnwindSafe(call)) {
         Ok(Ok(value)) => Ok(value),
         Ok(Err(e)) => Err(polars_error(file, &e)),
@@ -172,7 +211,10 @@ pub(crate) fn guarded<T>(file: &Path, call: impl FnOnce() -> std::result::Result
 }
 
 fn polars_error(file: &Path, error: &PolarsError) -> SessionError {
-    SessionError::Parquet { file: file.to_path_buf(), message: error.to_string() }
+    SessionError::Parquet {
+        file: file.to_path_buf(),
+        message: error.to_string(),
+    }
 }
 
 #[cfg(test)]
@@ -183,6 +225,9 @@ mod tests {
     fn ticks_to_seconds() {
         assert_eq!(epoch_seconds(1_500, 1_000), 1.5);
         assert_eq!(epoch_seconds(-500, 1_000), -0.5);
-        assert_eq!(epoch_seconds(1_772_366_400_250_000_000, 1_000_000_000), 1_772_366_400.25);
+        assert_eq!(
+            epoch_seconds(1_772_366_400_250_000_000, 1_000_000_000),
+            1_772_366_400.25
+        );
     }
 }

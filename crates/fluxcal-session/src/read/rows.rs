@@ -49,7 +49,11 @@ pub(crate) enum RowProblem {
 }
 
 /// A field's text, parsed for its column's role.
-pub(crate) fn parse_field(role: ColumnRole, column: usize, field: &[u8]) -> std::result::Result<f64, RowProblem> {
+pub(crate) fn parse_field(
+    role: ColumnRole,
+    column: usize,
+    field: &[u8],
+) -> std::result::Result<f64, RowProblem> {
     let parsed = match role {
         ColumnRole::Time => parse_time(field),
         ColumnRole::Number | ColumnRole::Positive => parse_number(field),
@@ -121,7 +125,10 @@ impl Accumulator {
         for (i, &role) in self.plan.roles.iter().enumerate() {
             let checked = value(i, role).and_then(|v| {
                 if role == ColumnRole::Positive && v <= 0.0 {
-                    Err(RowProblem::NotPositive { column: i, value: v })
+                    Err(RowProblem::NotPositive {
+                        column: i,
+                        value: v,
+                    })
                 } else {
                     Ok(v)
                 }
@@ -171,8 +178,16 @@ impl Accumulator {
         let file = self.file.clone();
         match problem {
             // Unreachable in practice (handled in drop_row), but an error is better than a panic.
-            RowProblem::Missing => SessionError::NoValidRows { file, skipped: self.skipped.clone() },
-            RowProblem::FieldCount { expected, found } => SessionError::FieldCount { file, at, expected, found },
+            RowProblem::Missing => SessionError::NoValidRows {
+                file,
+                skipped: self.skipped.clone(),
+            },
+            RowProblem::FieldCount { expected, found } => SessionError::FieldCount {
+                file,
+                at,
+                expected,
+                found,
+            },
             RowProblem::NotText => SessionError::NotText { file, at },
             RowProblem::Unparsable { column, text } => {
                 let expected = match self.plan.roles.get(column) {
@@ -181,26 +196,54 @@ impl Accumulator {
                     }
                     _ => "a number",
                 };
-                SessionError::Unparsable { file, at, column: self.column_name(column), text, expected }
+                SessionError::Unparsable {
+                    file,
+                    at,
+                    column: self.column_name(column),
+                    text,
+                    expected,
+                }
             }
-            RowProblem::NonFinite { column, text } => {
-                SessionError::NonFinite { file, at, column: self.column_name(column), text }
-            }
-            RowProblem::NotPositive { column, value } => {
-                SessionError::NotPositive { file, at, column: self.column_name(column), value }
-            }
+            RowProblem::NonFinite { column, text } => SessionError::NonFinite {
+                file,
+                at,
+                column: self.column_name(column),
+                text,
+            },
+            RowProblem::NotPositive { column, value } => SessionError::NotPositive {
+                file,
+                at,
+                column: self.column_name(column),
+                value,
+            },
         }
     }
 
     fn check_time_order(&mut self, at: Place, time: f64) -> Result<()> {
         if let Some((previous_time, previous_at)) = self.last_time {
-            let column = self.time_index.map(|i| self.column_name(i)).unwrap_or_default();
+            let column = self
+                .time_index
+                .map(|i| self.column_name(i))
+                .unwrap_or_default();
             let file = self.file.clone();
             if time == previous_time {
-                return Err(SessionError::DuplicateTime { file, at, column, time, previous_at });
+                return Err(SessionError::DuplicateTime {
+                    file,
+                    at,
+                    column,
+                    time,
+                    previous_at,
+                });
             }
             if !(time > previous_time) {
-                return Err(SessionError::TimeNotIncreasing { file, at, column, time, previous_at, previous_time });
+                return Err(SessionError::TimeNotIncreasing {
+                    file,
+                    at,
+                    column,
+                    time,
+                    previous_at,
+                    previous_time,
+                });
             }
         }
         self.last_time = Some((time, at));
@@ -221,10 +264,15 @@ impl Accumulator {
     /// After the last row: an error if the file had no data rows, or none survived.
     pub fn check_not_empty(&self, accepted_total: u64) -> Result<()> {
         if self.rows_seen == 0 {
-            return Err(SessionError::HeaderOnly { file: self.file.clone() });
+            return Err(SessionError::HeaderOnly {
+                file: self.file.clone(),
+            });
         }
         if accepted_total == 0 {
-            return Err(SessionError::NoValidRows { file: self.file.clone(), skipped: self.skipped.clone() });
+            return Err(SessionError::NoValidRows {
+                file: self.file.clone(),
+                skipped: self.skipped.clone(),
+            });
         }
         Ok(())
     }
@@ -242,7 +290,9 @@ mod tests {
     }
 
     fn push(acc: &mut Accumulator, line: u64, fields: [&str; 2]) -> Result<()> {
-        acc.push_row(Place::Line(line), |i, role| parse_field(role, i, fields[i].as_bytes()))
+        acc.push_row(Place::Line(line), |i, role| {
+            parse_field(role, i, fields[i].as_bytes())
+        })
     }
 
     #[test]
@@ -250,13 +300,29 @@ mod tests {
         let mut acc = Accumulator::new(Path::new("s.csv"), plan(), false);
         push(&mut acc, 2, ["0.0", "50000"]).unwrap();
         let e = push(&mut acc, 3, ["1.0", "-5"]).unwrap_err();
-        assert!(matches!(e, SessionError::NotPositive { at: Place::Line(3), ref column, .. } if column == "F"));
+        assert!(
+            matches!(e, SessionError::NotPositive { at: Place::Line(3), ref column, .. } if column == "F")
+        );
         let e = push(&mut acc, 4, ["1.0", "x"]).unwrap_err();
-        assert!(matches!(e, SessionError::Unparsable { at: Place::Line(4), .. }));
+        assert!(matches!(
+            e,
+            SessionError::Unparsable {
+                at: Place::Line(4),
+                ..
+            }
+        ));
         let e = push(&mut acc, 5, ["0.0", "1"]).unwrap_err();
-        assert!(matches!(e, SessionError::DuplicateTime { previous_at: Place::Line(2), .. }));
+        assert!(matches!(
+            e,
+            SessionError::DuplicateTime {
+                previous_at: Place::Line(2),
+                ..
+            }
+        ));
         let e = push(&mut acc, 6, ["-1.0", "1"]).unwrap_err();
-        assert!(matches!(e, SessionError::TimeNotIncreasing { previous_time, .. } if previous_time == 0.0));
+        assert!(
+            matches!(e, SessionError::TimeNotIncreasing { previous_time, .. } if previous_time == 0.0)
+        );
         assert_eq!(acc.rows(), 1);
     }
 
@@ -266,9 +332,23 @@ mod tests {
         push(&mut acc, 2, ["0.0", "NaN"]).unwrap();
         push(&mut acc, 3, ["0.5", "0"]).unwrap();
         push(&mut acc, 4, ["1.0", "1"]).unwrap();
-        acc.push_bad_row(Place::Line(5), RowProblem::FieldCount { expected: 2, found: 3 }).unwrap();
+        acc.push_bad_row(
+            Place::Line(5),
+            RowProblem::FieldCount {
+                expected: 2,
+                found: 3,
+            },
+        )
+        .unwrap();
         let skipped = acc.take_skipped();
-        assert_eq!((skipped.non_finite.rows, skipped.not_positive.rows, skipped.wrong_field_count.rows), (1, 1, 1));
+        assert_eq!(
+            (
+                skipped.non_finite.rows,
+                skipped.not_positive.rows,
+                skipped.wrong_field_count.rows
+            ),
+            (1, 1, 1)
+        );
         assert_eq!(acc.take_columns(), vec![vec![1.0], vec![1.0]]);
     }
 }

@@ -126,8 +126,17 @@ impl fmt::Display for SkipReport {
             first = false;
             let lines: Vec<String> = count.first_lines.iter().map(u64::to_string).collect();
             let noun = if lines.len() == 1 { "line" } else { "lines" };
-            let more = if count.rows > count.first_lines.len() as u64 { ", …" } else { "" };
-            write!(f, "{} {what} ({noun} {}{more})", count.rows, lines.join(", "))?;
+            let more = if count.rows > count.first_lines.len() as u64 {
+                ", …"
+            } else {
+                ""
+            };
+            write!(
+                f,
+                "{} {what} ({noun} {}{more})",
+                count.rows,
+                lines.join(", ")
+            )?;
         }
         if first {
             f.write_str("none")?;

@@ -25,7 +25,9 @@ pub(crate) fn parse_number(field: &[u8]) -> Result<f64, FieldError> {
 /// A time, s: a float number of seconds, or an ISO-8601 date-time as seconds since the Unix epoch.
 pub(crate) fn parse_time(field: &[u8]) -> Result<f64, FieldError> {
     match parse_number(field) {
-        Err(FieldError::Unparsable) => parse_iso8601(field.trim_ascii()).ok_or(FieldError::Unparsable),
+        Err(FieldError::Unparsable) => {
+            parse_iso8601(field.trim_ascii()).ok_or(FieldError::Unparsable)
+        }
         other => other,
     }
 }
@@ -59,13 +61,18 @@ pub(crate) fn parse_iso8601(text: &[u8]) -> Option<f64> {
     if cur.pos != text.len() {
         return None;
     }
-    let whole = date.and_hms_opt(hour, minute, second)?.and_utc().timestamp() - offset_s;
+    let whole = date
+        .and_hms_opt(hour, minute, second)?
+        .and_utc()
+        .timestamp()
+        - offset_s;
     Some(whole as f64 + fraction)
 }
 
 /// 10^0 … 10^15, each exact in `f64`.
-const POWERS_OF_TEN: [f64; 16] =
-    [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15];
+const POWERS_OF_TEN: [f64; 16] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+];
 
 struct Cursor<'a> {
     text: &'a [u8],
@@ -105,7 +112,9 @@ impl Cursor<'_> {
         // Up to 15 digits, numerator and 10^n are exact in f64, so the quotient is correctly
         // rounded; further digits are below a femtosecond.
         let kept = &digits[..digits.len().min(15)];
-        let numerator = kept.iter().fold(0u64, |acc, d| acc * 10 + u64::from(d - b'0'));
+        let numerator = kept
+            .iter()
+            .fold(0u64, |acc, d| acc * 10 + u64::from(d - b'0'));
         Some(numerator as f64 / POWERS_OF_TEN[kept.len()])
     }
 
@@ -164,8 +173,16 @@ mod tests {
     #[test]
     fn malformed_dates_are_rejected() {
         for bad in [
-            "", "2026", "2026-02-30", "2026-13-01", "2026-03-01T25:00:00", "2026-03-01T12:00:00.",
-            "2026-03-01T12:00:00Zx", "2026-03-01T12:00:00+25:00", "26-03-01", "2026-03-01T12",
+            "",
+            "2026",
+            "2026-02-30",
+            "2026-13-01",
+            "2026-03-01T25:00:00",
+            "2026-03-01T12:00:00.",
+            "2026-03-01T12:00:00Zx",
+            "2026-03-01T12:00:00+25:00",
+            "26-03-01",
+            "2026-03-01T12",
             "2026-03-01T12:00:61",
         ] {
             assert_eq!(iso(bad), None, "{bad}");

@@ -49,9 +49,13 @@ impl LineReader {
     fn next_line(&mut self) -> Result<bool> {
         self.line.clear();
         let limit = MAX_LINE_BYTES as u64 + 1;
-        let read = (&mut self.reader).take(limit).read_until(b'\n', &mut self.line).map_err(|source| {
-            SessionError::Unreadable { file: self.file.clone(), source }
-        })?;
+        let read = (&mut self.reader)
+            .take(limit)
+            .read_until(b'\n', &mut self.line)
+            .map_err(|source| SessionError::Unreadable {
+                file: self.file.clone(),
+                source,
+            })?;
         if read == 0 {
             return Ok(false);
         }
@@ -59,20 +63,30 @@ impl LineReader {
         self.bytes_done += read as u64;
         let at = Place::Line(self.line_no);
         if self.line.len() > MAX_LINE_BYTES {
-            return Err(SessionError::LineTooLong { file: self.file.clone(), at, limit: MAX_LINE_BYTES });
+            return Err(SessionError::LineTooLong {
+                file: self.file.clone(),
+                at,
+                limit: MAX_LINE_BYTES,
+            });
         }
         if self.line_no == 1 && self.line.starts_with(UTF8_BOM) {
             self.line.drain(..UTF8_BOM.len());
         }
         if self.line.contains(&0) {
-            return Err(SessionError::NotText { file: self.file.clone(), at });
+            return Err(SessionError::NotText {
+                file: self.file.clone(),
+                at,
+            });
         }
         split_fields(&self.line, &mut self.spans);
         Ok(true)
     }
 
     fn field(&self, i: usize) -> &[u8] {
-        self.spans.get(i).and_then(|&(s, e)| self.line.get(s..e)).unwrap_or_default()
+        self.spans
+            .get(i)
+            .and_then(|&(s, e)| self.line.get(s..e))
+            .unwrap_or_default()
     }
 
     fn fields(&self) -> impl Iterator<Item = &[u8]> {
@@ -97,7 +111,10 @@ impl LineReader {
 
     /// The names in a comment line: its fields with the leading `/` removed.
     fn comment_names(&self) -> Vec<String> {
-        let mut names: Vec<String> = self.fields().map(|f| String::from_utf8_lossy(f).into_owned()).collect();
+        let mut names: Vec<String> = self
+            .fields()
+            .map(|f| String::from_utf8_lossy(f).into_owned())
+            .collect();
         if let Some(first) = names.first_mut() {
             *first = first.trim_start_matches('/').to_owned();
             if first.is_empty() {
@@ -156,15 +173,39 @@ impl XyzSource {
         let at = Place::Line(lines.line_no);
         let (header, pending_row) = if lines.fields().all(looks_like_value) {
             let fields = lines.spans.len();
-            let header = comments.iter().rev().find(|names| names.len() == fields).or(comments.back());
-            (header.cloned().ok_or_else(|| SessionError::NoHeader { file: file.clone(), at })?, true)
+            let header = comments
+                .iter()
+                .rev()
+                .find(|names| names.len() == fields)
+                .or(comments.back());
+            (
+                header.cloned().ok_or_else(|| SessionError::NoHeader {
+                    file: file.clone(),
+                    at,
+                })?,
+                true,
+            )
         } else {
-            let names: std::result::Result<Vec<String>, _> =
-                lines.fields().map(|f| std::str::from_utf8(f).map(str::to_owned)).collect();
-            (names.map_err(|_| SessionError::NotText { file: file.clone(), at })?, false)
+            let names: std::result::Result<Vec<String>, _> = lines
+                .fields()
+                .map(|f| std::str::from_utf8(f).map(str::to_owned))
+                .collect();
+            (
+                names.map_err(|_| SessionError::NotText {
+                    file: file.clone(),
+                    at,
+                })?,
+                false,
+            )
         };
         let indices = find_columns(path, &header, wanted)?;
-        Ok(XyzSource { lines, indices, width: header.len(), pending_row, size })
+        Ok(XyzSource {
+            lines,
+            indices,
+            width: header.len(),
+            pending_row,
+            size,
+        })
     }
 }
 
@@ -182,13 +223,23 @@ impl RowSource for XyzSource {
             let at = Place::Line(self.lines.line_no);
             let found = self.lines.spans.len();
             if found != self.width {
-                acc.push_bad_row(at, RowProblem::FieldCount { expected: self.width, found })?;
+                acc.push_bad_row(
+                    at,
+                    RowProblem::FieldCount {
+                        expected: self.width,
+                        found,
+                    },
+                )?;
                 continue;
             }
             let (lines, indices) = (&self.lines, &self.indices);
             acc.push_row(at, |i, role| {
                 let field = indices.get(i).map_or(&[][..], |&c| lines.field(c));
-                if field == MISSING { Err(RowProblem::Missing) } else { parse_field(role, i, field) }
+                if field == MISSING {
+                    Err(RowProblem::Missing)
+                } else {
+                    parse_field(role, i, field)
+                }
             })?;
         }
         Ok(true)

@@ -143,19 +143,34 @@ pub fn estimate_clock_offset(
     }
     check_inputs(vector_time_s, modulus_nt, reference)?;
     if vector_time_s.len() < 2 || reference.time_s.len() < 2 {
-        return Err(ClockOffsetError::TooFewEpochs { found: 0, needed: MIN_EPOCHS });
+        return Err(ClockOffsetError::TooFewEpochs {
+            found: 0,
+            needed: MIN_EPOCHS,
+        });
     }
 
     let vector_dt_s = median_step(vector_time_s);
     let window_s = median_step(&reference.time_s).max(vector_dt_s);
     // Triangular kernel (box-car applied twice): its smoothed noise has a smooth derivative, so
     // S(τ) is smooth on the scale of one vector sample.
-    let smoothed = boxcar(vector_time_s, &boxcar(vector_time_s, modulus_nt, window_s), window_s);
+    let smoothed = boxcar(
+        vector_time_s,
+        &boxcar(vector_time_s, modulus_nt, window_s),
+        window_s,
+    );
     let epochs = usable_epochs(vector_time_s, reference, search_s, window_s, vector_dt_s);
     if epochs.len() < MIN_EPOCHS {
-        return Err(ClockOffsetError::TooFewEpochs { found: epochs.len(), needed: MIN_EPOCHS });
+        return Err(ClockOffsetError::TooFewEpochs {
+            found: epochs.len(),
+            needed: MIN_EPOCHS,
+        });
     }
-    let misfit = Misfit { vector_time_s, smoothed: &smoothed, reference, epochs: &epochs };
+    let misfit = Misfit {
+        vector_time_s,
+        smoothed: &smoothed,
+        reference,
+        epochs: &epochs,
+    };
 
     // Coarse grid, one vector sample period apart (coarser if that would be too many points).
     let step_s = vector_dt_s.max((max_s - min_s) / MAX_GRID_POINTS as f64);
@@ -163,12 +178,20 @@ pub fn estimate_clock_offset(
     let grid_tau = |i: usize| (min_s + i as f64 * step_s).min(max_s);
     let (best_i, _) = (0..n_grid)
         .map(|i| (i, misfit.sum_of_squares(grid_tau(i))))
-        .fold((0, f64::INFINITY), |best, (i, s)| if s < best.1 { (i, s) } else { best });
+        .fold(
+            (0, f64::INFINITY),
+            |best, (i, s)| if s < best.1 { (i, s) } else { best },
+        );
     if best_i == 0 || best_i == n_grid - 1 {
-        return Err(ClockOffsetError::AtSearchBoundary { offset_s: grid_tau(best_i) });
+        return Err(ClockOffsetError::AtSearchBoundary {
+            offset_s: grid_tau(best_i),
+        });
     }
-    let offset_s =
-        golden_minimum(|t| misfit.sum_of_squares(t), grid_tau(best_i - 1), grid_tau(best_i + 1));
+    let offset_s = golden_minimum(
+        |t| misfit.sum_of_squares(t),
+        grid_tau(best_i - 1),
+        grid_tau(best_i + 1),
+    );
     let s_min = misfit.sum_of_squares(offset_s);
 
     let n = epochs.len();
@@ -176,7 +199,10 @@ pub fn estimate_clock_offset(
     let rms_residual_nt = residual_variance.sqrt();
     let reference_std_nt = misfit.reference_std_nt();
     if !(reference_std_nt > MIN_VARIATION_OVER_RESIDUAL * rms_residual_nt) {
-        return Err(ClockOffsetError::FieldTooQuiet { reference_std_nt, rms_residual_nt });
+        return Err(ClockOffsetError::FieldTooQuiet {
+            reference_std_nt,
+            rms_residual_nt,
+        });
     }
 
     // Part of the curvature of S comes from the derivative of the smoothed fluxgate noise, not
@@ -199,10 +225,17 @@ pub fn estimate_clock_offset(
         let mut inner = offset_s;
         loop {
             let stepped = inner + direction * step_s;
-            let (outer, reached) =
-                if direction > 0.0 { (stepped.min(limit), stepped >= limit) } else { (stepped.max(limit), stepped <= limit) };
+            let (outer, reached) = if direction > 0.0 {
+                (stepped.min(limit), stepped >= limit)
+            } else {
+                (stepped.max(limit), stepped <= limit)
+            };
             if misfit.sum_of_squares(outer) > target {
-                return Some(bisect_crossing(|t| misfit.sum_of_squares(t) - target, inner, outer));
+                return Some(bisect_crossing(
+                    |t| misfit.sum_of_squares(t) - target,
+                    inner,
+                    outer,
+                ));
             }
             if reached {
                 return None;
@@ -242,7 +275,10 @@ impl Misfit<'_> {
         };
         // Two passes: the mean first, so the squares are of small numbers.
         let mean = self.epochs.iter().map(|&j| residual(j)).sum::<f64>() / self.epochs.len() as f64;
-        self.epochs.iter().map(|&j| (residual(j) - mean).powi(2)).sum()
+        self.epochs
+            .iter()
+            .map(|&j| (residual(j) - mean).powi(2))
+            .sum()
     }
 
     /// Mean of (dM̄/dt)² at the epochs' comparison times, by central differences of step `h_s`.
@@ -281,8 +317,9 @@ fn usable_epochs(
     let last = vector_time_s[vector_time_s.len() - 1];
     let gap_s = (5.0 * vector_dt_s).max(window_s);
     // Index i of every gap between samples i-1 and i.
-    let gaps: Vec<usize> =
-        (1..vector_time_s.len()).filter(|&i| vector_time_s[i] - vector_time_s[i - 1] > gap_s).collect();
+    let gaps: Vec<usize> = (1..vector_time_s.len())
+        .filter(|&i| vector_time_s[i] - vector_time_s[i - 1] > gap_s)
+        .collect();
     (0..reference.time_s.len())
         .filter(|&j| {
             // The triangular kernel reaches one window either side (+ one sample for the slope).
@@ -403,7 +440,10 @@ fn check_inputs(
     }
     check_increasing_times("vector", vector_time_s)?;
     if let Some(index) = modulus_nt.iter().position(|m| !m.is_finite()) {
-        return Err(AlignError::NonFiniteValue { stream: "modulus", index });
+        return Err(AlignError::NonFiniteValue {
+            stream: "modulus",
+            index,
+        });
     }
     check_reference(reference)
 }

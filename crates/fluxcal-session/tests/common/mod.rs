@@ -21,22 +21,44 @@ impl Fixture {
     pub fn new(rows: usize) -> Self {
         let time: Vec<f64> = (0..rows).map(|i| i as f64 * 0.1).collect();
         let wave = |k: f64| -> Vec<f64> {
-            time.iter().map(|t| 20_000.0 * (t * 0.3 + k).sin() + k * 0.001 - 1.0 / 3.0).collect()
+            time.iter()
+                .map(|t| 20_000.0 * (t * 0.3 + k).sin() + k * 0.001 - 1.0 / 3.0)
+                .collect()
         };
-        let probes = [wave(0.0), wave(1.0), wave(2.0), wave(3.0), wave(4.0), wave(5.0)];
+        let probes = [
+            wave(0.0),
+            wave(1.0),
+            wave(2.0),
+            wave(3.0),
+            wave(4.0),
+            wave(5.0),
+        ];
         let ref_time: Vec<f64> = (0..rows / 5).map(|i| i as f64 * 0.5 + 0.05).collect();
         let field = ref_time.iter().map(|t| 50_000.0 + t.cos()).collect();
-        Fixture { time, probes, ref_time, field }
+        Fixture {
+            time,
+            probes,
+            ref_time,
+            field,
+        }
     }
 
     pub fn vector_columns(&self) -> Vec<(&str, &[f64])> {
         let mut columns = vec![("t", self.time.as_slice())];
-        columns.extend(PROBE_COLUMNS.iter().copied().zip(self.probes.iter().map(Vec::as_slice)));
+        columns.extend(
+            PROBE_COLUMNS
+                .iter()
+                .copied()
+                .zip(self.probes.iter().map(Vec::as_slice)),
+        );
         columns
     }
 
     pub fn scalar_columns(&self) -> Vec<(&str, &[f64])> {
-        vec![("t", self.ref_time.as_slice()), ("F", self.field.as_slice())]
+        vec![
+            ("t", self.ref_time.as_slice()),
+            ("F", self.field.as_slice()),
+        ]
     }
 
     /// Writes vector and scalar files in `ext` and the session RON; returns the RON path.
@@ -46,7 +68,11 @@ impl Fixture {
         write_any(&vector, &self.vector_columns());
         write_any(&scalar, &self.scalar_columns());
         let spec = dir.join(format!("session_{ext}.ron"));
-        std::fs::write(&spec, session_ron(&format!("fluxgates.{ext}"), &format!("scalar.{ext}"))).unwrap();
+        std::fs::write(
+            &spec,
+            session_ron(&format!("fluxgates.{ext}"), &format!("scalar.{ext}")),
+        )
+        .unwrap();
         spec
     }
 }
@@ -93,7 +119,9 @@ pub fn write_xyz(path: &Path, columns: &[(&str, &[f64])]) {
 
 /// The magnav sample folder, or `None` with a note when it is absent.
 pub fn magnav_file(name: &str) -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/magnav").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/magnav")
+        .join(name);
     if path.is_file() {
         Some(path)
     } else {

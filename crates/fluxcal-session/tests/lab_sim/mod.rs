@@ -89,7 +89,10 @@ pub struct Drift {
 
 impl Drift {
     pub fn at(&self, t_s: f64) -> f64 {
-        self.terms.iter().map(|&(a, p, phi)| a * (2.0 * PI * t_s / p + phi).sin()).sum()
+        self.terms
+            .iter()
+            .map(|&(a, p, phi)| a * (2.0 * PI * t_s / p + phi).sin())
+            .sum()
     }
 }
 
@@ -115,10 +118,18 @@ const AMBIENT_NT: [f64; 3] = [21_000.0, 1_500.0, 43_000.0];
 
 pub fn simulate(config: &LabConfig) -> LabSession {
     let mut rng = StdRng::seed_from_u64(config.seed);
-    let slow = (config.slow_drift_nt, rng.random_range(600.0..1200.0), rng.random_range(0.0..2.0 * PI));
+    let slow = (
+        config.slow_drift_nt,
+        rng.random_range(600.0..1200.0),
+        rng.random_range(0.0..2.0 * PI),
+    );
     let mut terms = vec![slow];
     for _ in 0..3 {
-        terms.push((config.fast_variation_nt, rng.random_range(20.0..90.0), rng.random_range(0.0..2.0 * PI)));
+        terms.push((
+            config.fast_variation_nt,
+            rng.random_range(20.0..90.0),
+            rng.random_range(0.0..2.0 * PI),
+        ));
     }
     let drift = Drift { terms };
     let ambient_nt = norm(&AMBIENT_NT);
@@ -186,7 +197,9 @@ pub fn simulate(config: &LabConfig) -> LabSession {
     let mut t_true = config.reference_margin_s + 0.37;
     while t_true <= end_s - config.reference_margin_s {
         reference.time_s.push(t_true + config.clock_offset_s);
-        reference.field_nt.push(ambient_nt + drift.at(t_true) + reference_noise.sample(&mut rng));
+        reference
+            .field_nt
+            .push(ambient_nt + drift.at(t_true) + reference_noise.sample(&mut rng));
         t_true += config.reference_period_s;
     }
 
@@ -201,7 +214,10 @@ pub fn simulate(config: &LabConfig) -> LabSession {
         })
         .collect();
     let spec = SessionSpec {
-        vector: VectorSource { path: "sim.csv".into(), time: "t".into() },
+        vector: VectorSource {
+            path: "sim.csv".into(),
+            time: "t".into(),
+        },
         scalar: None,
         sensors,
         timing: TimingSpec::default(),
@@ -214,7 +230,13 @@ pub fn simulate(config: &LabConfig) -> LabSession {
         vector: VectorStream { time_s, probes },
         reference: Some(reference),
     };
-    LabSession { session, dwells, ambient_nt, drift, config: config.clone() }
+    LabSession {
+        session,
+        dwells,
+        ambient_nt,
+        drift,
+        config: config.clone(),
+    }
 }
 
 /// Attitudes of a two-axis turntable: azimuth about the lab z axis, then tilt about the rotated x.
@@ -224,8 +246,12 @@ fn turntable_attitudes(count: usize) -> Vec<[f64; 4]> {
     (0..count)
         .map(|i| {
             let tilt = tilts_deg[(i / per_tilt) % tilts_deg.len()] * PI / 180.0;
-            let az = (i % per_tilt) as f64 * 2.0 * PI / per_tilt as f64 + 0.1 * (i / per_tilt) as f64;
-            multiply(&axis_angle(&[0.0, 0.0, 1.0], az), &axis_angle(&[1.0, 0.0, 0.0], tilt))
+            let az =
+                (i % per_tilt) as f64 * 2.0 * PI / per_tilt as f64 + 0.1 * (i / per_tilt) as f64;
+            multiply(
+                &axis_angle(&[0.0, 0.0, 1.0], az),
+                &axis_angle(&[1.0, 0.0, 0.0], tilt),
+            )
         })
         .collect()
 }
@@ -272,6 +298,9 @@ fn slerp(a: &[f64; 4], b: &[f64; 4], u: f64) -> [f64; 4] {
         return q.map(|c| c / n);
     }
     let omega = dot.clamp(-1.0, 1.0).acos();
-    let (wa, wb) = (((1.0 - u) * omega).sin() / omega.sin(), (u * omega).sin() / omega.sin());
+    let (wa, wb) = (
+        ((1.0 - u) * omega).sin() / omega.sin(),
+        (u * omega).sin() / omega.sin(),
+    );
     std::array::from_fn(|i| wa * a[i] + wb * b[i])
 }

@@ -33,11 +33,13 @@ pub fn random_directions(n: usize, seed: u64) -> Vec<[f64; 3]> {
     let mut rng = StdRng::seed_from_u64(seed);
     let normal = Normal::new(0.0, 1.0).unwrap();
     (0..n)
-        .map(|_| loop {
-            let v: [f64; 3] = std::array::from_fn(|_| normal.sample(&mut rng));
-            let m = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-            if m > 1e-6 {
-                break [v[0] / m, v[1] / m, v[2] / m];
+        .map(|_| {
+            loop {
+                let v: [f64; 3] = std::array::from_fn(|_| normal.sample(&mut rng));
+                let m = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                if m > 1e-6 {
+                    break [v[0] / m, v[1] / m, v[2] / m];
+                }
             }
         })
         .collect()
@@ -46,7 +48,11 @@ pub fn random_directions(n: usize, seed: u64) -> Vec<[f64; 3]> {
 /// Directions on one cone of half-angle `beta` about `axis` (rotation about a single axis).
 pub fn cone_directions(n: usize, axis: [f64; 3], beta: f64) -> Vec<[f64; 3]> {
     let a = normalize(axis);
-    let helper = if a[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+    let helper = if a[0].abs() < 0.9 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
     let e1 = normalize(cross(a, helper));
     let e2 = cross(a, e1);
     (0..n)
@@ -64,7 +70,11 @@ pub fn normalize(v: [f64; 3]) -> [f64; 3] {
 }
 
 pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// A simulated session: readings of `model` for fields `b0[n]·dir[n]`, plus Gaussian noise
@@ -96,9 +106,16 @@ pub fn simulate(
             }
         }
         vector_nt.push(bm);
-        reference_nt.push(if sigma_reference > 0.0 { f + nr.sample(rng) } else { f });
+        reference_nt.push(if sigma_reference > 0.0 {
+            f + nr.sample(rng)
+        } else {
+            f
+        });
     }
-    Session { vector_nt, reference_nt }
+    Session {
+        vector_nt,
+        reference_nt,
+    }
 }
 
 pub fn rng(seed: u64) -> StdRng {

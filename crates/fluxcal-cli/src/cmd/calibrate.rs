@@ -1,0 +1,179 @@
+//! `fluxcal calibrate SESSION.ron --out CAL.json`: every probe of a session, in parallel, aligned.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
+use fluxcal_session::{SampleMode, Session, load_session_with_progress};
+
+use crate::output::{self, SolverArgs};
+
+/// Which samples the fit uses (overrides the session file's `plateaus.mode`).
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ModeArg {
+    /// One averaged sample per static plateau (default).
+    Plateaus,
+    /// Every sample inside a plateau (cluster-robust σ).
+    Static,
+    /// Every sample with a reference (cluster-robust σ).
+    All,
+}
+
+/// Arguments of `fluxcal calibrate`.
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// The session description (RON); its paths are relative to it.
+    pub session: PathBuf,
+    /// Where to write the calibration of every probe (.json or .ron).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write a report (figures and an index) into this directory.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Do not align the probes (by default a session of several probes is aligned).
+    #[arg(long)]
+    pub no_align: bool,
+    /// Samples to fit (default: the session file's `plateaus.mode`, itself `Plateaus` by default).
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// Estimate the clock offset between the vector logger and the reference from the data.
+    #[arg(long)]
+    pub estimate_clock_offset: bool,
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Runs `fluxcal calibrate`.
+pub fn run(args: &CalibrateArgs) -> Result<()> {
+    output::check_output(&args.out, args.force)?;
+    let session = load_with_bar(&args.session)?;
+    let mut options = CalibrateOptions {
+        fit: args.solver.options()?,
+        no_align: args.no_align,
+        ..Default::default()
+    };
+    if let Some(mode) = args.mode {
+        let mut plateaus = session.spec.plateaus.clone();
+        plateaus.mode = match mode {
+            ModeArg::Plateaus => SampleMode::Plateaus,
+            ModeArg::Static => SampleMode::StaticSamples,
+            ModeArg::All => SampleMode::All,
+        };
+        options.plateaus = Some(plateaus);
+    }
+    if args.estimate_clock_offset {
+        let mut timing = session.spec.timing.clone();
+        timing.estimate_clock_offset = true;
+        options.timing = Some(timing);
+    }
+    let result = calibrate_session(&session, &options)
+        .with_context(|| args.session.display().to_string())?;
+    print_summary(&result);
+    if let Some(dir) = &args.report {
+        crate::report::write(dir, &session, &result, args.force)?;
+    }
+    result.file.save(&args.out, args.force)?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// Loads a session, with a progress bar on a terminal only (never in piped output or CI logs).
+pub fn load_with_bar(path: &Path) -> Result<Session> {
+    let show = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
+    let bar = if show {
+        indicatif::ProgressBar::new(0)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("loading {bar:40} {percent:>3}% {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let session = load_session_with_progress(path, &mut |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    });
+    bar.finish_and_clear();
+    Ok(session?)
+}
+
+/// One row per probe.
+pub fn print_summary(result: &SessionCalibration) {
+    let r = &result.prepare;
+    println!(
+        "samples read {}, dropped: {} outside the reference, {} in reference gaps, {} moving; \
+         {} plateaus found; {} samples fitted per probe ({:?}); clock offset {:.3} s",
+        r.samples_read,
+        r.dropped_outside_reference,
+        r.dropped_reference_gap,
+        r.dropped_moving,
+        r.plateaus_found,
+        r.samples_fitted,
+        r.mode,
+        r.clock_offset_s
+    );
+    if let Some(c) = &result.clock_offset {
+        println!(
+            "estimated clock offset {:.3} ± {:.3} s",
+            c.offset_s, c.std_error_s
+        );
+    }
+    println!(
+        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>16}",
+        "sensor",
+        "n",
+        "before rms",
+        "before max",
+        "after rms",
+        "after max",
+        "σ",
+        "iter",
+        "alignment"
+    );
+    println!(
+        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>16}",
+        "", "", "nT", "nT", "nT", "nT", "nT", "", "mrad ± σ"
+    );
+    for (i, (entry, fit)) in result.file.sensors.iter().zip(&result.fits).enumerate() {
+        let align = match &result.alignment {
+            Some(a) => format!(
+                "{:.4} ± {:.4}",
+                1e3 * fluxcal_align::rotation_angle(&a.rotations[i]),
+                1e3 * a.sigma_rad[i]
+            ),
+            None => "-".into(),
+        };
+        println!(
+            "{:<8} {:>6} {:>11.3} {:>11.3} {:>10.4} {:>10.4} {:>8.4} {:>5} {:>16}",
+            entry.name,
+            fit.n_samples,
+            fit.before.rms_nt,
+            fit.before.max_nt,
+            fit.after.rms_nt,
+            fit.after.max_nt,
+            fit.sigma_nt,
+            fit.convergence.iterations,
+            align
+        );
+    }
+    if let Some(a) = &result.alignment {
+        for (i, entry) in result.file.sensors.iter().enumerate() {
+            if i != a.reference {
+                println!(
+                    "  |{} − {}| before alignment: rms {:.2} nT, max {:.2} nT; after: rms {:.3} nT, max {:.3} nT",
+                    entry.name,
+                    result.file.sensors[a.reference].name,
+                    a.before[i].rms_nt,
+                    a.before[i].max_nt,
+                    a.after[i].rms_nt,
+                    a.after[i].max_nt
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,102 @@
+//! `fluxcal demo`: the main job on the embedded default — simulate the laboratory gradiometer
+//! session of configs/lab-gradiometer.ron, calibrate and align it, write the report, and compare
+//! every estimate with the simulation's truth.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
+use fluxcal_model::PARAMETER_NAMES;
+use fluxcal_model::linalg::{mat_mul, transpose};
+use fluxcal_sim::{LabConfig, LabTruth, SESSION_FILE};
+
+use crate::cmd::calibrate::{load_with_bar, print_summary};
+
+/// Arguments of `fluxcal demo`.
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    /// Directory for the simulated session, the calibration and the report.
+    #[arg(long, default_value = "fluxcal-demo")]
+    pub out_dir: PathBuf,
+    /// Random seed of the simulation (default: the config's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Overwrite the files of an earlier demo.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Runs `fluxcal demo`.
+pub fn run(args: &DemoArgs) -> Result<()> {
+    let mut config = LabConfig::from_ron_str(fluxcal_sim::LAB_GRADIOMETER_RON)?;
+    if let Some(seed) = args.seed {
+        config.seed = seed;
+    }
+    let out = args.out_dir.join("calibration.json");
+    if out.exists() && !args.force {
+        anyhow::bail!(
+            "{} exists (an earlier demo); pass --force to overwrite it",
+            out.display()
+        );
+    }
+    println!(
+        "simulating {} probes, {} attitudes, {} samples per probe (configs/lab-gradiometer.ron) into {}",
+        config.probes.len(),
+        config.turntable.attitudes.len(),
+        config.samples_per_probe()?,
+        args.out_dir.display()
+    );
+    let (_, simulation) = crate::cmd::simulate::write_lab(&config, &args.out_dir, args.force)?;
+    let truth = simulation.truth;
+
+    let session_path = args.out_dir.join(SESSION_FILE);
+    let session = load_with_bar(&session_path)?;
+    let result = calibrate_session(&session, &CalibrateOptions::default())
+        .with_context(|| session_path.display().to_string())?;
+    print_summary(&result);
+    compare_with_truth(&result, &truth);
+    crate::report::write(&args.out_dir.join("report"), &session, &result, args.force)?;
+    result.file.save(&out, args.force)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// How far each estimate is from the truth, in units of its own σ, and the alignment error.
+fn compare_with_truth(result: &SessionCalibration, truth: &LabTruth) {
+    println!("estimate − truth, in units of the estimate's own σ (|z| ≤ 4 expected):");
+    for (fit, probe) in result.fits.iter().zip(&truth.probes) {
+        let (est, want) = (fit.model.to_params(), probe.model.to_params());
+        let z: Vec<f64> = (0..9)
+            .map(|j| (est[j] - want[j]) / fit.std_error[j])
+            .collect();
+        let (worst, zmax) = z
+            .iter()
+            .enumerate()
+            .map(|(j, v)| (j, v.abs()))
+            .fold((0, 0.0), |acc, (j, v)| if v > acc.1 { (j, v) } else { acc });
+        let cells: Vec<String> = z.iter().map(|v| format!("{v:+.2}")).collect();
+        println!(
+            "  {:<6} z = [{}]  max |z| {:.2} ({})",
+            probe.name,
+            cells.join(" "),
+            zmax,
+            PARAMETER_NAMES[worst]
+        );
+    }
+    if let Some(a) = &result.alignment {
+        let q_ref = truth.probes[a.reference].mounting_rotation;
+        println!("alignment rotation error (true R = Q_refᵀ Q_i):");
+        for (i, probe) in truth.probes.iter().enumerate() {
+            let want = mat_mul(&transpose(&q_ref), &probe.mounting_rotation);
+            let err = fluxcal_align::angle_between(&a.rotations[i], &want);
+            println!(
+                "  {:<6} true angle {:.4}°, error {:.2e} rad (σ {:.2e} rad)",
+                probe.name,
+                fluxcal_align::rotation_angle(&want).to_degrees(),
+                err,
+                a.sigma_rad[i]
+            );
+        }
+    }
+}

@@ -1,0 +1,134 @@
+//! `fluxcal simulate paper|lab`: write simulated data with its truth.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use fluxcal_sim::{
+    LabConfig, LabSimulation, PaperConfig, VectorFormat, simulate_lab, simulate_paper,
+    write_lab_session, write_paired_csv,
+};
+
+use crate::staging::Staging;
+
+/// Arguments of `fluxcal simulate`.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    #[command(subcommand)]
+    pub what: Simulation,
+}
+
+/// What to simulate.
+#[derive(Subcommand, Debug)]
+pub enum Simulation {
+    /// The paper's §4: one sensor, Table 1 errors, 32 attitudes (Eq. 18) at 5000 nT.
+    /// Writes `paper.csv` (x, y, z, F in nT) and `truth.ron`.
+    Paper {
+        /// A RON config like configs/paper-table1.ron (default: that file, embedded).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Gaussian noise on each vector axis, nT (overrides the config).
+        #[arg(long, value_name = "NT")]
+        vector_noise_nt: Option<f64>,
+        /// Gaussian noise on the reference, nT (overrides the config).
+        #[arg(long, value_name = "NT")]
+        reference_noise_nt: Option<f64>,
+        /// Random seed (overrides the config).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output directory.
+        #[arg(long, default_value = "fluxcal-paper")]
+        out_dir: PathBuf,
+        /// Overwrite existing files.
+        #[arg(long)]
+        force: bool,
+    },
+    /// A laboratory session of an inline gradiometer: fluxgates.csv, scalar.csv, session.ron, truth.ron.
+    Lab {
+        /// A RON config like configs/lab-gradiometer.ron (default: that file, embedded).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Random seed (overrides the config).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output directory.
+        #[arg(long, default_value = "fluxcal-lab")]
+        out_dir: PathBuf,
+        /// Overwrite existing files.
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+/// Runs `fluxcal simulate`.
+pub fn run(args: &SimulateArgs) -> Result<()> {
+    match &args.what {
+        Simulation::Paper {
+            config,
+            vector_noise_nt,
+            reference_noise_nt,
+            seed,
+            out_dir,
+            force,
+        } => {
+            let mut cfg = match config {
+                Some(path) => PaperConfig::from_ron_file(path)?,
+                None => PaperConfig::from_ron_str(fluxcal_sim::PAPER_TABLE1_RON)?,
+            };
+            if let Some(v) = vector_noise_nt {
+                cfg.vector_noise_nt = *v;
+            }
+            if let Some(v) = reference_noise_nt {
+                cfg.reference_noise_nt = *v;
+            }
+            if let Some(s) = seed {
+                cfg.seed = *s;
+            }
+            let sim = simulate_paper(&cfg)?;
+            let staging = Staging::new(out_dir, *force)?;
+            write_paired_csv(&staging.path().join("paper.csv"), &sim)?;
+            let files = staging.commit()?;
+            println!(
+                "{} attitudes at {} nT; worst | |Bm| − B0 | before calibration: {:.3} nT",
+                sim.vector_nt.len(),
+                cfg.field_nt,
+                sim.max_total_field_error_nt()
+            );
+            for f in files {
+                println!("wrote {}", f.display());
+            }
+        }
+        Simulation::Lab {
+            config,
+            seed,
+            out_dir,
+            force,
+        } => {
+            let mut cfg = match config {
+                Some(path) => LabConfig::from_ron_file(path)?,
+                None => LabConfig::from_ron_str(fluxcal_sim::LAB_GRADIOMETER_RON)?,
+            };
+            if let Some(s) = seed {
+                cfg.seed = *s;
+            }
+            let (files, _) = write_lab(&cfg, out_dir, *force)?;
+            for f in files {
+                println!("wrote {}", f.display());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Simulates a lab session and writes its files into `out_dir`; returns the files written and
+/// the simulation (with its truth).
+pub fn write_lab(
+    cfg: &LabConfig,
+    out_dir: &std::path::Path,
+    force: bool,
+) -> Result<(Vec<PathBuf>, LabSimulation)> {
+    let sim = simulate_lab(cfg)?;
+    let staging = Staging::new(out_dir, force)?;
+    write_lab_session(staging.path(), &sim, VectorFormat::Csv)?;
+    Ok((staging.commit()?, sim))
+}

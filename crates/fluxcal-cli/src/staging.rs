@@ -1,0 +1,98 @@
+//! Multi-file outputs (simulated sessions, reports) are written into a staging directory beside
+//! the destination and moved into place only when complete, so a failed run leaves nothing behind
+//! and an existing file is replaced only with `--force`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+
+/// A staging directory for the files of one output directory.
+pub struct Staging {
+    dir: tempfile::TempDir,
+    destination: PathBuf,
+    force: bool,
+}
+
+impl Staging {
+    /// Prepares to write into `destination` (created if missing).
+    pub fn new(destination: &Path, force: bool) -> Result<Staging> {
+        if destination.exists() && !destination.is_dir() {
+            bail!("{} exists and is not a directory", destination.display());
+        }
+        let parent = match destination.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        if !parent.is_dir() {
+            bail!(
+                "{}: directory {} does not exist",
+                destination.display(),
+                parent.display()
+            );
+        }
+        let dir = tempfile::Builder::new()
+            .prefix(".fluxcal-staging-")
+            .tempdir_in(&parent)
+            .with_context(|| {
+                format!("cannot create a staging directory in {}", parent.display())
+            })?;
+        Ok(Staging {
+            dir,
+            destination: destination.to_path_buf(),
+            force,
+        })
+    }
+
+    /// Where to write the files now.
+    pub fn path(&self) -> &Path {
+        self.dir.path()
+    }
+
+    /// Moves every staged file (recursively) into the destination. Refuses, before moving
+    /// anything, when a file exists there and `--force` was not given.
+    pub fn commit(self) -> Result<Vec<PathBuf>> {
+        let files = list_files(self.dir.path())?;
+        let targets: Vec<PathBuf> = files
+            .iter()
+            .map(|f| {
+                self.destination
+                    .join(f.strip_prefix(self.dir.path()).unwrap_or(f))
+            })
+            .collect();
+        if !self.force {
+            if let Some(existing) = targets.iter().find(|t| t.exists()) {
+                bail!(
+                    "{} exists; pass --force to overwrite it",
+                    existing.display()
+                );
+            }
+        }
+        for (from, to) in files.iter().zip(&targets) {
+            if let Some(dir) = to.parent() {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("cannot create {}", dir.display()))?;
+            }
+            std::fs::rename(from, to).with_context(|| format!("cannot write {}", to.display()))?;
+        }
+        Ok(targets)
+    }
+}
+
+fn list_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in
+            std::fs::read_dir(&d).with_context(|| format!("cannot read {}", d.display()))?
+        {
+            let path = entry?.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                out.push(path);
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
