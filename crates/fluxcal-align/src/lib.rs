@@ -15,6 +15,21 @@
 //! and [`Baselines`] turn aligned fields into the gradient along the bar (nT/m). The method, the
 //! uncertainty formula and the conventions are written down in `docs/alignment.md`.
 //!
+//! ```
+//! use fluxcal_align::{align, apply, axis_angle_to_matrix, rotation_angle, AlignOptions};
+//! use fluxcal_model::linalg::transpose;
+//!
+//! // Probe 1 is turned 0.5° about z: it reads Q₁ᵀ B for the field B that the reference reads.
+//! let q1 = axis_angle_to_matrix(&[0.0, 0.0, 1.0], 0.5_f64.to_radians());
+//! let reference = vec![[50_000.0, 0.0, 0.0], [0.0, 50_000.0, 0.0], [0.0, 0.0, 50_000.0], [3e4, 3e4, 2e4]];
+//! let probe1: Vec<[f64; 3]> = reference.iter().map(|b| apply(&transpose(&q1), b)).collect();
+//!
+//! let a = align(&[&reference, &probe1], 0, &AlignOptions::default())?;
+//! assert!((rotation_angle(&a.rotations[1]) - 0.5_f64.to_radians()).abs() < 1e-12);
+//! assert!(a.before[1].max_nt > 400.0 && a.after[1].max_nt < 1e-9);
+//! # Ok::<(), fluxcal_align::AlignError>(())
+//! ```
+//!
 //! This crate takes calibrated vectors as slices of `[f64; 3]` and returns numbers. It must not know
 //! about files, sessions, polars or the calibration solver: loading, calibrating and writing results
 //! belong to the crates before and after it. faer is used only for the 3×3 SVD (correctness over

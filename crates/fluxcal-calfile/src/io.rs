@@ -104,21 +104,42 @@ pub fn write_atomically(path: &Path, bytes: &[u8], overwrite: bool) -> Result<()
             path: path.to_path_buf(),
         });
     }
+    let mut tmp = temp_file_beside(path)?;
+    tmp.write_all(bytes).map_err(io_err)?;
+    persist(tmp, path, overwrite)
+}
+
+/// A temporary file in the directory of `path` (readable like a normally created file), to be
+/// filled and then [`persist`]ed; dropped unpersisted, it is removed.
+pub fn temp_file_beside(path: &Path) -> Result<tempfile::NamedTempFile> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".fluxcal-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(io_err)?;
-    tmp.write_all(bytes).map_err(io_err)?;
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".fluxcal-").suffix(".tmp");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o644));
+    }
+    builder.tempfile_in(dir).map_err(|source| CalfileError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Syncs `tmp` and renames it to `path`. An existing `path` is replaced only when `overwrite`;
+/// otherwise a file that appeared meanwhile is not replaced either.
+pub fn persist(tmp: tempfile::NamedTempFile, path: &Path, overwrite: bool) -> Result<()> {
+    let io_err = |source| CalfileError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     tmp.as_file().sync_all().map_err(io_err)?;
     if overwrite {
         tmp.persist(path).map_err(|e| io_err(e.error))?;
     } else {
-        // persist_noclobber: a file that appeared meanwhile is not replaced either.
         tmp.persist_noclobber(path).map_err(|e| {
             if e.error.kind() == std::io::ErrorKind::AlreadyExists {
                 CalfileError::Exists {

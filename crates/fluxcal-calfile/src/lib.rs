@@ -18,7 +18,7 @@ mod schema;
 
 pub use apply::Corrector;
 pub use error::{CalfileError, Result};
-pub use io::{Format, write_atomically};
+pub use io::{Format, persist, temp_file_beside, write_atomically};
 pub use schema::{
     AlignmentEntry, CalibrationFile, ConvergenceEntry, ErrorStats, ModelName, SensorCalibration,
     StdErrors,

@@ -21,6 +21,7 @@ mod load;
 mod paired;
 mod read;
 mod session;
+mod sink;
 mod spec;
 mod write;
 // Time alignment, plateaus and fit samples (written alongside).
@@ -36,6 +37,7 @@ pub use load::{
 };
 pub use paired::{PairedColumns, PairedTable, read_paired};
 pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns};
+pub use sink::TableWriter;
 pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
 pub use spec::{
     PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, TimingSpec, VectorSource,

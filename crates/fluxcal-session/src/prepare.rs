@@ -3,12 +3,13 @@
 //! The vector logger is synchronous, so every probe gets the same rows (same times, same reference
 //! values); only the vector readings differ. Three modes ([`SampleMode`]):
 //!
-//! - `Plateaus` (default): one row per static plateau — each probe's mean vector over the plateau
-//!   and the mean of the raw reference samples taken inside it (falling back to the mean of the
-//!   interpolated reference when no raw sample falls inside). Rows are independent, so a solver's
-//!   plain standard errors are honest; no cluster ids.
+//! - `Plateaus` (default): one row per static plateau — the mean of the raw reference samples
+//!   taken inside it (falling back to the mean interpolated reference when none falls inside) and
+//!   each probe's mean vector over the plateau samples centred on those samples' mean time. Rows
+//!   are independent, so a solver's plain standard errors are honest; no cluster ids.
 //! - `StaticSamples`: every vector sample inside a plateau that has a reference, with the
-//!   interpolated reference and the reference interval as cluster id.
+//!   interpolated reference and a cluster id (a block of [`CLUSTER_INTERVALS`] reference
+//!   intervals).
 //! - `All`: every vector sample that has a reference, with cluster ids.
 //!
 //! When `TimingSpec::estimate_clock_offset` is set, the caller fits, computes the calibrated
@@ -19,6 +20,15 @@ use crate::plateau::{Plateau, PlateauError, detect_plateaus};
 use crate::session::{ReferenceStream, Session, VectorStream};
 use crate::spec::{PlateauSpec, SampleMode, TimingSpec};
 use crate::timing::{AlignError, Aligned, SampleAlignment, align_reference};
+
+/// Consecutive reference intervals per cluster id.
+///
+/// Neighbouring intervals share a reference epoch, so clusters of single intervals are correlated
+/// and a cluster-robust σ comes out √2 too small (measured 1.42–1.44× over 80 simulated sessions).
+/// With blocks of B intervals only the boundary epoch is shared and the shortfall is √(B/(B − ½)):
+/// 5 % for B = 5 (measured 1.06–1.09×), while a 15 min session at a 0.5 Hz reference still has
+/// ~90 clusters.
+pub const CLUSTER_INTERVALS: u32 = 5;
 
 /// Why the fit samples cannot be prepared.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -60,8 +70,9 @@ pub struct ProbeSamples {
     pub vector_nt: Vec<[f64; 3]>,
     /// The reference total field for each row, nT.
     pub reference_nt: Vec<f64>,
-    /// Per row, the reference interval it was interpolated in (cluster id for a cluster-robust
-    /// covariance); `None` in `Plateaus` mode, where rows are independent.
+    /// Per row, a cluster id for a cluster-robust covariance: the reference interval it was
+    /// interpolated in, divided by [`CLUSTER_INTERVALS`] (rows of one cluster share reference
+    /// noise, different clusters nearly do not). `None` in `Plateaus` mode: rows are independent.
     pub cluster: Option<Vec<u32>>,
 }
 
@@ -78,8 +89,8 @@ pub struct PlateauMean {
     pub reference: Option<PlateauReference>,
 }
 
-/// The reference value of a plateau.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The reference value of a plateau, with the probe vectors averaged over the same times.
+#[derive(Clone, Debug, PartialEq)]
 pub struct PlateauReference {
     /// Mean total field, nT.
     pub field_nt: f64,
@@ -88,6 +99,12 @@ pub struct PlateauReference {
     /// `true`: raw reference samples inside the plateau; `false`: the interpolated reference at
     /// the plateau's vector samples (no raw sample fell inside).
     pub raw: bool,
+    /// Mean (vector-clock) time of the values averaged, s.
+    pub time_s: f64,
+    /// Each probe's mean raw vector over the plateau samples centred on `time_s`, nT. The field
+    /// drifts (~0.1–0.5 nT/s in a lab) and the raw epochs' mean time can sit up to half a
+    /// reference period from the plateau's middle, so the fit pairs time-matched means.
+    pub matched_vector_nt: Vec<[f64; 3]>,
 }
 
 /// What happened to the samples.
@@ -197,16 +214,14 @@ struct Rows {
 
 impl Rows {
     fn from_plateaus(means: &[PlateauMean], probe_count: usize) -> Rows {
-        let with_reference: Vec<(&PlateauMean, f64)> = means
-            .iter()
-            .filter_map(|m| Some((m, m.reference?.field_nt)))
-            .collect();
+        let with_reference: Vec<&PlateauReference> =
+            means.iter().filter_map(|m| m.reference.as_ref()).collect();
         Rows {
-            time_s: with_reference.iter().map(|(m, _)| m.time_s).collect(),
-            reference_nt: with_reference.iter().map(|(_, f)| *f).collect(),
+            time_s: with_reference.iter().map(|r| r.time_s).collect(),
+            reference_nt: with_reference.iter().map(|r| r.field_nt).collect(),
             cluster: None,
             vector_nt: (0..probe_count)
-                .map(|p| with_reference.iter().map(|(m, _)| m.vector_nt[p]).collect())
+                .map(|p| with_reference.iter().map(|r| r.matched_vector_nt[p]).collect())
                 .collect(),
         }
     }
@@ -233,7 +248,7 @@ impl Rows {
             rows.time_s.push(vector.time_s[i]);
             rows.reference_nt.push(reference_nt);
             if let Some(cluster) = rows.cluster.as_mut() {
-                cluster.push(interval);
+                cluster.push(interval / CLUSTER_INTERVALS);
             }
             for (out, probe) in rows.vector_nt.iter_mut().zip(&vector.probes) {
                 out.push(probe.field_nt[i]);
@@ -260,24 +275,36 @@ fn plateau_mean(
 
     // Raw reference samples whose vector-clock time t_ref − offset lies inside the plateau.
     let offset = aligned.clock_offset_s;
-    let first = reference
-        .time_s
-        .partition_point(|&t| t - offset < plateau.start_s);
-    let last = reference
-        .time_s
-        .partition_point(|&t| t - offset <= plateau.end_s);
+    let first = reference.time_s.partition_point(|&t| t - offset < plateau.start_s);
+    let last = reference.time_s.partition_point(|&t| t - offset <= plateau.end_s);
     let reference = if first < last {
+        let epoch_time_s = mean(&reference.time_s[first..last]) - offset;
+        // The widest window of plateau samples centred on the epochs' mean time.
+        let half_s = (epoch_time_s - plateau.start_s).min(plateau.end_s - epoch_time_s);
+        let mut matched: Vec<usize> =
+            range.clone().filter(|&i| (vector.time_s[i] - epoch_time_s).abs() <= half_s).collect();
+        if matched.is_empty() {
+            matched.push(nearest(&vector.time_s, range.clone(), epoch_time_s));
+        }
         Some(PlateauReference {
             field_nt: mean(&reference.field_nt[first..last]),
             count: last - first,
             raw: true,
+            time_s: epoch_time_s,
+            matched_vector_nt: probe_means(vector, &matched),
         })
     } else {
-        let interpolated: Vec<f64> = range.filter_map(|i| aligned.reference_nt(i)).collect();
-        (!interpolated.is_empty()).then(|| PlateauReference {
-            field_nt: mean(&interpolated),
-            count: interpolated.len(),
-            raw: false,
+        let kept: Vec<usize> = range.filter(|&i| aligned.reference_nt(i).is_some()).collect();
+        (!kept.is_empty()).then(|| {
+            let interpolated: Vec<f64> = kept.iter().filter_map(|&i| aligned.reference_nt(i)).collect();
+            let times: Vec<f64> = kept.iter().map(|&i| vector.time_s[i]).collect();
+            PlateauReference {
+                field_nt: mean(&interpolated),
+                count: kept.len(),
+                raw: false,
+                time_s: mean(&times),
+                matched_vector_nt: probe_means(vector, &kept),
+            }
         })
     };
     PlateauMean {
@@ -286,6 +313,18 @@ fn plateau_mean(
         vector_nt,
         reference,
     }
+}
+
+fn probe_means(vector: &VectorStream, indices: &[usize]) -> Vec<[f64; 3]> {
+    let mean_of = |p: &crate::session::ProbeStream| {
+        mean_vector(&indices.iter().map(|&i| p.field_nt[i]).collect::<Vec<_>>())
+    };
+    vector.probes.iter().map(mean_of).collect()
+}
+
+fn nearest(time_s: &[f64], range: std::ops::Range<usize>, t: f64) -> usize {
+    let distance = |i: usize| (time_s[i] - t).abs();
+    range.min_by(|&a, &b| distance(a).total_cmp(&distance(b))).unwrap_or(0)
 }
 
 fn membership(n: usize, plateaus: &[Plateau]) -> Vec<bool> {

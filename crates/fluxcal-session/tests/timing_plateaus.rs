@@ -434,32 +434,39 @@ fn the_three_modes_give_the_same_rows_for_every_probe() {
 fn plateau_rows_carry_the_ambient_magnitude() {
     let lab = simulate(&LabConfig::default());
     let samples = prepare(&lab, SampleMode::Plateaus);
-    // Reference per plateau against the true mean magnitude over the plateau.
-    let times = &lab.session.vector.time_s;
-    let mut raw_counts = Vec::new();
-    let error = rms(samples.plateau_means.iter().filter_map(|m| {
-        let reference = m.reference?;
-        raw_counts.push(reference.count);
-        let range = m.plateau.start..m.plateau.end;
-        let truth = range
-            .clone()
-            .map(|i| lab.true_magnitude_nt(times[i]))
-            .sum::<f64>()
-            / range.len() as f64;
-        Some(reference.field_nt - truth)
-    }));
-    let mean_count = raw_counts.iter().sum::<usize>() as f64 / raw_counts.len() as f64;
+    let modulus = |p: usize, bm: &[f64; 3]| {
+        let bt = lab.config.probes[p].correct(bm);
+        (bt[0] * bt[0] + bt[1] * bt[1] + bt[2] * bt[2]).sqrt()
+    };
+    let with_reference: Vec<_> = samples
+        .plateau_means
+        .iter()
+        .filter_map(|m| Some((m, m.reference.as_ref()?)))
+        .collect();
+    assert_eq!(with_reference.len(), 50);
+    let mean_count = with_reference.iter().map(|(_, r)| r.count as f64).sum::<f64>() / 50.0;
+    // The reference of a row against the truth at its time: the reference noise, averaged.
+    let reference_error = rms(with_reference
+        .iter()
+        .map(|(_, r)| r.field_nt - lab.true_magnitude_nt(r.time_s)));
+    // The fit residual with the true calibration: time-matched means, and whole-plateau means.
+    let matched = rms(with_reference
+        .iter()
+        .map(|(_, r)| r.field_nt - modulus(0, &r.matched_vector_nt[0])));
+    let whole = rms(with_reference
+        .iter()
+        .map(|(m, r)| r.field_nt - modulus(0, &m.vector_nt[0])));
     println!(
-        "plateau reference − true mean magnitude: {error:.3} nT rms ({mean_count:.1} raw epochs per plateau)"
+        "Plateaus rows ({mean_count:.1} raw epochs each): reference − truth {reference_error:.3} nT rms; \
+         residual with the true calibration {matched:.3} nT rms (time-matched vector means), \
+         {whole:.3} nT rms (whole-plateau means)"
     );
-    assert!(error < 0.25);
+    let expected = lab.config.reference_noise_nt / mean_count.sqrt();
+    assert!(reference_error < 1.5 * expected && matched < 1.5 * expected);
+    assert!(matched < whole);
     // The calibrated mean vectors of the two probes have the same magnitude at each plateau.
     for m in &samples.plateau_means {
-        let magnitude = |p: usize| {
-            let bt = lab.config.probes[p].correct(&m.vector_nt[p]);
-            (bt[0] * bt[0] + bt[1] * bt[1] + bt[2] * bt[2]).sqrt()
-        };
-        assert!((magnitude(0) - magnitude(1)).abs() < 0.2);
+        assert!((modulus(0, &m.vector_nt[0]) - modulus(1, &m.vector_nt[1])).abs() < 0.2);
     }
 }
 

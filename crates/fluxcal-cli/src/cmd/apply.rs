@@ -1,9 +1,18 @@
-//! `fluxcal apply CAL.json --session SURVEY.ron --out OUT.csv|OUT.parquet` (work in progress).
+//! `fluxcal apply CAL.json --session SURVEY.ron --out OUT.csv|OUT.parquet`: every vector sample of
+//! a survey, corrected into the common frame, with total fields and gradients along the bar.
+//! Streams in chunks, so a survey larger than memory works.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::Args;
+use fluxcal_align::Baselines;
+use fluxcal_calfile::{CalibrationFile, Corrector, persist, temp_file_beside};
+use fluxcal_model::linalg::norm;
+use fluxcal_session::{TableWriter, read_spec, vector_chunks};
+
+use crate::output::check_output;
 
 /// Arguments of `fluxcal apply`.
 #[derive(Args, Debug)]
@@ -16,12 +25,145 @@ pub struct ApplyArgs {
     /// Output table (.csv or .parquet).
     #[arg(long)]
     pub out: PathBuf,
+    /// Samples per chunk (memory is bounded by this).
+    #[arg(long, default_value_t = 65_536)]
+    pub chunk_rows: usize,
     /// Overwrite an existing output file.
     #[arg(long)]
     pub force: bool,
 }
 
-/// Runs `fluxcal apply`.
-pub fn run(_args: &ApplyArgs) -> Result<()> {
-    bail!("apply is not implemented yet")
+/// Output columns: `t` (s), per probe `NAME_x, NAME_y, NAME_z` (nT, common frame) and `NAME_f`
+/// (total field, nT), then per consecutive pair `grad_A_B_x, _y, _z` (nT/m).
+pub fn run(args: &ApplyArgs) -> Result<()> {
+    check_output(&args.out, args.force)?;
+    if args.chunk_rows == 0 {
+        bail!("--chunk-rows 0: give at least 1");
+    }
+    let calibration = CalibrationFile::load(&args.calibration)?;
+    let spec = read_spec(&args.session)?;
+    let base_dir = args.session.parent().map(PathBuf::from).unwrap_or_default();
+    let correctors = spec
+        .sensors
+        .iter()
+        .map(|s| {
+            calibration
+                .require(&s.name, &args.calibration)
+                .map(Corrector::new)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let names: Vec<&str> = spec.sensors.iter().map(|s| s.name.as_str()).collect();
+    let positions: Vec<[f64; 3]> = spec.sensors.iter().map(|s| s.position).collect();
+    let baselines = if names.len() > 1 {
+        Some(
+            Baselines::new(&positions)
+                .with_context(|| format!("{}: sensor positions", args.session.display()))?,
+        )
+    } else {
+        None
+    };
+    let mut columns = vec!["t".to_string()];
+    for n in &names {
+        columns.extend(["x", "y", "z", "f"].map(|c| format!("{n}_{c}")));
+    }
+    for pair in names.windows(2) {
+        columns.extend(["x", "y", "z"].map(|c| format!("grad_{}_{}_{c}", pair[0], pair[1])));
+    }
+
+    let tmp = temp_file_beside(&args.out)?;
+    let mut writer = TableWriter::new(tmp.as_file().try_clone()?, &args.out, &columns)?;
+    let chunks = vector_chunks(&spec, &base_dir, args.chunk_rows)?;
+    let show = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
+    let bar = if show {
+        indicatif::ProgressBar::new(0)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+
+    let mut buffers = ChunkBuffers::new(names.len(), names.len().saturating_sub(1));
+    let mut skipped = 0;
+    for chunk in chunks {
+        let chunk = chunk?;
+        skipped += chunk.skipped.total();
+        buffers.fill(&chunk.field_nt, &correctors, baselines.as_ref())?;
+        let mut cols: Vec<&[f64]> = vec![&chunk.time_s];
+        cols.extend(buffers.columns());
+        writer.write_chunk(&cols)?;
+        bar.inc(chunk.time_s.len() as u64);
+    }
+    bar.finish_and_clear();
+    let rows = writer.finish()?;
+    persist(tmp, &args.out, args.force)?;
+    if skipped > 0 {
+        eprintln!("skipped {skipped} rows with missing values");
+    }
+    println!(
+        "wrote {} samples × {} columns to {}",
+        rows,
+        columns.len(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Per-chunk buffers, reused: corrected vectors per probe, gradients per pair, and the flat
+/// columns written out.
+struct ChunkBuffers {
+    corrected: Vec<Vec<[f64; 3]>>,
+    gradients: Vec<Vec<[f64; 3]>>,
+    flat: Vec<Vec<f64>>,
+}
+
+impl ChunkBuffers {
+    fn new(probes: usize, pairs: usize) -> Self {
+        ChunkBuffers {
+            corrected: vec![Vec::new(); probes],
+            gradients: vec![Vec::new(); pairs],
+            flat: vec![Vec::new(); 4 * probes + 3 * pairs],
+        }
+    }
+
+    fn fill(
+        &mut self,
+        raw: &[Vec<[f64; 3]>],
+        correctors: &[Corrector],
+        baselines: Option<&Baselines>,
+    ) -> Result<()> {
+        let rows = raw.first().map_or(0, Vec::len);
+        for ((out, readings), c) in self.corrected.iter_mut().zip(raw).zip(correctors) {
+            out.resize(rows, [0.0; 3]);
+            c.correct_into(readings, out);
+        }
+        if let Some(b) = baselines {
+            for g in &mut self.gradients {
+                g.resize(rows, [0.0; 3]);
+            }
+            let fields: Vec<&[[f64; 3]]> = self.corrected.iter().map(Vec::as_slice).collect();
+            let mut outs: Vec<&mut [[f64; 3]]> =
+                self.gradients.iter_mut().map(Vec::as_mut_slice).collect();
+            b.gradients_into(&fields, &mut outs)?;
+        }
+        let mut col = 0;
+        for probe in &self.corrected {
+            for k in 0..4 {
+                let flat = &mut self.flat[col + k];
+                flat.clear();
+                flat.extend(probe.iter().map(|v| if k < 3 { v[k] } else { norm(v) }));
+            }
+            col += 4;
+        }
+        for pair in &self.gradients {
+            for k in 0..3 {
+                let flat = &mut self.flat[col + k];
+                flat.clear();
+                flat.extend(pair.iter().map(|v| v[k]));
+            }
+            col += 3;
+        }
+        Ok(())
+    }
+
+    fn columns(&self) -> impl Iterator<Item = &[f64]> {
+        self.flat.iter().map(Vec::as_slice)
+    }
 }

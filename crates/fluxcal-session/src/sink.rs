@@ -1,0 +1,188 @@
+//! Streaming output tables (`fluxcal apply`): numeric columns written chunk by chunk, as CSV or
+//! Parquet, so an output larger than memory never has to be held.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use polars::prelude::{
+    BatchedWriter, Column, DataFrame, IntoColumn, NamedFrom, ParquetWriter, Series,
+};
+
+use crate::error::{Result, SessionError};
+use crate::read::{Format, parquet_guarded};
+
+/// A table being written: a fixed list of `f64` columns, appended to in chunks.
+pub struct TableWriter {
+    path: PathBuf,
+    names: Vec<String>,
+    sink: Sink,
+    rows: u64,
+}
+
+enum Sink {
+    Csv(BufWriter<File>),
+    Parquet(Box<BatchedWriter<BufWriter<File>>>),
+}
+
+impl std::fmt::Debug for TableWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TableWriter")
+            .field("path", &self.path)
+            .field("rows", &self.rows)
+            .finish_non_exhaustive()
+    }
+}
+
+impl TableWriter {
+    /// Starts a table in `file` (already created by the caller, e.g. a temporary file that is
+    /// renamed once complete); `path` names the destination, whose extension chooses CSV or
+    /// Parquet, and is used in errors.
+    pub fn new(file: File, path: &Path, names: &[String]) -> Result<TableWriter> {
+        let failed = |message: String| SessionError::Write {
+            file: path.to_path_buf(),
+            message,
+        };
+        if names.is_empty() {
+            return Err(failed("no columns to write".into()));
+        }
+        let sink = match Format::from_path(path)? {
+            Format::Csv => {
+                let mut out = BufWriter::with_capacity(1 << 20, file);
+                let header: Vec<String> = names.iter().map(|n| quote(n)).collect();
+                writeln!(out, "{}", header.join(",")).map_err(|e| failed(e.to_string()))?;
+                Sink::Csv(out)
+            }
+            Format::Parquet => {
+                let empty = frame(path, names, &vec![&[][..]; names.len()])?;
+                let writer = parquet_guarded(path, || {
+                    ParquetWriter::new(BufWriter::new(file)).batched(empty.schema())
+                })?;
+                Sink::Parquet(Box::new(writer))
+            }
+            other => {
+                return Err(failed(format!(
+                    "cannot write {other:?} tables; name the output *.csv or *.parquet"
+                )));
+            }
+        };
+        Ok(TableWriter {
+            path: path.to_path_buf(),
+            names: names.to_vec(),
+            sink,
+            rows: 0,
+        })
+    }
+
+    /// Appends one chunk: one slice per column, all of the same length.
+    pub fn write_chunk(&mut self, columns: &[&[f64]]) -> Result<()> {
+        let failed = |message: String| SessionError::Write {
+            file: self.path.clone(),
+            message,
+        };
+        if columns.len() != self.names.len() {
+            return Err(failed(format!(
+                "{} columns given, {} expected",
+                columns.len(),
+                self.names.len()
+            )));
+        }
+        let rows = columns.first().map_or(0, |c| c.len());
+        if columns.iter().any(|c| c.len() != rows) {
+            return Err(failed("columns of a chunk differ in length".into()));
+        }
+        match &mut self.sink {
+            Sink::Csv(out) => {
+                let mut buf = ryu::Buffer::new();
+                let mut line = Vec::with_capacity(32 * columns.len());
+                for r in 0..rows {
+                    line.clear();
+                    for (c, column) in columns.iter().enumerate() {
+                        if c > 0 {
+                            line.push(b',');
+                        }
+                        let v = column[r];
+                        if v.is_finite() {
+                            line.extend_from_slice(buf.format_finite(v).as_bytes());
+                        } else {
+                            line.extend_from_slice(b"NaN");
+                        }
+                    }
+                    line.push(b'\n');
+                    out.write_all(&line).map_err(|e| failed(e.to_string()))?;
+                }
+            }
+            Sink::Parquet(writer) => {
+                let df = frame(&self.path, &self.names, columns)?;
+                parquet_guarded(&self.path, || writer.write_batch(&df))?;
+            }
+        }
+        self.rows += rows as u64;
+        Ok(())
+    }
+
+    /// Completes the file (Parquet footer, flushed buffers); returns the rows written.
+    pub fn finish(self) -> Result<u64> {
+        let failed = |message: String| SessionError::Write {
+            file: self.path.clone(),
+            message,
+        };
+        match self.sink {
+            Sink::Csv(mut out) => {
+                out.flush().map_err(|e| failed(e.to_string()))?;
+                out.get_ref()
+                    .sync_all()
+                    .map_err(|e| failed(e.to_string()))?;
+            }
+            Sink::Parquet(writer) => {
+                parquet_guarded(&self.path, || writer.finish())?;
+            }
+        }
+        Ok(self.rows)
+    }
+}
+
+fn frame(path: &Path, names: &[String], columns: &[&[f64]]) -> Result<DataFrame> {
+    let rows = columns.first().map_or(0, |c| c.len());
+    let series: Vec<Column> = names
+        .iter()
+        .zip(columns)
+        .map(|(name, values)| Series::new(name.as_str().into(), *values).into_column())
+        .collect();
+    parquet_guarded(path, || DataFrame::new(rows, series))
+}
+
+/// CSV-quotes a header name when it needs it.
+fn quote(name: &str) -> String {
+    if name.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", name.replace('"', "\"\""))
+    } else {
+        name.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::read_columns;
+
+    #[test]
+    fn csv_and_parquet_tables_read_back_the_same_values() {
+        let dir = tempfile::tempdir().unwrap();
+        let names: Vec<String> = ["t", "a"].iter().map(|s| s.to_string()).collect();
+        for ext in ["csv", "parquet"] {
+            let path = dir.path().join(format!("out.{ext}"));
+            let mut w = TableWriter::new(File::create(&path).unwrap(), &path, &names).unwrap();
+            w.write_chunk(&[&[0.0, 0.1], &[1.5e-300, -2.0 / 3.0]])
+                .unwrap();
+            w.write_chunk(&[&[0.2], &[12345.678]]).unwrap();
+            assert_eq!(w.finish().unwrap(), 3);
+            let table = read_columns(&path, &["t", "a"], &Default::default()).unwrap();
+            assert_eq!(table.column("t").unwrap(), &[0.0, 0.1, 0.2]);
+            assert_eq!(
+                table.column("a").unwrap(),
+                &[1.5e-300, -2.0 / 3.0, 12345.678]
+            );
+        }
+    }
+}
