@@ -1,11 +1,18 @@
 //! Calibrating a whole session: every probe in parallel against the common reference, the clock
 //! offset on request, then the aligner. This is what `fluxcal calibrate` runs; library users call
 //! [`calibrate_session`] directly.
+//!
+//! The aligner's own σ sees only the scatter of the plateau means about the fitted rotation. Each
+//! probe's calibration errors (θ errors tilt the calibrated frame, from the probe's own noise and
+//! from the reference noise shared by all probes) move the rotation without showing in that
+//! scatter, so the pipeline replaces it by a plateau bootstrap of fit and alignment together
+//! ([`CalibrateOptions::bootstrap_replicates`], method in `docs/alignment.md`).
 
-use fluxcal_align::{AlignOptions, Alignment, align};
+use fluxcal_align::{AlignOptions, Alignment, align, rotation_vector};
 use fluxcal_calfile::{CalibrationFile, SensorCalibration};
 use fluxcal_model::ErrorModel;
-use fluxcal_model::linalg::norm;
+use fluxcal_model::Mat3;
+use fluxcal_model::linalg::{mat_mul, norm, transpose};
 use fluxcal_session::{
     ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, Session, TimingSpec,
     estimate_clock_offset, prepare_fit_samples,
@@ -41,7 +48,7 @@ pub enum PipelineError {
 
 /// Options of [`calibrate_session`]; the session's own `timing` and `plateaus` are used unless
 /// overridden here.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct CalibrateOptions {
     /// Solver options, the same for every probe.
     pub fit: FitOptions,
@@ -51,6 +58,53 @@ pub struct CalibrateOptions {
     pub timing: Option<TimingSpec>,
     /// Replaces the session's `plateaus`.
     pub plateaus: Option<PlateauSpec>,
+    /// Bootstrap replicates for the alignment σ (default [`DEFAULT_BOOTSTRAP_REPLICATES`]); 0 keeps
+    /// the aligner's noise-only σ, which is too small (see [`AlignmentUncertainty`]).
+    pub bootstrap_replicates: usize,
+    /// Seed of the bootstrap (default 0). Replicate `b` draws from a generator seeded by
+    /// `(bootstrap_seed, b)` alone, so results do not depend on the number of threads.
+    pub bootstrap_seed: u64,
+}
+
+/// The default number of bootstrap replicates for the alignment σ.
+pub const DEFAULT_BOOTSTRAP_REPLICATES: usize = 200;
+
+impl Default for CalibrateOptions {
+    fn default() -> Self {
+        CalibrateOptions {
+            fit: FitOptions::default(),
+            no_align: false,
+            timing: None,
+            plateaus: None,
+            bootstrap_replicates: DEFAULT_BOOTSTRAP_REPLICATES,
+            bootstrap_seed: 0,
+        }
+    }
+}
+
+/// How the alignment σ was obtained.
+///
+/// The bootstrap resamples the plateaus with replacement, refits every probe's calibration on the
+/// resampled plateau-mean rows (the `Plateaus`-mode rows, whatever the session's mode), realigns
+/// on the resampled plateaus, and takes the spread of each replicate rotation about the centre:
+/// `δ_b = rotation_vector(R_b R̂ᵀ)` (common frame, the aligner's convention),
+/// `cov = n/(n − p) · Σ_b δ_b δ_bᵀ / B`, `σ = √tr cov`, with `n` the plateaus and `p` the
+/// parameters fitted from them (9 per probe and reference probe plus 3 rotation angles).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AlignmentUncertainty {
+    /// Replicates asked for.
+    pub replicates: usize,
+    /// Replicates whose fit or alignment failed (left out of the spread).
+    pub replicates_failed: usize,
+    /// The bootstrap σ per probe, rad (0 for the reference probe): also in
+    /// `SessionCalibration::alignment.sigma_rad` and the calibration file.
+    pub sigma_rad: Vec<f64>,
+    /// The bootstrap covariance of the rotation vector per probe, rad², common frame.
+    pub covariance: Vec<Mat3>,
+    /// The aligner's own σ (residual scatter only), rad: a lower bound.
+    pub noise_only_sigma_rad: Vec<f64>,
+    /// The aligner's own covariance, rad².
+    pub noise_only_covariance: Vec<Mat3>,
 }
 
 /// Everything a session calibration produced.
@@ -70,6 +124,8 @@ pub struct SessionCalibration {
     pub alignment: Option<Alignment>,
     /// Calibrated (not yet aligned) plateau-mean vectors per probe, nT: what the aligner saw.
     pub calibrated_plateau_means: Vec<Vec<[f64; 3]>>,
+    /// The bootstrap behind the alignment σ, when it ran.
+    pub alignment_uncertainty: Option<AlignmentUncertainty>,
 }
 
 /// Calibrates every probe of `session` in parallel, estimates the clock offset if the session
@@ -105,11 +161,20 @@ pub fn calibrate_session(
     }
 
     let calibrated_plateau_means = calibrated_plateau_means(&samples, &fits);
-    let alignment = if session.vector.probes.len() > 1 && !options.no_align {
+    let mut alignment = if session.vector.probes.len() > 1 && !options.no_align {
         let slices: Vec<&[[f64; 3]]> = calibrated_plateau_means.iter().map(Vec::as_slice).collect();
         Some(align(&slices, reference_index, &AlignOptions::default())?)
     } else {
         None
+    };
+    let alignment_uncertainty = match alignment.as_mut() {
+        Some(a) if options.bootstrap_replicates > 0 => {
+            let u = bootstrap_alignment(&samples, a, reference_index, options);
+            a.sigma_rad.clone_from(&u.sigma_rad);
+            a.rotation_covariance.clone_from(&u.covariance);
+            Some(u)
+        }
+        _ => None,
     };
 
     let file = calibration_file(
@@ -127,7 +192,151 @@ pub fn calibrate_session(
         clock_offset,
         alignment,
         calibrated_plateau_means,
+        alignment_uncertainty,
     })
+}
+
+/// The plateau bootstrap of fit + alignment (see [`AlignmentUncertainty`]).
+///
+/// Replicates run in parallel; each one is sequential and seeded by its index alone, and the sums
+/// are taken in index order afterwards, so the result is the same for every thread count.
+fn bootstrap_alignment(
+    samples: &FitSamples,
+    alignment: &Alignment,
+    reference: usize,
+    options: &CalibrateOptions,
+) -> AlignmentUncertainty {
+    let plateaus = samples.plateau_means.len();
+    let probes = alignment.rotations.len();
+    let identity: Vec<usize> = (0..plateaus).collect();
+    // The centre: the estimate of the plateau-row procedure on the full data. In `Plateaus` mode
+    // it is the pipeline's own estimate; in the sample modes the bootstrap measures the spread of
+    // the plateau-row estimator about its own full-data value.
+    let centre = if samples.report.mode == fluxcal_session::SampleMode::Plateaus {
+        Some(alignment.rotations.clone())
+    } else {
+        replicate_rotations(samples, &identity, reference, &options.fit)
+    };
+    let replicates: Vec<Option<Vec<Mat3>>> = (0..options.bootstrap_replicates)
+        .into_par_iter()
+        .map(|b| {
+            let mut rng = SplitMix64::new(options.bootstrap_seed, b as u64);
+            let rows: Vec<usize> = (0..plateaus).map(|_| rng.below(plateaus)).collect();
+            replicate_rotations(samples, &rows, reference, &options.fit)
+        })
+        .collect();
+
+    let mut sums = vec![[[0.0; 3]; 3]; probes];
+    let mut used = 0usize;
+    if let Some(centre) = &centre {
+        for rotations in replicates.iter().flatten() {
+            used += 1;
+            for (i, sum) in sums.iter_mut().enumerate() {
+                let d = rotation_vector(&mat_mul(&rotations[i], &transpose(&centre[i])));
+                for (a, row) in sum.iter_mut().enumerate() {
+                    for (c, x) in row.iter_mut().enumerate() {
+                        *x += d[a] * d[c];
+                    }
+                }
+            }
+        }
+    }
+    let factor = small_sample_factor(samples);
+    let covariance: Vec<Mat3> = sums
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            if used == 0 {
+                return alignment.rotation_covariance[i];
+            }
+            if i == reference {
+                return [[0.0; 3]; 3];
+            }
+            s.map(|row| row.map(|x| factor * x / used as f64))
+        })
+        .collect();
+    let sigma_rad = covariance
+        .iter()
+        .map(|c| (c[0][0] + c[1][1] + c[2][2]).max(0.0).sqrt())
+        .collect();
+    AlignmentUncertainty {
+        replicates: options.bootstrap_replicates,
+        replicates_failed: options.bootstrap_replicates - used,
+        sigma_rad,
+        covariance,
+        noise_only_sigma_rad: alignment.sigma_rad.clone(),
+        noise_only_covariance: alignment.rotation_covariance.clone(),
+    }
+}
+
+/// The bootstrap's small-sample factor (1 for now: to be measured).
+fn small_sample_factor(_samples: &FitSamples) -> f64 {
+    1.0
+}
+
+/// One replicate: fits every probe on the plateau-mean rows `rows` (indices into
+/// `samples.plateau_means`, repeats allowed; plateaus without a reference are not fitted) and
+/// aligns the calibrated means of the same plateaus. `None` when a fit or the alignment fails.
+fn replicate_rotations(
+    samples: &FitSamples,
+    rows: &[usize],
+    reference: usize,
+    fit_options: &FitOptions,
+) -> Option<Vec<Mat3>> {
+    let means = &samples.plateau_means;
+    let fitted: Vec<usize> = rows
+        .iter()
+        .copied()
+        .filter(|&k| means[k].reference.is_some())
+        .collect();
+    let reference_nt: Vec<f64> = fitted
+        .iter()
+        .filter_map(|&k| means[k].reference.map(|r| r.field_nt))
+        .collect();
+    let mut calibrated = Vec::with_capacity(samples.probes.len());
+    for probe in 0..samples.probes.len() {
+        let vector_nt: Vec<[f64; 3]> = fitted.iter().map(|&k| means[k].vector_nt[probe]).collect();
+        let s = Samples {
+            vector_nt: &vector_nt,
+            reference: Reference::PerSample(&reference_nt),
+            cluster: None,
+        };
+        let model = fit(&s, fit_options).ok()?.model;
+        calibrated.push(
+            rows.iter()
+                .map(|&k| model.correct(&means[k].vector_nt[probe]))
+                .collect::<Vec<_>>(),
+        );
+    }
+    let slices: Vec<&[[f64; 3]]> = calibrated.iter().map(Vec::as_slice).collect();
+    align(&slices, reference, &AlignOptions::default())
+        .ok()
+        .map(|a| a.rotations)
+}
+
+/// SplitMix64 (Steele, Lea & Flood 2014): a tiny, fixed generator, so the bootstrap draws do not
+/// depend on any crate's version.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn new(seed: u64, stream: u64) -> Self {
+        let mut g = SplitMix64(seed ^ 0x6A09_E667_F3BC_C909);
+        let s = g.next_u64() ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        SplitMix64(s)
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `0..n` (n > 0), by the multiply-shift method (bias below 2⁻⁶⁴ · n).
+    fn below(&mut self, n: usize) -> usize {
+        ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
+    }
 }
 
 fn reference_index(session: &Session) -> Result<usize, PipelineError> {

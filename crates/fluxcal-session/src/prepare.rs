@@ -83,14 +83,19 @@ pub struct PlateauMean {
     pub plateau: Plateau,
     /// Mean time of its samples, s.
     pub time_s: f64,
-    /// Each probe's mean raw vector, nT, in session order.
+    /// Each probe's mean raw vector over the whole plateau, nT, in session order.
     pub vector_nt: Vec<[f64; 3]>,
+    /// Each probe's mean raw vector over the plateau samples centred on the reference's mean time
+    /// (`reference.time_s`), nT: what the fit pairs with `reference.field_nt`. The field drifts
+    /// (~0.1–0.5 nT/s in a lab) and the raw epochs' mean time can sit up to half a reference period
+    /// from the plateau's middle. Equal to `vector_nt` when there is no reference.
+    pub matched_vector_nt: Vec<[f64; 3]>,
     /// The reference over the plateau, nT, and where it came from; `None` if it has none.
     pub reference: Option<PlateauReference>,
 }
 
-/// The reference value of a plateau, with the probe vectors averaged over the same times.
-#[derive(Clone, Debug, PartialEq)]
+/// The reference value of a plateau.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlateauReference {
     /// Mean total field, nT.
     pub field_nt: f64,
@@ -101,10 +106,6 @@ pub struct PlateauReference {
     pub raw: bool,
     /// Mean (vector-clock) time of the values averaged, s.
     pub time_s: f64,
-    /// Each probe's mean raw vector over the plateau samples centred on `time_s`, nT. The field
-    /// drifts (~0.1–0.5 nT/s in a lab) and the raw epochs' mean time can sit up to half a
-    /// reference period from the plateau's middle, so the fit pairs time-matched means.
-    pub matched_vector_nt: Vec<[f64; 3]>,
 }
 
 /// What happened to the samples.
@@ -214,14 +215,21 @@ struct Rows {
 
 impl Rows {
     fn from_plateaus(means: &[PlateauMean], probe_count: usize) -> Rows {
-        let with_reference: Vec<&PlateauReference> =
-            means.iter().filter_map(|m| m.reference.as_ref()).collect();
+        let with_reference: Vec<(&PlateauMean, PlateauReference)> = means
+            .iter()
+            .filter_map(|m| Some((m, m.reference?)))
+            .collect();
         Rows {
-            time_s: with_reference.iter().map(|r| r.time_s).collect(),
-            reference_nt: with_reference.iter().map(|r| r.field_nt).collect(),
+            time_s: with_reference.iter().map(|(_, r)| r.time_s).collect(),
+            reference_nt: with_reference.iter().map(|(_, r)| r.field_nt).collect(),
             cluster: None,
             vector_nt: (0..probe_count)
-                .map(|p| with_reference.iter().map(|r| r.matched_vector_nt[p]).collect())
+                .map(|p| {
+                    with_reference
+                        .iter()
+                        .map(|(m, _)| m.matched_vector_nt[p])
+                        .collect()
+                })
                 .collect(),
         }
     }
@@ -266,7 +274,7 @@ fn plateau_mean(
     plateau: &Plateau,
 ) -> PlateauMean {
     let range = plateau.start..plateau.end;
-    let vector_nt = vector
+    let vector_nt: Vec<[f64; 3]> = vector
         .probes
         .iter()
         .map(|p| mean_vector(&p.field_nt[range.clone()]))
@@ -275,42 +283,56 @@ fn plateau_mean(
 
     // Raw reference samples whose vector-clock time t_ref − offset lies inside the plateau.
     let offset = aligned.clock_offset_s;
-    let first = reference.time_s.partition_point(|&t| t - offset < plateau.start_s);
-    let last = reference.time_s.partition_point(|&t| t - offset <= plateau.end_s);
-    let reference = if first < last {
+    let first = reference
+        .time_s
+        .partition_point(|&t| t - offset < plateau.start_s);
+    let last = reference
+        .time_s
+        .partition_point(|&t| t - offset <= plateau.end_s);
+    let (reference, matched_vector_nt) = if first < last {
         let epoch_time_s = mean(&reference.time_s[first..last]) - offset;
         // The widest window of plateau samples centred on the epochs' mean time.
         let half_s = (epoch_time_s - plateau.start_s).min(plateau.end_s - epoch_time_s);
-        let mut matched: Vec<usize> =
-            range.clone().filter(|&i| (vector.time_s[i] - epoch_time_s).abs() <= half_s).collect();
+        let mut matched: Vec<usize> = range
+            .clone()
+            .filter(|&i| (vector.time_s[i] - epoch_time_s).abs() <= half_s)
+            .collect();
         if matched.is_empty() {
             matched.push(nearest(&vector.time_s, range.clone(), epoch_time_s));
         }
-        Some(PlateauReference {
+        let reference = PlateauReference {
             field_nt: mean(&reference.field_nt[first..last]),
             count: last - first,
             raw: true,
             time_s: epoch_time_s,
-            matched_vector_nt: probe_means(vector, &matched),
-        })
+        };
+        (Some(reference), probe_means(vector, &matched))
     } else {
-        let kept: Vec<usize> = range.filter(|&i| aligned.reference_nt(i).is_some()).collect();
-        (!kept.is_empty()).then(|| {
-            let interpolated: Vec<f64> = kept.iter().filter_map(|&i| aligned.reference_nt(i)).collect();
+        let kept: Vec<usize> = range
+            .filter(|&i| aligned.reference_nt(i).is_some())
+            .collect();
+        if kept.is_empty() {
+            (None, vector_nt.clone())
+        } else {
+            let interpolated: Vec<f64> = kept
+                .iter()
+                .filter_map(|&i| aligned.reference_nt(i))
+                .collect();
             let times: Vec<f64> = kept.iter().map(|&i| vector.time_s[i]).collect();
-            PlateauReference {
+            let reference = PlateauReference {
                 field_nt: mean(&interpolated),
                 count: kept.len(),
                 raw: false,
                 time_s: mean(&times),
-                matched_vector_nt: probe_means(vector, &kept),
-            }
-        })
+            };
+            (Some(reference), probe_means(vector, &kept))
+        }
     };
     PlateauMean {
         plateau: *plateau,
         time_s,
         vector_nt,
+        matched_vector_nt,
         reference,
     }
 }
@@ -324,7 +346,9 @@ fn probe_means(vector: &VectorStream, indices: &[usize]) -> Vec<[f64; 3]> {
 
 fn nearest(time_s: &[f64], range: std::ops::Range<usize>, t: f64) -> usize {
     let distance = |i: usize| (time_s[i] - t).abs();
-    range.min_by(|&a, &b| distance(a).total_cmp(&distance(b))).unwrap_or(0)
+    range
+        .min_by(|&a, &b| distance(a).total_cmp(&distance(b)))
+        .unwrap_or(0)
 }
 
 fn membership(n: usize, plateaus: &[Plateau]) -> Vec<bool> {
@@ -346,4 +370,124 @@ fn mean_vector(values: &[[f64; 3]]) -> [f64; 3] {
         let centre = values[0][c];
         centre + values.iter().map(|v| v[c] - centre).sum::<f64>() / values.len() as f64
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::session::ProbeStream;
+    use crate::spec::{SessionSpec, VectorSource};
+
+    /// 10 Hz, one probe: static 0–10 s, ramp 10–13 s, static 13–30 s. Reference F = 50000 + t
+    /// every `reference_period_s` from `reference_start_s` (vector clock, offset 0.5 s).
+    fn session(reference_period_s: f64, reference_start_s: f64) -> Session {
+        let time_s: Vec<f64> = (0..=300).map(|i| 0.1 * i as f64).collect();
+        let field_nt = time_s
+            .iter()
+            .map(|&t| {
+                [
+                    40_000.0 + 500.0 * (t.clamp(10.0, 13.0) - 10.0),
+                    1_000.0,
+                    30_000.0,
+                ]
+            })
+            .collect();
+        let probes = vec![ProbeStream {
+            name: "a".into(),
+            position_m: [0.0; 3],
+            field_nt,
+        }];
+        let mut reference = ReferenceStream::default();
+        let mut t = reference_start_s;
+        while t <= 30.0 {
+            reference.time_s.push(t + 0.5);
+            reference.field_nt.push(50_000.0 + t);
+            t += reference_period_s;
+        }
+        let spec = SessionSpec {
+            vector: VectorSource {
+                path: String::new(),
+                time: String::new(),
+            },
+            scalar: None,
+            sensors: vec![],
+            timing: TimingSpec::default(),
+            plateaus: PlateauSpec::default(),
+            reference_sensor: None,
+        };
+        Session {
+            spec,
+            base_dir: Default::default(),
+            vector: VectorStream { time_s, probes },
+            reference: Some(reference),
+        }
+    }
+
+    fn run(session: &Session, mode: SampleMode) -> FitSamples {
+        let timing = TimingSpec {
+            clock_offset_s: 0.5,
+            ..TimingSpec::default()
+        };
+        let plateaus = PlateauSpec {
+            mode,
+            ..PlateauSpec::default()
+        };
+        prepare_fit_samples(session, &timing, &plateaus).unwrap()
+    }
+
+    #[test]
+    fn plateau_rows_use_raw_reference_samples_and_time_matched_vectors() {
+        let samples = run(&session(2.0, 0.0), SampleMode::Plateaus);
+        assert_eq!(samples.report.plateaus_found, 2);
+        assert_eq!(samples.report.samples_fitted, 2);
+        let first = samples.plateau_means[0].reference.as_ref().unwrap();
+        assert!(first.raw);
+        // Raw epochs 2, 4, 6, 8 (plateau 0.5–9.5 s after trimming): F = 50005 at mean time 5 s.
+        assert_eq!(first.count, 4);
+        assert!((first.field_nt - 50_005.0).abs() < 1e-9 && (first.time_s - 5.0).abs() < 1e-9);
+        assert!((samples.probes[0].reference_nt[0] - 50_005.0).abs() < 1e-9);
+        assert!((samples.probes[0].vector_nt[0][0] - 40_000.0).abs() < 1e-9);
+        assert!((samples.probes[0].vector_nt[1][0] - 41_500.0).abs() < 1e-9);
+        assert!(samples.probes[0].cluster.is_none());
+    }
+
+    #[test]
+    fn a_plateau_without_raw_samples_falls_back_to_the_interpolated_reference() {
+        // Reference every 15 s from 11 s on: 11, 26 — no raw sample in the first plateau, and the
+        // first plateau lies before the reference's span.
+        let samples = run(&session(15.0, 11.0), SampleMode::Plateaus);
+        assert_eq!(samples.report.plateaus_found, 2);
+        assert_eq!(samples.report.plateaus_without_reference, 1);
+        let second = samples.plateau_means[1].reference.as_ref().unwrap();
+        assert!(second.raw && second.count == 1);
+        // Reference every 9.6 s from 0.2 s on: 0.2, 9.8, … — none inside the first plateau
+        // [0.5, 9.5] s, but the plateau lies inside one (short enough) reference interval.
+        let samples = run(&session(9.6, 0.2), SampleMode::Plateaus);
+        let first = samples.plateau_means[0].reference.as_ref().unwrap();
+        assert!(!first.raw, "{first:?}");
+        assert!((first.field_nt - (50_000.0 + first.time_s)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn sample_modes_carry_cluster_ids() {
+        let session = session(2.0, 0.0);
+        let static_rows = run(&session, SampleMode::StaticSamples);
+        let all_rows = run(&session, SampleMode::All);
+        let probe = &static_rows.probes[0];
+        let cluster = probe.cluster.as_ref().unwrap();
+        assert_eq!(cluster.len(), probe.vector_nt.len());
+        // Times 0.5–9.5 s lie in reference intervals 0–4 → cluster 0; later ones in 1 and up.
+        assert_eq!(cluster[0], 0);
+        assert!(cluster.windows(2).all(|w| w[0] <= w[1]));
+        let r = &all_rows.report;
+        assert_eq!(
+            r.samples_fitted + r.dropped_outside_reference + r.dropped_reference_gap,
+            r.samples_read
+        );
+        assert!(static_rows.report.dropped_moving > 0 && r.dropped_moving == 0);
+        for (row, &t) in all_rows.time_s.iter().enumerate() {
+            let f = all_rows.probes[0].reference_nt[row];
+            assert!((f - (50_000.0 + t)).abs() < 1e-9);
+        }
+    }
 }

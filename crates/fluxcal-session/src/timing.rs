@@ -198,8 +198,8 @@ fn check_timing(timing: &TimingSpec) -> Result<(), AlignError> {
             reason: "must be a finite number of seconds",
         });
     }
-    // NaN fails this comparison too; +inf (no gap limit) is allowed.
-    if !(timing.max_reference_gap_s > 0.0) {
+    // +inf (no gap limit) is allowed.
+    if timing.max_reference_gap_s.is_nan() || timing.max_reference_gap_s <= 0.0 {
         return Err(AlignError::InvalidParameter {
             parameter: "max_reference_gap_s",
             value: timing.max_reference_gap_s,

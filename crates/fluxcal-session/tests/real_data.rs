@@ -68,3 +68,23 @@ fn flight_1003_xyz_reads() {
     let e = read_columns(&path, &["FLUXE_X"], &ReadOptions::default()).unwrap_err();
     assert!(e.to_string().contains("'FLUXA_X'"), "{e}");
 }
+
+#[test]
+fn sgl_csv_as_a_session_with_one_file_for_both_streams() {
+    let Some(path) = magnav_file("sgl_tl_flux_a.csv") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let data = path.display().to_string().replace('\\', "/");
+    let ron = format!(
+        r#"(
+    vector: (path: "{data}", time: "t"),
+    scalar: (path: "{data}", time: "t", field: "mag_1_c"),
+    sensors: [(name: "flux_a", x: "flux_a_x", y: "flux_a_y", z: "flux_a_z")],
+)"#
+    );
+    let spec = dir.path().join("sgl.ron");
+    std::fs::write(&spec, ron).unwrap();
+    let session = fluxcal_session::load_session(&spec).unwrap();
+    assert_eq!(session.vector.time_s.len(), 1000);
+    assert_eq!(session.vector.probes[0].field_nt[0], [-38915.713, -19529.142, -18178.048]);
+    assert_eq!(session.reference.unwrap().field_nt[0], 50525.648);
+}

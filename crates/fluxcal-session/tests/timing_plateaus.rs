@@ -444,15 +444,32 @@ fn plateau_rows_carry_the_ambient_magnitude() {
         .filter_map(|m| Some((m, m.reference.as_ref()?)))
         .collect();
     assert_eq!(with_reference.len(), 50);
-    let mean_count = with_reference.iter().map(|(_, r)| r.count as f64).sum::<f64>() / 50.0;
-    // The reference of a row against the truth at its time: the reference noise, averaged.
-    let reference_error = rms(with_reference
+    let mean_count = with_reference
         .iter()
-        .map(|(_, r)| r.field_nt - lab.true_magnitude_nt(r.time_s)));
+        .map(|(_, r)| r.count as f64)
+        .sum::<f64>()
+        / 50.0;
+    // The reference of a row against the truth at its epochs: the reference noise, averaged.
+    let reference = lab.session.reference.as_ref().unwrap();
+    let offset = lab.config.clock_offset_s;
+    let reference_error = rms(with_reference.iter().map(|(m, r)| {
+        let epochs: Vec<f64> = reference
+            .time_s
+            .iter()
+            .map(|t| t - offset)
+            .filter(|&t| m.plateau.contains_time(t))
+            .collect();
+        let truth = epochs
+            .iter()
+            .map(|&t| lab.true_magnitude_nt(t))
+            .sum::<f64>()
+            / epochs.len() as f64;
+        r.field_nt - truth
+    }));
     // The fit residual with the true calibration: time-matched means, and whole-plateau means.
     let matched = rms(with_reference
         .iter()
-        .map(|(_, r)| r.field_nt - modulus(0, &r.matched_vector_nt[0])));
+        .map(|(m, r)| r.field_nt - modulus(0, &m.matched_vector_nt[0])));
     let whole = rms(with_reference
         .iter()
         .map(|(m, r)| r.field_nt - modulus(0, &m.vector_nt[0])));
@@ -503,7 +520,6 @@ fn which_mode_gives_honest_standard_errors() {
     ] {
         let (mut estimates, mut plain, mut clustered, mut rows) =
             (Vec::new(), Vec::new(), Vec::new(), 0);
-        let (mut blocks, mut by_plateau) = (Vec::<f64>::new(), Vec::<f64>::new());
         for seed in seeds.clone() {
             let lab = simulate(&LabConfig {
                 seed,
@@ -528,24 +544,11 @@ fn which_mode_gives_honest_standard_errors() {
             estimates.push(mean);
             plain.push((variance / n).sqrt());
             if let Some(cluster) = &probe.cluster {
-                let cr = |key: &dyn Fn(usize) -> u64| {
-                    let mut sums = std::collections::BTreeMap::<u64, f64>::new();
-                    for (i, r) in residual.iter().enumerate() {
-                        *sums.entry(key(i)).or_default() += r - mean;
-                    }
-                    (sums.values().map(|s| s * s).sum::<f64>()).sqrt() / n
-                };
-                clustered.push(cr(&|i| cluster[i] as u64));
-                blocks.push(cr(&|i| cluster[i] as u64 / 5));
-                // Plateau of the row (by time), for StaticSamples.
-                let t = samples.time_s.clone();
-                let means = samples.plateau_means.clone();
-                by_plateau.push(cr(&|i| {
-                    means
-                        .iter()
-                        .position(|m| m.plateau.contains_time(t[i]))
-                        .unwrap_or(usize::MAX) as u64
-                }));
+                let mut sums = std::collections::BTreeMap::<u32, f64>::new();
+                for (r, &c) in residual.iter().zip(cluster) {
+                    *sums.entry(c).or_default() += r - mean;
+                }
+                clustered.push((sums.values().map(|s| s * s).sum::<f64>()).sqrt() / n);
             }
             rows += residual.len();
         }
@@ -566,15 +569,6 @@ fn which_mode_gives_honest_standard_errors() {
             spread / quoted,
             spread / quoted_cluster
         );
-        if !blocks.is_empty() {
-            let b = blocks.iter().sum::<f64>() / k;
-            let p = by_plateau.iter().sum::<f64>() / k;
-            println!(
-                "{mode:?}: blocks of 5 intervals σ {b:.4} (ratio {:.2}); by plateau σ {p:.4} (ratio {:.2})",
-                spread / b,
-                spread / p
-            );
-        }
         if mode == SampleMode::Plateaus {
             // Honest within the precision of a 20-seed spread (±~30 %).
             assert!(
@@ -584,6 +578,11 @@ fn which_mode_gives_honest_standard_errors() {
         } else {
             // Per-sample rows share the reference's noise: the plain σ is far too small.
             assert!(spread / quoted > 3.0, "{spread} vs {quoted}");
+            // Cluster ids (blocks of reference intervals) restore an honest σ.
+            assert!(
+                (0.6..1.6).contains(&(spread / quoted_cluster)),
+                "{spread} vs {quoted_cluster}"
+            );
         }
     }
 }

@@ -80,14 +80,14 @@ pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError
             Cow::Owned(vec![x; n])
         }
     };
-    if let Some(c) = samples.cluster {
-        if c.len() != n {
-            return Err(SolveError::LengthMismatch {
-                what: "cluster".into(),
-                expected: n,
-                found: c.len(),
-            });
-        }
+    if let Some(c) = samples.cluster
+        && c.len() != n
+    {
+        return Err(SolveError::LengthMismatch {
+            what: "cluster".into(),
+            expected: n,
+            found: c.len(),
+        });
     }
     Ok(Data {
         bm: samples.vector_nt,
@@ -106,13 +106,13 @@ pub(crate) fn validate_options(options: &FitOptions) -> Result<(), SolveError> {
             ),
         });
     }
-    if let Some(Robust::Huber { k }) = options.robust {
-        if !(k.is_finite() && k > 0.0) {
-            return Err(SolveError::InvalidOption {
-                option: "huber k".into(),
-                reason: format!("{k} must be a positive number; 1.345 is typical"),
-            });
-        }
+    if let Some(Robust::Huber { k }) = options.robust
+        && !(k.is_finite() && k > 0.0)
+    {
+        return Err(SolveError::InvalidOption {
+            option: "huber k".into(),
+            reason: format!("{k} must be a positive number; 1.345 is typical"),
+        });
     }
     Ok(())
 }
@@ -140,8 +140,8 @@ mod tests {
 
     #[test]
     fn median_of_odd_and_even() {
-        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert!((median(&mut [3.0, 1.0, 2.0]) - 2.0).abs() < 1e-15);
+        assert!((median(&mut [4.0, 1.0, 3.0, 2.0]) - 2.5).abs() < 1e-15);
         assert!(median(&mut []).is_nan());
     }
 

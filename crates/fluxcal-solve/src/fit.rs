@@ -148,10 +148,10 @@ fn stats(samples: &Samples, magnitude: impl Fn(&[f64; 3]) -> f64) -> ResidualSta
     if n == 0 {
         return nan;
     }
-    if let Reference::PerSample(r) = samples.reference {
-        if r.len() != n {
-            return nan;
-        }
+    if let Reference::PerSample(r) = samples.reference
+        && r.len() != n
+    {
+        return nan;
     }
     let (mut ss, mut max) = (0.0, 0.0f64);
     for (i, bm) in samples.vector_nt.iter().enumerate() {

@@ -256,11 +256,11 @@ pub(crate) fn measure_with(
         ident.condition_number = if r > 0.0 { 1.0 / r } else { f64::INFINITY };
         ident.condition_source = ConditionSource::QuadricDesign;
     }
-    if n > 0 {
-        if let Some(k) = OffsetsKernel::new(&centre_nt) {
-            let e = evaluate_normal::<OffsetsKernel, 3>(&k, data, None);
-            ident.offsets_condition_number = scaled_condition(&e.jtj);
-        }
+    if n > 0
+        && let Some(k) = OffsetsKernel::new(&centre_nt)
+    {
+        let e = evaluate_normal::<OffsetsKernel, 3>(&k, data, None);
+        ident.offsets_condition_number = scaled_condition(&e.jtj);
     }
 
     // Decide on the smaller of the centred and raw spreads: a wrong centre can only invent spread.

@@ -22,6 +22,9 @@
 //! probes.
 #![warn(missing_docs)]
 #![deny(clippy::float_cmp)]
+// Index loops mirror the equations of the small dense kernels; `!(x > 0.0)` is the deliberate
+// NaN-rejecting form of a positivity test.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 mod covariance;
 mod data;

@@ -76,10 +76,10 @@ pub(crate) fn real_roots(a: &[f64]) -> Vec<f64> {
             push(&mut roots, bisect(a, lo, hi, flo));
         }
     }
-    if let Some(&last) = points.last() {
-        if eval(a, last) == 0.0 {
-            push(&mut roots, last);
-        }
+    if let Some(&last) = points.last()
+        && eval(a, last) == 0.0
+    {
+        push(&mut roots, last);
     }
     roots
 }

@@ -1,4 +1,5 @@
 //! Noise-free sessions: the linear step alone must recover the preset exactly.
+#![allow(clippy::needless_range_loop)] // parameter-indexed loops read like the maths
 
 mod common;
 use common::*;

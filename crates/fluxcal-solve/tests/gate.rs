@@ -1,4 +1,5 @@
 //! The identifiability gate refuses attitudes that do not determine the model.
+#![allow(clippy::needless_range_loop)] // parameter-indexed loops read like the maths
 
 mod common;
 use common::*;

@@ -1,4 +1,5 @@
 //! The reported uncertainties against the empirical spread of the estimates (fixed seeds).
+#![allow(clippy::needless_range_loop)] // parameter-indexed loops read like the maths
 
 mod common;
 use common::*;

@@ -1,4 +1,5 @@
 //! No input makes a public function panic: errors come back as values.
+#![allow(clippy::needless_range_loop)] // parameter-indexed loops read like the maths
 
 mod common;
 use common::*;

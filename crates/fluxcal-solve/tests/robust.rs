@@ -1,4 +1,5 @@
 //! Huber re-weighting against spikes.
+#![allow(clippy::needless_range_loop)] // parameter-indexed loops read like the maths
 
 mod common;
 use common::*;

@@ -85,9 +85,18 @@ impl RowSource for ParquetSource {
                 cells.push(column_cells(&self.file, name, role, column, cells.len())?);
             }
             let first_row = self.offset;
-            // A short slice (never expected) must not loop forever.
-            let read = frame.height().max(1);
-            self.offset += read;
+            if frame.height() == 0 {
+                // A corrupt footer can promise rows the file does not hold.
+                return Err(SessionError::Parquet {
+                    file: self.file.clone(),
+                    message: format!(
+                        "the file says it has {} rows, but no row from {} on could be read; is it truncated?",
+                        self.rows_total,
+                        first_row + 1
+                    ),
+                });
+            }
+            self.offset += frame.height();
             for r in 0..frame.height() {
                 let at = Place::Row((first_row + r + 1) as u64);
                 acc.push_row(at, |i, _| {

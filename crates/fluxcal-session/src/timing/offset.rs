@@ -12,13 +12,24 @@
 //! r_j(τ) = F_j − M̄(t_j − τ),      S(τ) = Σ_j (r_j(τ) − mean_j r(τ))²
 //! ```
 //!
-//! where `M̄` is the modulus averaged over one median reference period (box-car, centred): it removes
-//! the fluxgate noise the reference cannot resolve anyway and keeps `S(τ)` smooth in τ (interpolating
-//! the raw 25 Hz noise would make `S` jagged on the scale of one vector sample, and biased toward
-//! mid-sample offsets). The epochs used are the same for every τ so that `S` values compare.
-//! τ̂ minimises `S` on a grid (step: one vector sample period) refined by golden-section search;
-//! the standard error is the half-width of the profile interval `S(τ) ≤ S(τ̂) + s²` with
-//! `s² = S(τ̂)/(n − 2)` (Δχ² = 1 with the noise variance estimated from the residuals).
+//! where `M̄` is the modulus smoothed by a triangular kernel (a centred box-car of one median
+//! reference period, applied twice): it removes the fluxgate noise the reference cannot resolve
+//! anyway, and its noise has a smooth derivative, so `S(τ)` is smooth in τ. (Raw 25 Hz samples make
+//! `S` jagged on the scale of one vector sample; with a single box-car and without the noise
+//! correction below, the quoted σ came out 1.6× too small in simulation, with both 1.06×.)
+//! The epochs used are the same for every τ so that `S` values compare.
+//!
+//! τ̂ minimises `S` on a grid (step: one vector sample period) refined by golden-section search.
+//! The standard error is the half-width of the profile interval `S(τ) ≤ S(τ̂) + s²`,
+//! `s² = S(τ̂)/(n − 2)` (Δχ² = 1 with the noise variance estimated from the residuals), widened by
+//! `√(G/(G − G_noise))`: `G` is the mean squared slope of `M̄` at the epochs and `G_noise` the part
+//! the smoothed fluxgate noise alone would give (from the noise level of the raw modulus). That part
+//! curves `S` without pinning τ. When it is not clearly below the field's own part, the field varies
+//! too slowly for this session's noise and the estimate is refused ([`ClockOffsetError::NoiseDominated`]).
+//!
+//! Measured on simulated 16 min lab sessions (25 Hz, 0.2 nT fluxgate; 0.5 Hz, 0.3 nT reference;
+//! 3 nT slow drift plus three 1 nT variations of 20–90 s periods): σ ≈ 0.07–0.13 s, and
+//! rms((τ̂ − τ)/σ) = 1.06 over 12 seeds. With the slow drift alone the estimate is refused.
 
 use super::{AlignError, check_increasing_times, check_reference};
 use crate::session::ReferenceStream;
@@ -198,7 +209,10 @@ pub fn estimate_clock_offset(
     let residual_variance = s_min / (n - 2) as f64;
     let rms_residual_nt = residual_variance.sqrt();
     let reference_std_nt = misfit.reference_std_nt();
-    if !(reference_std_nt > MIN_VARIATION_OVER_RESIDUAL * rms_residual_nt) {
+    if !exceeds(
+        reference_std_nt,
+        MIN_VARIATION_OVER_RESIDUAL * rms_residual_nt,
+    ) {
         return Err(ClockOffsetError::FieldTooQuiet {
             reference_std_nt,
             rms_residual_nt,
@@ -210,7 +224,10 @@ pub fn estimate_clock_offset(
     let slope_sq = misfit.mean_squared_slope(offset_s, vector_dt_s);
     let noise_slope_sq = smoothed_noise_slope_variance(modulus_nt, window_s, vector_dt_s);
     let signal_slope_sq = slope_sq - noise_slope_sq;
-    if !(signal_slope_sq > MIN_SIGNAL_OVER_NOISE_SLOPE * noise_slope_sq) {
+    if !exceeds(
+        signal_slope_sq,
+        MIN_SIGNAL_OVER_NOISE_SLOPE * noise_slope_sq,
+    ) {
         return Err(ClockOffsetError::NoiseDominated {
             offset_s,
             field_slope_nt_per_s: signal_slope_sq.max(0.0).sqrt(),
@@ -335,6 +352,11 @@ fn usable_epochs(
             !(g < gaps.len() && gaps[g] <= i_hi)
         })
         .collect()
+}
+
+/// `a > b`, false when either is NaN (a NaN statistic must refuse, not pass).
+fn exceeds(a: f64, b: f64) -> bool {
+    a.partial_cmp(&b) == Some(std::cmp::Ordering::Greater)
 }
 
 /// Variance of the central-difference slope (step one sample) of white noise smoothed by the

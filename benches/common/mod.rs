@@ -1,0 +1,198 @@
+//! Data shared by the benches: a seeded generator of paired samples, the sizes, and the
+//! accuracy measures printed next to the timings.
+//!
+//! The generator is the same model as `benches/gen_paired.py` (which writes the CSV for the
+//! whole-process runs): uniformly distributed directions in a 50 000 nT field that drifts by a
+//! few nT, read by a sensor with the errors of [`truth`], 0.1 nT Gaussian noise on each vector
+//! axis, and a noise-free per-sample reference.
+#![allow(dead_code)] // each bench uses part of this module
+
+use fluxcal::ErrorModel;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+
+/// The sample counts every bench is run at.
+pub const SIZES: [usize; 4] = [1_000, 10_000, 100_000, 1_000_000];
+
+/// Per-axis noise of the simulated readings, nT.
+pub const NOISE_NT: f64 = 0.1;
+
+/// The fixed seed of every generated data set.
+pub const SEED: u64 = 20_240_611;
+
+/// The sensor behind the generated readings: errors of the size a real fluxgate has
+/// (the seed paper's Table 1 scaled to a 50 000 nT field).
+pub fn truth() -> ErrorModel {
+    ErrorModel {
+        scale: [1.00566, 0.999516, 1.002954],
+        theta_rad: [0.026, -0.0014, 0.0035],
+        offset_nt: [130.242, 45.845, 20.39],
+    }
+}
+
+/// `n` paired samples: readings (nT) and the reference magnitude (nT) at each.
+pub struct Paired {
+    pub vector_nt: Vec<[f64; 3]>,
+    pub reference_nt: Vec<f64>,
+}
+
+/// Generates `n` paired samples with the fixed seed.
+pub fn paired(n: usize) -> Paired {
+    paired_with(n, &truth(), NOISE_NT, SEED)
+}
+
+/// Generates `n` paired samples of `model` with `noise_nt` per vector axis.
+pub fn paired_with(n: usize, model: &ErrorModel, noise_nt: f64, seed: u64) -> Paired {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, noise_nt).expect("a finite, non-negative noise");
+    let mut vector_nt = Vec::with_capacity(n);
+    let mut reference_nt = Vec::with_capacity(n);
+    for i in 0..n {
+        // A uniform direction on the sphere.
+        let z: f64 = 2.0 * rng.random::<f64>() - 1.0;
+        let phi = std::f64::consts::TAU * rng.random::<f64>();
+        let r = (1.0 - z * z).sqrt();
+        // The ambient field drifts by ±3 nT over the record (as in the laboratory simulation).
+        let f = 50_000.0 + 3.0 * (std::f64::consts::TAU * i as f64 / n as f64).sin();
+        let bt = [f * r * phi.cos(), f * r * phi.sin(), f * z];
+        let mut bm = model.measure(&bt);
+        for x in &mut bm {
+            *x += noise.sample(&mut rng);
+        }
+        vector_nt.push(bm);
+        reference_nt.push(f);
+    }
+    Paired {
+        vector_nt,
+        reference_nt,
+    }
+}
+
+/// Largest absolute errors of an estimate against `truth()`: scale (ppm), angles (µrad),
+/// offsets (nT).
+pub fn parameter_errors(estimate: &ErrorModel) -> [f64; 3] {
+    let t = truth();
+    let max = |a: [f64; 3], b: [f64; 3], unit: f64| {
+        (0..3)
+            .map(|i| (a[i] - b[i]).abs() * unit)
+            .fold(0.0, f64::max)
+    };
+    [
+        max(estimate.scale, t.scale, 1e6),
+        max(estimate.theta_rad, t.theta_rad, 1e6),
+        max(estimate.offset_nt, t.offset_nt, 1.0),
+    ]
+}
+
+/// A label for a sample count: `1e3`, `1e4`, ...
+pub fn label(n: usize) -> String {
+    format!("1e{}", (n as f64).log10().round() as i32)
+}
+
+/// The four probes of the simulated surveys: the error models of the default laboratory session.
+pub fn survey_models() -> Vec<(String, ErrorModel, [f64; 3])> {
+    fluxcal::sim::LabConfig::default_gradiometer()
+        .probes
+        .into_iter()
+        .map(|p| (p.name, p.model, p.position_m))
+        .collect()
+}
+
+/// A survey of `n` epochs of four probes: time (s) and each probe's readings.
+pub struct Survey {
+    pub time_s: Vec<f64>,
+    pub probes: Vec<Vec<[f64; 3]>>,
+}
+
+/// Generates a survey of `n` epochs at 100 Hz (fixed seed; probe i uses seed `SEED + i`).
+pub fn survey(n: usize) -> Survey {
+    let probes = survey_models()
+        .iter()
+        .enumerate()
+        .map(|(i, (_, model, _))| paired_with(n, model, NOISE_NT, SEED + i as u64).vector_nt)
+        .collect();
+    Survey {
+        time_s: (0..n).map(|i| i as f64 * 0.01).collect(),
+        probes,
+    }
+}
+
+/// The calibration of the four survey probes (each fitted on 10⁴ generated samples), with a
+/// small alignment rotation on the non-reference probes so the corrector's matrix is full.
+pub fn survey_calibration() -> fluxcal::CalibrationFile {
+    use fluxcal::solve::{FitOptions, Reference, Samples};
+    let sensors = survey_models()
+        .into_iter()
+        .enumerate()
+        .map(|(i, (name, model, position))| {
+            let data = paired_with(10_000, &model, NOISE_NT, SEED + 100 + i as u64);
+            let samples = Samples {
+                vector_nt: &data.vector_nt,
+                reference: Reference::PerSample(&data.reference_nt),
+                cluster: None,
+            };
+            let f = fluxcal::fit(&samples, &FitOptions::default()).expect("a determined fit");
+            let mut entry = fluxcal::SensorCalibration::from_fit(name, &f);
+            entry.position = Some(position);
+            if i > 0 {
+                let a = 1e-3 * i as f64; // rad, about z then x
+                let (s, c) = a.sin_cos();
+                entry.alignment = Some([[c, -s, 0.0], [s * c, c * c, -s], [s * s, s * c, c]]);
+                entry.alignment_sigma_rad = Some(1e-5);
+            }
+            entry
+        })
+        .collect();
+    fluxcal::CalibrationFile {
+        sensors,
+        reference_sensor: Some("p1".into()),
+    }
+}
+
+/// Writes the survey as `survey.parquet` (columns `t`, `p1_x` … `p4_z`) and its session
+/// description `survey.ron` (no scalar reference) into `dir`; returns the description's path.
+pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBuf {
+    use fluxcal::session::{SensorSpec, SessionSpec, VectorSource, write_parquet};
+    let models = survey_models();
+    let mut names = vec!["t".to_string()];
+    let mut values: Vec<Vec<f64>> = vec![survey.time_s.clone()];
+    for ((name, _, _), readings) in models.iter().zip(&survey.probes) {
+        for (c, axis) in ["x", "y", "z"].iter().enumerate() {
+            names.push(format!("{name}_{axis}"));
+            values.push(readings.iter().map(|v| v[c]).collect());
+        }
+    }
+    let columns: Vec<(&str, &[f64])> = names
+        .iter()
+        .map(String::as_str)
+        .zip(values.iter().map(Vec::as_slice))
+        .collect();
+    std::fs::create_dir_all(dir).expect("a writable directory");
+    write_parquet(&dir.join("survey.parquet"), &columns).expect("the survey is written");
+    let spec = SessionSpec {
+        vector: VectorSource {
+            path: "survey.parquet".into(),
+            time: "t".into(),
+        },
+        scalar: None,
+        sensors: models
+            .iter()
+            .map(|(name, _, position)| SensorSpec {
+                name: name.clone(),
+                x: format!("{name}_x"),
+                y: format!("{name}_y"),
+                z: format!("{name}_z"),
+                position: *position,
+            })
+            .collect(),
+        timing: Default::default(),
+        plateaus: Default::default(),
+        reference_sensor: None,
+    };
+    let path = dir.join("survey.ron");
+    let text = ron::ser::to_string_pretty(&spec, ron::ser::PrettyConfig::default())
+        .expect("the description serialises");
+    std::fs::write(&path, text).expect("the description is written");
+    path
+}

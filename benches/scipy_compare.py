@@ -1,0 +1,110 @@
+#!/usr/bin/env python3
+"""scipy's least_squares (method "lm") on the nine-parameter model, for docs/performance.md.
+
+    pip install numpy scipy      # optional; never part of the test command
+    env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE \
+        python3 benches/scipy_compare.py target/perf/paired-1e6.csv
+
+Fits Bm = A(theta) K (Bt + b) (docs/model.md) to the paired samples of a CSV with columns
+x, y, z, F (nT) by minimising sum (|L Bm - b| - F)^2, L = (A K)^-1: the residual fluxcal's
+Gauss-Newton minimises. Reading the CSV is excluded from the time; only the least_squares call
+is timed (best of --repeat). The start is the ideal sensor (K = I, theta = 0, b = 0).
+--jac 2-point (scipy's default: finite differences) or analytic (the exact Jacobian, scipy's
+best case). Prints the time, the parameters and, if `<csv stem>.truth.json` exists (written by
+benches/gen_paired.py), the largest errors against the truth.
+"""
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+from scipy.optimize import least_squares
+
+NAMES = ["kx", "ky", "kz", "thx", "thy", "thz", "bx", "by", "bz"]
+
+
+def matrices(p):
+    kx, ky, kz, tx, ty, tz = p[:6]
+    sx, cx = np.sin(tx), np.cos(tx)
+    sy, cy = np.sin(ty), np.cos(ty)
+    sz, cz = np.sin(tz), np.cos(tz)
+    a = np.array([[cz * cx, cz * sx, sz], [0.0, cy, sy], [0.0, 0.0, 1.0]])
+    k = np.array([kx, ky, kz])
+    da = [
+        np.array([[-cz * sx, cz * cx, 0.0], [0, 0, 0], [0, 0, 0]]),
+        np.array([[0, 0, 0], [0.0, -sy, cy], [0, 0, 0]]),
+        np.array([[-sz * cx, -sz * sx, cz], [0, 0, 0], [0, 0, 0]]),
+    ]
+    u = a * k[None, :]
+    return np.linalg.inv(u), k, da
+
+
+def residuals(p, bm, f):
+    l, _, _ = matrices(p)
+    bt = bm @ l.T - p[6:9]
+    return np.sqrt(np.einsum("ij,ij->i", bt, bt)) - f
+
+
+def jacobian(p, bm, f):
+    l, k, da = matrices(p)
+    w = bm @ l.T  # Bt + b
+    bt = w - p[6:9]
+    mag = np.sqrt(np.einsum("ij,ij->i", bt, bt))
+    unit = bt / mag[:, None]
+    jac = np.empty((bm.shape[0], 9))
+    jac[:, 0:3] = -unit * w / k[None, :]  # dBt/dk_j = -e_j w_j / k_j
+    kw = w * k[None, :]
+    for t in range(3):
+        m = -l @ da[t]  # dBt/dtheta_t = -L dA/dtheta_t K w
+        jac[:, 3 + t] = np.einsum("ij,ij->i", unit, kw @ m.T)
+    jac[:, 6:9] = -unit
+    return jac
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("csv", help="paired samples: header x,y,z,F")
+    parser.add_argument("--jac", choices=["2-point", "analytic"], default="2-point")
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs; the best is reported")
+    args = parser.parse_args()
+
+    t0 = time.perf_counter()
+    data = np.loadtxt(args.csv, delimiter=",", skiprows=1)
+    read_s = time.perf_counter() - t0
+    bm = np.ascontiguousarray(data[:, 0:3])
+    f = np.ascontiguousarray(data[:, 3])
+    start = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    jac = jacobian if args.jac == "analytic" else "2-point"
+
+    best = float("inf")
+    result = None
+    for _ in range(args.repeat):
+        t = time.perf_counter()
+        result = least_squares(residuals, start, jac=jac, method="lm", args=(bm, f))
+        best = min(best, time.perf_counter() - t)
+
+    n = bm.shape[0]
+    print(f"numpy {np.__version__}, {os.environ.get('OPENBLAS_CORETYPE', 'OPENBLAS_CORETYPE unset')}")
+    print(f"read {n} rows in {read_s:.3f} s (not timed below)")
+    print(
+        f"least_squares(method='lm', jac='{args.jac}'): best of {args.repeat}: {best:.3f} s; "
+        f"nfev {result.nfev}, njev {result.njev}, status {result.status}, "
+        f"rms residual {np.sqrt(np.mean(result.fun ** 2)):.4f} nT"
+    )
+    for name, value in zip(NAMES, result.x):
+        print(f"  {name:>4} = {value:.9g}")
+    truth_path = args.csv.rsplit(".", 1)[0] + ".truth.json"
+    if os.path.exists(truth_path):
+        with open(truth_path) as t:
+            truth = json.load(t)
+        x = result.x
+        dk = np.max(np.abs(x[0:3] - truth["scale"])) * 1e6
+        dt = np.max(np.abs(x[3:6] - truth["theta_rad"])) * 1e6
+        db = np.max(np.abs(x[6:9] - truth["offset_nt"]))
+        print(f"error vs truth: |dk| {dk:.3f} ppm, |dtheta| {dt:.3f} urad, |db| {db:.4f} nT")
+
+
+if __name__ == "__main__":
+    main()

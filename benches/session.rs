@@ -1,0 +1,94 @@
+//! `calibrate_session` of a simulated 4-probe, 50-attitude gradiometer session held in memory
+//! (no file reading): time alignment, plateau detection, the four fits in parallel (rayon) and
+//! the aligner, at N = 1e3 … 1e6 vector samples per probe.
+//!
+//! ```sh
+//! cargo bench --bench session               # about 2 minutes on 2 cores
+//! ```
+//!
+//! N sets the fluxgate rate (N over the default 796 s schedule: 1.26 Hz … 1256 Hz), so the
+//! dwells and the plateau detector's windows keep their length in seconds; the plateau
+//! window is 4 s (6 s shortest plateau) so that the 1.26 Hz case still has samples in it.
+//! Two sample modes: `plateaus` (the default: one averaged row per plateau, 50 rows per fit)
+//! and `static_samples` (every static sample, about 75 % of N rows per fit, cluster-robust
+//! covariance). The throughput counts all vector samples of the four probes (4 N).
+
+mod common;
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use common::{SIZES, label};
+use criterion::{
+    BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
+};
+use fluxcal::pipeline::{CalibrateOptions, calibrate_session};
+use fluxcal::session::{PlateauSpec, SampleMode, Session};
+use fluxcal::sim::{LabConfig, simulate_lab};
+
+/// The default schedule's length: 50 dwells of 12 s and 49 moves of 4 s.
+const SCHEDULE_S: f64 = 50.0 * 12.0 + 49.0 * 4.0;
+
+/// The default 4-probe session with `n` vector samples per probe.
+fn lab_session(n: usize) -> Session {
+    let mut config = LabConfig::default_gradiometer();
+    config.fluxgate.rate_hz = n as f64 / SCHEDULE_S;
+    simulate_lab(&config)
+        .expect("a valid configuration")
+        .session
+}
+
+fn options(mode: SampleMode) -> CalibrateOptions {
+    CalibrateOptions {
+        plateaus: Some(PlateauSpec {
+            window_s: 4.0,
+            max_std_nt: 3.0,
+            min_duration_s: 6.0,
+            mode,
+        }),
+        ..CalibrateOptions::default()
+    }
+}
+
+fn bench_calibrate_session(c: &mut Criterion) {
+    for n in SIZES {
+        let session = lab_session(n);
+        let probes = session.vector.probes.len();
+        let mut group = c.benchmark_group("calibrate_session");
+        group.throughput(Throughput::Elements((n * probes) as u64));
+        if n >= 100_000 {
+            group
+                .sample_size(10)
+                .warm_up_time(Duration::from_millis(500))
+                .measurement_time(Duration::from_secs(if n >= 1_000_000 { 5 } else { 2 }))
+                .sampling_mode(SamplingMode::Flat);
+        } else {
+            group
+                .sample_size(20)
+                .warm_up_time(Duration::from_millis(500))
+                .measurement_time(Duration::from_secs(2));
+        }
+        for (name, mode) in [
+            ("plateaus", SampleMode::Plateaus),
+            ("static_samples", SampleMode::StaticSamples),
+        ] {
+            let opts = options(mode);
+            let first = calibrate_session(&session, &opts).expect("the session calibrates");
+            if n == SIZES[0] || n == 1_000_000 {
+                eprintln!(
+                    "calibrate_session {name} N = {}: {} rows per fit, {} plateaus",
+                    label(n),
+                    first.prepare.samples_fitted,
+                    first.prepare.plateaus_found
+                );
+            }
+            group.bench_with_input(BenchmarkId::new(name, label(n)), &session, |b, s| {
+                b.iter(|| calibrate_session(black_box(s), &opts).expect("the session calibrates"))
+            });
+        }
+        group.finish();
+    }
+}
+
+criterion_group!(benches, bench_calibrate_session);
+criterion_main!(benches);
