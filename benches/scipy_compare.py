@@ -8,7 +8,8 @@
 Fits Bm = A(theta) K (Bt + b) (docs/model.md) to the paired samples of a CSV with columns
 x, y, z, F (nT) by minimising sum (|L Bm - b| - F)^2, L = (A K)^-1: the residual fluxcal's
 Gauss-Newton minimises. Reading the CSV is excluded from the time; only the least_squares call
-is timed (best of --repeat). The start is the ideal sensor (K = I, theta = 0, b = 0).
+is timed (best of --repeat; wall clock, and CPU time of the process over all threads).
+The start is the ideal sensor (K = I, theta = 0, b = 0).
 --jac 2-point (scipy's default: finite differences) or analytic (the exact Jacobian, scipy's
 best case). Prints the time, the parameters and, if `<csv stem>.truth.json` exists (written by
 benches/gen_paired.py), the largest errors against the truth.
@@ -79,17 +80,20 @@ def main():
     jac = jacobian if args.jac == "analytic" else "2-point"
 
     best = float("inf")
+    best_cpu = float("inf")
     result = None
     for _ in range(args.repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         result = least_squares(residuals, start, jac=jac, method="lm", args=(bm, f))
         best = min(best, time.perf_counter() - t)
+        best_cpu = min(best_cpu, time.process_time() - c)
 
     n = bm.shape[0]
     print(f"numpy {np.__version__}, {os.environ.get('OPENBLAS_CORETYPE', 'OPENBLAS_CORETYPE unset')}")
     print(f"read {n} rows in {read_s:.3f} s (not timed below)")
     print(
-        f"least_squares(method='lm', jac='{args.jac}'): best of {args.repeat}: {best:.3f} s; "
+        f"least_squares(method='lm', jac='{args.jac}'): best of {args.repeat}: {best:.3f} s wall, "
+        f"{best_cpu:.3f} s CPU; "
         f"nfev {result.nfev}, njev {result.njev}, status {result.status}, "
         f"rms residual {np.sqrt(np.mean(result.fun ** 2)):.4f} nT"
     )

@@ -217,6 +217,14 @@ fn alignment_sigma_monte_carlo() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(50);
+    let replicates: usize = std::env::var("FLUXCAL_MC_REPLICATES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(fluxcal::pipeline::DEFAULT_BOOTSTRAP_REPLICATES);
+    let options = CalibrateOptions {
+        bootstrap_replicates: replicates,
+        ..CalibrateOptions::default()
+    };
     let mut noise_only = Tally::default();
     let mut bootstrap = Tally::default();
     let base = if attitudes == 50 {
@@ -228,7 +236,7 @@ fn alignment_sigma_monte_carlo() {
     };
     for trial in 0..trials {
         let sim = simulate(&base.clone().with_seed(10_000 + trial));
-        let result = calibrate(&sim, &CalibrateOptions::default());
+        let result = calibrate(&sim, &options);
         let a = result.alignment.as_ref().unwrap();
         let u = result.alignment_uncertainty.as_ref().unwrap();
         for (i, d) in rotation_errors(a, &sim.truth).iter().enumerate() {
@@ -240,7 +248,7 @@ fn alignment_sigma_monte_carlo() {
         }
     }
     println!(
-        "{trials} sessions × 3 probes, {attitudes} attitudes\n{}\n{}",
+        "{trials} sessions × 3 probes, {attitudes} attitudes, {replicates} replicates\n{}\n{}",
         noise_only.line("noise-only σ (aligner)"),
         bootstrap.line("bootstrap σ (pipeline)")
     );

@@ -82,8 +82,8 @@ pub enum SessionError {
     NoValidRows {
         /// The path.
         file: PathBuf,
-        /// Why the rows were dropped.
-        skipped: SkipReport,
+        /// Why the rows were dropped (boxed: it is the largest payload).
+        skipped: Box<SkipReport>,
     },
     /// An XYZ file has data before any line of channel names.
     #[error(

@@ -37,8 +37,8 @@ pub use load::{
 };
 pub use paired::{PairedColumns, PairedTable, read_paired};
 pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns};
-pub use sink::TableWriter;
 pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
+pub use sink::TableWriter;
 pub use spec::{
     PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, TimingSpec, VectorSource,
 };

@@ -5,9 +5,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use polars::prelude::{
-    Column, DataFrame, IntoColumn, NamedFrom, ParquetWriter, PolarsError, Series,
-};
+use polars::prelude::{Column, DataFrame, IntoColumn, NamedFrom, ParquetWriter, Series};
 
 use crate::error::{Result, SessionError};
 use crate::read::parquet_guarded;
@@ -71,7 +69,6 @@ pub fn write_parquet_with_row_groups(
         ParquetWriter::new(BufWriter::new(file))
             .with_row_group_size(rows_per_group.map(|n| n.max(1)))
             .finish(&mut frame)
-            .map_err(PolarsError::from)
     })
     .map(|_| ())
 }

@@ -71,7 +71,9 @@ fn flight_1003_xyz_reads() {
 
 #[test]
 fn sgl_csv_as_a_session_with_one_file_for_both_streams() {
-    let Some(path) = magnav_file("sgl_tl_flux_a.csv") else { return };
+    let Some(path) = magnav_file("sgl_tl_flux_a.csv") else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let data = path.display().to_string().replace('\\', "/");
     let ron = format!(
@@ -85,6 +87,9 @@ fn sgl_csv_as_a_session_with_one_file_for_both_streams() {
     std::fs::write(&spec, ron).unwrap();
     let session = fluxcal_session::load_session(&spec).unwrap();
     assert_eq!(session.vector.time_s.len(), 1000);
-    assert_eq!(session.vector.probes[0].field_nt[0], [-38915.713, -19529.142, -18178.048]);
+    assert_eq!(
+        session.vector.probes[0].field_nt[0],
+        [-38915.713, -19529.142, -18178.048]
+    );
     assert_eq!(session.reference.unwrap().field_nt[0], 50525.648);
 }

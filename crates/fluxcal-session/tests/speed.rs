@@ -37,7 +37,16 @@ fn million_rows() {
     write_parquet(&parquet, &columns).unwrap();
     write_xyz(&xyz, &columns);
 
-    for path in [&csv, &parquet, &xyz] {
+    // As real loggers write them (MagNav's CSV: three decimals, ~10 significant digits).
+    let csv_short = dir.path().join("m3.csv");
+    let mut text = String::from("x,y,z,F\n");
+    for r in 0..ROWS {
+        use std::fmt::Write as _;
+        writeln!(text, "{:.3},{:.3},{:.3},{:.3}", x[r], y[r], z[r], f[r]).unwrap();
+    }
+    std::fs::write(&csv_short, text).unwrap();
+
+    for path in [&csv, &csv_short, &parquet, &xyz] {
         let mb = std::fs::metadata(path).unwrap().len() as f64 / 1e6;
         let best = (0..3)
             .map(|_| {
@@ -64,4 +73,21 @@ fn million_rows() {
         "read_columns with time check, 5 columns CSV: {:.3} s",
         start.elapsed().as_secs_f64()
     );
+}
+
+/// User + system CPU time of this process, s (Linux `/proc`, 10 ms ticks; 0 elsewhere), because
+/// wall time on a shared build machine measures the neighbours too.
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    let after_name = stat.rsplit(')').next().unwrap_or("");
+    let fields: Vec<&str> = after_name.split_whitespace().collect();
+    let ticks = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    (ticks(11) + ticks(12)) / 100.0
 }

@@ -1,6 +1,12 @@
 //! Dense linear algebra: faer for the tall least squares and the small decompositions, always with
-//! `Par::Seq` so a fit is byte-identical whatever the thread pool (the CLI parallelises across
-//! probes); plain arrays for the `p × p` (p ≤ 9) Cholesky work of the Gauss-Newton steps.
+//! `Par::Seq` inside faer; plain arrays for the `p × p` (p ≤ 9) Cholesky work of the Gauss-Newton
+//! steps.
+//!
+//! The tall least squares use a blocked tall-skinny QR ([`tall_r`]): the `n × C` matrix is never
+//! formed. Blocks of [`QR_BLOCK`] rows are written below the running triangle and the
+//! `(C + rows) × C` stack is factored by faer's Householder QR, so every factorisation works in
+//! cache; the chunks of `crate::par` run in parallel and their triangles are merged in chunk
+//! order, so the result does not depend on the thread count.
 
 use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -8,7 +14,113 @@ use faer::linalg::qr::no_pivoting::factor::{
     qr_in_place, qr_in_place_scratch, recommended_block_size,
 };
 use faer::linalg::svd::{ComputeSvdVectors, svd, svd_scratch};
-use faer::{Mat, MatRef, Par};
+use faer::{Mat, MatMut, MatRef, Par};
+
+use crate::par::map_chunks;
+
+/// Rows per block of [`tall_r`]: a `(C + 2048) × 11` block (180 kB) stays in the L2 cache.
+pub(crate) const QR_BLOCK: usize = 2048;
+
+/// The running state of a blocked QR: the `C × C` triangle `R` so far, and a column-major work
+/// buffer holding `[R; block]` with room for `max_rows` block rows.
+struct BlockQr<const C: usize> {
+    ld: usize,
+    buf: Vec<f64>,
+    coeff: Mat<f64>,
+    scratch: MemBuffer,
+    r: [[f64; C]; C],
+}
+
+impl<const C: usize> BlockQr<C> {
+    fn new(max_rows: usize) -> Self {
+        let ld = C + max_rows;
+        let block = recommended_block_size::<f64>(ld, C);
+        BlockQr {
+            ld,
+            buf: vec![0.0; ld * C],
+            coeff: Mat::zeros(block, C),
+            scratch: MemBuffer::new(qr_in_place_scratch::<f64>(
+                ld,
+                C,
+                block,
+                Par::Seq,
+                Default::default(),
+            )),
+            r: [[0.0; C]; C],
+        }
+    }
+
+    /// Appends `rows` rows, written by `fill` into the `C` column slices (each `rows` long), and
+    /// updates `R` to the triangle of `[R; rows]`.
+    fn push(&mut self, rows: usize, fill: impl FnOnce(&mut [&mut [f64]; C])) {
+        let m = C + rows;
+        let ld = self.ld;
+        {
+            let mut cols = self.buf.chunks_exact_mut(ld);
+            let mut slices: [&mut [f64]; C] = std::array::from_fn(|j| {
+                let col = cols.next().unwrap_or_default();
+                let (top, rest) = col.split_at_mut(C);
+                for (i, t) in top.iter_mut().enumerate() {
+                    *t = self.r[i][j];
+                }
+                &mut rest[..rows]
+            });
+            fill(&mut slices);
+        }
+        let block = recommended_block_size::<f64>(m, C);
+        let a = MatMut::from_column_major_slice_with_stride_mut(&mut self.buf, m, C, ld);
+        qr_in_place(
+            a,
+            self.coeff.as_mut().submatrix_mut(0, 0, block, C),
+            Par::Seq,
+            MemStack::new(&mut self.scratch),
+            Default::default(),
+        );
+        for i in 0..C {
+            for j in 0..C {
+                self.r[i][j] = if j >= i { self.buf[j * ld + i] } else { 0.0 };
+            }
+        }
+    }
+}
+
+/// The `C × C` triangle `R` of a Householder QR of the `n × C` matrix whose rows `start..start +
+/// len` are written by `fill(start, columns)` (`columns[j]` is column `j` of those rows), by a
+/// blocked tall-skinny QR: blocks of [`QR_BLOCK`] rows within each chunk of `crate::par`, the
+/// chunks' triangles merged in chunk order. `RᵀR` is the Gram matrix of the rows; `Q` is dropped.
+/// The signs of `R`'s rows are faer's.
+pub(crate) fn tall_r<const C: usize>(
+    n: usize,
+    fill: impl Fn(usize, &mut [&mut [f64]; C]) + Sync,
+) -> [[f64; C]; C] {
+    let partial = map_chunks(n, |range| {
+        let mut qr = BlockQr::<C>::new(QR_BLOCK.min(range.len()));
+        let mut start = range.start;
+        while start < range.end {
+            let rows = QR_BLOCK.min(range.end - start);
+            qr.push(rows, |cols| fill(start, cols));
+            start += rows;
+        }
+        qr.r
+    });
+    let mut iter = partial.into_iter();
+    let Some(mut r) = iter.next() else {
+        return [[0.0; C]; C];
+    };
+    let mut merge = BlockQr::<C>::new(C);
+    for next in iter {
+        merge.r = r;
+        merge.push(C, |cols| {
+            for (j, col) in cols.iter_mut().enumerate() {
+                for (i, x) in col.iter_mut().enumerate() {
+                    *x = next[i][j];
+                }
+            }
+        });
+        r = merge.r;
+    }
+    r
+}
 
 /// The `min(m, n) × n` upper-trapezoidal factor `R` of a Householder QR of `a` (`Q` is dropped).
 pub(crate) fn qr_r(mut a: Mat<f64>) -> Mat<f64> {
@@ -246,6 +358,40 @@ mod tests {
             }
         }
         assert!(spd_inverse(&[[1.0, 1.0], [1.0, 1.0]]).is_none());
+    }
+
+    #[test]
+    fn tall_r_reproduces_the_gram_matrix_across_blocks_and_chunks() {
+        let n = 2 * crate::par::CHUNK + QR_BLOCK + 37;
+        let value = |i: usize, j: usize| ((i * 7 + j * 3) % 11) as f64 + 0.1 * j as f64 + 1e-4 * i as f64;
+        let r = tall_r::<4>(n, |start, cols| {
+            for (j, col) in cols.iter_mut().enumerate() {
+                for (k, x) in col.iter_mut().enumerate() {
+                    *x = value(start + k, j);
+                }
+            }
+        });
+        for i in 0..4 {
+            for j in 0..4 {
+                let ata: f64 = (0..n).map(|k| value(k, i) * value(k, j)).sum();
+                let rtr: f64 = (0..4).map(|k| r[k][i] * r[k][j]).sum();
+                assert!((ata - rtr).abs() < 1e-10 * ata.abs().max(1.0), "{i} {j}: {ata} {rtr}");
+            }
+            for j in 0..i {
+                assert!(r[i][j].abs() < 1e-300);
+            }
+        }
+        // Fewer rows than columns.
+        let r = tall_r::<4>(2, |start, cols| {
+            for (j, col) in cols.iter_mut().enumerate() {
+                for (k, x) in col.iter_mut().enumerate() {
+                    *x = value(start + k, j);
+                }
+            }
+        });
+        let ata: f64 = (0..2).map(|k| value(k, 3) * value(k, 3)).sum();
+        let rtr: f64 = (0..4).map(|k| r[k][3] * r[k][3]).sum();
+        assert!((ata - rtr).abs() < 1e-12 * ata);
     }
 
     #[test]

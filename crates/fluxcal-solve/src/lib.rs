@@ -35,6 +35,7 @@ mod gate;
 mod gauss_newton;
 mod kernel;
 mod linear;
+mod par;
 mod poly;
 mod robust;
 mod types;

@@ -49,6 +49,12 @@ pub struct FitArgs {
 /// Runs `fluxcal fit`.
 pub fn run(args: &FitArgs) -> Result<()> {
     output::check_output(&args.out, args.force)?;
+    if args.file.is_dir() {
+        bail!(
+            "{} is a directory; give a CSV, Parquet or XYZ file of paired samples",
+            args.file.display()
+        );
+    }
     if let Some(f) = args.field {
         if !(f.is_finite() && f > 0.0) {
             bail!("--field {f}: the total field must be a positive number of nT");

@@ -180,7 +180,7 @@ impl Accumulator {
             // Unreachable in practice (handled in drop_row), but an error is better than a panic.
             RowProblem::Missing => SessionError::NoValidRows {
                 file,
-                skipped: self.skipped.clone(),
+                skipped: Box::new(self.skipped.clone()),
             },
             RowProblem::FieldCount { expected, found } => SessionError::FieldCount {
                 file,
@@ -235,7 +235,8 @@ impl Accumulator {
                     previous_at,
                 });
             }
-            if !(time > previous_time) {
+            // Times are finite (parsed and checked), so "not equal, not after" is "before".
+            if time < previous_time {
                 return Err(SessionError::TimeNotIncreasing {
                     file,
                     at,
@@ -271,7 +272,7 @@ impl Accumulator {
         if accepted_total == 0 {
             return Err(SessionError::NoValidRows {
                 file: self.file.clone(),
-                skipped: self.skipped.clone(),
+                skipped: Box::new(self.skipped.clone()),
             });
         }
         Ok(())
