@@ -88,8 +88,11 @@ impl Default for CalibrateOptions {
 /// resampled plateau-mean rows (the `Plateaus`-mode rows, whatever the session's mode), realigns
 /// on the resampled plateaus, and takes the spread of each replicate rotation about the centre:
 /// `δ_b = rotation_vector(R_b R̂ᵀ)` (common frame, the aligner's convention),
-/// `cov = n/(n − p) · Σ_b δ_b δ_bᵀ / B`, `σ = √tr cov`, with `n` the plateaus and `p` the
-/// parameters fitted from them (9 per probe and reference probe plus 3 rotation angles).
+/// `cov = Σ_b δ_b δ_bᵀ / B`, `σ = √tr cov`. Resampling whole plateaus keeps every source of error
+/// together: each probe's vector noise, the reference noise shared by all probes' fits, and the
+/// aligner's own residual scatter. No small-sample factor: the Monte Carlo in
+/// `tests/alignment.rs` finds the plain bootstrap σ honest (slightly conservative) at 40–50
+/// plateaus.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AlignmentUncertainty {
     /// Replicates asked for.
@@ -241,7 +244,6 @@ fn bootstrap_alignment(
             }
         }
     }
-    let factor = small_sample_factor(samples);
     let covariance: Vec<Mat3> = sums
         .iter()
         .enumerate()
@@ -252,7 +254,7 @@ fn bootstrap_alignment(
             if i == reference {
                 return [[0.0; 3]; 3];
             }
-            s.map(|row| row.map(|x| factor * x / used as f64))
+            s.map(|row| row.map(|x| x / used as f64))
         })
         .collect();
     let sigma_rad = covariance
@@ -267,11 +269,6 @@ fn bootstrap_alignment(
         noise_only_sigma_rad: alignment.sigma_rad.clone(),
         noise_only_covariance: alignment.rotation_covariance.clone(),
     }
-}
-
-/// The bootstrap's small-sample factor (1 for now: to be measured).
-fn small_sample_factor(_samples: &FitSamples) -> f64 {
-    1.0
 }
 
 /// One replicate: fits every probe on the plateau-mean rows `rows` (indices into

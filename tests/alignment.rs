@@ -43,16 +43,16 @@ fn rotations_are_recovered_within_their_sigma() {
         let result = calibrate(&sim, &CalibrateOptions::default());
         let a = result.alignment.as_ref().expect("four probes are aligned");
         let want = true_rotations(&sim.truth, a.reference);
-        for i in 0..a.len() {
+        for (i, want) in want.iter().enumerate() {
             if i == a.reference {
                 continue;
             }
-            let angle = rotation_angle(&want[i]).to_degrees();
+            let angle = rotation_angle(want).to_degrees();
             assert!(
                 (0.2..=1.5).contains(&angle),
                 "probe {i}: true relative angle {angle}°"
             );
-            let err = angle_between(&a.rotations[i], &want[i]);
+            let err = angle_between(&a.rotations[i], want);
             let sigma = a.sigma_rad[i];
             println!(
                 "seed {seed} probe {i}: angle {angle:.3}°, error {err:.2e} rad, σ {sigma:.2e} rad \

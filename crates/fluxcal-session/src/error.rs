@@ -246,7 +246,7 @@ pub enum SessionError {
         message: String,
     },
     /// The session description lacks a required field.
-    #[error("{}:{line}:{col}: missing field '{field}'{}; see docs/sessions.md for the format", file.display(), within_text(within))]
+    #[error("{}:{line}:{col}: missing field '{field}'{}; see docs/formats.md for the format", file.display(), within_text(within))]
     SpecMissingField {
         /// The session description.
         file: PathBuf,

@@ -1,6 +1,6 @@
 //! Loading synchronous multi-sensor fluxgate sessions: the files in, checked, as plain vectors.
 //!
-//! This crate reads a session description (RON, see `docs/sessions.md`) and the data files it
+//! This crate reads a session description (RON, see `docs/formats.md`) and the data files it
 //! names — CSV, Parquet or XYZ, chosen by extension — into a [`Session`]: one vector stream (every
 //! probe on one time base) and an optional scalar reference on its own clock. It also reads
 //! paired samples for a single-sensor fit ([`read_paired`]), any named columns

@@ -20,7 +20,7 @@ pub struct LoadReport {
     pub reference_skipped: SkipReport,
 }
 
-/// Loads the session described by the RON file `spec_path` (see `docs/sessions.md`).
+/// Loads the session described by the RON file `spec_path` (see `docs/formats.md`).
 ///
 /// Data paths are relative to the RON file's directory. Every value must be a finite number,
 /// time stamps strictly increasing, the reference field positive; the first offence is an error

@@ -10,14 +10,17 @@ use std::collections::HashMap;
 use crate::data::Data;
 use crate::dense::{spd_inverse, symmetrize};
 use crate::error::{Degeneracy, SolveError};
-use crate::gauss_newton::for_each_sample;
+use crate::gauss_newton::{Evaluation, for_each_sample};
 use crate::kernel::Kernel;
+use crate::types::ResidualStats;
 
 /// The covariance of the fitted parameters and the residual scale.
 pub(crate) struct Uncertainty<const P: usize> {
     pub covariance: [[f64; P]; P],
     /// `sqrt(Σ ψ(rₙ)² / (N − p))` (nT); ψ(r) = r for least squares.
     pub sigma_nt: f64,
+    /// `|rₙ|` at the solution (the fit's `after`).
+    pub after: ResidualStats,
 }
 
 /// Huber's ψ and ψ′ with threshold `c` (`None`: least squares).
@@ -29,16 +32,34 @@ fn psi(r: f64, c: Option<f64>) -> (f64, f64) {
     }
 }
 
+/// The covariance at the solution. `at_solution`, the unweighted evaluation at the same
+/// parameters, saves the pass over the data for the classical covariance (no clusters, no Huber).
 pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
     kernel: &K,
     data: &Data,
     huber_threshold: Option<f64>,
+    at_solution: Option<&Evaluation<P>>,
 ) -> Result<Uncertainty<P>, SolveError> {
     let n = data.len();
     if n <= P {
         return Err(SolveError::TooFewSamples { n, needed: P + 1 });
     }
     let dof = (n - P) as f64;
+    if data.cluster.is_none()
+        && huber_threshold.is_none()
+        && let Some(e) = at_solution
+    {
+        let a_inv = spd_inverse(&e.jtj).ok_or_else(singular)?;
+        let sigma2 = e.cost / dof;
+        return Ok(Uncertainty {
+            covariance: a_inv.map(|row| row.map(|x| x * sigma2)),
+            sigma_nt: sigma2.sqrt(),
+            after: ResidualStats {
+                rms_nt: (e.cost / n as f64).sqrt(),
+                max_nt: e.max_abs_residual,
+            },
+        });
+    }
     let mut a = [[0.0; P]; P];
     let mut b = [[0.0; P]; P];
     let mut sum_psi2 = 0.0;
@@ -47,8 +68,11 @@ pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
     let mut scores: Vec<[f64; P]> = Vec::new();
     let clusters = data.cluster;
     let mut sample = 0usize;
+    let (mut ss, mut max) = (0.0, 0.0f64);
     for_each_sample(data, None, |bm, b0, _| {
         let (r, g) = kernel.eval(bm, b0);
+        ss += r * r;
+        max = max.max(r.abs());
         let (p, dp) = psi(r, huber_threshold);
         sum_psi2 += p * p;
         for i in 0..P {
@@ -81,11 +105,7 @@ pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
     });
     symmetrize(&mut a);
     let sigma2 = sum_psi2 / dof;
-    let a_inv = spd_inverse(&a).ok_or_else(|| SolveError::Unidentifiable {
-        reason: Degeneracy::IllConditioned,
-        measured: "the normal matrix JᵀJ at the solution is singular".into(),
-        advice: "the attitudes do not determine every parameter: add attitudes, or fit the offsets-only model".into(),
-    })?;
+    let a_inv = spd_inverse(&a).ok_or_else(singular)?;
     let factor = if clusters.is_some() {
         let groups = scores.len();
         if groups < 2 {
@@ -121,7 +141,19 @@ pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
     Ok(Uncertainty {
         covariance,
         sigma_nt: sigma2.sqrt(),
+        after: ResidualStats {
+            rms_nt: (ss / n as f64).sqrt(),
+            max_nt: max,
+        },
     })
+}
+
+fn singular() -> SolveError {
+    SolveError::Unidentifiable {
+        reason: Degeneracy::IllConditioned,
+        measured: "the normal matrix JᵀJ at the solution is singular".into(),
+        advice: "the attitudes do not determine every parameter: add attitudes, or fit the offsets-only model".into(),
+    }
 }
 
 /// `f · A⁻¹ B A⁻¹`, symmetrised.

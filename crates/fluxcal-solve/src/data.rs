@@ -25,8 +25,12 @@ impl Data<'_> {
 
 pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError> {
     let n = samples.vector_nt.len();
-    for (index, v) in samples.vector_nt.iter().enumerate() {
-        for (c, &x) in v.iter().enumerate() {
+    // One cheap test per sample (NaN fails `<=`); the error is worked out only on failure.
+    let bad = samples.vector_nt.iter().position(|v| {
+        !(v[0].abs() <= MAX_ABS_NT && v[1].abs() <= MAX_ABS_NT && v[2].abs() <= MAX_ABS_NT)
+    });
+    if let Some(index) = bad {
+        for (c, &x) in samples.vector_nt[index].iter().enumerate() {
             let what = format!("vector {}", ["x", "y", "z"][c]);
             if !x.is_finite() {
                 return Err(SolveError::NonFiniteSample { index, what });
@@ -115,6 +119,12 @@ pub(crate) fn validate_options(options: &FitOptions) -> Result<(), SolveError> {
         });
     }
     Ok(())
+}
+
+/// The median `|Bm|` (NaN for no samples).
+pub(crate) fn median_magnitude(data: &Data) -> f64 {
+    let mut mags: Vec<f64> = data.bm.iter().map(fluxcal_model::linalg::norm).collect();
+    median(&mut mags)
 }
 
 /// The median of `values` (NaN-safe ordering; NaN for an empty slice).

@@ -18,8 +18,11 @@ use faer::{Mat, MatMut, MatRef, Par};
 
 use crate::par::map_chunks;
 
-/// Rows per block of [`tall_r`]: a `(C + 2048) × 11` block (180 kB) stays in the L2 cache.
-pub(crate) const QR_BLOCK: usize = 2048;
+/// Rows per block of [`tall_r`]: a `(C + 1024) × 11` block (90 kB) stays in the L2 cache.
+pub(crate) const QR_BLOCK: usize = 1024;
+/// faer's Householder block size for the blocks of [`tall_r`]: for 11 columns the unblocked
+/// factorisation (1) measured twice as fast as faer's recommendation (11).
+const HOUSEHOLDER_BLOCK: usize = 1;
 
 /// The running state of a blocked QR: the `C × C` triangle `R` so far, and a column-major work
 /// buffer holding `[R; block]` with room for `max_rows` block rows.
@@ -34,7 +37,7 @@ struct BlockQr<const C: usize> {
 impl<const C: usize> BlockQr<C> {
     fn new(max_rows: usize) -> Self {
         let ld = C + max_rows;
-        let block = recommended_block_size::<f64>(ld, C);
+        let block = HOUSEHOLDER_BLOCK;
         BlockQr {
             ld,
             buf: vec![0.0; ld * C],
@@ -67,11 +70,10 @@ impl<const C: usize> BlockQr<C> {
             });
             fill(&mut slices);
         }
-        let block = recommended_block_size::<f64>(m, C);
         let a = MatMut::from_column_major_slice_with_stride_mut(&mut self.buf, m, C, ld);
         qr_in_place(
             a,
-            self.coeff.as_mut().submatrix_mut(0, 0, block, C),
+            self.coeff.as_mut(),
             Par::Seq,
             MemStack::new(&mut self.scratch),
             Default::default(),
@@ -363,7 +365,8 @@ mod tests {
     #[test]
     fn tall_r_reproduces_the_gram_matrix_across_blocks_and_chunks() {
         let n = 2 * crate::par::CHUNK + QR_BLOCK + 37;
-        let value = |i: usize, j: usize| ((i * 7 + j * 3) % 11) as f64 + 0.1 * j as f64 + 1e-4 * i as f64;
+        let value =
+            |i: usize, j: usize| ((i * 7 + j * 3) % 11) as f64 + 0.1 * j as f64 + 1e-4 * i as f64;
         let r = tall_r::<4>(n, |start, cols| {
             for (j, col) in cols.iter_mut().enumerate() {
                 for (k, x) in col.iter_mut().enumerate() {
@@ -375,7 +378,10 @@ mod tests {
             for j in 0..4 {
                 let ata: f64 = (0..n).map(|k| value(k, i) * value(k, j)).sum();
                 let rtr: f64 = (0..4).map(|k| r[k][i] * r[k][j]).sum();
-                assert!((ata - rtr).abs() < 1e-10 * ata.abs().max(1.0), "{i} {j}: {ata} {rtr}");
+                assert!(
+                    (ata - rtr).abs() < 1e-10 * ata.abs().max(1.0),
+                    "{i} {j}: {ata} {rtr}"
+                );
             }
             for j in 0..i {
                 assert!(r[i][j].abs() < 1e-300);

@@ -6,8 +6,10 @@ use fluxcal_model::linalg::norm;
 use crate::covariance::{std_and_correlation, uncertainty};
 use crate::data::{Data, validate, validate_options};
 use crate::error::SolveError;
-use crate::gate::{Identifiability, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, measure, measure_with};
-use crate::gauss_newton::{evaluate, levenberg_marquardt};
+use crate::gate::{
+    Identifiability, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, measure, measure_with, raw_pass,
+};
+use crate::gauss_newton::{Evaluation, evaluate, levenberg_marquardt};
 use crate::kernel::{FullKernel, Kernel, OffsetsKernel};
 use crate::linear::linear_step;
 use crate::robust::huber;
@@ -34,7 +36,8 @@ pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
                     needed: MIN_SAMPLES,
                 });
             }
-            let (ident, linear) = measure(&data);
+            let raw = raw_pass(&data);
+            let (ident, linear, at_start) = measure(&data, &raw);
             if let Some(err) = ident.refusal(ModelKind::Full) {
                 return Err(err);
             }
@@ -42,7 +45,7 @@ pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
                 n,
                 needed: MIN_SAMPLES,
             })??;
-            finish_full(&data, linear.model, ident, options)
+            finish_full(&data, linear.model, ident, options, at_start, raw.before)
         }
         ModelKind::OffsetsOnly => {
             if n < MIN_SAMPLES_OFFSETS {
@@ -51,11 +54,12 @@ pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
                     needed: MIN_SAMPLES_OFFSETS,
                 });
             }
-            let ident = measure_with(&data, None, Vec::new());
+            let raw = raw_pass(&data);
+            let (ident, _) = measure_with(&data, None, Vec::new(), &raw);
             if let Some(err) = ident.refusal(ModelKind::OffsetsOnly) {
                 return Err(err);
             }
-            finish_offsets(&data, [0.0; 3], ident, options)
+            finish_offsets(&data, [0.0; 3], ident, options, raw.before)
         }
     }
 }
@@ -82,7 +86,8 @@ pub fn refine(
     })?;
     let data = validate(samples)?;
     let n = data.len();
-    let ident = measure_with(&data, Some(start), Vec::new());
+    let raw = raw_pass(&data);
+    let (ident, at_start) = measure_with(&data, Some(start), Vec::new(), &raw);
     match options.model {
         ModelKind::Full => {
             if n < MIN_SAMPLES {
@@ -95,7 +100,7 @@ pub fn refine(
                 refine: true,
                 ..*options
             };
-            finish_full(&data, *start, ident, &options)
+            finish_full(&data, *start, ident, &options, at_start, raw.before)
         }
         ModelKind::OffsetsOnly => {
             if n < MIN_SAMPLES_OFFSETS {
@@ -104,7 +109,7 @@ pub fn refine(
                     needed: MIN_SAMPLES_OFFSETS,
                 });
             }
-            finish_offsets(&data, start.offset_nt, ident, options)
+            finish_offsets(&data, start.offset_nt, ident, options, raw.before)
         }
     }
 }
@@ -113,7 +118,7 @@ pub fn refine(
 /// singular values, condition numbers and the verdicts the gate would give.
 pub fn assess(samples: &Samples) -> Result<Identifiability, SolveError> {
     let data = validate(samples)?;
-    Ok(measure(&data).0)
+    Ok(measure(&data, &raw_pass(&data)).0)
 }
 
 /// `| |L Bm − b| − B0 |` over the samples. NaN statistics for no samples or a per-sample reference
@@ -126,11 +131,6 @@ pub fn field_error(model: &ErrorModel, samples: &Samples) -> ResidualStats {
         norm(&[w[0] - b[0], w[1] - b[1], w[2] - b[2]])
     };
     stats(samples, corrected)
-}
-
-/// `| |Bm| − B0 |`: the raw readings' total-field error.
-fn raw_error(samples: &Samples) -> ResidualStats {
-    stats(samples, norm)
 }
 
 fn stats(samples: &Samples, magnitude: impl Fn(&[f64; 3]) -> f64) -> ResidualStats {
@@ -170,18 +170,21 @@ fn finish_full(
     start: ErrorModel,
     ident: Identifiability,
     options: &FitOptions,
+    at_start: Option<Evaluation<9>>,
+    before: ResidualStats,
 ) -> Result<Fit, SolveError> {
-    let solved = solve::<FullKernel, 9>(data, start.to_params(), options, options.refine)?;
+    let solved =
+        solve::<FullKernel, 9>(data, start.to_params(), options, options.refine, at_start)?;
     let model = ErrorModel::from_params(&solved.params);
     let covariance = solved.covariance;
     Ok(assemble(
-        data,
         model,
         start,
         covariance,
         solved,
         ident,
         ModelKind::Full,
+        before,
     ))
 }
 
@@ -190,8 +193,9 @@ fn finish_offsets(
     start: [f64; 3],
     ident: Identifiability,
     options: &FitOptions,
+    before: ResidualStats,
 ) -> Result<Fit, SolveError> {
-    let solved = solve::<OffsetsKernel, 3>(data, start, options, true)?;
+    let solved = solve::<OffsetsKernel, 3>(data, start, options, true, None)?;
     let model = ErrorModel {
         offset_nt: solved.params,
         ..ErrorModel::IDEAL
@@ -208,13 +212,13 @@ fn finish_offsets(
         ..ErrorModel::IDEAL
     };
     Ok(assemble(
-        data,
         model,
         linear,
         covariance,
         solved,
         ident,
         ModelKind::OffsetsOnly,
+        before,
     ))
 }
 
@@ -223,6 +227,7 @@ struct Solved<const P: usize> {
     params: [f64; P],
     covariance: [[f64; P]; P],
     sigma_nt: f64,
+    after: ResidualStats,
     convergence: Convergence,
     robust: Option<RobustReport>,
 }
@@ -232,63 +237,67 @@ fn solve<K: Kernel<P>, const P: usize>(
     start: [f64; P],
     options: &FitOptions,
     iterate: bool,
+    at_start: Option<Evaluation<P>>,
 ) -> Result<Solved<P>, SolveError> {
-    let (params, convergence, threshold, robust) = match (iterate, options.robust) {
+    // `at_final`: the unweighted evaluation at the returned parameters, when there is one; the
+    // classical covariance and the `after` statistics are read off it without another pass.
+    let (params, convergence, threshold, robust, at_final) = match (iterate, options.robust) {
         (false, _) => {
             let kernel = K::new(&start).ok_or_else(|| SolveError::InvalidStart {
                 reason: "the linear estimate is not a valid sensor model".into(),
             })?;
-            let cost = evaluate::<K, P>(&kernel, data, None, options.gn_solver).cost;
+            let e = match at_start {
+                Some(e) => e,
+                None => evaluate::<K, P>(&kernel, data, None, options.gn_solver),
+            };
+            let cost = e.cost;
             let convergence = Convergence {
                 iterations: 0,
                 initial_cost_nt2: cost,
                 final_cost_nt2: cost,
                 stop: StopReason::LinearOnly,
             };
-            (start, convergence, None, None)
+            (start, convergence, None, None, Some(e))
         }
         (true, None) => {
-            let out = levenberg_marquardt::<K, P>(data, None, start, options)?;
-            (out.params, out.convergence, None, None)
+            let out = levenberg_marquardt::<K, P>(data, None, start, options, at_start)?;
+            (out.params, out.convergence, None, None, Some(out.eval))
         }
         (true, Some(Robust::Huber { k })) => {
-            let out = huber::<K, P>(data, start, k, options)?;
+            let out = huber::<K, P>(data, start, k, options, at_start)?;
             (
                 out.stage.params,
                 out.stage.convergence,
                 Some(out.threshold_nt),
                 Some(out.report),
+                None,
             )
         }
     };
     let kernel = K::new(&params).ok_or_else(|| SolveError::Numerical {
         what: "the refined parameters are not a valid sensor model".into(),
     })?;
-    let u = uncertainty::<K, P>(&kernel, data, threshold)?;
+    let u = uncertainty::<K, P>(&kernel, data, threshold, at_final.as_ref())?;
     Ok(Solved {
         params,
         covariance: u.covariance,
         sigma_nt: u.sigma_nt,
+        after: u.after,
         convergence,
         robust,
     })
 }
 
 fn assemble<const P: usize>(
-    data: &Data,
     model: ErrorModel,
     linear: ErrorModel,
     covariance: [[f64; 9]; 9],
     solved: Solved<P>,
     identifiability: Identifiability,
     model_kind: ModelKind,
+    before: ResidualStats,
 ) -> Fit {
     let (std_error, correlation) = std_and_correlation(&covariance);
-    let samples = Samples {
-        vector_nt: data.bm,
-        reference: Reference::PerSample(&data.b0),
-        cluster: data.cluster,
-    };
     Fit {
         model,
         linear,
@@ -296,9 +305,9 @@ fn assemble<const P: usize>(
         covariance,
         correlation,
         sigma_nt: solved.sigma_nt,
-        before: raw_error(&samples),
-        after: field_error(&model, &samples),
-        n_samples: data.len(),
+        before,
+        after: solved.after,
+        n_samples: identifiability.n_samples,
         convergence: solved.convergence,
         identifiability,
         robust: solved.robust,

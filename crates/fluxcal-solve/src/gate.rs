@@ -10,13 +10,16 @@ use fluxcal_model::ErrorModel;
 use fluxcal_model::linalg::norm;
 use serde::{Deserialize, Serialize};
 
+use rayon::prelude::*;
+
 use crate::data::{Data, median};
 use crate::dense::{scaled_condition, symmetric_eigenvalues3};
 use crate::error::{Degeneracy, SolveError};
-use crate::gauss_newton::evaluate_normal;
-use crate::kernel::{FullKernel, Kernel, OffsetsKernel};
+use crate::gauss_newton::{Evaluation, evaluate_normal};
+use crate::kernel::{FullKernel, Kernel};
 use crate::linear::Design;
-use crate::types::{LinearFit, ModelKind};
+use crate::par::{CHUNK, map_chunks};
+use crate::types::{LinearFit, ModelKind, ResidualStats};
 
 /// Samples the full model needs at least (nine parameters, plus one to leave a residual).
 pub const MIN_SAMPLES: usize = 10;
@@ -154,43 +157,138 @@ impl Identifiability {
     }
 }
 
-/// Eigenvalues of the covariance of the unit directions of `Bm − centre` (zero vectors skipped).
-fn direction_eigenvalues(data: &Data, centre: &[f64; 3]) -> [f64; 3] {
-    let mut mean = [0.0; 3];
-    let mut second = [[0.0; 3]; 3];
-    let mut count = 0usize;
-    for bm in data.bm {
-        let d = [bm[0] - centre[0], bm[1] - centre[1], bm[2] - centre[2]];
-        let m = norm(&d);
+/// Sums over the unit directions `u` of `Bm − centre` (zero vectors skipped): count, `Σ u`,
+/// `Σ u uᵀ` (which is also `JᵀJ` of the offsets-only model at `b = centre`).
+#[derive(Clone, Copy, Default)]
+struct Moments {
+    count: usize,
+    sum: [f64; 3],
+    second: [[f64; 3]; 3],
+}
+
+impl Moments {
+    #[inline(always)]
+    fn add(&mut self, d: &[f64; 3], m: f64) {
         if !(m > 0.0) {
-            continue;
+            return;
         }
         let u = [d[0] / m, d[1] / m, d[2] / m];
-        count += 1;
+        self.count += 1;
         for i in 0..3 {
-            mean[i] += u[i];
+            self.sum[i] += u[i];
             for j in 0..3 {
-                second[i][j] += u[i] * u[j];
+                self.second[i][j] += u[i] * u[j];
             }
         }
     }
-    if count == 0 {
-        return [0.0; 3];
-    }
-    let c = count as f64;
-    let mut cov = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            cov[i][j] = second[i][j] / c - mean[i] * mean[j] / (c * c);
+
+    fn merge(&mut self, other: &Moments) {
+        self.count += other.count;
+        for i in 0..3 {
+            self.sum[i] += other.sum[i];
+            for j in 0..3 {
+                self.second[i][j] += other.second[i][j];
+            }
         }
     }
-    symmetric_eigenvalues3(&cov).map(|e| e.max(0.0))
+
+    /// Eigenvalues of the covariance of the directions, ascending, clamped at 0.
+    fn eigenvalues(&self) -> [f64; 3] {
+        if self.count == 0 {
+            return [0.0; 3];
+        }
+        let c = self.count as f64;
+        let mut cov = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                cov[i][j] = self.second[i][j] / c - self.sum[i] * self.sum[j] / (c * c);
+            }
+        }
+        symmetric_eigenvalues3(&cov).map(|e| e.max(0.0))
+    }
 }
 
-/// The gate's measurements on validated data; also returns the linear fit it computed.
-pub(crate) fn measure(data: &Data) -> (Identifiability, Option<Result<LinearFit, SolveError>>) {
+/// What one pass over the raw readings gives: the median `|Bm|`, the raw directions' moments and
+/// the raw total-field error `| |Bm| − B0 |` (the fit's `before`).
+pub(crate) struct RawPass {
+    pub median_magnitude: f64,
+    moments: Moments,
+    pub before: ResidualStats,
+}
+
+pub(crate) fn raw_pass(data: &Data) -> RawPass {
     let n = data.len();
-    let design = (n >= MIN_SAMPLES).then(|| Design::new(data));
+    let mut mags = vec![0.0; n];
+    let parts: Vec<(Moments, f64, f64)> = mags
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .map(|(c, out)| {
+            let start = c * CHUNK;
+            let bm = &data.bm[start..start + out.len()];
+            let b0 = &data.b0[start..start + out.len()];
+            let mut moments = Moments::default();
+            let (mut ss, mut max) = (0.0, 0.0f64);
+            for ((m, bm), &b0) in out.iter_mut().zip(bm).zip(b0) {
+                *m = norm(bm);
+                moments.add(bm, *m);
+                let e = (*m - b0).abs();
+                ss += e * e;
+                max = max.max(e);
+            }
+            (moments, ss, max)
+        })
+        .collect();
+    let mut moments = Moments::default();
+    let (mut ss, mut max) = (0.0, 0.0f64);
+    for (m, s, x) in &parts {
+        moments.merge(m);
+        ss += s;
+        max = max.max(*x);
+    }
+    let nan = n == 0;
+    RawPass {
+        median_magnitude: median(&mut mags),
+        moments,
+        before: ResidualStats {
+            rms_nt: if nan {
+                f64::NAN
+            } else {
+                (ss / n as f64).sqrt()
+            },
+            max_nt: if nan { f64::NAN } else { max },
+        },
+    }
+}
+
+/// The moments of the directions of `Bm − centre`.
+fn centred_moments(data: &Data, centre: &[f64; 3]) -> Moments {
+    let parts = map_chunks(data.len(), |range| {
+        let mut moments = Moments::default();
+        for bm in &data.bm[range] {
+            let d = [bm[0] - centre[0], bm[1] - centre[1], bm[2] - centre[2]];
+            moments.add(&d, norm(&d));
+        }
+        moments
+    });
+    let mut moments = Moments::default();
+    for m in &parts {
+        moments.merge(m);
+    }
+    moments
+}
+
+/// The gate's full-model result: the measurements, the linear fit it computed and the
+/// normal-equations evaluation at the linear estimate (the start of Gauss-Newton).
+pub(crate) type Measured = (
+    Identifiability,
+    Option<Result<LinearFit, SolveError>>,
+    Option<Evaluation<9>>,
+);
+
+/// The gate's measurements on validated data; also returns the linear fit it computed.
+pub(crate) fn measure(data: &Data, raw: &RawPass) -> Measured {
+    let n = data.len();
+    let design = (n >= MIN_SAMPLES).then(|| Design::new(data, raw.median_magnitude));
     let linear = match &design {
         Some(Ok(d)) => Some(d.solve(data)),
         Some(Err(e)) => Some(Err(e.clone())),
@@ -204,37 +302,42 @@ pub(crate) fn measure(data: &Data) -> (Identifiability, Option<Result<LinearFit,
         Some(Ok(d)) => d.sv.to_vec(),
         _ => Vec::new(),
     };
-    let ident = measure_with(data, start.as_ref(), sv);
-    (ident, linear)
+    let (ident, eval) = measure_with(data, start.as_ref(), sv, raw);
+    (ident, linear, eval)
 }
 
-/// The measurements with the centre and Jacobian taken from `start` (when given).
+/// The measurements with the centre and Jacobian taken from `start` (when given); also returns
+/// the normal-equations evaluation of the full model at `start`.
 pub(crate) fn measure_with(
     data: &Data,
     start: Option<&ErrorModel>,
     design_singular_values: Vec<f64>,
-) -> Identifiability {
+    raw: &RawPass,
+) -> (Identifiability, Option<Evaluation<9>>) {
     let n = data.len();
-    let mut mags: Vec<f64> = data.bm.iter().map(norm).collect();
-    let typical = median(&mut mags);
+    let typical = raw.median_magnitude;
     let centre = start
         .map(ErrorModel::measured_centre)
         .filter(|c| norm(c) <= 0.5 * typical);
     let centred_on_linear_fit = centre.is_some();
     let centre_nt = centre.unwrap_or([0.0; 3]);
-    let raw = direction_eigenvalues(data, &[0.0; 3]);
+    let raw_moments = raw.moments;
+    let centred_moments = if centred_on_linear_fit {
+        centred_moments(data, &centre_nt)
+    } else {
+        raw_moments
+    };
+    let raw = raw_moments.eigenvalues();
     let centred = if centred_on_linear_fit {
-        direction_eigenvalues(data, &centre_nt)
+        centred_moments.eigenvalues()
     } else {
         raw
     };
 
-    let jacobian_condition = start
+    let evaluation = start
         .and_then(|m| FullKernel::new(&m.to_params()))
-        .map(|k| {
-            let e = evaluate_normal::<FullKernel, 9>(&k, data, None);
-            scaled_condition(&e.jtj)
-        });
+        .map(|k| evaluate_normal::<FullKernel, 9>(&k, data, None));
+    let jacobian_condition = evaluation.as_ref().map(|e| scaled_condition(&e.jtj));
     let mut ident = Identifiability {
         n_samples: n,
         direction_eigenvalues: centred,
@@ -256,11 +359,9 @@ pub(crate) fn measure_with(
         ident.condition_number = if r > 0.0 { 1.0 / r } else { f64::INFINITY };
         ident.condition_source = ConditionSource::QuadricDesign;
     }
-    if n > 0
-        && let Some(k) = OffsetsKernel::new(&centre_nt)
-    {
-        let e = evaluate_normal::<OffsetsKernel, 3>(&k, data, None);
-        ident.offsets_condition_number = scaled_condition(&e.jtj);
+    // JᵀJ of the offsets-only model at b = centre is Σ u uᵀ over the centred directions.
+    if n > 0 && centre_nt.iter().all(|x| x.is_finite()) {
+        ident.offsets_condition_number = scaled_condition(&centred_moments.second);
     }
 
     // Decide on the smaller of the centred and raw spreads: a wrong centre can only invent spread.
@@ -285,5 +386,5 @@ pub(crate) fn measure_with(
     } else {
         None
     };
-    ident
+    (ident, evaluation)
 }

@@ -16,10 +16,11 @@
 //!
 //! This crate must not know about files, command lines, sessions, probes or data frames (no
 //! polars): it takes slices and returns plain, serialisable structs. It uses faer for the tall
-//! least-squares problems and the small decompositions (always sequential, so results do not
-//! depend on the thread count) and plain `[f64; 3]` arithmetic in the per-sample hot loops, where
-//! faer is not the right tool. A fit is single-threaded and deterministic; parallelise across
-//! probes.
+//! least-squares problems (a blocked tall-skinny QR, block by block in cache) and the small
+//! decompositions, and plain `[f64; 3]` arithmetic in the per-sample hot loops, where faer is not
+//! the right tool. The passes over the samples run on the current rayon pool over chunks of a
+//! fixed size, reduced in chunk order: a fit is bit-for-bit the same with any number of threads
+//! and from run to run.
 #![warn(missing_docs)]
 #![deny(clippy::float_cmp)]
 // Index loops mirror the equations of the small dense kernels; `!(x > 0.0)` is the deliberate

@@ -3,7 +3,8 @@
 //!
 //! 1. `x = Bm / s` with `s` the median `|Bm|`, target `y = (B0/s)²`; the columns of the design
 //!    `D = [φ(x)]` are scaled to unit norm.
-//! 2. Householder QR of `[D | y]` (N × 11) gives the 10 × 10 `R` and `z = Qᵀy`; a small SVD
+//! 2. Householder QR of `[D | y]` (N × 11, blocked: `dense::tall_r`, never formed) gives the
+//!    10 × 10 `R` and `z = Qᵀy` (columns scaled on `R`); a small SVD
 //!    `R = U Σ Vᵀ` gives `g = Uᵀ z`.
 //! 3. Noise-free, `gᵢ = σᵢ vᵢᵀ c` for every i, so `c` lies on the line
 //!    `c(t) = Σ_{i≤9} vᵢ gᵢ/σᵢ + t v₁₀`, whatever σ₁₀ is (zero for a constant reference).
@@ -16,8 +17,8 @@ use faer::Mat;
 use fluxcal_model::linalg::det3;
 use fluxcal_model::{ErrorModel, Quadric};
 
-use crate::data::{Data, median};
-use crate::dense::{qr_r, thin_svd};
+use crate::data::{Data, median, median_magnitude};
+use crate::dense::{tall_r, thin_svd};
 use crate::error::{Degeneracy, SolveError};
 use crate::gate::MIN_DESIGN_RATIO;
 use crate::poly;
@@ -29,13 +30,15 @@ const CONSTRAINT_TOLERANCE: f64 = 1e-9;
 
 /// The linear step on validated data.
 pub(crate) fn linear_step(data: &Data) -> Result<LinearFit, SolveError> {
-    Design::new(data)?.solve(data)
+    Design::new(data, median_magnitude(data))?.solve(data)
 }
 
 /// The factored, scaled quadric design: what the gate measures and the solution is built from.
 pub(crate) struct Design {
     scale: f64,
     col_norm: [f64; 10],
+    /// The triangle of the unscaled `[D | y]`.
+    r: [[f64; 11]; 11],
     /// Singular values of the scaled design, descending.
     pub sv: [f64; 10],
     /// `Uᵀ Qᵀ y`.
@@ -45,44 +48,57 @@ pub(crate) struct Design {
 }
 
 impl Design {
-    pub(crate) fn new(data: &Data) -> Result<Design, SolveError> {
+    /// Factors the design. `median_magnitude` is the median `|Bm|` (the scale `s`, see
+    /// [`design_scale`]).
+    pub(crate) fn new(data: &Data, median_magnitude: f64) -> Result<Design, SolveError> {
         let n = data.len();
         if n < 10 {
             return Err(SolveError::TooFewSamples { n, needed: 10 });
         }
-        let scale = design_scale(data);
+        let scale = design_scale(data, median_magnitude);
         let inv_s = 1.0 / scale;
 
-        // [D | y] with D = φ(Bm/s), y = (B0/s)²; then unit-norm columns.
-        let mut a = Mat::<f64>::zeros(n, 11);
-        for (row, (bm, &b0)) in data.bm.iter().zip(data.b0.iter()).enumerate() {
-            let x = [bm[0] * inv_s, bm[1] * inv_s, bm[2] * inv_s];
-            let phi = Quadric::regressors(&x);
-            for (j, &f) in phi.iter().enumerate() {
-                a[(row, j)] = f;
+        // R of [D | y] with D = φ(Bm/s), y = (B0/s)², by the blocked QR (the N × 11 matrix is
+        // never formed). Every column is O(1) already.
+        let r = tall_r::<11>(n, |start, cols| {
+            let rows = cols[0].len();
+            let bm = &data.bm[start..start + rows];
+            let b0 = &data.b0[start..start + rows];
+            let [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10] = cols;
+            for (k, (bm, &b0)) in bm.iter().zip(b0).enumerate() {
+                let (x, y, z) = (bm[0] * inv_s, bm[1] * inv_s, bm[2] * inv_s);
+                let t = b0 * inv_s;
+                c0[k] = x * x;
+                c1[k] = y * y;
+                c2[k] = z * z;
+                c3[k] = x * y;
+                c4[k] = x * z;
+                c5[k] = y * z;
+                c6[k] = x;
+                c7[k] = y;
+                c8[k] = z;
+                c9[k] = 1.0;
+                c10[k] = t * t;
             }
-            let y = b0 * inv_s;
-            a[(row, 10)] = y * y;
-        }
+        });
+        // Unit-norm columns: ‖D e_j‖ = ‖R e_j‖, and R diag(1/‖D_j‖) is the triangle of the
+        // column-scaled design.
         let mut col_norm = [1.0; 10];
         for (j, cn) in col_norm.iter_mut().enumerate() {
-            let norm = a.col(j).norm_l2();
+            let norm = (0..=j).map(|i| r[i][j] * r[i][j]).sum::<f64>().sqrt();
             if norm > 0.0 && norm.is_finite() {
                 *cn = norm;
-                for row in 0..n {
-                    a[(row, j)] /= norm;
-                }
             }
         }
-
-        let r = qr_r(a);
-        let z: [f64; 10] = std::array::from_fn(|i| r[(i, 10)]);
-        let svd = thin_svd(r.get(..10, ..10)).ok_or_else(|| SolveError::Numerical {
+        let z: [f64; 10] = std::array::from_fn(|i| r[i][10]);
+        let rs = Mat::<f64>::from_fn(10, 10, |i, j| r[i][j] / col_norm[j]);
+        let svd = thin_svd(rs.as_ref()).ok_or_else(|| SolveError::Numerical {
             what: "the SVD of the quadric design did not converge".into(),
         })?;
         Ok(Design {
             scale,
             col_norm,
+            r,
             sv: std::array::from_fn(|i| svd.s[i]),
             g: std::array::from_fn(|i| (0..10).map(|k| svd.u[(k, i)] * z[k]).sum()),
             v: std::array::from_fn(|i| std::array::from_fn(|k| svd.v[(k, i)])),
@@ -103,6 +119,7 @@ impl Design {
         let Design {
             scale,
             col_norm,
+            r,
             sv,
             g,
             v,
@@ -170,14 +187,13 @@ impl Design {
         let qx = line.at(t);
         let quadric = unscale(&qx, scale);
         let model = ErrorModel::from_quadric(&quadric).map_err(|_| SolveError::NotEllipsoid)?;
+        // |D c − y| = |R [c; −1]| (Q is orthogonal): no pass over the data.
         let residual_rms_nt2 = {
-            let ss: f64 = data
-                .bm
-                .iter()
-                .zip(data.b0.iter())
-                .map(|(bm, &b0)| (quadric.eval(bm) - b0 * b0).powi(2))
+            let coef: [f64; 11] = std::array::from_fn(|k| if k < 10 { qx.c[k] } else { -1.0 });
+            let ss: f64 = (0..11)
+                .map(|i| (i..11).map(|j| r[i][j] * coef[j]).sum::<f64>().powi(2))
                 .sum();
-            (ss / n as f64).sqrt()
+            scale * scale * (ss / n as f64).sqrt()
         };
         Ok(LinearFit {
             quadric,
@@ -192,9 +208,8 @@ impl Design {
 
 /// The scale `s` the readings are divided by: the median `|Bm|`, or the median reference when
 /// the readings are all zero.
-fn design_scale(data: &Data) -> f64 {
-    let mut mags: Vec<f64> = data.bm.iter().map(fluxcal_model::linalg::norm).collect();
-    let s = median(&mut mags);
+fn design_scale(data: &Data, median_magnitude: f64) -> f64 {
+    let s = median_magnitude;
     if s > 0.0 && s.is_finite() {
         return s;
     }

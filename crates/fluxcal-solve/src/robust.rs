@@ -6,7 +6,7 @@
 
 use crate::data::{Data, median};
 use crate::error::SolveError;
-use crate::gauss_newton::{GnOutcome, levenberg_marquardt};
+use crate::gauss_newton::{Evaluation, GnOutcome, levenberg_marquardt};
 use crate::kernel::Kernel;
 use crate::types::{FitOptions, RobustReport};
 
@@ -68,14 +68,15 @@ pub(crate) fn huber<K: Kernel<P>, const P: usize>(
     start: [f64; P],
     k: f64,
     options: &FitOptions,
+    initial: Option<Evaluation<P>>,
 ) -> Result<RobustOutcome<P>, SolveError> {
-    let mut stage = levenberg_marquardt::<K, P>(data, None, start, options)?;
+    let mut stage = levenberg_marquardt::<K, P>(data, None, start, options, initial)?;
     let mut iterations = stage.convergence.iterations;
     let mut stages = 0;
     while stages < MAX_STAGES {
         stages += 1;
         let (_, _, weights) = weights_at::<K, P>(data, &stage.params, k)?;
-        let next = levenberg_marquardt::<K, P>(data, Some(&weights), stage.params, options)?;
+        let next = levenberg_marquardt::<K, P>(data, Some(&weights), stage.params, options, None)?;
         iterations += next.convergence.iterations;
         let moved: f64 = (0..P)
             .map(|j| (next.eval.jtj[j][j].sqrt() * (next.params[j] - stage.params[j])).powi(2))

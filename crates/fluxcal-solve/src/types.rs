@@ -61,7 +61,8 @@ pub enum GnSolver {
     /// squares the condition number of the column-scaled Jacobian, harmless below the gate's limit).
     #[default]
     NormalEquations,
-    /// Form `J` and use a Householder QR (slower; for comparison and for nearly degenerate data).
+    /// Householder QR of `[√W J | √W r]` (blocked, `J` never formed whole; slower; for comparison
+    /// and for nearly degenerate data).
     Qr,
 }
 
