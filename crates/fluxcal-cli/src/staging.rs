@@ -59,13 +59,10 @@ impl Staging {
                     .join(f.strip_prefix(self.dir.path()).unwrap_or(f))
             })
             .collect();
-        if !self.force {
-            if let Some(existing) = targets.iter().find(|t| t.exists()) {
-                bail!(
-                    "{} exists; pass --force to overwrite it",
-                    existing.display()
-                );
-            }
+        if !self.force
+            && let Some(existing) = targets.iter().find(|t| t.exists())
+        {
+            bail!("{} exists; pass --force to overwrite it", existing.display());
         }
         for (from, to) in files.iter().zip(&targets) {
             if let Some(dir) = to.parent() {

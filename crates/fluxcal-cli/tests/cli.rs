@@ -267,10 +267,32 @@ fn calibrate_is_byte_identical_whatever_the_thread_count_and_apply_agrees_across
     for c in cols {
         assert_eq!(a.column(c).unwrap(), b.column(c).unwrap(), "column {c}");
     }
-    // The calibration session's own total fields reproduce the reference within the residual.
-    let f = a.column("p3_f").unwrap();
-    let mean = f.iter().sum::<f64>() / f.len() as f64;
-    assert!((mean - 50_000.0).abs() < 10.0, "mean total field {mean}");
+    // The calibration session's own total fields reproduce the reference within the residual:
+    // compare every probe's |B| with the reference interpolated to the vector times.
+    let spec = fluxcal_session::read_spec(&dir.join("lab/session.ron")).unwrap();
+    let scalar = fluxcal_session::read_columns(&dir.join("lab/scalar.csv"), &["t", "F"], &opts).unwrap();
+    let (tr, fr) = (scalar.column("t").unwrap(), scalar.column("F").unwrap());
+    let shifted: Vec<f64> = tr.iter().map(|t| t - spec.timing.clock_offset_s).collect();
+    let all = fluxcal_session::read_columns(&dir.join("a.csv"), &["t", "p1_f", "p2_f", "p3_f", "p4_f"], &opts).unwrap();
+    let t = all.column("t").unwrap();
+    for (probe, entry) in cal.sensors.iter().enumerate() {
+        let f = all.column(&format!("p{}_f", probe + 1)).unwrap();
+        let (mut sum2, mut n) = (0.0, 0usize);
+        for (ti, fi) in t.iter().zip(f) {
+            let k = shifted.partition_point(|s| s <= ti);
+            if k == 0 || k == shifted.len() {
+                continue;
+            }
+            let w = (ti - shifted[k - 1]) / (shifted[k] - shifted[k - 1]);
+            let reference = fr[k - 1] + w * (fr[k] - fr[k - 1]);
+            sum2 += (fi - reference).powi(2);
+            n += 1;
+        }
+        let rms = (sum2 / n as f64).sqrt();
+        // The reference itself has 0.3 nT of noise; the fit's residual is over plateau means.
+        let allowed = 0.3 + 3.0 * entry.residual.rms_nt;
+        assert!(n > 10_000 && rms < allowed, "{}: rms |B| − F = {rms} nT over {n} samples (allowed {allowed})", entry.name);
+    }
 }
 
 #[test]

@@ -74,20 +74,3 @@ fn million_rows() {
         start.elapsed().as_secs_f64()
     );
 }
-
-/// User + system CPU time of this process, s (Linux `/proc`, 10 ms ticks; 0 elsewhere), because
-/// wall time on a shared build machine measures the neighbours too.
-fn cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
-        return 0.0;
-    };
-    let after_name = stat.rsplit(')').next().unwrap_or("");
-    let fields: Vec<&str> = after_name.split_whitespace().collect();
-    let ticks = |i: usize| {
-        fields
-            .get(i)
-            .and_then(|v| v.parse::<f64>().ok())
-            .unwrap_or(0.0)
-    };
-    (ticks(11) + ticks(12)) / 100.0
-}

@@ -55,10 +55,10 @@ pub fn run(args: &FitArgs) -> Result<()> {
             args.file.display()
         );
     }
-    if let Some(f) = args.field {
-        if !(f.is_finite() && f > 0.0) {
-            bail!("--field {f}: the total field must be a positive number of nT");
-        }
+    if let Some(f) = args.field
+        && !(f.is_finite() && f > 0.0)
+    {
+        bail!("--field {f}: the total field must be a positive number of nT");
     }
     let columns = PairedColumns {
         x: args.x.clone(),
