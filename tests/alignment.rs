@@ -252,4 +252,11 @@ fn alignment_sigma_monte_carlo() {
         noise_only.line("noise-only σ (aligner)"),
         bootstrap.line("bootstrap σ (pipeline)")
     );
+    // Measured (300 sessions, 50 attitudes): noise-only 2.25, bootstrap 0.93.
+    assert!(noise_only.ratio() > 1.5, "{}", noise_only.ratio());
+    assert!(
+        (0.8..=1.15).contains(&bootstrap.ratio()),
+        "{}",
+        bootstrap.ratio()
+    );
 }
