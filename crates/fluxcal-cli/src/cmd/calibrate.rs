@@ -124,7 +124,7 @@ pub fn print_summary(result: &SessionCalibration) {
         );
     }
     println!(
-        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>16}",
+        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>20}",
         "sensor",
         "n",
         "before rms",
@@ -136,20 +136,20 @@ pub fn print_summary(result: &SessionCalibration) {
         "alignment"
     );
     println!(
-        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>16}",
-        "", "", "nT", "nT", "nT", "nT", "nT", "", "mrad ± σ"
+        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>20}",
+        "", "", "nT", "nT", "nT", "nT", "nT", "", "angle ± σ"
     );
     for (i, (entry, fit)) in result.file.sensors.iter().zip(&result.fits).enumerate() {
         let align = match &result.alignment {
             Some(a) => format!(
-                "{:.4} ± {:.4}",
-                1e3 * fluxcal_align::rotation_angle(&a.rotations[i]),
-                1e3 * a.sigma_rad[i]
+                "{:.4}° ± {:.2} µrad",
+                fluxcal_align::rotation_angle(&a.rotations[i]).to_degrees(),
+                1e6 * a.sigma_rad[i]
             ),
             None => "-".into(),
         };
         println!(
-            "{:<8} {:>6} {:>11.3} {:>11.3} {:>10.4} {:>10.4} {:>8.4} {:>5} {:>16}",
+            "{:<8} {:>6} {:>11.3} {:>11.3} {:>10.4} {:>10.4} {:>8.4} {:>5} {:>20}",
             entry.name,
             fit.n_samples,
             fit.before.rms_nt,
