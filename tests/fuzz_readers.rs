@@ -15,9 +15,35 @@ use fluxcal::calfile::{CalibrationFile, Format};
 use fluxcal::session::{PairedColumns, ReadOptions, SessionSpec, read_columns, read_paired};
 
 const TOKENS: &[&[u8]] = &[
-    b",", b"\n", b"\r\n", b"\"", b"NaN", b"inf", b"-inf", b"1e300", b"-1e308", b"*", b"/", b" ", b"\t",
-    b"0", b"-0", b"(", b")", b"[", b"]", b"{", b"}", b":", b"null", b"\xff\xfe", b"\0", b"x", b"F",
-    b"2026-03-01T12:00:00Z", b"99999999999999999999",
+    b",",
+    b"\n",
+    b"\r\n",
+    b"\"",
+    b"NaN",
+    b"inf",
+    b"-inf",
+    b"1e300",
+    b"-1e308",
+    b"*",
+    b"/",
+    b" ",
+    b"\t",
+    b"0",
+    b"-0",
+    b"(",
+    b")",
+    b"[",
+    b"]",
+    b"{",
+    b"}",
+    b":",
+    b"null",
+    b"\xff\xfe",
+    b"\0",
+    b"x",
+    b"F",
+    b"2026-03-01T12:00:00Z",
+    b"99999999999999999999",
 ];
 
 struct Rng(u64);
@@ -32,7 +58,11 @@ impl Rng {
         z ^ (z >> 31)
     }
     fn below(&mut self, n: usize) -> usize {
-        if n == 0 { 0 } else { (self.next() % n as u64) as usize }
+        if n == 0 {
+            0
+        } else {
+            (self.next() % n as u64) as usize
+        }
     }
 }
 
@@ -66,11 +96,19 @@ fn mutate(seed: &[u8], rng: &mut Rng) -> Vec<u8> {
 }
 
 fn cases() -> usize {
-    std::env::var("FLUXCAL_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(1500)
+    std::env::var("FLUXCAL_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1500)
 }
 
 fn corpus(name: &str) -> Vec<u8> {
-    std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz-corpus").join(name)).unwrap()
+    std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fuzz-corpus")
+            .join(name),
+    )
+    .unwrap()
 }
 
 /// Runs `target` on `cases()` mutations of `seed` written to `file`; fails on the first panic,
@@ -82,12 +120,20 @@ fn fuzz(seed_name: &str, file_name: &str, target: impl Fn(&Path)) {
     let mut rng = Rng(seed.len() as u64 ^ 0x5eed);
     let n = cases();
     for case in 0..n {
-        let input = if case == 0 { seed.clone() } else { mutate(&seed, &mut rng) };
+        let input = if case == 0 {
+            seed.clone()
+        } else {
+            mutate(&seed, &mut rng)
+        };
         std::fs::write(&path, &input).unwrap();
         if catch_unwind(AssertUnwindSafe(|| target(&path))).is_err() {
-            let crash = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("crash-{seed_name}-{case}"));
+            let crash =
+                Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("crash-{seed_name}-{case}"));
             std::fs::write(&crash, &input).unwrap();
-            panic!("{seed_name}: case {case} panicked; input saved to {}", crash.display());
+            panic!(
+                "{seed_name}: case {case} panicked; input saved to {}",
+                crash.display()
+            );
         }
     }
     println!("{seed_name}: {n} executions without a panic");
@@ -95,7 +141,12 @@ fn fuzz(seed_name: &str, file_name: &str, target: impl Fn(&Path)) {
 
 #[test]
 fn paired_csv_reader_never_panics() {
-    let cols = PairedColumns { x: "x".into(), y: "y".into(), z: "z".into(), reference: Some("F".into()) };
+    let cols = PairedColumns {
+        x: "x".into(),
+        y: "y".into(),
+        z: "z".into(),
+        reference: Some("F".into()),
+    };
     fuzz("paired.csv", "in.csv", |p| {
         let _ = read_paired(p, &cols, false);
         let _ = read_paired(p, &cols, true);

@@ -101,7 +101,11 @@ pub fn check_output(path: &Path, force: bool) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
         && !dir.is_dir()
     {
-        bail!("{}: directory {} does not exist", path.display(), dir.display());
+        bail!(
+            "{}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        );
     }
     Ok(())
 }

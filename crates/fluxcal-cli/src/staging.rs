@@ -62,7 +62,10 @@ impl Staging {
         if !self.force
             && let Some(existing) = targets.iter().find(|t| t.exists())
         {
-            bail!("{} exists; pass --force to overwrite it", existing.display());
+            bail!(
+                "{} exists; pass --force to overwrite it",
+                existing.display()
+            );
         }
         for (from, to) in files.iter().zip(&targets) {
             if let Some(dir) = to.parent() {

@@ -270,10 +270,16 @@ fn calibrate_is_byte_identical_whatever_the_thread_count_and_apply_agrees_across
     // The calibration session's own total fields reproduce the reference within the residual:
     // compare every probe's |B| with the reference interpolated to the vector times.
     let spec = fluxcal_session::read_spec(&dir.join("lab/session.ron")).unwrap();
-    let scalar = fluxcal_session::read_columns(&dir.join("lab/scalar.csv"), &["t", "F"], &opts).unwrap();
+    let scalar =
+        fluxcal_session::read_columns(&dir.join("lab/scalar.csv"), &["t", "F"], &opts).unwrap();
     let (tr, fr) = (scalar.column("t").unwrap(), scalar.column("F").unwrap());
     let shifted: Vec<f64> = tr.iter().map(|t| t - spec.timing.clock_offset_s).collect();
-    let all = fluxcal_session::read_columns(&dir.join("a.csv"), &["t", "p1_f", "p2_f", "p3_f", "p4_f"], &opts).unwrap();
+    let all = fluxcal_session::read_columns(
+        &dir.join("a.csv"),
+        &["t", "p1_f", "p2_f", "p3_f", "p4_f"],
+        &opts,
+    )
+    .unwrap();
     let t = all.column("t").unwrap();
     for (probe, entry) in cal.sensors.iter().enumerate() {
         let f = all.column(&format!("p{}_f", probe + 1)).unwrap();
@@ -291,7 +297,11 @@ fn calibrate_is_byte_identical_whatever_the_thread_count_and_apply_agrees_across
         let rms = (sum2 / n as f64).sqrt();
         // The reference itself has 0.3 nT of noise; the fit's residual is over plateau means.
         let allowed = 0.3 + 3.0 * entry.residual.rms_nt;
-        assert!(n > 10_000 && rms < allowed, "{}: rms |B| − F = {rms} nT over {n} samples (allowed {allowed})", entry.name);
+        assert!(
+            n > 10_000 && rms < allowed,
+            "{}: rms |B| − F = {rms} nT over {n} samples (allowed {allowed})",
+            entry.name
+        );
     }
 }
 

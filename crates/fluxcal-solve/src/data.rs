@@ -3,6 +3,7 @@
 use std::borrow::Cow;
 
 use crate::error::SolveError;
+use crate::par::map_chunks;
 use crate::types::{FitOptions, Reference, Robust, Samples};
 
 /// Larger components are not a magnetometer reading (1e12 nT = 1000 T) and their squares would
@@ -26,9 +27,18 @@ impl Data<'_> {
 pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError> {
     let n = samples.vector_nt.len();
     // One cheap test per sample (NaN fails `<=`); the error is worked out only on failure.
-    let bad = samples.vector_nt.iter().position(|v| {
-        !(v[0].abs() <= MAX_ABS_NT && v[1].abs() <= MAX_ABS_NT && v[2].abs() <= MAX_ABS_NT)
-    });
+    let vectors = samples.vector_nt;
+    let bad = map_chunks(vectors.len(), |range| {
+        vectors[range.clone()]
+            .iter()
+            .position(|v| {
+                !(v[0].abs() <= MAX_ABS_NT && v[1].abs() <= MAX_ABS_NT && v[2].abs() <= MAX_ABS_NT)
+            })
+            .map(|k| range.start + k)
+    })
+    .into_iter()
+    .flatten()
+    .next();
     if let Some(index) = bad {
         for (c, &x) in samples.vector_nt[index].iter().enumerate() {
             let what = format!("vector {}", ["x", "y", "z"][c]);

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 /// Samples per parallel chunk. Part of the arithmetic's definition (it sets the order of the
 /// sums): changing it changes results in the last bits.
-pub(crate) const CHUNK: usize = 8192;
+pub(crate) const CHUNK: usize = 4096;
 
 /// `f` over the chunks `[0, CHUNK), [CHUNK, 2 CHUNK), …` of `0..n`, results in chunk order
 /// (in parallel on the current rayon pool when there is more than one chunk).

@@ -17,7 +17,7 @@ fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
 
 #[test]
 fn one_and_two_threads_give_identical_fits() {
-    // Several parallel chunks (8192 samples) and QR blocks, with a partial last chunk.
+    // Several parallel chunks (4096 samples) and QR blocks, with a partial last chunk.
     let n = 2 * 8192 + 1234;
     let mut r = rng(7);
     let s = simulate(
