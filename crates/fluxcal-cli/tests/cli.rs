@@ -328,3 +328,27 @@ fn apply_names_a_probe_missing_from_the_calibration() {
     assert!(stderr(&o).contains("p2"), "{}", stderr(&o));
     assert!(!dir.join("x.csv").exists());
 }
+
+#[test]
+fn a_reference_that_does_not_overlap_the_vector_stream_is_named() {
+    let (_guard, dir) = tmp();
+    let o = fluxcal(&["simulate", "lab", "--out-dir", "lab"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Move the reference an hour later.
+    let text = std::fs::read_to_string(dir.join("lab/scalar.csv")).unwrap();
+    let mut lines = text.lines();
+    let mut shifted = format!("{}\n", lines.next().unwrap());
+    for line in lines {
+        let (t, f) = line.split_once(',').unwrap();
+        shifted.push_str(&format!("{:?},{f}\n", t.parse::<f64>().unwrap() + 3600.0));
+    }
+    std::fs::write(dir.join("lab/scalar.csv"), shifted).unwrap();
+    let o = fluxcal(&["calibrate", "lab/session.ron", "--out", "cal.json"], &dir);
+    assert!(!o.status.success());
+    let msg = stderr(&o);
+    assert!(
+        msg.contains("scalar.csv") && msg.contains("fluxgates.csv") && msg.contains("overlap"),
+        "{msg}"
+    );
+    assert!(!dir.join("cal.json").exists());
+}

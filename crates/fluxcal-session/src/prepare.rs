@@ -43,6 +43,26 @@ pub enum PrepareError {
     /// Plateau detection failed.
     #[error(transparent)]
     Plateau(#[from] PlateauError),
+    /// No vector sample falls inside the reference's time span.
+    #[error(
+        "the reference {scalar_file} (t = {reference_start_s} … {reference_end_s} s on the vector \
+         clock, after clock_offset_s) does not overlap the vector stream {vector_file} \
+         (t = {vector_start_s} … {vector_end_s} s); check both time columns and timing.clock_offset_s"
+    )]
+    NoOverlap {
+        /// The vector file, as named in the session description.
+        vector_file: String,
+        /// The scalar file, as named in the session description.
+        scalar_file: String,
+        /// First and last vector time, s.
+        vector_start_s: f64,
+        /// Last vector time, s.
+        vector_end_s: f64,
+        /// First reference time on the vector clock, s.
+        reference_start_s: f64,
+        /// Last reference time on the vector clock, s.
+        reference_end_s: f64,
+    },
 }
 
 /// The samples of every probe, and how they were chosen.
@@ -145,6 +165,29 @@ pub fn prepare_fit_samples(
     let vector = &session.vector;
     let detected = detect_plateaus(vector, plateaus)?;
     let aligned = align_reference(&vector.time_s, reference, timing)?;
+    if aligned.kept() == 0 {
+        let first_last = |t: &[f64]| {
+            (
+                t.first().copied().unwrap_or(f64::NAN),
+                t.last().copied().unwrap_or(f64::NAN),
+            )
+        };
+        let (vector_start_s, vector_end_s) = first_last(&vector.time_s);
+        let (r0, r1) = first_last(&reference.time_s);
+        return Err(PrepareError::NoOverlap {
+            vector_file: session.spec.vector.path.clone(),
+            scalar_file: session
+                .spec
+                .scalar
+                .as_ref()
+                .map(|s| s.path.clone())
+                .unwrap_or_default(),
+            vector_start_s,
+            vector_end_s,
+            reference_start_s: r0 - timing.clock_offset_s,
+            reference_end_s: r1 - timing.clock_offset_s,
+        });
+    }
     let plateau_means: Vec<PlateauMean> = detected
         .iter()
         .map(|p| plateau_mean(vector, reference, &aligned, p))
