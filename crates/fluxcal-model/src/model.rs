@@ -137,21 +137,8 @@ impl ErrorModel {
         let l = self.correction_matrix();
         let m = crate::mat3::mat_mul(&crate::mat3::transpose(&l), &l);
         let ltb = mat_t_vec(&l, &self.offset_nt);
-        let b = self.offset_nt;
-        Quadric {
-            c: [
-                m[0][0],
-                m[1][1],
-                m[2][2],
-                2.0 * m[0][1],
-                2.0 * m[0][2],
-                2.0 * m[1][2],
-                -2.0 * ltb[0],
-                -2.0 * ltb[1],
-                -2.0 * ltb[2],
-                b[0] * b[0] + b[1] * b[1] + b[2] * b[2],
-            ],
-        }
+        let p = [-2.0 * ltb[0], -2.0 * ltb[1], -2.0 * ltb[2]];
+        Quadric::from_parts(&m, &p, crate::mat3::dot(&self.offset_nt, &self.offset_nt))
     }
 
     /// The model whose correction matrix is the upper-triangular `l` (positive diagonal) and whose
