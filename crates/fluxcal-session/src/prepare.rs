@@ -165,15 +165,19 @@ pub fn prepare_fit_samples(
     let vector = &session.vector;
     let detected = detect_plateaus(vector, plateaus)?;
     let aligned = align_reference(&vector.time_s, reference, timing)?;
-    if aligned.kept() == 0 {
-        let first_last = |t: &[f64]| {
-            (
-                t.first().copied().unwrap_or(f64::NAN),
-                t.last().copied().unwrap_or(f64::NAN),
-            )
-        };
-        let (vector_start_s, vector_end_s) = first_last(&vector.time_s);
-        let (r0, r1) = first_last(&reference.time_s);
+    let first_last = |t: &[f64]| {
+        (
+            t.first().copied().unwrap_or(f64::NAN),
+            t.last().copied().unwrap_or(f64::NAN),
+        )
+    };
+    let (vector_start_s, vector_end_s) = first_last(&vector.time_s);
+    let (r0, r1) = first_last(&reference.time_s);
+    let (reference_start_s, reference_end_s) =
+        (r0 - timing.clock_offset_s, r1 - timing.clock_offset_s);
+    // Only a true lack of overlap is this error; samples lost to reference gaps are counted instead.
+    if aligned.kept() == 0 && (vector_end_s < reference_start_s || reference_end_s < vector_start_s)
+    {
         return Err(PrepareError::NoOverlap {
             vector_file: session.spec.vector.path.clone(),
             scalar_file: session
@@ -184,8 +188,8 @@ pub fn prepare_fit_samples(
                 .unwrap_or_default(),
             vector_start_s,
             vector_end_s,
-            reference_start_s: r0 - timing.clock_offset_s,
-            reference_end_s: r1 - timing.clock_offset_s,
+            reference_start_s,
+            reference_end_s,
         });
     }
     let plateau_means: Vec<PlateauMean> = detected
