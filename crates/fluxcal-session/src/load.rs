@@ -155,16 +155,7 @@ fn vector_stream(spec: &SessionSpec, table: Table) -> VectorStream {
 /// Parses and checks a session description (RON).
 pub fn read_spec(spec_path: &Path) -> Result<SessionSpec> {
     let file = spec_path.to_path_buf();
-    let metadata = std::fs::metadata(spec_path).map_err(|source| match source.kind() {
-        std::io::ErrorKind::NotFound => SessionError::NotFound { file: file.clone() },
-        _ => SessionError::Unreadable {
-            file: file.clone(),
-            source,
-        },
-    })?;
-    if metadata.is_dir() {
-        return Err(SessionError::IsDirectory { file });
-    }
+    let metadata = crate::read::regular_file_metadata(spec_path)?;
     if metadata.len() > MAX_SPEC_BYTES {
         return Err(SessionError::InvalidSpec {
             file,

@@ -192,8 +192,8 @@ pub(crate) fn open_source(path: &Path, plan: &ColumnPlan) -> Result<Box<dyn RowS
     })
 }
 
-/// Opens a file for reading, telling a missing file, a directory and an empty file apart.
-pub(crate) fn open_data_file(path: &Path) -> Result<(File, u64)> {
+/// The metadata of a regular file, telling a missing file and a directory apart.
+pub(crate) fn regular_file_metadata(path: &Path) -> Result<std::fs::Metadata> {
     let file = path.to_path_buf();
     let metadata = std::fs::metadata(path).map_err(|source| match source.kind() {
         std::io::ErrorKind::NotFound => SessionError::NotFound { file: file.clone() },
@@ -205,6 +205,13 @@ pub(crate) fn open_data_file(path: &Path) -> Result<(File, u64)> {
     if metadata.is_dir() {
         return Err(SessionError::IsDirectory { file });
     }
+    Ok(metadata)
+}
+
+/// Opens a file for reading, telling a missing file, a directory and an empty file apart.
+pub(crate) fn open_data_file(path: &Path) -> Result<(File, u64)> {
+    let file = path.to_path_buf();
+    let metadata = regular_file_metadata(path)?;
     if metadata.len() == 0 {
         return Err(SessionError::EmptyFile { file });
     }
