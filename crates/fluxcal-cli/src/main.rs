@@ -45,15 +45,24 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            // One or two plain lines: the error, then its causes on the same line.
-            let mut message = format!("error: {err}");
-            for cause in err.chain().skip(1) {
-                message.push_str(&format!(": {cause}"));
-            }
-            eprintln!("{message}");
+            eprintln!("{}", one_line(&err));
             ExitCode::from(2)
         }
     }
+}
+
+/// The error, then its causes on the same line; a cause whose text the message already holds
+/// (an error that displays its source) is not repeated.
+fn one_line(err: &anyhow::Error) -> String {
+    let mut message = format!("error: {err}");
+    for cause in err.chain().skip(1) {
+        let cause = cause.to_string();
+        if !message.contains(&cause) {
+            message.push_str(": ");
+            message.push_str(&cause);
+        }
+    }
+    message
 }
 
 /// `fluxcal calibrate … | head` must end quietly like any Unix tool, not panic in `println!`:
@@ -63,5 +72,20 @@ fn restore_default_sigpipe() {
     // SAFETY: called once at start-up, before any thread exists; SIG_DFL is a valid handler.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn causes_are_joined_once() {
+        let err = anyhow::anyhow!("inner: detail")
+            .context("outer: inner: detail")
+            .context("session.ron");
+        assert_eq!(one_line(&err), "error: session.ron: outer: inner: detail");
+        let err = anyhow::anyhow!("cause").context("file");
+        assert_eq!(one_line(&err), "error: file: cause");
     }
 }

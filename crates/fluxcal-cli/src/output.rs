@@ -89,9 +89,36 @@ impl SolverArgs {
 /// Refuses early (before any work) an output that exists without `--force`, or whose directory
 /// does not exist, so a run that would fail at the end writes nothing and wastes no time.
 pub fn check_output(path: &Path, force: bool) -> Result<()> {
+    check_output_named(path, force, ".json or .ron")
+}
+
+/// [`check_output`] for a calibration file, also refusing an extension other than .json/.ron.
+pub fn check_calibration_output(path: &Path, force: bool) -> Result<()> {
+    check_output(path, force)?;
+    fluxcal_calfile::Format::from_path(path)?;
+    Ok(())
+}
+
+/// [`check_output`] for a table (`apply`): the extension must be .csv or .parquet.
+pub fn check_table_output(path: &Path, force: bool) -> Result<()> {
+    check_output_named(path, force, ".csv or .parquet")?;
+    let extension = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(extension.as_deref(), Some("csv" | "parquet")) {
+        bail!(
+            "{}: unknown output format; name the output *.csv or *.parquet",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+fn check_output_named(path: &Path, force: bool, endings: &str) -> Result<()> {
     if path.is_dir() {
         bail!(
-            "{} is a directory; give a file name ending in .json or .ron",
+            "{} is a directory; give a file name ending in {endings}",
             path.display()
         );
     }

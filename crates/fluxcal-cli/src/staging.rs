@@ -16,20 +16,7 @@ pub struct Staging {
 impl Staging {
     /// Prepares to write into `destination` (created if missing).
     pub fn new(destination: &Path, force: bool) -> Result<Staging> {
-        if destination.exists() && !destination.is_dir() {
-            bail!("{} exists and is not a directory", destination.display());
-        }
-        let parent = match destination.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        if !parent.is_dir() {
-            bail!(
-                "{}: directory {} does not exist",
-                destination.display(),
-                parent.display()
-            );
-        }
+        let parent = check_destination(destination)?;
         let dir = tempfile::Builder::new()
             .prefix(".fluxcal-staging-")
             .tempdir_in(&parent)
@@ -76,6 +63,29 @@ impl Staging {
         }
         Ok(targets)
     }
+}
+
+/// Checks, before any work, that `destination` can become an output directory: not a file, and
+/// its parent exists. Returns the parent (where staging happens).
+pub fn check_destination(destination: &Path) -> Result<PathBuf> {
+    if destination.exists() && !destination.is_dir() {
+        bail!(
+            "{} exists and is not a directory; name a directory for the output",
+            destination.display()
+        );
+    }
+    let parent = match destination.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !parent.is_dir() {
+        bail!(
+            "{}: directory {} does not exist",
+            destination.display(),
+            parent.display()
+        );
+    }
+    Ok(parent)
 }
 
 fn list_files(dir: &Path) -> Result<Vec<PathBuf>> {

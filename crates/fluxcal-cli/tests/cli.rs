@@ -1,61 +1,9 @@
 //! The `fluxcal` binary as a user runs it: exit codes, messages, and what is (not) written.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn fluxcal(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fluxcal"))
-        .args(args)
-        .current_dir(dir)
-        .env("CI", "1")
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-/// Readings of a sensor with Table-1-like errors at `attitudes` (α1, α2 in degrees), field `f_nt`.
-fn paired_csv(path: &Path, attitudes: &[(f64, f64)], f_nt: f64) {
-    let model = fluxcal_model::ErrorModel {
-        scale: [1.00566, 0.999516, 1.002954],
-        theta_rad: [0.026, -0.0014, 0.0035],
-        offset_nt: [130.242, 45.845, 20.39],
-    };
-    let mut text = String::from("x,y,z,F\n");
-    for &(a1, a2) in attitudes {
-        let (a1, a2) = (a1.to_radians(), a2.to_radians());
-        let bt = [
-            f_nt * a1.cos() * a2.cos(),
-            f_nt * a1.cos() * a2.sin(),
-            f_nt * a1.sin(),
-        ];
-        let bm = model.measure(&bt);
-        text.push_str(&format!("{:?},{:?},{:?},{:?}\n", bm[0], bm[1], bm[2], f_nt));
-    }
-    std::fs::write(path, text).unwrap();
-}
-
-fn grid() -> Vec<(f64, f64)> {
-    let mut out = Vec::new();
-    for a1 in [-60.0, -20.0, 20.0, 60.0] {
-        for k in 0..8 {
-            out.push((a1, 45.0 * k as f64));
-        }
-    }
-    out
-}
-
-fn tmp() -> (tempfile::TempDir, PathBuf) {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().to_path_buf();
-    (dir, path)
-}
+mod common;
+use common::{fluxcal, grid, paired_csv, stderr, stdout, tmp};
 
 #[test]
 fn fit_recovers_table1_and_writes_json_and_ron() {

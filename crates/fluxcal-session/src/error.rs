@@ -157,7 +157,7 @@ pub enum SessionError {
         found: usize,
     },
     /// A field is not a number (or, in a time column, not a date-time either).
-    #[error("{}: {at}, column '{column}': '{text}' is not {expected}", file.display())]
+    #[error("{}: {at}, column '{column}': '{text}' is not {expected}; fix or remove the row", file.display())]
     Unparsable {
         /// The path.
         file: PathBuf,
@@ -184,8 +184,8 @@ pub enum SessionError {
     },
     /// A total-field (scalar reference) value is zero or negative.
     #[error(
-        "{}: {at}, column '{column}': total field {value} nT is not positive; a scalar magnetometer reads a positive magnitude",
-        file.display()
+        "{}: {at}, column '{column}': total field {} nT is not positive; a scalar magnetometer reads a positive magnitude",
+        file.display(), short(*value)
     )]
     NotPositive {
         /// The path.
@@ -199,8 +199,8 @@ pub enum SessionError {
     },
     /// A time stamp equals the one before it.
     #[error(
-        "{}: {at}, column '{column}': time {time} s repeats the time at {previous_at}; time stamps must be strictly increasing (remove the duplicate row)",
-        file.display()
+        "{}: {at}, column '{column}': time {} s repeats the time at {previous_at}; time stamps must be strictly increasing (remove the duplicate row)",
+        file.display(), short(*time)
     )]
     DuplicateTime {
         /// The path.
@@ -216,8 +216,8 @@ pub enum SessionError {
     },
     /// A time stamp is earlier than the one before it.
     #[error(
-        "{}: {at}, column '{column}': time {time} s is before {previous_time} s at {previous_at}; time stamps must be strictly increasing (sort the file by time)",
-        file.display()
+        "{}: {at}, column '{column}': time {} s is before {} s at {previous_at}; time stamps must be strictly increasing (sort the file by time)",
+        file.display(), short(*time), short(*previous_time)
     )]
     TimeNotIncreasing {
         /// The path.
@@ -347,6 +347,17 @@ fn list_names(names: &[String]) -> String {
     text
 }
 
+/// A number for a message: as written for everyday magnitudes, in exponent form otherwise (a
+/// time of 1e300 s would print as 301 digits).
+fn short(value: f64) -> String {
+    let magnitude = value.abs();
+    if value == 0.0 || (1e-4..1e15).contains(&magnitude) || !value.is_finite() {
+        format!("{value}")
+    } else {
+        format!("{value:e}")
+    }
+}
+
 fn within_text(within: &Option<String>) -> String {
     within
         .as_ref()
@@ -379,6 +390,27 @@ mod tests {
         let text = e.to_string();
         assert!(text.contains("a.xyz") && text.contains("'F'") && text.contains("'c39'"));
         assert!(text.contains("and 10 more") && !text.contains("'c40'"));
+    }
+
+    #[test]
+    fn huge_and_tiny_numbers_are_shown_in_exponent_form() {
+        assert_eq!(short(1e300), "1e300");
+        assert_eq!(short(-2.5e-9), "-2.5e-9");
+        assert_eq!(short(49820.25), "49820.25");
+        assert_eq!(short(0.0), "0");
+        let e = SessionError::TimeNotIncreasing {
+            file: "s.csv".into(),
+            at: Place::Line(6),
+            column: "t".into(),
+            time: 2.0,
+            previous_at: Place::Line(5),
+            previous_time: 1e300,
+        };
+        assert!(
+            e.to_string()
+                .contains("time 2 s is before 1e300 s at line 5"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -12,7 +12,7 @@ use fluxcal_calfile::{CalibrationFile, Corrector, persist, temp_file_beside};
 use fluxcal_model::linalg::norm;
 use fluxcal_session::{TableWriter, read_spec, vector_chunks};
 
-use crate::output::check_output;
+use crate::output::check_table_output;
 
 /// Arguments of `fluxcal apply`.
 #[derive(Args, Debug)]
@@ -36,7 +36,7 @@ pub struct ApplyArgs {
 /// Output columns: `t` (s), per probe `NAME_x, NAME_y, NAME_z` (nT, common frame) and `NAME_f`
 /// (total field, nT), then per consecutive pair `grad_A_B_x, _y, _z` (nT/m).
 pub fn run(args: &ApplyArgs) -> Result<()> {
-    check_output(&args.out, args.force)?;
+    check_table_output(&args.out, args.force)?;
     if args.chunk_rows == 0 {
         bail!("--chunk-rows 0: give at least 1");
     }

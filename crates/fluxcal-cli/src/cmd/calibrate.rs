@@ -50,7 +50,10 @@ pub struct CalibrateArgs {
 
 /// Runs `fluxcal calibrate`.
 pub fn run(args: &CalibrateArgs) -> Result<()> {
-    output::check_output(&args.out, args.force)?;
+    output::check_calibration_output(&args.out, args.force)?;
+    if let Some(dir) = &args.report {
+        crate::staging::check_destination(dir)?;
+    }
     let session = load_with_bar(&args.session)?;
     let mut options = CalibrateOptions {
         fit: args.solver.options()?,

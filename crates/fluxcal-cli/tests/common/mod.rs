@@ -1,0 +1,110 @@
+//! Helpers shared by the CLI test files: running the binary, fixtures, and the checks every
+//! refusal must pass.
+// Each test file uses its own subset of these helpers.
+#![allow(dead_code)]
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn fluxcal(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fluxcal"))
+        .args(args)
+        .current_dir(dir)
+        .env("CI", "1")
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("the binary runs")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Readings of a sensor with Table-1-like errors at `attitudes` (α1, α2 in degrees), field `f_nt`.
+pub fn paired_csv(path: &Path, attitudes: &[(f64, f64)], f_nt: f64) {
+    std::fs::write(path, paired_text(attitudes, f_nt)).unwrap();
+}
+
+/// The text of [`paired_csv`].
+pub fn paired_text(attitudes: &[(f64, f64)], f_nt: f64) -> String {
+    let model = fluxcal_model::ErrorModel {
+        scale: [1.00566, 0.999516, 1.002954],
+        theta_rad: [0.026, -0.0014, 0.0035],
+        offset_nt: [130.242, 45.845, 20.39],
+    };
+    let mut text = String::from("x,y,z,F\n");
+    for &(a1, a2) in attitudes {
+        let (a1, a2) = (a1.to_radians(), a2.to_radians());
+        let bt = [
+            f_nt * a1.cos() * a2.cos(),
+            f_nt * a1.cos() * a2.sin(),
+            f_nt * a1.sin(),
+        ];
+        let bm = model.measure(&bt);
+        text.push_str(&format!("{:?},{:?},{:?},{:?}\n", bm[0], bm[1], bm[2], f_nt));
+    }
+    text
+}
+
+pub fn grid() -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    for a1 in [-60.0, -20.0, 20.0, 60.0] {
+        for k in 0..8 {
+            out.push((a1, 45.0 * k as f64));
+        }
+    }
+    out
+}
+
+pub fn tmp() -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().to_path_buf();
+    (dir, path)
+}
+
+/// Every file and directory under `dir`, relative to it.
+pub fn listing(dir: &Path) -> BTreeSet<PathBuf> {
+    let mut out = BTreeSet::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            out.insert(path.strip_prefix(dir).unwrap().to_path_buf());
+            if path.is_dir() {
+                stack.push(path);
+            }
+        }
+    }
+    out
+}
+
+/// Runs the binary in `dir` and checks what every refusal must be: exit code 2, one or two plain
+/// lines on stderr containing each of `needles`, no panic text, and nothing new in `dir` (neither
+/// an output nor a temporary file). Returns stderr for further checks.
+pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
+    let before = listing(dir);
+    let o = fluxcal(args, dir);
+    let msg = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {msg}");
+    assert!(
+        !msg.contains("panicked") && !msg.contains("RUST_BACKTRACE"),
+        "{args:?}: {msg}"
+    );
+    let lines = msg.lines().count();
+    assert!((1..=2).contains(&lines), "{args:?}: {lines} lines: {msg}");
+    // `--skip-invalid` may first say what it dropped; the error is the last line.
+    let last = msg.lines().last().unwrap_or_default();
+    assert!(last.starts_with("error: "), "{args:?}: {msg}");
+    for needle in needles {
+        assert!(msg.contains(needle), "{args:?}: no {needle:?} in: {msg}");
+    }
+    let after = listing(dir);
+    let new: Vec<_> = after.difference(&before).collect();
+    assert!(new.is_empty(), "{args:?} left {new:?} behind");
+    msg
+}
