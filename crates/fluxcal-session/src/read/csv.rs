@@ -59,6 +59,19 @@ impl CsvSource {
         Ok(source)
     }
 
+    /// The file, the byte offset of the first line after the header, the planned columns' field
+    /// indices, the header's field count and the file's size: what the bulk reader needs.
+    pub(crate) fn into_data_start(self) -> (File, u64, Vec<usize>, usize, u64) {
+        let start = self.reader.position().byte();
+        (
+            self.reader.into_inner(),
+            start,
+            self.indices,
+            self.width,
+            self.size,
+        )
+    }
+
     /// Reads the next record that is not a blank line; `false` at the end of the file.
     fn next_record(&mut self) -> Result<bool> {
         loop {

@@ -4,6 +4,7 @@
 //! next — parsing, checking, dropping or refusing bad rows, the time order — is shared (`rows.rs`).
 
 mod csv;
+mod csv_bulk;
 mod parquet;
 mod rows;
 mod skip;
@@ -151,6 +152,29 @@ pub(crate) fn read_table(
     skip_invalid: bool,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Table> {
+    // A whole CSV file is parsed in parallel when every row is plain; otherwise (a bad row, or
+    // a row to skip) it is read again row by row, which names the line and column.
+    if Format::from_path(path)? == Format::Csv {
+        let (file, size) = open_data_file(path)?;
+        let source = csv::CsvSource::open(path, file, size, &plan.names)?;
+        if let Some(columns) = csv_bulk::read_plain(path, source, &plan, progress)? {
+            return Ok(Table {
+                names: plan.names,
+                columns,
+                skipped: SkipReport::default(),
+            });
+        }
+    }
+    read_row_by_row(path, plan, skip_invalid, progress)
+}
+
+/// [`read_table`] one row at a time: the reader that names a bad row's line and column.
+fn read_row_by_row(
+    path: &Path,
+    plan: ColumnPlan,
+    skip_invalid: bool,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Table> {
     let mut source = open_source(path, &plan)?;
     let total = source.bytes_total();
     let mut acc = Accumulator::new(path, plan, skip_invalid);
@@ -284,6 +308,78 @@ mod tests {
         assert!(plan_for(&["a"], &options).is_err());
         let plan = plan_for(&["t", "a"], &options).unwrap();
         assert_eq!(plan.roles, vec![ColumnRole::Time, ColumnRole::Number]);
+    }
+
+    fn both_readers(text: &[u8], plan: &ColumnPlan) -> (Option<Table>, Result<Table>) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("f.csv");
+        std::fs::write(&path, text).unwrap();
+        let (file, size) = open_data_file(&path).unwrap();
+        let source = csv::CsvSource::open(&path, file, size, &plan.names).unwrap();
+        let bulk = csv_bulk::read_plain(&path, source, plan, &mut |_, _| {})
+            .unwrap()
+            .map(|columns| Table {
+                names: plan.names.clone(),
+                columns,
+                skipped: SkipReport::default(),
+            });
+        let rows = read_row_by_row(&path, plan.clone(), false, &mut |_, _| {});
+        (bulk, rows)
+    }
+
+    #[test]
+    fn the_bulk_reader_gives_the_row_reader_s_values() {
+        let plan = ColumnPlan {
+            names: vec!["t".into(), "F".into(), "x".into()],
+            roles: vec![ColumnRole::Time, ColumnRole::Positive, ColumnRole::Number],
+        };
+        // Many blocks' worth of rows, CRLF, blanks, blank lines, an unused column, ISO times.
+        let mut text = String::from("\u{feff}x, skip ,t,F\r\n");
+        for i in 0..400_000u32 {
+            let x = f64::from(i) * 0.123_456_789_012_345 - 1e4;
+            let t = if i % 7 == 0 {
+                format!(
+                    "1970-01-02T00:00:{:02}.{:06}Z",
+                    i / 10_000,
+                    i % 10_000 * 100
+                )
+            } else {
+                format!("{}", 86_400.0 + f64::from(i) * 1e-4)
+            };
+            text.push_str(&format!(" {x:e} ,a b,{t},{}\r\n", 5e4 + x));
+            if i % 50_000 == 3 {
+                text.push_str("  \r\n\n");
+            }
+        }
+        text.push_str("1e4,,1e6,1"); // last line without a line break
+        let (bulk, rows) = both_readers(text.as_bytes(), &plan);
+        let rows = rows.unwrap();
+        assert_eq!(rows.rows(), 400_001);
+        assert_eq!(bulk.as_ref(), Some(&rows));
+    }
+
+    #[test]
+    fn the_bulk_reader_leaves_bad_and_quoted_rows_to_the_row_reader() {
+        let plan = ColumnPlan {
+            names: vec!["t".into(), "F".into()],
+            roles: vec![ColumnRole::Time, ColumnRole::Positive],
+        };
+        for text in [
+            "t,F\n0,1\n1,-1\n",
+            "t,F\n0,1\n1,\"2\"\n",
+            "t,F\n0,1\n1,2,3\n",
+            "t,F\n0,1\n0,2\n",
+            "t,F\n",
+            "t,F\n0,NaN\n",
+        ] {
+            let (bulk, rows) = both_readers(text.as_bytes(), &plan);
+            assert_eq!(bulk, None, "{text:?}");
+            if text.contains('"') {
+                assert_eq!(rows.unwrap().columns, vec![vec![0.0, 1.0], vec![1.0, 2.0]]);
+            } else {
+                assert!(rows.is_err(), "{text:?}");
+            }
+        }
     }
 
     #[test]
