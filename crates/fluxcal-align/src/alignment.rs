@@ -161,6 +161,7 @@ pub fn align(probes: &[&[Vec3]], reference: usize, options: &AlignOptions) -> Re
 
     let b_ref = probes[reference];
     let used = w.map_or(b_ref.len(), |w| w.iter().filter(|&&x| x > 0.0).count());
+    // No underflow: `check_inputs` refused fewer than MIN_EPOCHS (3) epochs that count.
     let dof = (3 * used - 3) as f64;
     let information = information_matrix(b_ref, w);
 

@@ -186,6 +186,7 @@ impl Baselines {
                 expected: self.probes(),
             });
         }
+        // In bounds: a `Baselines` has at least two probes, and the length was just checked.
         let n = fields_by_probe[0].len();
         if let Some(bad) = fields_by_probe.iter().find(|f| f.len() != n) {
             return Err(AlignError::BufferShape {

@@ -31,6 +31,7 @@ pub(crate) fn svd3(m: &Mat3) -> Option<(Mat3, Vec3, Mat3)> {
 pub(crate) fn cross_covariance(a: &[Vec3], b: &[Vec3], weights: Option<&[f64]>) -> Mat3 {
     let mut h = [[0.0; 3]; 3];
     for (k, (ak, bk)) in a.iter().zip(b).enumerate() {
+        // In bounds: `align` checked the weights' length against the epochs.
         let w = weights.map_or(1.0, |w| w[k]);
         for (hrow, &ai) in h.iter_mut().zip(ak) {
             for (hij, &bj) in hrow.iter_mut().zip(bk) {

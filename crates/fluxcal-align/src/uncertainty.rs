@@ -13,6 +13,7 @@ use fluxcal_model::{Mat3, Vec3};
 pub(crate) fn information_matrix(c: &[Vec3], weights: Option<&[f64]>) -> Mat3 {
     let mut j = [[0.0; 3]; 3];
     for (k, ck) in c.iter().enumerate() {
+        // In bounds: `align` checked the weights' length against the epochs.
         let w = weights.map_or(1.0, |w| w[k]);
         let n2 = ck[0] * ck[0] + ck[1] * ck[1] + ck[2] * ck[2];
         for (a, row) in j.iter_mut().enumerate() {

@@ -353,6 +353,28 @@ mod tests {
         assert!(e.to_string().starts_with("s.ron:3:"), "{e}");
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
+
+        /// Any bytes, or the minimal form with a piece replaced: a description or an error, never
+        /// a panic.
+        #[test]
+        fn any_description_never_panics(
+            bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..200),
+            start in 0..MINIMAL.len(),
+            len in 0usize..10,
+            piece in "[(),:\\[\\]\"a-z0-9. -]{0,6}",
+        ) {
+            let _ = parse(&String::from_utf8_lossy(&bytes));
+            let _ = parse_spec(Path::new("s.ron"), &bytes);
+            let end = (start + len).min(MINIMAL.len());
+            let text = format!("{}{}{}", &MINIMAL[..start], piece, &MINIMAL[end..]);
+            if let Err(e) = parse(&text) {
+                proptest::prop_assert!(e.to_string().contains("s.ron"), "{}", e);
+            }
+        }
+    }
+
     #[test]
     fn nonsense_specs_are_refused() {
         assert!(matches!(parse(""), Err(SessionError::EmptyFile { .. })));

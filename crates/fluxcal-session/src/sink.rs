@@ -101,6 +101,7 @@ impl TableWriter {
                         if c > 0 {
                             line.push(b',');
                         }
+                        // In bounds: every column was checked to hold `rows` values.
                         let v = column[r];
                         if v.is_finite() {
                             line.extend_from_slice(buf.format_finite(v).as_bytes());

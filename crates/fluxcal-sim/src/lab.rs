@@ -451,7 +451,7 @@ impl LabConfig {
             return Err(SimError::invalid(
                 "turntable",
                 format!(
-                    "makes {n} samples per probe, more than this simulator holds in memory \
+                    "makes {n:e} samples per probe, more than this simulator holds in memory \
                      ({MAX_VECTOR_VALUES:e} values in all); shorten the dwell or lower the rate"
                 ),
             ));

@@ -161,6 +161,7 @@ impl Schedule {
     /// Azimuth and tilt at time `t`, degrees; before 0 and after the end the turntable is still.
     pub(crate) fn angles_deg_at(&self, t: f64) -> (f64, f64) {
         let period = self.dwell_s + self.move_s;
+        // No underflow: `Schedule::new` refuses an empty attitude list.
         let last = self.attitudes.len() - 1;
         let i = if t <= 0.0 {
             0

@@ -143,6 +143,7 @@ impl ChunkBuffers {
                 self.gradients.iter_mut().map(Vec::as_mut_slice).collect();
             b.gradients_into(&fields, &mut outs)?;
         }
+        // `flat` has 4 columns per probe and 3 per pair (`new`), so `col + k` stays in bounds.
         let mut col = 0;
         for probe in &self.corrected {
             for k in 0..4 {
