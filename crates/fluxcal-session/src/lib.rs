@@ -25,6 +25,7 @@ mod sink;
 mod spec;
 mod write;
 // Time alignment, plateaus and fit samples (written alongside).
+mod despike;
 mod plateau;
 mod prepare;
 mod timing;
@@ -40,10 +41,12 @@ pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, re
 pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
 pub use sink::TableWriter;
 pub use spec::{
-    PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, TimingSpec, VectorSource,
+    PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, SpikeSpec, TimingSpec,
+    VectorSource,
 };
 pub use write::{write_csv, write_parquet, write_parquet_with_row_groups};
 // These modules choose their own public items.
+pub use despike::*;
 pub use plateau::*;
 pub use prepare::*;
 pub use timing::*;

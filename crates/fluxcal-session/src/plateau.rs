@@ -5,7 +5,11 @@
 //! samples (split at logger gaps longer than a window), trimmed by half a window at both ends so the
 //! tail of a move cannot leak in, and kept if it still lasts `min_duration_s`. The thresholds and
 //! their reasoning are in `docs/plateaus.md`.
+//!
+//! Spikes ([`vector_spikes`]) are left out of the windows, not treated as motion: with 2 % of
+//! samples spiked, a 1 s window at 25 Hz holds one 40 % of the time, and dwells would fall apart.
 
+use crate::despike::{SpikeError, vector_spikes};
 use crate::session::VectorStream;
 use crate::spec::PlateauSpec;
 
@@ -85,6 +89,9 @@ pub enum PlateauError {
         /// Number of readings.
         values: usize,
     },
+    /// Spike rejection could not run.
+    #[error(transparent)]
+    Spike(#[from] SpikeError),
     /// Time stamps must be finite and strictly increasing.
     #[error("vector time stamp at index {index} is not finite or not later than the previous one")]
     BadTime {
@@ -93,14 +100,28 @@ pub enum PlateauError {
     },
 }
 
-/// Finds the static plateaus of the vector stream. An empty or two-sample stream has none.
+/// Finds the static plateaus of the vector stream, leaving out the spikes that `spec.spikes`
+/// finds. An empty or two-sample stream has none.
 ///
 /// Cost: O(N·P) for N samples and P probes (running sums over the sliding window).
 pub fn detect_plateaus(
     vector: &VectorStream,
     spec: &PlateauSpec,
 ) -> Result<Vec<Plateau>, PlateauError> {
-    let mask = static_mask(vector, spec)?;
+    check_spec(spec)?;
+    check_stream(vector)?;
+    let spikes = vector_spikes(vector, &spec.spikes)?;
+    detect_plateaus_excluding(vector, spec, &spikes)
+}
+
+/// [`detect_plateaus`] with the samples to leave out given (`excluded[i]`; missing entries count
+/// as `false`); `spec.spikes` is not used.
+pub fn detect_plateaus_excluding(
+    vector: &VectorStream,
+    spec: &PlateauSpec,
+    excluded: &[bool],
+) -> Result<Vec<Plateau>, PlateauError> {
+    let mask = static_mask_excluding(vector, spec, excluded)?;
     let time = &vector.time_s;
     let half_s = 0.5 * spec.window_s;
     let mut plateaus = Vec::new();
@@ -132,11 +153,25 @@ pub fn detect_plateaus(
     Ok(plateaus)
 }
 
-/// Per sample, whether the window centred on it is static (all component std ≤ `max_std_nt`).
+/// Per sample, whether the window centred on it is static (all component std ≤ `max_std_nt`),
+/// spikes left out.
 ///
 /// Windows are clipped at the ends of the stream; a window with fewer than three samples, or with a
 /// non-finite reading, is not static.
 pub fn static_mask(vector: &VectorStream, spec: &PlateauSpec) -> Result<Vec<bool>, PlateauError> {
+    check_spec(spec)?;
+    check_stream(vector)?;
+    let spikes = vector_spikes(vector, &spec.spikes)?;
+    static_mask_excluding(vector, spec, &spikes)
+}
+
+/// [`static_mask`] with the samples to leave out given; a sample left out is static when its
+/// window is.
+pub fn static_mask_excluding(
+    vector: &VectorStream,
+    spec: &PlateauSpec,
+    excluded: &[bool],
+) -> Result<Vec<bool>, PlateauError> {
     check_spec(spec)?;
     check_stream(vector)?;
     let time = &vector.time_s;
@@ -156,7 +191,7 @@ pub fn static_mask(vector: &VectorStream, spec: &PlateauSpec) -> Result<Vec<bool
     let max_variance = spec.max_std_nt * spec.max_std_nt;
     let half_s = 0.5 * spec.window_s;
 
-    let mut window = RunningWindow::new(vector);
+    let mut window = RunningWindow::new(vector, excluded);
     let (mut lo, mut hi) = (0, 0);
     let mut mask = Vec::with_capacity(n);
     for (i, &t) in time.iter().enumerate() {
@@ -171,7 +206,7 @@ pub fn static_mask(vector: &VectorStream, spec: &PlateauSpec) -> Result<Vec<bool
         if i % rebuild_every == 0 {
             window.rebuild(lo, hi);
         }
-        mask.push(window.is_static(hi - lo, max_variance));
+        mask.push(window.is_static(max_variance));
     }
     Ok(mask)
 }
@@ -182,6 +217,9 @@ pub fn static_mask(vector: &VectorStream, spec: &PlateauSpec) -> Result<Vec<bool
 /// instead of 50 000² nT², so `Σd² − (Σd)²/n` does not cancel catastrophically.
 struct RunningWindow<'a> {
     vector: &'a VectorStream,
+    excluded: &'a [bool],
+    /// Samples in the window that are not excluded.
+    count: usize,
     /// Per series (probe × component): centre, Σd, Σd².
     centre: Vec<f64>,
     sum: Vec<f64>,
@@ -191,10 +229,12 @@ struct RunningWindow<'a> {
 }
 
 impl<'a> RunningWindow<'a> {
-    fn new(vector: &'a VectorStream) -> Self {
+    fn new(vector: &'a VectorStream, excluded: &'a [bool]) -> Self {
         let series = 3 * vector.probes.len();
         let mut window = RunningWindow {
             vector,
+            excluded,
+            count: 0,
             centre: vec![0.0; series],
             sum: vec![0.0; series],
             sum_sq: vec![0.0; series],
@@ -219,8 +259,20 @@ impl<'a> RunningWindow<'a> {
         self.accumulate(index, -1.0);
     }
 
+    fn is_excluded(&self, index: usize) -> bool {
+        self.excluded.get(index).copied().unwrap_or(false)
+    }
+
     fn accumulate(&mut self, index: usize, sign: f64) {
         let vector = self.vector;
+        if self.is_excluded(index) {
+            return;
+        }
+        if sign > 0.0 {
+            self.count += 1;
+        } else {
+            self.count -= 1;
+        }
         if !vector
             .probes
             .iter()
@@ -247,12 +299,15 @@ impl<'a> RunningWindow<'a> {
 
     /// Recentres on the window's first finite reading and recomputes the sums over `lo..hi`.
     fn rebuild(&mut self, lo: usize, hi: usize) {
-        if let Some(first) = (lo..hi).find(|&i| self.reading(i).all(f64::is_finite)) {
+        if let Some(first) =
+            (lo..hi).find(|&i| !self.is_excluded(i) && self.reading(i).all(f64::is_finite))
+        {
             self.recentre(first);
         }
         self.sum.iter_mut().for_each(|s| *s = 0.0);
         self.sum_sq.iter_mut().for_each(|s| *s = 0.0);
         self.non_finite = 0;
+        self.count = 0;
         for i in lo..hi {
             self.add(i);
         }
@@ -267,11 +322,11 @@ impl<'a> RunningWindow<'a> {
         }
     }
 
-    fn is_static(&self, count: usize, max_variance: f64) -> bool {
-        if count < MIN_WINDOW_SAMPLES || self.non_finite > 0 {
+    fn is_static(&self, max_variance: f64) -> bool {
+        if self.count < MIN_WINDOW_SAMPLES || self.non_finite > 0 {
             return false;
         }
-        let n = count as f64;
+        let n = self.count as f64;
         self.sum
             .iter()
             .zip(&self.sum_sq)

@@ -12,11 +12,16 @@
 //!   intervals).
 //! - `All`: every vector sample that has a reference, with cluster ids.
 //!
+//! In every mode, spikes ([`PlateauSpec::spikes`](crate::PlateauSpec)) are left out first: reference
+//! samples that are spikes are removed before interpolation, and a vector sample with a spike in
+//! any probe is left out of plateau detection, plateau means and sample rows, for every probe.
+//!
 //! When `TimingSpec::estimate_clock_offset` is set, the caller fits, computes the calibrated
 //! modulus, calls [`estimate_clock_offset`](crate::estimate_clock_offset) and prepares again with
 //! the estimate in `clock_offset_s`: this module only applies the offset it is given.
 
-use crate::plateau::{Plateau, PlateauError, detect_plateaus};
+use crate::despike::{SpikeError, vector_spikes, without_reference_spikes};
+use crate::plateau::{Plateau, PlateauError, detect_plateaus_excluding};
 use crate::session::{ReferenceStream, Session, VectorStream};
 use crate::spec::{PlateauSpec, SampleMode, TimingSpec};
 use crate::timing::{AlignError, Aligned, SampleAlignment, align_reference};
@@ -43,6 +48,9 @@ pub enum PrepareError {
     /// Plateau detection failed.
     #[error(transparent)]
     Plateau(#[from] PlateauError),
+    /// Spike rejection failed.
+    #[error(transparent)]
+    Spike(#[from] SpikeError),
     /// No vector sample falls inside the reference's time span.
     #[error(
         "the reference {scalar_file} (t = {reference_start_s} … {reference_end_s} s on the vector \
@@ -139,6 +147,11 @@ pub struct PrepareReport {
     pub dropped_reference_gap: usize,
     /// Vector samples with a reference but outside every plateau (0 in `All` mode).
     pub dropped_moving: usize,
+    /// Vector samples left out as spikes (in any probe), of those the mode would otherwise use
+    /// (`Plateaus`: inside a plateau).
+    pub dropped_spikes: usize,
+    /// Reference samples removed as spikes.
+    pub reference_spikes: usize,
     /// Static plateaus detected.
     pub plateaus_found: usize,
     /// Plateaus with no reference value at all (left out in `Plateaus` mode).
@@ -163,7 +176,12 @@ pub fn prepare_fit_samples(
         .as_ref()
         .ok_or(PrepareError::NoReference)?;
     let vector = &session.vector;
-    let detected = detect_plateaus(vector, plateaus)?;
+    let (reference, reference_spikes) = without_reference_spikes(reference, &plateaus.spikes)?;
+    let reference = &reference;
+    let spikes = vector_spikes(vector, &plateaus.spikes)?;
+    let mut detected = detect_plateaus_excluding(vector, plateaus, &spikes)?;
+    // A plateau trimmed down to spikes alone has nothing to average.
+    detected.retain(|p| spikes[p.start..p.end].iter().any(|&s| !s));
     let aligned = align_reference(&vector.time_s, reference, timing)?;
     let first_last = |t: &[f64]| {
         (
@@ -194,27 +212,32 @@ pub fn prepare_fit_samples(
     }
     let plateau_means: Vec<PlateauMean> = detected
         .iter()
-        .map(|p| plateau_mean(vector, reference, &aligned, p))
+        .map(|p| plateau_mean(vector, reference, &aligned, &spikes, p))
         .collect();
 
     let in_plateau = membership(vector.time_s.len(), &detected);
     let kept = |i: &usize| matches!(aligned.samples[*i], SampleAlignment::Kept { .. });
-    let dropped_moving = match plateaus.mode {
-        SampleMode::All => 0,
-        _ => (0..vector.time_s.len())
-            .filter(kept)
-            .filter(|&i| !in_plateau[i])
-            .count(),
+    let (dropped_moving, dropped_spikes) = {
+        let used = |i: &usize| plateaus.mode == SampleMode::All || in_plateau[*i];
+        let candidates = (0..vector.time_s.len()).filter(kept);
+        let moving = candidates.clone().filter(|i| !used(i)).count();
+        let spiked = candidates.filter(used).filter(|&i| spikes[i]).count();
+        (moving, spiked)
     };
 
+    let clean = |i: &usize| !spikes[*i];
     let rows = match plateaus.mode {
         SampleMode::Plateaus => Rows::from_plateaus(&plateau_means, vector.probes.len()),
         SampleMode::StaticSamples => Rows::from_samples(
             vector,
             &aligned,
-            (0..vector.time_s.len()).filter(|&i| in_plateau[i]),
+            (0..vector.time_s.len())
+                .filter(|&i| in_plateau[i])
+                .filter(clean),
         ),
-        SampleMode::All => Rows::from_samples(vector, &aligned, 0..vector.time_s.len()),
+        SampleMode::All => {
+            Rows::from_samples(vector, &aligned, (0..vector.time_s.len()).filter(clean))
+        }
     };
 
     let report = PrepareReport {
@@ -222,6 +245,8 @@ pub fn prepare_fit_samples(
         dropped_outside_reference: aligned.dropped_outside_reference,
         dropped_reference_gap: aligned.dropped_reference_gap,
         dropped_moving,
+        dropped_spikes,
+        reference_spikes,
         plateaus_found: detected.len(),
         plateaus_without_reference: plateau_means
             .iter()
@@ -313,20 +338,20 @@ impl Rows {
     }
 }
 
-/// Each probe's mean vector over the plateau and the reference over it.
+/// Each probe's mean vector over the plateau's spike-free samples (at least one, checked by the
+/// caller) and the reference over it.
 fn plateau_mean(
     vector: &VectorStream,
     reference: &ReferenceStream,
     aligned: &Aligned,
+    spikes: &[bool],
     plateau: &Plateau,
 ) -> PlateauMean {
-    let range = plateau.start..plateau.end;
-    let vector_nt: Vec<[f64; 3]> = vector
-        .probes
-        .iter()
-        .map(|p| mean_vector(&p.field_nt[range.clone()]))
+    let range: Vec<usize> = (plateau.start..plateau.end)
+        .filter(|&i| !spikes[i])
         .collect();
-    let time_s = mean(&vector.time_s[range.clone()]);
+    let vector_nt = probe_means(vector, &range);
+    let time_s = mean(&range.iter().map(|&i| vector.time_s[i]).collect::<Vec<_>>());
 
     // Raw reference samples whose vector-clock time t_ref − offset lies inside the plateau.
     let offset = aligned.clock_offset_s;
@@ -341,11 +366,12 @@ fn plateau_mean(
         // The widest window of plateau samples centred on the epochs' mean time.
         let half_s = (epoch_time_s - plateau.start_s).min(plateau.end_s - epoch_time_s);
         let mut matched: Vec<usize> = range
-            .clone()
+            .iter()
+            .copied()
             .filter(|&i| (vector.time_s[i] - epoch_time_s).abs() <= half_s)
             .collect();
         if matched.is_empty() {
-            matched.push(nearest(&vector.time_s, range.clone(), epoch_time_s));
+            matched.push(nearest(&vector.time_s, &range, epoch_time_s));
         }
         let reference = PlateauReference {
             field_nt: mean(&reference.field_nt[first..last]),
@@ -356,6 +382,7 @@ fn plateau_mean(
         (Some(reference), probe_means(vector, &matched))
     } else {
         let kept: Vec<usize> = range
+            .into_iter()
             .filter(|&i| aligned.reference_nt(i).is_some())
             .collect();
         if kept.is_empty() {
@@ -391,9 +418,11 @@ fn probe_means(vector: &VectorStream, indices: &[usize]) -> Vec<[f64; 3]> {
     vector.probes.iter().map(mean_of).collect()
 }
 
-fn nearest(time_s: &[f64], range: std::ops::Range<usize>, t: f64) -> usize {
+fn nearest(time_s: &[f64], candidates: &[usize], t: f64) -> usize {
     let distance = |i: usize| (time_s[i] - t).abs();
-    range
+    candidates
+        .iter()
+        .copied()
         .min_by(|&a, &b| distance(a).total_cmp(&distance(b)))
         .unwrap_or(0)
 }

@@ -104,6 +104,8 @@ pub struct PlateauSpec {
     pub min_duration_s: f64,
     /// What the fit uses.
     pub mode: SampleMode,
+    /// Isolated spikes left out of detection, plateau means and fit rows.
+    pub spikes: SpikeSpec,
 }
 
 impl Default for PlateauSpec {
@@ -113,6 +115,39 @@ impl Default for PlateauSpec {
             max_std_nt: 3.0,
             min_duration_s: 2.0,
             mode: SampleMode::Plateaus,
+            spikes: SpikeSpec::default(),
+        }
+    }
+}
+
+/// Rejection of isolated spikes (a Hampel filter, `docs/plateaus.md`): a reading is a spike when it
+/// lies further than `max(threshold_sigma · σ̂, min_spike_nt)` from the median of its window, with
+/// σ̂ = 1.4826 · MAD of the window. Vector samples are tested per probe and component (a spike in
+/// any of them rejects the sample for every probe, so all probes keep the same rows), reference
+/// samples on their own.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpikeSpec {
+    /// Whether spikes are rejected at all.
+    pub enabled: bool,
+    /// Window of the vector test, centred on the sample, s.
+    pub window_s: f64,
+    /// Window of the reference test, centred on the sample, in reference samples (odd).
+    pub reference_window_samples: usize,
+    /// Threshold in robust standard deviations of the window.
+    pub threshold_sigma: f64,
+    /// Deviations up to this are never spikes, nT: keeps quantised or very quiet data whole.
+    pub min_spike_nt: f64,
+}
+
+impl Default for SpikeSpec {
+    fn default() -> Self {
+        SpikeSpec {
+            enabled: true,
+            window_s: 1.0,
+            reference_window_samples: 9,
+            threshold_sigma: 5.0,
+            min_spike_nt: 5.0,
         }
     }
 }
