@@ -185,13 +185,16 @@ fn without_rejection_the_same_spikes_ruin_the_fit() {
         ..CalibrateOptions::default()
     };
     // Either the broken dwells are refused, or the fit lands far outside its σ.
-    if let Ok(result) = calibrate_session(&sim.session, &options) {
-        let worst = z_scores(&result, &sim)
-            .iter()
-            .flatten()
-            .fold(0.0f64, |m, z| m.max(z.abs()));
-        println!("without rejection: worst |z| = {worst:.1}");
-        assert!(worst > 10.0, "worst |z| = {worst}");
+    match calibrate_session(&sim.session, &options) {
+        Err(e) => println!("without rejection: refused: {e}"),
+        Ok(result) => {
+            let worst = z_scores(&result, &sim)
+                .iter()
+                .flatten()
+                .fold(0.0f64, |m, z| m.max(z.abs()));
+            println!("without rejection: worst |z| = {worst:.1}");
+            assert!(worst > 10.0, "worst |z| = {worst}");
+        }
     }
 }
 
