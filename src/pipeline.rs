@@ -15,7 +15,8 @@ use fluxcal_model::Mat3;
 use fluxcal_model::linalg::{mat_mul, norm, transpose};
 use fluxcal_session::{
     ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, Session, TimingSpec,
-    estimate_clock_offset, prepare_fit_samples,
+    estimate_clock_offset, prepare_fit_samples, series_spikes, vector_spikes,
+    without_reference_spikes,
 };
 use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
 use rayon::prelude::*;
@@ -156,6 +157,7 @@ pub fn calibrate_session(
             reference_index,
             &fits[reference_index].model,
             &timing,
+            &plateaus,
         )?;
         timing.clock_offset_s = estimate.offset_s;
         samples = prepare_fit_samples(session, &timing, &plateaus)?;
@@ -292,7 +294,11 @@ fn replicate_rotations(
         .collect();
     let mut calibrated = Vec::with_capacity(samples.probes.len());
     for probe in 0..samples.probes.len() {
-        let vector_nt: Vec<[f64; 3]> = fitted.iter().map(|&k| means[k].vector_nt[probe]).collect();
+        // The rows of the main fit in `Plateaus` mode: time-matched means against the reference.
+        let vector_nt: Vec<[f64; 3]> = fitted
+            .iter()
+            .map(|&k| means[k].matched_vector_nt[probe])
+            .collect();
         let s = Samples {
             vector_nt: &vector_nt,
             reference: Reference::PerSample(&reference_nt),
@@ -374,6 +380,7 @@ fn estimate_offset(
     probe_index: usize,
     model: &ErrorModel,
     timing: &TimingSpec,
+    plateaus: &PlateauSpec,
 ) -> Result<ClockOffsetEstimate, PipelineError> {
     let reference = session
         .reference
@@ -382,11 +389,25 @@ fn estimate_offset(
     let Some(probe) = session.vector.probes.get(probe_index) else {
         return Err(PipelineError::UnknownReference(format!("#{probe_index}")));
     };
+    // Spikes would survive the estimator's smoothing as bumps of spike × (1 / kernel length).
+    let spike_error = fluxcal_session::PrepareError::Spike;
+    let (reference, _) =
+        without_reference_spikes(reference, &plateaus.spikes).map_err(spike_error)?;
+    // The calibrated modulus hardly moves while the turntable does, so spikes that a rotation hides
+    // in the components stand out in it.
+    let spikes = vector_spikes(&session.vector, &plateaus.spikes).map_err(spike_error)?;
     let modulus: Vec<f64> = probe
         .field_nt
         .iter()
         .map(|bm| norm(&model.correct(bm)))
         .collect();
+    let modulus_spikes =
+        series_spikes(&session.vector.time_s, &modulus, &plateaus.spikes).map_err(spike_error)?;
+    let clean: Vec<usize> = (0..spikes.len())
+        .filter(|&i| !spikes[i] && !modulus_spikes[i])
+        .collect();
+    let time_s: Vec<f64> = clean.iter().map(|&i| session.vector.time_s[i]).collect();
+    let modulus: Vec<f64> = clean.iter().map(|&i| modulus[i]).collect();
     // Search a window of ± 5 reference periods around the declared offset.
     let period = median_step(&reference.time_s).max(1e-3);
     let search = (
@@ -394,10 +415,7 @@ fn estimate_offset(
         timing.clock_offset_s + 5.0 * period,
     );
     Ok(estimate_clock_offset(
-        &session.vector.time_s,
-        &modulus,
-        reference,
-        search,
+        &time_s, &modulus, &reference, search,
     )?)
 }
 

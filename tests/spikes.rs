@@ -251,3 +251,29 @@ fn spiked_sigma_is_honest_monte_carlo() {
     }
     assert!((0.92..0.98).contains(&coverage), "coverage {coverage}");
 }
+
+/// The clock-offset estimator sees the spikes too (they survive its smoothing as bumps): with a
+/// field that varies fast enough to time (a 4 nT, 30 s sine) the offset is still found within its σ.
+#[test]
+fn the_clock_offset_is_estimated_through_the_spikes() {
+    for seed in [21, 22] {
+        let mut config = LabConfig::default_gradiometer().with_seed(seed);
+        config.ambient.drift.sine_amplitude_nt = 4.0;
+        config.ambient.drift.sine_period_s = 30.0;
+        config.reference.declare_clock_offset = false;
+        config.reference.estimate_clock_offset = true;
+        let mut sim = simulate_lab(&config).expect("valid");
+        add_spikes(&mut sim.session, seed);
+        let result = calibrate(&sim.session, SpikeSpec::default());
+        let estimate = result.clock_offset.expect("an estimate");
+        let z = (estimate.offset_s - sim.truth.clock_offset_s) / estimate.std_error_s;
+        println!(
+            "seed {seed}: offset {:.3} ± {:.3} s (truth {:.3} s), z = {z:+.2}",
+            estimate.offset_s, estimate.std_error_s, sim.truth.clock_offset_s
+        );
+        assert!(z.abs() < 4.0, "seed {seed}: z = {z}");
+        for z in z_scores(&result, &sim).iter().flatten() {
+            assert!(z.abs() < 4.0, "seed {seed}: parameter z = {z}");
+        }
+    }
+}

@@ -72,6 +72,30 @@ pub fn vector_spikes(vector: &VectorStream, spec: &SpikeSpec) -> Result<Vec<bool
     Ok(flags)
 }
 
+/// Per sample of one series (`values[i]` at `time_s[i]`, s), whether it is a spike, with the vector
+/// window `spec.window_s`. For series that stay smooth while the turntable moves, such as a
+/// calibrated modulus, where a spike stands out even during a rotation.
+pub fn series_spikes(
+    time_s: &[f64],
+    values: &[f64],
+    spec: &SpikeSpec,
+) -> Result<Vec<bool>, SpikeError> {
+    check_spec(spec)?;
+    if values.len() != time_s.len() {
+        return Err(SpikeError::LengthMismatch {
+            probe: "series".into(),
+            times: time_s.len(),
+            values: values.len(),
+        });
+    }
+    let mut flags = vec![false; values.len()];
+    if spec.enabled {
+        let windows = time_windows(time_s, 0.5 * spec.window_s);
+        Hampel::new(spec).flag(|i| values[i], &windows, &mut flags);
+    }
+    Ok(flags)
+}
+
 /// Per reference sample, whether it is a spike; the window is `spec.reference_window_samples`
 /// samples centred on it (clipped at the ends). All `false` when `spec.enabled` is off.
 pub fn reference_spikes(
