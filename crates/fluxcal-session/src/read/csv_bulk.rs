@@ -67,11 +67,19 @@ pub(crate) fn read_plain(
     let mut reader = DataReader::new(path, handle, start)?;
     let mut columns: Vec<Vec<f64>> = vec![Vec::new(); layout.width];
     let mut done = start;
-    while let Some(block) = reader.next_block()? {
-        let pieces: Vec<Option<Vec<Vec<f64>>>> = split_lines(block)
-            .par_iter()
-            .map(|piece| parse_piece(piece, &layout))
-            .collect();
+    let mut spare = Vec::new();
+    let mut current = reader.next_block(Vec::new())?;
+    while let Some(block) = current {
+        // The next block is read while this one is parsed.
+        let (next, pieces) = rayon::join(
+            || reader.next_block(std::mem::take(&mut spare)),
+            || -> Vec<Option<Vec<Vec<f64>>>> {
+                split_lines(&block)
+                    .par_iter()
+                    .map(|piece| parse_piece(piece, &layout))
+                    .collect()
+            },
+        );
         done += block.len() as u64;
         if columns.first().is_some_and(|c| c.capacity() == 0) {
             reserve_for_file(&mut columns, &pieces, block.len(), total);
@@ -84,8 +92,9 @@ pub(crate) fn read_plain(
                 column.extend_from_slice(&values);
             }
         }
-        reader.consume();
         progress(done, total);
+        spare = block;
+        current = next?;
     }
     let rows = columns.first().map_or(0, Vec::len);
     let increasing = layout
@@ -122,9 +131,8 @@ fn reserve_for_file(
 struct DataReader<'a> {
     path: &'a Path,
     handle: File,
-    buffer: Vec<u8>,
-    /// Bytes of `buffer` handed out as the current block.
-    block: usize,
+    /// The partial line after the last block.
+    carry: Vec<u8>,
     at_end: bool,
 }
 
@@ -139,40 +147,39 @@ impl<'a> DataReader<'a> {
         Ok(DataReader {
             path,
             handle,
-            buffer: Vec::with_capacity(BLOCK_BYTES + (BLOCK_BYTES >> 4)),
-            block: 0,
+            carry: Vec::new(),
             at_end: false,
         })
     }
 
-    /// The next block of whole lines, `None` after the last.
-    fn next_block(&mut self) -> Result<Option<&[u8]>> {
+    /// The next block of whole lines in `buffer` (reused), `None` after the last.
+    fn next_block(&mut self, mut buffer: Vec<u8>) -> Result<Option<Vec<u8>>> {
+        buffer.clear();
+        buffer.reserve(BLOCK_BYTES + self.carry.len());
+        buffer.append(&mut self.carry);
         loop {
-            if !self.at_end {
-                let read = (&mut self.handle)
-                    .take(BLOCK_BYTES as u64)
-                    .read_to_end(&mut self.buffer)
-                    .map_err(|source| SessionError::Unreadable {
-                        file: self.path.to_path_buf(),
-                        source,
-                    })?;
-                self.at_end = read < BLOCK_BYTES;
-            }
             if self.at_end {
-                self.block = self.buffer.len();
-            } else if let Some(last) = memchr::memrchr(b'\n', &self.buffer) {
-                self.block = last + 1;
-            } else {
-                continue; // a line longer than a block: read on
+                return Ok((!buffer.is_empty()).then_some(buffer));
             }
-            return Ok((self.block > 0).then(|| self.buffer.get(..self.block).unwrap_or_default()));
+            let read = (&mut self.handle)
+                .take(BLOCK_BYTES as u64)
+                .read_to_end(&mut buffer)
+                .map_err(|source| SessionError::Unreadable {
+                    file: self.path.to_path_buf(),
+                    source,
+                })?;
+            self.at_end = read < BLOCK_BYTES;
+            if self.at_end {
+                continue;
+            }
+            // A line longer than a block: read on.
+            if let Some(last) = memchr::memrchr(b'\n', &buffer) {
+                self.carry
+                    .extend_from_slice(buffer.get(last + 1..).unwrap_or_default());
+                buffer.truncate(last + 1);
+                return Ok(Some(buffer));
+            }
         }
-    }
-
-    /// Drops the current block, keeping the partial line after it.
-    fn consume(&mut self) {
-        self.buffer.drain(..self.block.min(self.buffer.len()));
-        self.block = 0;
     }
 }
 
