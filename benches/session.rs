@@ -45,6 +45,7 @@ fn options(mode: SampleMode) -> CalibrateOptions {
             max_std_nt: 3.0,
             min_duration_s: 6.0,
             mode,
+            ..PlateauSpec::default()
         }),
         ..CalibrateOptions::default()
     }

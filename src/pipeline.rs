@@ -28,13 +28,14 @@ pub enum PipelineError {
     /// The samples could not be prepared (no reference, no plateaus, alignment of the streams).
     #[error(transparent)]
     Prepare(#[from] fluxcal_session::PrepareError),
-    /// One probe could not be calibrated.
-    #[error("sensor {probe:?}: {source}")]
+    /// One probe could not be calibrated. The solver's error is in the message, not a `source`,
+    /// so a printer of the error chain does not repeat it.
+    #[error("sensor {probe:?}: {error}")]
     Fit {
         /// The probe's name.
         probe: String,
         /// Why.
-        source: fluxcal_solve::SolveError,
+        error: fluxcal_solve::SolveError,
     },
     /// The clock offset was asked to be estimated but the data do not determine it.
     #[error("clock offset: {0}")]
@@ -366,9 +367,9 @@ fn fit_all(samples: &FitSamples, options: &FitOptions) -> Result<Vec<Fit>, Pipel
                 reference: Reference::PerSample(&p.reference_nt),
                 cluster: p.cluster.as_deref(),
             };
-            fit(&s, options).map_err(|source| PipelineError::Fit {
+            fit(&s, options).map_err(|error| PipelineError::Fit {
                 probe: p.name.clone(),
-                source,
+                error,
             })
         })
         .collect()

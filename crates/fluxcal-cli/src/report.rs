@@ -92,8 +92,13 @@ fn build(session: &Session, result: &SessionCalibration) -> ReportInput {
     let notes = vec![
         format!("session: {}", session.base_dir.display()),
         format!(
-            "samples read {}; dropped {} outside the reference span, {} in reference gaps, {} while moving",
-            r.samples_read, r.dropped_outside_reference, r.dropped_reference_gap, r.dropped_moving
+            "samples read {}; dropped {} outside the reference span, {} in reference gaps, {} while moving, {} as spikes; {} reference spikes removed",
+            r.samples_read,
+            r.dropped_outside_reference,
+            r.dropped_reference_gap,
+            r.dropped_moving,
+            r.dropped_spikes,
+            r.reference_spikes
         ),
         format!(
             "{} static plateaus found; {} samples fitted per probe (mode {:?}); clock offset {:.3} s",

@@ -109,12 +109,15 @@ pub fn load_with_bar(path: &Path) -> Result<Session> {
 pub fn print_summary(result: &SessionCalibration) {
     let r = &result.prepare;
     println!(
-        "samples read {}, dropped: {} outside the reference, {} in reference gaps, {} moving; \
-         {} plateaus found; {} samples fitted per probe ({:?}); clock offset {:.3} s",
+        "samples read {}, dropped: {} outside the reference, {} in reference gaps, {} moving, \
+         {} spikes ({} reference spikes removed); {} plateaus found; {} samples fitted per probe \
+         ({:?}); clock offset {:.3} s",
         r.samples_read,
         r.dropped_outside_reference,
         r.dropped_reference_gap,
         r.dropped_moving,
+        r.dropped_spikes,
+        r.reference_spikes,
         r.plateaus_found,
         r.samples_fitted,
         r.mode,
