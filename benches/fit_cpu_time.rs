@@ -1,12 +1,13 @@
-//! Not criterion: the solver's *CPU time* per call (this thread's, from
-//! `/proc/thread-self/schedstat`), which a shared, loaded machine disturbs far less than wall time.
+//! Not criterion: the solver's *CPU time* per call (the whole process's, every thread, from
+//! `/proc/self/task/*/schedstat`), which a shared, loaded machine disturbs far less than wall
+//! time, next to the mean and the fastest wall time per call.
 //!
 //! ```sh
-//! cargo bench --bench fit_cpu_time            # about a minute; Linux only
+//! cargo bench --bench fit_cpu_time            # about two minutes; Linux only
 //! ```
 //!
-//! For each N, every variant runs back to back until it has used at least 0.3 s of CPU, and the
-//! mean CPU time per call is printed with the mean wall time. The data are those of
+//! For each N, every variant runs back to back until the process has used at least 0.5 s of CPU
+//! (or 20 s have passed). The data are those of
 //! `benches/common/mod.rs` in kind (uniform directions, 50 000 nT ± 3 nT, 0.1 nT noise per axis),
 //! drawn from a small self-contained generator so that this file builds on its own.
 
@@ -16,28 +17,33 @@ use std::time::Instant;
 use fluxcal::ErrorModel;
 use fluxcal::solve::{FitOptions, GnSolver, Reference, Samples, fit, linear_fit, refine};
 
-/// This thread's CPU time, ns (Linux).
+/// CPU time of the whole process (every thread, the rayon workers included), ns (Linux).
 fn cpu_ns() -> Option<u64> {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
+    let mut total = 0;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let stat = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
+        total += stat.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total)
 }
 
-/// Mean (CPU ms, wall ms) per call of `f`, over at least 0.3 s of CPU.
-fn per_call(mut f: impl FnMut()) -> (f64, f64) {
+/// Per call of `f`, over at least 0.5 s of process CPU: (mean CPU ms, mean wall ms, fastest
+/// wall ms). The fastest call is the one least disturbed by other processes on the cores.
+fn per_call(mut f: impl FnMut()) -> (f64, f64, f64) {
     f(); // warm up
     let (c0, t0) = (cpu_ns().unwrap_or(0), Instant::now());
     let mut calls = 0u32;
+    let mut fastest = f64::INFINITY;
     loop {
+        let t = Instant::now();
         f();
+        fastest = fastest.min(t.elapsed().as_secs_f64() * 1e3);
         calls += 1;
         let used = cpu_ns().unwrap_or(0).saturating_sub(c0);
-        if used >= 300_000_000 || t0.elapsed().as_secs() >= 20 {
+        if used >= 500_000_000 || t0.elapsed().as_secs() >= 20 {
             let n = f64::from(calls);
-            return (used as f64 * 1e-6 / n, t0.elapsed().as_secs_f64() * 1e3 / n);
+            let wall = t0.elapsed().as_secs_f64() * 1e3 / n;
+            return (used as f64 * 1e-6 / n, wall, fastest);
         }
     }
 }
@@ -87,9 +93,16 @@ fn main() {
         refine: false,
         ..normal
     };
-    println!("mean per call: CPU ms (wall ms)");
+    let threads = std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .or_else(|| std::thread::available_parallelism().ok().map(usize::from))
+        .unwrap_or(1);
     println!(
-        "{:>9} {:>17} {:>17} {:>17} {:>17} {:>17} {:>17}",
+        "per call, {threads} threads: process CPU ms (all threads) / mean wall ms / fastest wall ms"
+    );
+    println!(
+        "{:>9} {:>21} {:>21} {:>21} {:>21} {:>21} {:>21}",
         "N", "linear_fit", "refine NE", "refine QR", "fit linear-only", "fit NE", "fit QR"
     );
     for n in [1_000, 10_000, 100_000, 1_000_000] {
@@ -121,8 +134,8 @@ fn main() {
             }),
         ];
         print!("{n:>9}");
-        for (cpu, wall) in cells {
-            print!(" {:>17}", format!("{cpu:.3} ({wall:.3})"));
+        for (cpu, wall, fastest) in cells {
+            print!(" {:>21}", format!("{cpu:.2}/{wall:.2}/{fastest:.2}"));
         }
         println!();
     }

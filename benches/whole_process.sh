@@ -23,33 +23,43 @@ lscpu | head -n 15
 rustc --version
 uptime
 
-echo "== fluxcal fit, 10^6-row CSV, whole process"
-hyperfine --warmup 1 --runs 5 \
+echo "== fluxcal fit, 10^6-row CSV, whole process (two threads, then one)"
+uptime
+hyperfine -N --warmup 2 --runs 10 \
     "$BIN fit $DIR/paired-1e6.csv --out $DIR/fit-1e6.json --force" \
     "$BIN fit $DIR/paired-1e5.csv --out $DIR/fit-1e5.json --force"
+RAYON_NUM_THREADS=1 hyperfine -N --warmup 1 --runs 5 \
+    "$BIN fit $DIR/paired-1e6.csv --out $DIR/fit-1e6-t1.json --force"
+cmp "$DIR/fit-1e6.json" "$DIR/fit-1e6-t1.json" && echo "one and two threads: identical calibration files"
 /usr/bin/time -v "$BIN" fit "$DIR/paired-1e6.csv" --out "$DIR/fit-1e6.json" --force 2>&1 |
-    grep -E "Elapsed|Maximum resident|Percent of CPU|sigma|σ" || true
+    grep -E "Elapsed|Maximum resident|Percent of CPU|User time|System time" || true
+uptime
 
 echo "== fluxcal calibrate, 4 probes x 35 000 samples, 50 attitudes"
-hyperfine --warmup 1 --runs 10 \
+uptime
+hyperfine -N --warmup 1 --runs 10 \
     "$BIN calibrate $DIR/lab/session.ron --out $DIR/cal-lab.json --force" \
     "$BIN calibrate $DIR/lab/session-static.ron --out $DIR/cal-lab-static.json --force"
 for s in session session-static; do
     /usr/bin/time -v "$BIN" calibrate "$DIR/lab/$s.ron" --out "$DIR/cal-$s.json" --force \
-        2>&1 >/dev/null | grep -E "Elapsed|Maximum resident|Percent of CPU"
+        2>&1 >/dev/null | grep -E "Elapsed|Maximum resident|Percent of CPU|User time|System time"
 done
 
 echo "== fluxcal apply, 4-probe Parquet survey of 10^6 epochs"
-hyperfine --warmup 1 --runs 5 \
+uptime
+hyperfine -N --warmup 1 --runs 5 \
     "$BIN apply $DIR/survey/calibration.json --session $DIR/survey/survey.ron --out $DIR/applied.parquet --force" \
     "$BIN apply $DIR/survey/calibration.json --session $DIR/survey/survey.ron --out $DIR/applied.csv --force"
 /usr/bin/time -v "$BIN" apply "$DIR/survey/calibration.json" --session "$DIR/survey/survey.ron" \
-    --out "$DIR/applied.parquet" --force 2>&1 >/dev/null | grep -E "Elapsed|Maximum resident|Percent of CPU"
+    --out "$DIR/applied.parquet" --force 2>&1 >/dev/null |
+    grep -E "Elapsed|Maximum resident|Percent of CPU|User time|System time"
 
 if python3 -c "import numpy, scipy" 2>/dev/null; then
     echo "== scipy least_squares (lm), same 10^6 samples, reading excluded"
+    uptime
     for jac in 2-point analytic; do
         env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE \
             python3 benches/scipy_compare.py "$DIR/paired-1e6.csv" --jac "$jac" --repeat 2
+        uptime
     done
 fi

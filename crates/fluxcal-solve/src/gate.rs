@@ -172,14 +172,27 @@ impl Moments {
         if !(m > 0.0) {
             return;
         }
-        let u = [d[0] / m, d[1] / m, d[2] / m];
+        // One division, and the upper triangle only (`Σ u uᵀ` is symmetric): this runs for
+        // every sample, twice per fit.
+        let inv = 1.0 / m;
+        let u = [d[0] * inv, d[1] * inv, d[2] * inv];
         self.count += 1;
         for i in 0..3 {
             self.sum[i] += u[i];
-            for j in 0..3 {
+            for j in i..3 {
                 self.second[i][j] += u[i] * u[j];
             }
         }
+    }
+
+    /// `second` with its lower triangle filled from the upper.
+    fn symmetric(mut self) -> Self {
+        for i in 0..3 {
+            for j in 0..i {
+                self.second[i][j] = self.second[j][i];
+            }
+        }
+        self
     }
 
     fn merge(&mut self, other: &Moments) {
@@ -248,7 +261,7 @@ pub(crate) fn raw_pass(data: &Data) -> RawPass {
     let nan = n == 0;
     RawPass {
         median_magnitude: median(&mut mags),
-        moments,
+        moments: moments.symmetric(),
         before: ResidualStats {
             rms_nt: if nan {
                 f64::NAN
@@ -274,7 +287,7 @@ fn centred_moments(data: &Data, centre: &[f64; 3]) -> Moments {
     for m in &parts {
         moments.merge(m);
     }
-    moments
+    moments.symmetric()
 }
 
 /// The gate's full-model result: the measurements, the linear fit it computed and the
