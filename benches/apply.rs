@@ -177,5 +177,9 @@ fn bench_parquet_stream(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_in_memory, bench_parquet_stream);
+criterion_group! {
+    name = benches;
+    config = common::criterion();
+    targets = bench_in_memory, bench_parquet_stream
+}
 criterion_main!(benches);

@@ -7,8 +7,9 @@
 //! ```
 //!
 //! N sets the fluxgate rate (N over the default 796 s schedule: 1.26 Hz … 1256 Hz), so the
-//! dwells and the plateau detector's windows keep their length in seconds; the plateau
-//! window is 4 s (6 s shortest plateau) so that the 1.26 Hz case still has samples in it.
+//! dwells keep their length in seconds; the plateau detection is the default (1 s window, 2 s
+//! shortest plateau, spike rejection on), its window widened to 2.5 sample periods (2 s, 4 s
+//! shortest plateau) at 1.26 Hz so that the window holds more than one sample.
 //! Two sample modes: `plateaus` (the default: one averaged row per plateau, 50 rows per fit)
 //! and `static_samples` (every static sample, about 75 % of N rows per fit, cluster-robust
 //! covariance). The throughput counts all vector samples of the four probes (4 N).
@@ -38,12 +39,15 @@ fn lab_session(n: usize) -> Session {
         .session
 }
 
-fn options(mode: SampleMode) -> CalibrateOptions {
+/// The default plateau detection, its window widened to hold a few samples at the lowest rate
+/// (the 1 s default is shorter than the 0.8 s sample period of N = 1e3).
+fn options(mode: SampleMode, n: usize) -> CalibrateOptions {
+    let period_s = SCHEDULE_S / n as f64;
+    let window_s = (2.5 * period_s).max(1.0);
     CalibrateOptions {
         plateaus: Some(PlateauSpec {
-            window_s: 4.0,
-            max_std_nt: 3.0,
-            min_duration_s: 6.0,
+            window_s,
+            min_duration_s: (2.0 * window_s).max(2.0),
             mode,
             ..PlateauSpec::default()
         }),
@@ -73,7 +77,7 @@ fn bench_calibrate_session(c: &mut Criterion) {
             ("plateaus", SampleMode::Plateaus),
             ("static_samples", SampleMode::StaticSamples),
         ] {
-            let opts = options(mode);
+            let opts = options(mode, n);
             let first = calibrate_session(&session, &opts).expect("the session calibrates");
             if n == SIZES[0] || n == 1_000_000 {
                 eprintln!(
@@ -91,5 +95,9 @@ fn bench_calibrate_session(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_calibrate_session);
+criterion_group! {
+    name = benches;
+    config = common::criterion();
+    targets = bench_calibrate_session
+}
 criterion_main!(benches);

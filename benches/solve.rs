@@ -137,5 +137,9 @@ fn bench_solver(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_solver);
+criterion_group! {
+    name = benches;
+    config = common::criterion();
+    targets = bench_solver
+}
 criterion_main!(benches);

@@ -196,3 +196,10 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
     std::fs::write(&path, text).expect("the description is written");
     path
 }
+
+/// Criterion without its plots: the plotters backend needs system fonts and panics
+/// (`FontUnavailable`) on a machine without them, as the reference machine is; the timings are
+/// printed and saved under `target/criterion` either way.
+pub fn criterion() -> criterion::Criterion {
+    criterion::Criterion::default().without_plots()
+}
