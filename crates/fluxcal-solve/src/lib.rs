@@ -36,6 +36,7 @@ mod gate;
 mod gauss_newton;
 mod kernel;
 mod linear;
+mod median;
 mod par;
 mod poly;
 mod robust;
