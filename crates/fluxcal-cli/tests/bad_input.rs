@@ -413,25 +413,6 @@ fn fit_nan_and_empty_cells() {
 }
 
 #[test]
-fn fit_a_reading_of_1e300_is_refused_even_with_skip_invalid() {
-    let (_g, dir) = tmp();
-    fit_file(&dir, "b.csv", &paired_with_row(4, "1e300,2.0,3.0,5000.0"));
-    for extra in [&[][..], &["--skip-invalid"][..]] {
-        let mut args = vec!["fit", "b.csv", "--out", "c.json"];
-        args.extend(extra);
-        refused(&args, &dir, &["b.csv", "1e300", "outside"]);
-    }
-    fit_file(&dir, "f.csv", &paired_with_row(4, "1.0,2.0,3.0,1e300"));
-    refused(
-        &["fit", "f.csv", "--out", "c.json"],
-        &dir,
-        &["f.csv", "1e300"],
-    );
-}
-
-#[test]
-#[ignore = "needs fix in crates/fluxcal-session/src/read/rows.rs: refuse |value| > 1e12 nT \
-            in nT columns with the line and column (or drop it with --skip-invalid)"]
 fn fit_a_reading_of_1e300_names_its_line() {
     let (_g, dir) = tmp();
     fit_file(&dir, "b.csv", &paired_with_row(4, "1e300,2.0,3.0,5000.0"));
@@ -443,6 +424,12 @@ fn fit_a_reading_of_1e300_names_its_line() {
     let o = fluxcal(&["fit", "b.csv", "--out", "c.json", "--skip-invalid"], &dir);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("skipped 1"), "{}", stderr(&o));
+    fit_file(&dir, "f.csv", &paired_with_row(4, "1.0,2.0,3.0,1e300"));
+    refused(
+        &["fit", "f.csv", "--out", "d.json"],
+        &dir,
+        &["f.csv", "line 6", "column 'F'", "1e12"],
+    );
 }
 
 #[test]
@@ -665,11 +652,9 @@ fn refused_or_not_dominated(dir: &Path) {
         );
     } else {
         assert_eq!(o.status.code(), Some(2), "{msg}");
-        assert!(msg.contains("session.ron") && msg.contains("1e12"), "{msg}");
-        assert!(
-            msg.lines().count() <= 2 && msg.matches("outside").count() == 1,
-            "{msg}"
-        );
+        let place = msg.contains("line ") || msg.contains("row ");
+        assert!(place && msg.contains("1e12"), "{msg}");
+        assert!(msg.lines().count() <= 2, "{msg}");
         assert!(!dir.join("cal.json").exists());
     }
 }
@@ -699,8 +684,6 @@ fn session_a_reference_of_1e300_does_not_dominate_the_fit() {
 }
 
 #[test]
-#[ignore = "needs fix in crates/fluxcal-session/src/read/rows.rs: refuse |value| > 1e12 nT \
-            in nT columns (vector components, scalar field) naming line and column"]
 fn session_a_reading_of_1e300_names_its_file_line_and_column() {
     for fmt in FORMATS {
         let (_g, dir, v) = session_with_vector_rows(fmt, |rows| rows[9][1] = 1e300);

@@ -27,6 +27,11 @@ pub use mat3::{Mat3, Vec3};
 pub use model::{ErrorModel, PARAMETER_NAMES, PARAMETER_UNITS};
 pub use quadric::Quadric;
 
+/// The largest magnitude a reading can have, nT (1e12 nT = 1000 T): anything beyond is not a
+/// magnetometer reading, and its square would use up the arithmetic's headroom. Readers and the
+/// solver refuse it.
+pub const MAX_READING_NT: f64 = 1e12;
+
 /// Small 3×3 helpers shared by the crates of the pipeline (row-major, no allocation).
 pub mod linalg {
     pub use crate::mat3::{

@@ -182,6 +182,21 @@ pub enum SessionError {
         /// The field's text.
         text: String,
     },
+    /// A field value is finite but beyond ±[`MAX_READING_NT`](fluxcal_model::MAX_READING_NT).
+    #[error(
+        "{}: {at}, column '{column}': {} nT is not a magnetometer reading (beyond ±1e12 nT); fix or remove the row",
+        file.display(), short(*value)
+    )]
+    OutOfRange {
+        /// The path.
+        file: PathBuf,
+        /// The row.
+        at: Place,
+        /// The column.
+        column: String,
+        /// The value read.
+        value: f64,
+    },
     /// A total-field (scalar reference) value is zero or negative.
     #[error(
         "{}: {at}, column '{column}': total field {} nT is not positive; a scalar magnetometer reads a positive magnitude",

@@ -115,7 +115,7 @@ pub(crate) fn vector_plan(spec: &SessionSpec) -> ColumnPlan {
     let mut roles = vec![ColumnRole::Time];
     for sensor in &spec.sensors {
         names.extend([sensor.x.clone(), sensor.y.clone(), sensor.z.clone()]);
-        roles.extend([ColumnRole::Number; 3]);
+        roles.extend([ColumnRole::Reading; 3]);
     }
     ColumnPlan { names, roles }
 }

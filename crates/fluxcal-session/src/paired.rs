@@ -64,7 +64,7 @@ pub fn read_paired(path: &Path, cols: &PairedColumns, skip_invalid: bool) -> Res
     }
     let mut plan = ColumnPlan {
         names: vec![cols.x.clone(), cols.y.clone(), cols.z.clone()],
-        roles: vec![ColumnRole::Number; 3],
+        roles: vec![ColumnRole::Reading; 3],
     };
     if let Some(reference) = &cols.reference {
         plan.names.push(reference.clone());

@@ -8,7 +8,7 @@ use crate::types::{FitOptions, Reference, Robust, Samples};
 
 /// Larger components are not a magnetometer reading (1e12 nT = 1000 T) and their squares would
 /// lose the arithmetic's headroom.
-pub(crate) const MAX_ABS_NT: f64 = 1e12;
+pub(crate) const MAX_ABS_NT: f64 = fluxcal_model::MAX_READING_NT;
 
 /// Validated samples: finite, in range, references positive, lengths consistent.
 pub(crate) struct Data<'a> {

@@ -54,7 +54,7 @@ pub enum SolveError {
         found: usize,
     },
     /// A sample is NaN or infinite.
-    #[error("sample {index}: {what} is not a finite number; drop or repair that sample")]
+    #[error("sample {index} (0-based): {what} is not a finite number; drop or repair that sample")]
     NonFiniteSample {
         /// 0-based sample index.
         index: usize,
@@ -63,7 +63,7 @@ pub enum SolveError {
     },
     /// A sample is finite but physically absurd (the arithmetic would overflow).
     #[error(
-        "sample {index}: {what} = {value_nt:e} nT is outside ±{limit_nt:e} nT; check the units and the file"
+        "sample {index} (0-based): {what} = {value_nt:e} nT is outside ±{limit_nt:e} nT; check the units and the file"
     )]
     SampleOutOfRange {
         /// 0-based sample index.
@@ -77,7 +77,7 @@ pub enum SolveError {
     },
     /// A reference magnitude is zero or negative.
     #[error(
-        "sample {index}: reference field {value_nt} nT is not positive; check the reference column"
+        "sample {index} (0-based): reference field {value_nt} nT is not positive; check the reference column"
     )]
     NonPositiveReference {
         /// 0-based sample index (0 for a constant reference).

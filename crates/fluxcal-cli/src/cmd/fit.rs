@@ -48,7 +48,7 @@ pub struct FitArgs {
 
 /// Runs `fluxcal fit`.
 pub fn run(args: &FitArgs) -> Result<()> {
-    output::check_output(&args.out, args.force)?;
+    output::check_calibration_output(&args.out, args.force)?;
     if args.file.is_dir() {
         bail!(
             "{} is a directory; give a CSV, Parquet or XYZ file of paired samples",

@@ -17,6 +17,7 @@ use crate::error::{Result, SessionError};
 use crate::read::csv::CsvSource;
 use crate::read::rows::{ColumnPlan, ColumnRole};
 use crate::read::time::parse_time;
+use fluxcal_model::MAX_READING_NT;
 
 /// Bytes read per step; each step's complete lines are split into `PARTS` pieces.
 const BLOCK_BYTES: usize = 4 << 20;
@@ -246,7 +247,11 @@ fn parse_line(text: &[u8], layout: &Layout, row: &mut [f64]) -> Option<usize> {
             }
             Slot::Column(i, role) => {
                 let (v, end) = number_field(rest)?;
-                if !v.is_finite() || (role == ColumnRole::Positive && v <= 0.0) {
+                // Anything unusual goes to the row reader, which names it.
+                if !v.is_finite()
+                    || (role.is_reading() && v.abs() > MAX_READING_NT)
+                    || (role == ColumnRole::Positive && v <= 0.0)
+                {
                     return None;
                 }
                 *row.get_mut(i)? = v;

@@ -60,7 +60,8 @@ pub struct ReadOptions {
     /// The column (one of those asked for) holding time stamps: seconds or ISO-8601 date-times,
     /// read as seconds (since the Unix epoch for date-times), required strictly increasing.
     pub time_column: Option<String>,
-    /// Columns (among those asked for) that must be strictly positive, e.g. a total field.
+    /// Columns (among those asked for) that must be strictly positive, e.g. a total field, nT
+    /// (also bounded by ±[`fluxcal_model::MAX_READING_NT`]).
     pub positive_columns: Vec<String>,
     /// Drop malformed rows (wrong field count, unparsable or non-finite numbers, non-positive
     /// values) and count them in [`Table::skipped`], instead of failing at the first.

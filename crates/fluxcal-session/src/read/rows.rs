@@ -6,16 +6,26 @@ use std::path::{Path, PathBuf};
 use crate::error::{Place, Result, SessionError, excerpt};
 use crate::read::skip::{SkipReason, SkipReport};
 use crate::read::time::{FieldError, parse_number, parse_time};
+use fluxcal_model::MAX_READING_NT;
 
 /// What a column holds, and so how it is parsed and checked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum ColumnRole {
     /// A finite number.
     Number,
+    /// A field component, nT: finite and within ±`MAX_READING_NT`.
+    Reading,
     /// A finite, strictly positive number (a total field).
     Positive,
     /// Seconds or an ISO-8601 date-time; strictly increasing down the file.
     Time,
+}
+
+impl ColumnRole {
+    /// Whether values are magnetometer readings, nT (and so bounded by `MAX_READING_NT`).
+    pub(crate) fn is_reading(self) -> bool {
+        matches!(self, ColumnRole::Reading | ColumnRole::Positive)
+    }
 }
 
 /// The columns to read, in output order, with their roles.
@@ -46,6 +56,8 @@ pub(crate) enum RowProblem {
     NonFinite { column: usize, text: String },
     /// A total field ≤ 0.
     NotPositive { column: usize, value: f64 },
+    /// A field value beyond ±`MAX_READING_NT`.
+    OutOfRange { column: usize, value: f64 },
 }
 
 /// A field's text, parsed for its column's role.
@@ -56,7 +68,7 @@ pub(crate) fn parse_field(
 ) -> std::result::Result<f64, RowProblem> {
     let parsed = match role {
         ColumnRole::Time => parse_time(field),
-        ColumnRole::Number | ColumnRole::Positive => parse_number(field),
+        ColumnRole::Number | ColumnRole::Reading | ColumnRole::Positive => parse_number(field),
     };
     parsed.map_err(|e| {
         if std::str::from_utf8(field).is_err() {
@@ -129,6 +141,11 @@ impl Accumulator {
                         column: i,
                         value: v,
                     })
+                } else if role.is_reading() && v.abs() > MAX_READING_NT {
+                    Err(RowProblem::OutOfRange {
+                        column: i,
+                        value: v,
+                    })
                 } else {
                     Ok(v)
                 }
@@ -161,6 +178,7 @@ impl Accumulator {
             RowProblem::NotText | RowProblem::Unparsable { .. } => SkipReason::Unparsable,
             RowProblem::NonFinite { .. } => SkipReason::NonFinite,
             RowProblem::NotPositive { .. } => SkipReason::NotPositive,
+            RowProblem::OutOfRange { .. } => SkipReason::OutOfRange,
         };
         // Missing-value markers are the file saying "no reading here": always dropped.
         if reason == SkipReason::MissingValue || self.skip_invalid {
@@ -211,6 +229,12 @@ impl Accumulator {
                 text,
             },
             RowProblem::NotPositive { column, value } => SessionError::NotPositive {
+                file,
+                at,
+                column: self.column_name(column),
+                value,
+            },
+            RowProblem::OutOfRange { column, value } => SessionError::OutOfRange {
                 file,
                 at,
                 column: self.column_name(column),

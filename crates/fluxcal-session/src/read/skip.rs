@@ -18,6 +18,8 @@ pub enum SkipReason {
     NonFinite,
     /// A total-field value is zero or negative.
     NotPositive,
+    /// A field value beyond ±1e12 nT ([`fluxcal_model::MAX_READING_NT`]).
+    OutOfRange,
 }
 
 /// Dropped rows of one reason: how many, and the first few line numbers (Parquet: 1-based rows).
@@ -61,6 +63,8 @@ pub struct SkipReport {
     pub non_finite: SkipCount,
     /// Rows whose total field is zero or negative.
     pub not_positive: SkipCount,
+    /// Rows with a field value beyond ±1e12 nT.
+    pub out_of_range: SkipCount,
 }
 
 impl SkipReport {
@@ -77,6 +81,7 @@ impl SkipReport {
             SkipReason::Unparsable => &self.unparsable,
             SkipReason::NonFinite => &self.non_finite,
             SkipReason::NotPositive => &self.not_positive,
+            SkipReason::OutOfRange => &self.out_of_range,
         }
     }
 
@@ -88,6 +93,7 @@ impl SkipReport {
             SkipReason::Unparsable => &mut self.unparsable,
             SkipReason::NonFinite => &mut self.non_finite,
             SkipReason::NotPositive => &mut self.not_positive,
+            SkipReason::OutOfRange => &mut self.out_of_range,
         };
         count.add(line);
     }
@@ -99,15 +105,17 @@ impl SkipReport {
         self.unparsable.merge(&other.unparsable);
         self.non_finite.merge(&other.non_finite);
         self.not_positive.merge(&other.not_positive);
+        self.out_of_range.merge(&other.out_of_range);
     }
 
-    fn counts(&self) -> [(&'static str, &SkipCount); 5] {
+    fn counts(&self) -> [(&'static str, &SkipCount); 6] {
         [
             ("with a missing value", &self.missing_value),
             ("with the wrong number of fields", &self.wrong_field_count),
             ("unparsable", &self.unparsable),
             ("not finite", &self.non_finite),
             ("with a non-positive total field", &self.not_positive),
+            ("beyond ±1e12 nT", &self.out_of_range),
         ]
     }
 }
