@@ -2,8 +2,6 @@
 
 use std::borrow::Cow;
 
-use rayon::prelude::*;
-
 use crate::error::SolveError;
 use crate::par::map_chunks;
 use crate::types::{FitOptions, Reference, Robust, Samples};
@@ -135,12 +133,8 @@ pub(crate) fn validate_options(options: &FitOptions) -> Result<(), SolveError> {
 
 /// The median `|Bm|` (NaN for no samples).
 pub(crate) fn median_magnitude(data: &Data) -> f64 {
-    let mags: Vec<f64> = data
-        .bm
-        .par_iter()
-        .map(fluxcal_model::linalg::norm)
-        .collect();
-    crate::median::parallel_median(&mags, &mut Vec::new())
+    let mut mags: Vec<f64> = data.bm.iter().map(fluxcal_model::linalg::norm).collect();
+    median(&mut mags)
 }
 
 /// The median of `values` (NaN-safe ordering; NaN for an empty slice).

@@ -12,13 +12,12 @@ use serde::{Deserialize, Serialize};
 
 use rayon::prelude::*;
 
-use crate::data::Data;
+use crate::data::{Data, median};
 use crate::dense::{scaled_condition, symmetric_eigenvalues3};
 use crate::error::{Degeneracy, SolveError};
 use crate::gauss_newton::{Evaluation, evaluate_normal};
 use crate::kernel::{FullKernel, Kernel};
 use crate::linear::Design;
-use crate::median::parallel_median;
 use crate::par::{CHUNK, map_chunks};
 use crate::types::{LinearFit, ModelKind, ResidualStats};
 
@@ -261,7 +260,7 @@ pub(crate) fn raw_pass(data: &Data) -> RawPass {
     }
     let nan = n == 0;
     RawPass {
-        median_magnitude: parallel_median(&mags, &mut Vec::new()),
+        median_magnitude: median(&mut mags),
         moments: moments.symmetric(),
         before: ResidualStats {
             rms_nt: if nan {

@@ -36,7 +36,6 @@ mod gate;
 mod gauss_newton;
 mod kernel;
 mod linear;
-mod median;
 mod par;
 mod poly;
 mod robust;
