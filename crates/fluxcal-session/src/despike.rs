@@ -7,6 +7,8 @@
 //! its central value, so only readings standing out from both sides are rejected. The rule and
 //! its thresholds are in `docs/plateaus.md`; the parameters are [`SpikeSpec`].
 
+use rayon::prelude::*;
+
 use crate::session::{ReferenceStream, VectorStream};
 use crate::spec::SpikeSpec;
 
@@ -58,17 +60,29 @@ pub fn vector_spikes(vector: &VectorStream, spec: &SpikeSpec) -> Result<Vec<bool
             values: p.field_nt.len(),
         });
     }
-    let mut flags = vec![false; n];
     if !spec.enabled {
-        return Ok(flags);
+        return Ok(vec![false; n]);
     }
     let windows = time_windows(&vector.time_s, 0.5 * spec.window_s);
-    let mut filter = Hampel::new(spec);
-    for probe in &vector.probes {
-        for c in 0..3 {
-            filter.flag(|i| probe.field_nt[i][c], &windows, &mut flags);
-        }
-    }
+    // One series (probe × component) per task; OR-ing the flags in any order gives the same mask.
+    let series: Vec<(usize, usize)> = (0..vector.probes.len())
+        .flat_map(|p| (0..3).map(move |c| (p, c)))
+        .collect();
+    let flags = series
+        .par_iter()
+        .map(|&(p, c)| {
+            let mut flags = vec![false; n];
+            let probe = &vector.probes[p];
+            Hampel::new(spec).flag(|i| probe.field_nt[i][c], &windows, &mut flags);
+            flags
+        })
+        .reduce(
+            || vec![false; n],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(x, y)| *x |= y);
+                a
+            },
+        );
     Ok(flags)
 }
 
