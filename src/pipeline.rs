@@ -14,7 +14,7 @@ use fluxcal_model::ErrorModel;
 use fluxcal_model::Mat3;
 use fluxcal_model::linalg::{mat_mul, norm, transpose};
 use fluxcal_session::{
-    ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, Session, TimingSpec,
+    ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, SampleMode, Session, TimingSpec,
     estimate_clock_offset, prepare_fit_samples, series_spikes, vector_spikes,
     without_reference_spikes,
 };
@@ -43,6 +43,27 @@ pub enum PipelineError {
     /// The probes could not be aligned.
     #[error("alignment: {0}")]
     Align(#[from] fluxcal_align::AlignError),
+    /// Too few static plateaus (with a reference) for the model: the turntable's dwells were not
+    /// found with these plateau settings, or the session has too few attitudes.
+    #[error(
+        "{plateaus_found} static plateaus found ({with_reference} with a reference), the model needs \
+         at least {needed}: check plateaus.window_s = {window_s} s, max_std_nt = {max_std_nt} nT and \
+         min_duration_s = {min_duration_s} s against the dwells (docs/plateaus.md), or record more attitudes"
+    )]
+    TooFewPlateaus {
+        /// Plateaus detected.
+        plateaus_found: usize,
+        /// Of those, with a reference value (the rows fitted).
+        with_reference: usize,
+        /// Rows the model needs.
+        needed: usize,
+        /// The detector's window, s.
+        window_s: f64,
+        /// The detector's threshold, nT.
+        max_std_nt: f64,
+        /// The shortest plateau kept, s.
+        min_duration_s: f64,
+    },
     /// The reference sensor named in the session is not one of its probes.
     #[error("reference_sensor {0:?} is not one of the session's sensors")]
     UnknownReference(String),
@@ -150,7 +171,8 @@ pub fn calibrate_session(
     let reference_index = reference_index(session)?;
 
     let mut samples = prepare_fit_samples(session, &timing, &plateaus)?;
-    let mut fits = fit_all(&samples, &options.fit)?;
+    let mut fits = fit_all(&samples, &options.fit)
+        .map_err(|e| explain_few_plateaus(e, &samples, &plateaus))?;
     let mut clock_offset = None;
     if timing.estimate_clock_offset {
         let estimate = estimate_offset(
@@ -162,7 +184,8 @@ pub fn calibrate_session(
         )?;
         timing.clock_offset_s = estimate.offset_s;
         samples = prepare_fit_samples(session, &timing, &plateaus)?;
-        fits = fit_all(&samples, &options.fit)?;
+        fits = fit_all(&samples, &options.fit)
+            .map_err(|e| explain_few_plateaus(e, &samples, &plateaus))?;
         clock_offset = Some(estimate);
     }
 
@@ -357,6 +380,28 @@ fn reference_index(session: &Session) -> Result<usize, PipelineError> {
 
 /// Fits every probe in parallel. Each fit is single-threaded and independent, so the results do
 /// not depend on the number of threads.
+/// In `Plateaus` mode a fit short of rows is short of plateaus: say so, with the settings.
+fn explain_few_plateaus(
+    error: PipelineError,
+    samples: &FitSamples,
+    plateaus: &PlateauSpec,
+) -> PipelineError {
+    match error {
+        PipelineError::Fit {
+            error: fluxcal_solve::SolveError::TooFewSamples { needed, .. },
+            ..
+        } if plateaus.mode == SampleMode::Plateaus => PipelineError::TooFewPlateaus {
+            plateaus_found: samples.report.plateaus_found,
+            with_reference: samples.report.samples_fitted,
+            needed,
+            window_s: plateaus.window_s,
+            max_std_nt: plateaus.max_std_nt,
+            min_duration_s: plateaus.min_duration_s,
+        },
+        other => other,
+    }
+}
+
 fn fit_all(samples: &FitSamples, options: &FitOptions) -> Result<Vec<Fit>, PipelineError> {
     samples
         .probes

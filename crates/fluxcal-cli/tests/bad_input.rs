@@ -709,8 +709,47 @@ fn session_fewer_samples_than_parameters() {
     refused(
         &["calibrate", "session.ron", "--out", "cal.json"],
         &dir,
-        &["session.ron", "6 samples", "at least 10"],
+        &[
+            "session.ron",
+            "6 static plateaus",
+            "at least 10",
+            "plateaus.window_s",
+        ],
     );
+    // Plateau settings that find no dwell say so, with the settings to check.
+    let (_g, dir) = tmp();
+    good_session(&dir, Fmt::Csv, 12);
+    let ron = std::fs::read_to_string(dir.join("session.ron")).unwrap();
+    let strict = ron.replacen(
+        "sensors:",
+        "plateaus: (min_duration_s: 1e9),\n    sensors:",
+        1,
+    );
+    std::fs::write(dir.join("session.ron"), strict).unwrap();
+    refused(
+        &["calibrate", "session.ron", "--out", "cal.json"],
+        &dir,
+        &["0 static plateaus", "min_duration_s = 1000000000 s"],
+    );
+}
+
+#[test]
+fn an_absurd_clock_offset_gives_a_short_error() {
+    let (_g, dir) = tmp();
+    good_session(&dir, Fmt::Csv, 12);
+    let ron = std::fs::read_to_string(dir.join("session.ron")).unwrap();
+    let shifted = ron.replacen(
+        "sensors:",
+        "timing: (clock_offset_s: 1e300),\n    sensors:",
+        1,
+    );
+    std::fs::write(dir.join("session.ron"), shifted).unwrap();
+    let msg = refused(
+        &["calibrate", "session.ron", "--out", "cal.json"],
+        &dir,
+        &["does not overlap", "1e300", "clock_offset_s"],
+    );
+    assert!(msg.len() < 400, "{} characters: {msg}", msg.len());
 }
 
 #[test]

@@ -364,7 +364,7 @@ fn list_names(names: &[String]) -> String {
 
 /// A number for a message: as written for everyday magnitudes, in exponent form otherwise (a
 /// time of 1e300 s would print as 301 digits).
-fn short(value: f64) -> String {
+pub(crate) fn short(value: f64) -> String {
     let magnitude = value.abs();
     if value == 0.0 || (1e-4..1e15).contains(&magnitude) || !value.is_finite() {
         format!("{value}")

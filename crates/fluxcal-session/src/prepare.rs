@@ -21,6 +21,7 @@
 //! the estimate in `clock_offset_s`: this module only applies the offset it is given.
 
 use crate::despike::{SpikeError, vector_spikes, without_reference_spikes};
+use crate::error::short;
 use crate::plateau::{Plateau, PlateauError, detect_plateaus_excluding};
 use crate::session::{ReferenceStream, Session, VectorStream};
 use crate::spec::{PlateauSpec, SampleMode, TimingSpec};
@@ -53,9 +54,10 @@ pub enum PrepareError {
     Spike(#[from] SpikeError),
     /// No vector sample falls inside the reference's time span.
     #[error(
-        "the reference {scalar_file} (t = {reference_start_s} … {reference_end_s} s on the vector \
-         clock, after clock_offset_s) does not overlap the vector stream {vector_file} \
-         (t = {vector_start_s} … {vector_end_s} s); check both time columns and timing.clock_offset_s"
+        "the reference {scalar_file} (t = {} … {} s on the vector clock, after clock_offset_s) does \
+         not overlap the vector stream {vector_file} (t = {} … {} s); check both time columns and \
+         timing.clock_offset_s",
+        short(*reference_start_s), short(*reference_end_s), short(*vector_start_s), short(*vector_end_s)
     )]
     NoOverlap {
         /// The vector file, as named in the session description.
