@@ -355,6 +355,17 @@ fn fit_wrong_or_missing_columns() {
 }
 
 #[test]
+fn fit_an_unclosed_quote_names_the_line_it_opens_on() {
+    let (_g, dir) = tmp();
+    fit_file(&dir, "q.csv", &paired_with_row(4, "\"1.0,2.0,3.0,5000.0"));
+    for extra in [&[][..], &["--skip-invalid"][..]] {
+        let mut args = vec!["fit", "q.csv", "--out", "c.json"];
+        args.extend(extra);
+        refused(&args, &dir, &["q.csv", "line 6", "quote", "never closed"]);
+    }
+}
+
+#[test]
 fn fit_ragged_row_with_too_many_fields() {
     let (_g, dir) = tmp();
     fit_file(&dir, "r.csv", &paired_with_row(4, "1.0,2.0,3.0,5000.0,7.0"));

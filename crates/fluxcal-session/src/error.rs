@@ -141,7 +141,18 @@ pub enum SessionError {
         /// Its second role.
         second: String,
     },
-    /// A row has more or fewer fields than the header.
+    /// A quoted field that never ends: the record ran to the end of the file.
+    #[error(
+        "{}: {at}: a quote opened on this line is never closed, so the rest of the file is one field; close or remove the quote",
+        file.display()
+    )]
+    UnclosedQuote {
+        /// The path.
+        file: PathBuf,
+        /// The line the quote opens on.
+        at: Place,
+    },
+    /// A row with more or fewer fields than the header.
     #[error(
         "{}: {at}: {found} fields, but the header has {expected}; fix the row or pass skip_invalid (--skip-invalid) to drop such rows",
         file.display()

@@ -95,7 +95,8 @@ impl CsvSource {
     /// the end of a file without one); quoted fields may hold line breaks of their own.
     fn line_of_record(&self) -> Place {
         let after = self.reader.position();
-        let at_unterminated_end = after.byte() >= self.size && !self.ends_with_newline;
+        let at_unterminated_end =
+            (after.byte() >= self.size && !self.ends_with_newline) || self.swallowed_the_end();
         let last_line = if at_unterminated_end {
             after.line()
         } else {
@@ -109,6 +110,14 @@ impl CsvSource {
             .count() as u64;
         Place::Line(last_line.saturating_sub(inner_breaks).max(1))
     }
+
+    /// Whether the record just read ran to the end of the file with the file's last line break
+    /// inside a field: an opening quote that is never closed.
+    fn swallowed_the_end(&self) -> bool {
+        self.reader.position().byte() >= self.size
+            && self.ends_with_newline
+            && self.record.as_slice().last() == Some(&b'\n')
+    }
 }
 
 impl RowSource for CsvSource {
@@ -118,6 +127,12 @@ impl RowSource for CsvSource {
                 return Ok(false);
             }
             let at = self.line_of_record();
+            if self.swallowed_the_end() {
+                return Err(SessionError::UnclosedQuote {
+                    file: self.file.clone(),
+                    at,
+                });
+            }
             if self.record.len() != self.width {
                 let problem = RowProblem::FieldCount {
                     expected: self.width,
