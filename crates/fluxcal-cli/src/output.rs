@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use fluxcal_model::{PARAMETER_NAMES, PARAMETER_UNITS};
-use fluxcal_solve::{Fit, FitOptions, GnSolver, ModelKind, Robust};
+use fluxcal_solve::{Fit, FitOptions, GnSolver, ModelKind, Plausibility, Robust};
 
 /// Which parameters to estimate.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -55,6 +55,10 @@ pub struct SolverArgs {
     /// Linear algebra of the Gauss-Newton step.
     #[arg(long, value_enum, default_value = "normal")]
     pub gn: GnArg,
+    /// Accept a fit that did not converge or whose parameters no usual fluxgate has (scale factors
+    /// outside [0.5, 2], |θ| > 0.3 rad, |b| above the field, residual σ above 1 % of the field).
+    #[arg(long)]
+    pub no_plausibility_check: bool,
 }
 
 impl SolverArgs {
@@ -81,6 +85,7 @@ impl SolverArgs {
                 GnArg::Normal => GnSolver::NormalEquations,
                 GnArg::Qr => GnSolver::Qr,
             },
+            plausibility: (!self.no_plausibility_check).then(Plausibility::default),
             ..FitOptions::default()
         })
     }

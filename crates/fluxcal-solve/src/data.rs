@@ -130,6 +130,37 @@ pub(crate) fn validate_options(options: &FitOptions) -> Result<(), SolveError> {
             reason: format!("{k} must be a positive number; 1.345 is typical"),
         });
     }
+    if let Some(p) = &options.plausibility {
+        let [lo, hi] = p.scale_range;
+        let limits = [
+            (
+                "plausibility scale_range",
+                lo > 0.0 && lo <= 1.0 && hi >= 1.0,
+                "must satisfy 0 < min ≤ 1 ≤ max; [0.5, 2] is the default",
+            ),
+            (
+                "plausibility max_abs_theta_rad",
+                p.max_abs_theta_rad >= 0.0,
+                "must be ≥ 0 (0.3 is the default)",
+            ),
+            (
+                "plausibility max_offset_over_field",
+                p.max_offset_over_field >= 0.0,
+                "must be ≥ 0 (1 is the default)",
+            ),
+            (
+                "plausibility max_residual_over_field",
+                p.max_residual_over_field >= 0.0,
+                "must be ≥ 0 (0.01 is the default)",
+            ),
+        ];
+        if let Some((option, _, reason)) = limits.iter().find(|l| !l.1) {
+            return Err(SolveError::InvalidOption {
+                option: option.to_string(),
+                reason: format!("{p:?}: {reason}"),
+            });
+        }
+    }
     Ok(())
 }
 

@@ -31,6 +31,17 @@ impl Degeneracy {
     }
 }
 
+/// The unit of a parameter named in [`SolveError::Implausible`], with a leading space.
+fn unit_of(parameter: &str) -> &'static str {
+    if parameter.starts_with('θ') {
+        " rad"
+    } else if parameter.starts_with('b') || parameter.starts_with('|') {
+        " nT"
+    } else {
+        ""
+    }
+}
+
 /// The errors of [`crate::fit`], [`crate::linear_fit`], [`crate::refine`] and [`crate::assess`].
 #[derive(Clone, Debug, PartialEq, thiserror::Error, Serialize, Deserialize)]
 #[non_exhaustive]
@@ -108,6 +119,54 @@ pub enum SolveError {
         "the samples do not lie on an ellipsoid (the fitted quadric is not positive definite): check that the vector and reference columns belong together and are in nT"
     )]
     NotEllipsoid,
+    /// The Gauss-Newton iteration stopped at `max_iterations` without converging
+    /// ([`crate::Plausibility::require_convergence`]).
+    #[error(
+        "the fit did not converge: {iterations} Gauss-Newton iterations, the last step {last_step:.2e} of the parameter vector (tolerance {tolerance:.0e}), the last cost change {last_cost_change_nt2:.3e} nT² of {final_cost_nt2:.3e} nT²; raise --max-iterations (FitOptions::max_iterations), or check the data: a fit that keeps wandering does not describe them"
+    )]
+    NotConverged {
+        /// Iterations run (Jacobian evaluations, summed over robust stages).
+        iterations: usize,
+        /// The last step tried, column-scaled, relative to the column-scaled parameter vector.
+        last_step: f64,
+        /// The relative tolerance the step had to meet.
+        tolerance: f64,
+        /// How much the last accepted step lowered the cost (nT²; 0 if none was accepted).
+        last_cost_change_nt2: f64,
+        /// The cost at the end (nT²).
+        final_cost_nt2: f64,
+    },
+    /// A fitted parameter is outside what a real fluxgate can have ([`crate::Plausibility`]).
+    #[error(
+        "implausible fit: {parameter} = {value:.4e}{}, outside the accepted {accepted}; {advice}",
+        unit_of(parameter)
+    )]
+    Implausible {
+        /// The parameter (`"kz"`, `"θy"`, `"|b|"`).
+        parameter: String,
+        /// Its fitted value.
+        value: f64,
+        /// The accepted range, in words.
+        accepted: String,
+        /// The likely causes and what to do.
+        advice: String,
+    },
+    /// The residual is too large for the model to describe the data ([`crate::Plausibility`]).
+    #[error(
+        "the model does not describe these data: residual σ̂ {sigma_nt:.4e} nT is above {limit_nt:.4e} nT ({percent} % of the median reference field {field_nt:.6e} nT); {advice}"
+    )]
+    PoorFit {
+        /// The residual σ̂ (nT).
+        sigma_nt: f64,
+        /// The accepted σ̂ (nT).
+        limit_nt: f64,
+        /// `max_residual_over_field` in per cent.
+        percent: f64,
+        /// The median reference field (nT).
+        field_nt: f64,
+        /// The likely causes and what to do.
+        advice: String,
+    },
     /// The starting model given to [`crate::refine`] is not a valid sensor model.
     #[error("the starting model is invalid: {reason}")]
     InvalidStart {

@@ -7,11 +7,12 @@ use crate::covariance::{std_and_correlation, uncertainty};
 use crate::data::{Data, validate, validate_options};
 use crate::error::SolveError;
 use crate::gate::{
-    Identifiability, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, measure, measure_with, raw_pass,
+    Identifiability, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, RawPass, measure, measure_with, raw_pass,
 };
 use crate::gauss_newton::{Evaluation, evaluate, levenberg_marquardt};
 use crate::kernel::{FullKernel, Kernel, OffsetsKernel};
 use crate::linear::linear_step;
+use crate::plausibility::{self, Outcome};
 use crate::robust::huber;
 use crate::types::{
     Convergence, Fit, FitOptions, LinearFit, ModelKind, Reference, ResidualStats, Robust,
@@ -45,7 +46,7 @@ pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
                 n,
                 needed: MIN_SAMPLES,
             })??;
-            finish_full(&data, linear.model, ident, options, at_start, raw.before)
+            finish_full(&data, linear.model, ident, options, at_start, &raw)
         }
         ModelKind::OffsetsOnly => {
             if n < MIN_SAMPLES_OFFSETS {
@@ -59,7 +60,7 @@ pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
             if let Some(err) = ident.refusal(ModelKind::OffsetsOnly) {
                 return Err(err);
             }
-            finish_offsets(&data, [0.0; 3], ident, options, raw.before)
+            finish_offsets(&data, [0.0; 3], ident, options, &raw)
         }
     }
 }
@@ -100,7 +101,7 @@ pub fn refine(
                 refine: true,
                 ..*options
             };
-            finish_full(&data, *start, ident, &options, at_start, raw.before)
+            finish_full(&data, *start, ident, &options, at_start, &raw)
         }
         ModelKind::OffsetsOnly => {
             if n < MIN_SAMPLES_OFFSETS {
@@ -109,7 +110,7 @@ pub fn refine(
                     needed: MIN_SAMPLES_OFFSETS,
                 });
             }
-            finish_offsets(&data, start.offset_nt, ident, options, raw.before)
+            finish_offsets(&data, start.offset_nt, ident, options, &raw)
         }
     }
 }
@@ -171,11 +172,13 @@ fn finish_full(
     ident: Identifiability,
     options: &FitOptions,
     at_start: Option<Evaluation<9>>,
-    before: ResidualStats,
+    raw: &RawPass,
 ) -> Result<Fit, SolveError> {
     let solved =
         solve::<FullKernel, 9>(data, start.to_params(), options, options.refine, at_start)?;
     let model = ErrorModel::from_params(&solved.params);
+    check(data, &model, ModelKind::Full, &solved, options, raw)?;
+    let before = raw.before;
     let covariance = solved.covariance;
     Ok(assemble(
         model,
@@ -193,13 +196,15 @@ fn finish_offsets(
     start: [f64; 3],
     ident: Identifiability,
     options: &FitOptions,
-    before: ResidualStats,
+    raw: &RawPass,
 ) -> Result<Fit, SolveError> {
     let solved = solve::<OffsetsKernel, 3>(data, start, options, true, None)?;
     let model = ErrorModel {
         offset_nt: solved.params,
         ..ErrorModel::IDEAL
     };
+    check(data, &model, ModelKind::OffsetsOnly, &solved, options, raw)?;
+    let before = raw.before;
     // K and θ are held fixed: their rows and columns stay zero.
     let mut covariance = [[0.0; 9]; 9];
     for i in 0..3 {
@@ -222,6 +227,31 @@ fn finish_offsets(
     ))
 }
 
+/// The plausibility check of a solved fit (`options.plausibility`).
+fn check<const P: usize>(
+    data: &Data,
+    model: &ErrorModel,
+    kind: ModelKind,
+    solved: &Solved<P>,
+    options: &FitOptions,
+    raw: &RawPass,
+) -> Result<(), SolveError> {
+    let outcome = Outcome {
+        model,
+        kind,
+        sigma_nt: solved.sigma_nt,
+        robust: solved.robust.is_some(),
+        stop: solved.convergence.stop,
+        iterations: solved.convergence.iterations,
+        last_step: solved.last_step,
+        last_cost_change_nt2: solved.last_cost_change,
+        final_cost_nt2: solved.convergence.final_cost_nt2,
+        tolerance: options.tolerance,
+        median_magnitude_nt: raw.median_magnitude,
+    };
+    plausibility::check(data, &outcome, options.plausibility.as_ref())
+}
+
 /// What `solve` returns, before it is dressed as a [`Fit`].
 struct Solved<const P: usize> {
     params: [f64; P],
@@ -230,6 +260,9 @@ struct Solved<const P: usize> {
     after: ResidualStats,
     convergence: Convergence,
     robust: Option<RobustReport>,
+    /// The last Gauss-Newton step (relative, column-scaled) and cost reduction (nT²).
+    last_step: f64,
+    last_cost_change: f64,
 }
 
 fn solve<K: Kernel<P>, const P: usize>(
@@ -241,7 +274,7 @@ fn solve<K: Kernel<P>, const P: usize>(
 ) -> Result<Solved<P>, SolveError> {
     // `at_final`: the unweighted evaluation at the returned parameters, when there is one; the
     // classical covariance and the `after` statistics are read off it without another pass.
-    let (params, convergence, threshold, robust, at_final) = match (iterate, options.robust) {
+    let (params, convergence, threshold, robust, at_final, last) = match (iterate, options.robust) {
         (false, _) => {
             let kernel = K::new(&start).ok_or_else(|| SolveError::InvalidStart {
                 reason: "the linear estimate is not a valid sensor model".into(),
@@ -257,11 +290,19 @@ fn solve<K: Kernel<P>, const P: usize>(
                 final_cost_nt2: cost,
                 stop: StopReason::LinearOnly,
             };
-            (start, convergence, None, None, Some(e))
+            (start, convergence, None, None, Some(e), (0.0, 0.0))
         }
         (true, None) => {
             let out = levenberg_marquardt::<K, P>(data, None, start, options, at_start)?;
-            (out.params, out.convergence, None, None, Some(out.eval))
+            let last = (out.last_step, out.last_cost_change);
+            (
+                out.params,
+                out.convergence,
+                None,
+                None,
+                Some(out.eval),
+                last,
+            )
         }
         (true, Some(Robust::Huber { k })) => {
             let out = huber::<K, P>(data, start, k, options, at_start)?;
@@ -271,6 +312,7 @@ fn solve<K: Kernel<P>, const P: usize>(
                 Some(out.threshold_nt),
                 Some(out.report),
                 None,
+                (out.stage.last_step, out.stage.last_cost_change),
             )
         }
     };
@@ -285,6 +327,8 @@ fn solve<K: Kernel<P>, const P: usize>(
         after: u.after,
         convergence,
         robust,
+        last_step: last.0,
+        last_cost_change: last.1,
     })
 }
 

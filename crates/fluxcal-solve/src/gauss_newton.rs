@@ -340,6 +340,10 @@ pub(crate) struct GnOutcome<const P: usize> {
     pub params: [f64; P],
     pub eval: Evaluation<P>,
     pub convergence: Convergence,
+    /// The last step tried, column-scaled, relative to the column-scaled parameters (0 if none).
+    pub last_step: f64,
+    /// The cost reduction of the last accepted step (nT², 0 if none was accepted).
+    pub last_cost_change: f64,
 }
 
 fn norm<const P: usize>(v: &[f64; P]) -> f64 {
@@ -374,6 +378,7 @@ pub(crate) fn levenberg_marquardt<K: Kernel<P>, const P: usize>(
     let mut lambda = INITIAL_DAMPING;
     let mut iterations = 0;
     let mut stop = StopReason::MaxIterations;
+    let (mut last_step, mut last_cost_change) = (0.0, 0.0);
     while iterations < options.max_iterations {
         if current.cost == 0.0 {
             stop = StopReason::CostTolerance;
@@ -392,6 +397,7 @@ pub(crate) fn levenberg_marquardt<K: Kernel<P>, const P: usize>(
             continue;
         };
         let step_size = norm(&step);
+        last_step = step_size / norm(&scaled_params).max(f64::MIN_POSITIVE);
         let trial: [f64; P] = std::array::from_fn(|j| params[j] + step[j] / d[j]);
         let evaluated = K::new(&trial)
             .map(|k| evaluate(&k, data, weights, solver))
@@ -400,6 +406,7 @@ pub(crate) fn levenberg_marquardt<K: Kernel<P>, const P: usize>(
             Some(e) if e.cost <= current.cost => {
                 let reduction = current.cost - e.cost;
                 let old_cost = current.cost;
+                last_cost_change = reduction;
                 params = trial;
                 current = e;
                 lambda = (lambda * 0.1).max(1e-12);
@@ -434,5 +441,7 @@ pub(crate) fn levenberg_marquardt<K: Kernel<P>, const P: usize>(
             stop,
         },
         eval: current,
+        last_step,
+        last_cost_change,
     })
 }

@@ -13,6 +13,9 @@
 //!    ([`refine`]), analytic Jacobian, column scaling, cost never increasing; optional Huber IRLS.
 //! 5. **Uncertainty**: `σ̂²(JᵀJ)⁻¹`, or a cluster-robust sandwich when samples share reference
 //!    epochs.
+//! 6. **Plausibility** ([`Plausibility`], in [`FitOptions`]): a fit that did not converge, whose
+//!    scale factors, angles or offsets no real fluxgate has, or whose residual is above 1 % of the
+//!    field is refused, with the parameter, its value, the accepted range and the likely causes.
 //!
 //! This crate must not know about files, command lines, sessions, probes or data frames (no
 //! polars): it takes slices and returns plain, serialisable structs. It uses faer for the tall
@@ -38,6 +41,7 @@ mod kernel;
 mod linear;
 mod median;
 mod par;
+mod plausibility;
 mod poly;
 mod robust;
 mod types;
@@ -49,8 +53,8 @@ pub use gate::{
     MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE,
 };
 pub use types::{
-    Convergence, Fit, FitOptions, GnSolver, LinearFit, ModelKind, Reference, ResidualStats, Robust,
-    RobustReport, Samples, StopReason,
+    Convergence, Fit, FitOptions, GnSolver, LinearFit, ModelKind, Plausibility, Reference,
+    ResidualStats, Robust, RobustReport, Samples, StopReason,
 };
 
 /// The largest magnitude (nT) accepted for a vector component or a reference value.

@@ -84,6 +84,53 @@ pub struct FitOptions {
     pub model: ModelKind,
     /// The linear algebra of the Gauss-Newton steps (default normal equations).
     pub gn_solver: GnSolver,
+    /// The plausibility check of the result (default [`Plausibility::default`]); `None` turns it
+    /// off and returns whatever the iteration reached. See [`Plausibility`].
+    pub plausibility: Option<Plausibility>,
+}
+
+/// The plausibility check after the fit (docs/solver.md, "Plausibility"): a result that a real
+/// fluxgate cannot have, or that does not describe the data, is refused with the parameter, its
+/// value, the accepted range and the likely causes, instead of being returned.
+///
+/// The defaults accept every real sensor in a few per cent of its ideal (fluxgates are trimmed to
+/// parts in 1e3 of unit gain, axes to milliradians, offsets to tens or hundreds of nT) with a wide
+/// margin, and refuse what the usual mistakes produce: a wrong `--field` or units (all scale
+/// factors off by the same factor of 10 or 1000), vectors that are not paired with the reference,
+/// a gross outlier in a small session. Widen them for an unusual sensor, or set
+/// [`FitOptions::plausibility`] to `None`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plausibility {
+    /// Refuse a fit whose Gauss-Newton iteration (its last stage, for robust fits) stopped at
+    /// `max_iterations` without meeting its tolerances (default true).
+    pub require_convergence: bool,
+    /// The accepted scale factors `[min, max]` (default `[0.5, 2]`): a gain off by a factor of
+    /// two is not a calibration error but a wrong range setting, wrong units or a broken axis.
+    pub scale_range: [f64; 2],
+    /// The largest accepted |θ| (rad, default 0.3 ≈ 17°): real non-orthogonality is milliradians;
+    /// beyond 0.3 rad the axes are no longer a usable orthogonal-ish triad.
+    pub max_abs_theta_rad: f64,
+    /// The largest accepted offset magnitude |b| as a fraction of the median reference field
+    /// (default 1): an offset as large as the field would put the field's zero outside the sphere
+    /// of readings (the readings' centre would be a field magnitude away from zero).
+    pub max_offset_over_field: f64,
+    /// The largest accepted residual σ̂ as a fraction of the median reference field (default
+    /// 0.01): a calibrated fluxgate matches the reference to nT (1e-4 of Earth's field); 1 % means
+    /// the model does not describe the data (e.g. 500 nT at 50 000 nT). The real MagNav flight
+    /// data, offsets-only with the aircraft's own field, give 41 nT = 0.08 %.
+    pub max_residual_over_field: f64,
+}
+
+impl Default for Plausibility {
+    fn default() -> Self {
+        Plausibility {
+            require_convergence: true,
+            scale_range: [0.5, 2.0],
+            max_abs_theta_rad: 0.3,
+            max_offset_over_field: 1.0,
+            max_residual_over_field: 0.01,
+        }
+    }
 }
 
 impl Default for FitOptions {
@@ -95,6 +142,7 @@ impl Default for FitOptions {
             robust: None,
             model: ModelKind::Full,
             gn_solver: GnSolver::NormalEquations,
+            plausibility: Some(Plausibility::default()),
         }
     }
 }
