@@ -26,7 +26,14 @@ fn random_vectors(n: usize, seed: u64) -> Vec<[f64; 3]> {
 /// The paper's §4 data: Table 1 sensor, Eq. (18) attitudes, 5000 nT, with optional noise.
 fn paper(noise: Option<(f64, f64)>) -> (Vec<[f64; 3]>, Vec<f64>) {
     let (sv, sr) = noise.unwrap_or((0.0, 0.0));
-    let s = simulate(&table1(), &eq18_directions(), &|_| 5000.0, sv, sr, &mut rng(7));
+    let s = simulate(
+        &table1(),
+        &eq18_directions(),
+        &|_| 5000.0,
+        sv,
+        sr,
+        &mut rng(7),
+    );
     (s.vector_nt, s.reference_nt)
 }
 
@@ -79,11 +86,17 @@ fn an_outlier_in_the_paper_data_is_refused_and_huber_recovers() {
         SolveError::PoorFit {
             sigma_nt, limit_nt, ..
         } => {
-            assert!(*sigma_nt > 400.0 && (*limit_nt - 50.0).abs() < 1e-9, "{msg}");
+            assert!(
+                *sigma_nt > 400.0 && (*limit_nt - 50.0).abs() < 1e-9,
+                "{msg}"
+            );
         }
         other => panic!("{other}"),
     }
-    assert!(msg.contains("heavy-tailed") && msg.contains("--robust huber"), "{msg}");
+    assert!(
+        msg.contains("heavy-tailed") && msg.contains("--robust huber"),
+        "{msg}"
+    );
     let old = fit(&samples, &unchecked()).unwrap();
     assert!(old.sigma_nt > 400.0, "{}", old.sigma_nt);
 
