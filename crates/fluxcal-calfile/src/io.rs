@@ -48,6 +48,8 @@ impl CalibrationFile {
 
     /// Parses text in `format`; `path` only names the source in errors.
     pub fn from_text(text: &str, format: Format, path: &Path) -> Result<CalibrationFile> {
+        // A byte-order mark, as some Windows editors write, is not part of the text.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let parsed: CalibrationFile = match format {
             Format::Json => serde_json::from_str(text).map_err(|e| CalfileError::Parse {
                 path: path.to_path_buf(),
@@ -58,15 +60,7 @@ impl CalibrationFile {
                 reason: e.to_string(),
             })?,
         };
-        if parsed.sensors.is_empty() {
-            return Err(CalfileError::Parse {
-                path: path.to_path_buf(),
-                reason: "it lists no sensors".into(),
-            });
-        }
-        for s in &parsed.sensors {
-            s.validate(path)?;
-        }
+        parsed.validate(path)?;
         Ok(parsed)
     }
 

@@ -178,6 +178,7 @@ impl SensorCalibration {
             sensor: self.name.clone(),
             reason,
         };
+        check_physical(self).map_err(invalid)?;
         self.error_model()
             .validate()
             .map_err(|e| invalid(e.to_string()))?;
@@ -186,6 +187,74 @@ impl SensorCalibration {
         }
         Ok(())
     }
+}
+
+/// Scale factors a real probe can have, generously: beyond these the correction over- or
+/// underflows (a scale of 5e-324 turns every reading into NaN).
+pub const SCALE_RANGE: (f64, f64) = (1e-3, 1e3);
+
+/// The values an applicable entry must have beyond a valid error model: scale factors in
+/// [`SCALE_RANGE`], offsets within ±[`fluxcal_model::MAX_READING_NT`], and every number finite.
+fn check_physical(s: &SensorCalibration) -> std::result::Result<(), String> {
+    const AXES: [&str; 3] = ["x", "y", "z"];
+    let mut numbers: Vec<(String, f64)> = Vec::new();
+    let mut add = |field: &str, values: &[f64]| {
+        numbers.extend(
+            values
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| (format!("{field}[{i}]"), v)),
+        );
+    };
+    add("scale", &s.scale);
+    add("theta", &s.theta);
+    add("offset", &s.offset);
+    add("std_error.scale", &s.std_error.scale);
+    add("std_error.theta", &s.std_error.theta);
+    add("std_error.offset", &s.std_error.offset);
+    for (i, row) in s.correlation.iter().enumerate() {
+        add(&format!("correlation[{i}]"), row);
+    }
+    add("residual.rms_nt", &[s.residual.rms_nt]);
+    add("residual.max_nt", &[s.residual.max_nt]);
+    add("before.rms_nt", &[s.before.rms_nt]);
+    add("before.max_nt", &[s.before.max_nt]);
+    add("sigma_nt", s.sigma_nt.as_slice());
+    add("position", s.position.as_ref().map_or(&[][..], |p| &p[..]));
+    add("alignment_sigma_rad", s.alignment_sigma_rad.as_slice());
+    add("downweighted_fraction", s.downweighted_fraction.as_slice());
+    if let Some((field, v)) = numbers.iter().find(|(_, v)| !v.is_finite()) {
+        return Err(format!(
+            "{field} is {v}; every value must be a finite number"
+        ));
+    }
+    for (axis, &k) in s.scale.iter().enumerate() {
+        if !(SCALE_RANGE.0..=SCALE_RANGE.1).contains(&k) {
+            return Err(format!(
+                "scale[{axis}] (axis {}) is {k:e}; a scale factor must lie in [{:e}, {:e}]",
+                AXES[axis], SCALE_RANGE.0, SCALE_RANGE.1
+            ));
+        }
+    }
+    for (axis, &b) in s.offset.iter().enumerate() {
+        if b.abs() > fluxcal_model::MAX_READING_NT {
+            return Err(format!(
+                "offset[{axis}] (axis {}) is {b:e} nT; an offset must lie within ±{:e} nT",
+                AXES[axis],
+                fluxcal_model::MAX_READING_NT
+            ));
+        }
+    }
+    for (axis, &t) in s.theta.iter().enumerate() {
+        if t.abs() >= std::f64::consts::FRAC_PI_2 {
+            return Err(format!(
+                "theta[{axis}] (axis {}) is {t} rad; a non-orthogonality angle must lie \
+                 strictly within ±π/2 rad",
+                AXES[axis]
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// A rotation must be orthonormal with determinant +1 (to 1e-6, the precision a file keeps).
@@ -210,6 +279,48 @@ fn check_rotation(r: &Mat3) -> std::result::Result<(), String> {
 }
 
 impl CalibrationFile {
+    /// Checks the whole file: at least one sensor, unique names, every entry applicable, and a
+    /// `reference_sensor` (if any) that names one of the sensors.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        if self.sensors.is_empty() {
+            return Err(CalfileError::Parse {
+                path: path.to_path_buf(),
+                reason: "it lists no sensors".into(),
+            });
+        }
+        for (i, s) in self.sensors.iter().enumerate() {
+            s.validate(path)?;
+            if self.sensors[..i].iter().any(|o| o.name == s.name) {
+                return Err(CalfileError::InvalidSensor {
+                    path: path.to_path_buf(),
+                    sensor: s.name.clone(),
+                    reason: "the name appears twice; each sensor must have one entry".into(),
+                });
+            }
+        }
+        if let Some(reference) = &self.reference_sensor
+            && self.sensor(reference).is_none()
+        {
+            return Err(CalfileError::Parse {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "reference_sensor {reference:?} is not one of its sensors ({})",
+                    self.names()
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// The sensors' names, comma separated.
+    fn names(&self) -> String {
+        self.sensors
+            .iter()
+            .map(|s| s.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// The entry of the probe named `name`.
     pub fn sensor(&self, name: &str) -> Option<&SensorCalibration> {
         self.sensors.iter().find(|s| s.name == name)
@@ -221,12 +332,7 @@ impl CalibrationFile {
             .ok_or_else(|| CalfileError::MissingSensor {
                 path: path.to_path_buf(),
                 sensor: name.to_string(),
-                available: self
-                    .sensors
-                    .iter()
-                    .map(|s| s.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                available: self.names(),
             })
     }
 }

@@ -146,6 +146,16 @@ fn good_session(dir: &Path, fmt: Fmt, plateaus: usize) {
 
 /// An identity calibration of the probes `names`, saved at `dir/file`.
 fn write_calibration(dir: &Path, file: &str, names: &[&str]) {
+    write_calibration_with(dir, file, names, |_| {});
+}
+
+/// [`write_calibration`], changed by `edit` before it is saved.
+fn write_calibration_with(
+    dir: &Path,
+    file: &str,
+    names: &[&str],
+    edit: impl FnOnce(&mut CalibrationFile),
+) {
     let entry = |name: &str| SensorCalibration {
         name: name.into(),
         scale: [1.0; 3],
@@ -174,10 +184,11 @@ fn write_calibration(dir: &Path, file: &str, names: &[&str]) {
         alignment_sigma_rad: None,
         downweighted_fraction: None,
     };
-    let file_value = CalibrationFile {
+    let mut file_value = CalibrationFile {
         sensors: names.iter().map(|n| entry(n)).collect(),
         reference_sensor: None,
     };
+    edit(&mut file_value);
     file_value.save(&dir.join(file), true).unwrap();
 }
 
@@ -948,6 +959,98 @@ fn calibration_file_with_unusable_values() {
     );
     assert_ne!(huge, text);
     apply_refused("c.json", huge.as_bytes(), &["c.json"]);
+}
+
+/// The calibration `edit` makes of an identity one, saved as `c.ron` (RON keeps NaN and inf), is
+/// refused by `apply` with the file, the sensor and `needles` named, and nothing written.
+fn apply_refuses_calibration(edit: impl FnOnce(&mut CalibrationFile), needles: &[&str]) {
+    let (_g, dir) = tmp();
+    good_session(&dir, Fmt::Csv, 12);
+    write_calibration_with(&dir, "c.ron", &["a"], edit);
+    let mut all = vec!["c.ron"];
+    all.extend_from_slice(needles);
+    refused(
+        &[
+            "apply",
+            "c.ron",
+            "--session",
+            "session.ron",
+            "--out",
+            "o.csv",
+        ],
+        &dir,
+        &all,
+    );
+}
+
+#[test]
+fn calibration_file_with_values_no_probe_can_have() {
+    let a = "sensor \"a\"";
+    for v in [1e300, -1e13, f64::INFINITY] {
+        apply_refuses_calibration(|c| c.sensors[0].offset[0] = v, &[a, "offset[0]"]);
+    }
+    apply_refuses_calibration(|c| c.sensors[0].offset[2] = f64::NAN, &[a, "offset[2]"]);
+    for v in [5e-324, 1e-300, 1e-4, 1e4, 1e300] {
+        apply_refuses_calibration(
+            |c| c.sensors[0].scale[1] = v,
+            &[a, "scale[1]", "[1e-3, 1e3]"],
+        );
+    }
+    for v in [std::f64::consts::FRAC_PI_2, -2.0, f64::NAN] {
+        apply_refuses_calibration(|c| c.sensors[0].theta[2] = v, &[a, "theta[2]"]);
+    }
+    apply_refuses_calibration(
+        |c| c.sensors[0].position = Some([0.0, f64::NAN, 0.0]),
+        &[a, "position[1]", "finite"],
+    );
+    apply_refuses_calibration(
+        |c| c.sensors[0].correlation[3][4] = f64::INFINITY,
+        &[a, "correlation[3][4]", "finite"],
+    );
+    apply_refuses_calibration(
+        |c| c.sensors[0].std_error.offset[0] = f64::NAN,
+        &[a, "std_error.offset[0]", "finite"],
+    );
+}
+
+#[test]
+fn calibration_file_whose_reference_sensor_is_not_in_it() {
+    apply_refuses_calibration(
+        |c| c.reference_sensor = Some("P9".into()),
+        &["reference_sensor \"P9\"", "(a)"],
+    );
+}
+
+#[test]
+fn calibration_file_that_names_a_sensor_twice() {
+    apply_refuses_calibration(
+        |c| c.sensors.push(c.sensors[0].clone()),
+        &["sensor \"a\"", "twice"],
+    );
+}
+
+#[test]
+fn calibration_file_with_generous_but_possible_values_is_applied() {
+    let (_g, dir) = tmp();
+    good_session(&dir, Fmt::Csv, 12);
+    write_calibration_with(&dir, "c.ron", &["a"], |c| {
+        c.sensors[0].scale = [1e-3, 1e3, 1.0];
+        c.sensors[0].offset = [1e12, -1e12, 0.0];
+        c.sensors[0].theta = [1.5, -1.5, 0.0];
+        c.reference_sensor = Some("a".into());
+    });
+    let o = fluxcal(
+        &[
+            "apply",
+            "c.ron",
+            "--session",
+            "session.ron",
+            "--out",
+            "o.csv",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 #[test]
