@@ -39,7 +39,7 @@ pub use load::{
 pub use paired::{PairedColumns, PairedTable, read_paired};
 pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns};
 pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
-pub use sink::TableWriter;
+pub use sink::{ROW_GROUP_ROWS, TableWriter};
 pub use spec::{
     PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, SpikeSpec, TimingSpec,
     VectorSource,

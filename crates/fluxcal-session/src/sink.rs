@@ -22,8 +22,17 @@ pub struct TableWriter {
 
 enum Sink {
     Csv(BufWriter<File>),
-    Parquet(Box<BatchedWriter<BufWriter<File>>>),
+    Parquet {
+        writer: Box<BatchedWriter<BufWriter<File>>>,
+        /// Rows not yet written, one vector per column: fewer than [`ROW_GROUP_ROWS`].
+        pending: Vec<Vec<f64>>,
+    },
 }
+
+/// Rows per Parquet row group, whatever the caller's chunk size: each row group carries its own
+/// metadata and statistics, so one per small chunk (`--chunk-rows 1`) would make the file tens of
+/// times larger and the writing slow. Memory is bounded by this plus the caller's chunk.
+pub const ROW_GROUP_ROWS: usize = 65_536;
 
 impl std::fmt::Debug for TableWriter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -58,7 +67,10 @@ impl TableWriter {
                 let writer = parquet_guarded(path, || {
                     ParquetWriter::new(BufWriter::new(file)).batched(empty.schema())
                 })?;
-                Sink::Parquet(Box::new(writer))
+                Sink::Parquet {
+                    writer: Box::new(writer),
+                    pending: vec![Vec::new(); names.len()],
+                }
             }
             other => {
                 return Err(failed(format!(
@@ -113,9 +125,27 @@ impl TableWriter {
                     out.write_all(&line).map_err(|e| failed(e.to_string()))?;
                 }
             }
-            Sink::Parquet(writer) => {
-                let df = frame(&self.path, &self.names, columns)?;
-                parquet_guarded(&self.path, || writer.write_batch(&df))?;
+            Sink::Parquet { writer, pending } => {
+                let mut start = 0;
+                while start < rows {
+                    let buffered = pending.first().map_or(0, Vec::len);
+                    if buffered == 0 && rows - start >= ROW_GROUP_ROWS {
+                        // A whole row group straight from the caller's chunk, without a copy.
+                        let end = start + ROW_GROUP_ROWS;
+                        let group: Vec<&[f64]> = columns.iter().map(|c| &c[start..end]).collect();
+                        write_group(&self.path, &self.names, writer, &group)?;
+                        start = end;
+                        continue;
+                    }
+                    let end = rows.min(start + ROW_GROUP_ROWS - buffered);
+                    for (p, c) in pending.iter_mut().zip(columns) {
+                        p.extend_from_slice(&c[start..end]);
+                    }
+                    start = end;
+                    if pending.first().map_or(0, Vec::len) >= ROW_GROUP_ROWS {
+                        flush_pending(&self.path, &self.names, writer, pending)?;
+                    }
+                }
             }
         }
         self.rows += rows as u64;
@@ -135,12 +165,45 @@ impl TableWriter {
                     .sync_all()
                     .map_err(|e| failed(e.to_string()))?;
             }
-            Sink::Parquet(writer) => {
+            Sink::Parquet {
+                mut writer,
+                mut pending,
+            } => {
+                flush_pending(&self.path, &self.names, &mut writer, &mut pending)?;
                 parquet_guarded(&self.path, || writer.finish())?;
             }
         }
         Ok(self.rows)
     }
+}
+
+/// Writes `columns` as one row group.
+fn write_group(
+    path: &Path,
+    names: &[String],
+    writer: &mut BatchedWriter<BufWriter<File>>,
+    columns: &[&[f64]],
+) -> Result<()> {
+    let df = frame(path, names, columns)?;
+    parquet_guarded(path, || writer.write_batch(&df))
+}
+
+/// Writes the buffered rows, if any, as one row group and empties the buffer.
+fn flush_pending(
+    path: &Path,
+    names: &[String],
+    writer: &mut BatchedWriter<BufWriter<File>>,
+    pending: &mut [Vec<f64>],
+) -> Result<()> {
+    if pending.first().is_none_or(Vec::is_empty) {
+        return Ok(());
+    }
+    let group: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
+    write_group(path, names, writer, &group)?;
+    for p in pending.iter_mut() {
+        p.clear();
+    }
+    Ok(())
 }
 
 fn frame(path: &Path, names: &[String], columns: &[&[f64]]) -> Result<DataFrame> {
@@ -185,5 +248,40 @@ mod tests {
                 &[1.5e-300, -2.0 / 3.0, 12345.678]
             );
         }
+    }
+
+    #[test]
+    fn parquet_row_groups_do_not_follow_small_chunks() {
+        let dir = tempfile::tempdir().unwrap();
+        let names: Vec<String> = ["t", "a"].iter().map(|s| s.to_string()).collect();
+        let n = ROW_GROUP_ROWS + ROW_GROUP_ROWS / 2 + 3;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * 0.01).collect();
+        let a: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+        let mut sizes = Vec::new();
+        // One chunk; chunks of 7 rows; a small chunk, then chunks larger than a row group.
+        for chunks in [
+            vec![n],
+            vec![7; n.div_ceil(7)],
+            vec![5, ROW_GROUP_ROWS + 9, n],
+        ] {
+            let path = dir.path().join("out.parquet");
+            let mut w = TableWriter::new(File::create(&path).unwrap(), &path, &names).unwrap();
+            let mut start = 0;
+            for len in chunks {
+                let end = n.min(start + len);
+                w.write_chunk(&[&t[start..end], &a[start..end]]).unwrap();
+                start = end;
+            }
+            assert_eq!(w.finish().unwrap(), n as u64);
+            let table = read_columns(&path, &["t", "a"], &Default::default()).unwrap();
+            assert_eq!(table.column("t").unwrap(), &t[..]);
+            assert_eq!(table.column("a").unwrap(), &a[..]);
+            sizes.push(std::fs::metadata(&path).unwrap().len());
+        }
+        let smallest = *sizes.iter().min().unwrap() as f64;
+        assert!(
+            sizes.iter().all(|&s| s as f64 <= 1.2 * smallest),
+            "file sizes {sizes:?}"
+        );
     }
 }

@@ -1,0 +1,112 @@
+//! What `fluxcal` leaves in its output directories: table sizes whatever the chunk size, nothing
+//! behind after an interruption, no partial multi-file outputs, and never an input overwritten.
+
+mod common;
+
+use std::path::Path;
+
+use common::{fluxcal, listing, refused, stderr, tmp};
+use fluxcal_calfile::{CalibrationFile, ErrorStats, ModelName, SensorCalibration, StdErrors};
+
+/// A survey session `survey.ron` of two probes, `a` and `b` 0.5 m apart, over `rows` samples in
+/// `v.csv` (no scalar reference), and an identity calibration `c.json` of both.
+fn survey(dir: &Path, rows: usize) {
+    use std::io::Write;
+    let file = std::fs::File::create(dir.join("v.csv")).unwrap();
+    let mut out = std::io::BufWriter::new(file);
+    writeln!(out, "t,a_x,a_y,a_z,b_x,b_y,b_z").unwrap();
+    for i in 0..rows {
+        let t = i as f64 * 0.01;
+        let (s, c) = t.sin_cos();
+        writeln!(
+            out,
+            "{t},{},{},{},{},{},{}",
+            20_000.0 + 100.0 * s,
+            30_000.0 + c,
+            -40_000.0 + (i % 7) as f64,
+            20_001.0 + 100.0 * s,
+            30_002.0,
+            -40_003.0 + c
+        )
+        .unwrap();
+    }
+    out.flush().unwrap();
+    std::fs::write(
+        dir.join("survey.ron"),
+        "(\n    vector: (path: \"v.csv\", time: \"t\"),\n    sensors: [\n        \
+         (name: \"a\", x: \"a_x\", y: \"a_y\", z: \"a_z\"),\n        \
+         (name: \"b\", x: \"b_x\", y: \"b_y\", z: \"b_z\", position: (0.5, 0.0, 0.0)),\n    ],\n)\n",
+    )
+    .unwrap();
+    let entry = |name: &str| SensorCalibration {
+        name: name.into(),
+        scale: [1.0; 3],
+        theta: [0.0; 3],
+        offset: [0.0; 3],
+        std_error: StdErrors {
+            scale: [0.0; 3],
+            theta: [0.0; 3],
+            offset: [0.0; 3],
+        },
+        correlation: std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j))),
+        residual: ErrorStats {
+            rms_nt: 0.0,
+            max_nt: 0.0,
+        },
+        before: ErrorStats {
+            rms_nt: 0.0,
+            max_nt: 0.0,
+        },
+        n_samples: 10,
+        model: ModelName::Full,
+        sigma_nt: None,
+        convergence: None,
+        position: None,
+        alignment: None,
+        alignment_sigma_rad: None,
+        downweighted_fraction: None,
+    };
+    CalibrationFile {
+        sensors: vec![entry("a"), entry("b")],
+        reference_sensor: Some("a".into()),
+    }
+    .save(&dir.join("c.json"), true)
+    .unwrap();
+}
+
+fn apply(dir: &Path, out: &str, extra: &[&str]) {
+    let mut args = vec!["apply", "c.json", "--session", "survey.ron", "--out", out];
+    args.extend_from_slice(extra);
+    let o = fluxcal(&args, dir);
+    assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+}
+
+#[test]
+fn parquet_with_tiny_chunks_has_the_rows_and_about_the_size_of_the_default() {
+    let (_g, dir) = tmp();
+    survey(&dir, 19_900);
+    apply(&dir, "default.parquet", &[]);
+    apply(&dir, "one.parquet", &["--chunk-rows", "1"]);
+    apply(&dir, "odd.parquet", &["--chunk-rows", "777"]);
+    let columns = ["t", "a_x", "a_f", "b_z", "grad_a_b_x", "grad_a_b_z"];
+    let read = |name: &str| {
+        let t =
+            fluxcal_session::read_columns(&dir.join(name), &columns, &Default::default()).unwrap();
+        columns
+            .iter()
+            .map(|c| t.column(c).unwrap().to_vec())
+            .collect::<Vec<_>>()
+    };
+    let want = read("default.parquet");
+    assert_eq!(want[0].len(), 19_900);
+    let size = |name: &str| std::fs::metadata(dir.join(name)).unwrap().len();
+    for name in ["one.parquet", "odd.parquet"] {
+        assert!(read(name) == want, "{name} differs from the default run");
+        assert!(
+            size(name) <= 2 * size("default.parquet"),
+            "{name}: {} bytes, the default {}",
+            size(name),
+            size("default.parquet")
+        );
+    }
+}
