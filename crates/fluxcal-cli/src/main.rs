@@ -2,6 +2,7 @@
 //! prints; every computation lives in the library crates, so the CLI must not know any numerics.
 
 mod cmd;
+mod interrupt;
 mod output;
 mod report;
 mod staging;
@@ -34,6 +35,7 @@ enum Command {
 
 fn main() -> ExitCode {
     restore_default_sigpipe();
+    interrupt::install();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Fit(args) => cmd::fit::run(&args),
@@ -46,7 +48,11 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("{}", one_line(&err));
-            ExitCode::from(2)
+            match interrupt::signal() {
+                // 130 for SIGINT, 143 for SIGTERM, as a shell reports a process the signal ended.
+                Some(signal) => ExitCode::from(u8::try_from(128 + signal).unwrap_or(2)),
+                None => ExitCode::from(2),
+            }
         }
     }
 }

@@ -9,6 +9,9 @@ use anyhow::{Context, Result, bail};
 /// A staging directory for the files of one output directory.
 pub struct Staging {
     dir: tempfile::TempDir,
+    /// A signal while the files are written only stops the run at [`Staging::commit`], so the
+    /// staging directory is removed.
+    _graceful: crate::interrupt::Graceful,
     destination: PathBuf,
     force: bool,
 }
@@ -17,6 +20,7 @@ impl Staging {
     /// Prepares to write into `destination` (created if missing).
     pub fn new(destination: &Path, force: bool) -> Result<Staging> {
         let parent = check_destination(destination)?;
+        let graceful = crate::interrupt::Graceful::new();
         let dir = tempfile::Builder::new()
             .prefix(".fluxcal-staging-")
             .tempdir_in(&parent)
@@ -25,6 +29,7 @@ impl Staging {
             })?;
         Ok(Staging {
             dir,
+            _graceful: graceful,
             destination: destination.to_path_buf(),
             force,
         })
@@ -38,6 +43,7 @@ impl Staging {
     /// Moves every staged file (recursively) into the destination. Refuses, before moving
     /// anything, when a file exists there and `--force` was not given.
     pub fn commit(self) -> Result<Vec<PathBuf>> {
+        crate::interrupt::check()?;
         let files = list_files(self.dir.path())?;
         let targets: Vec<PathBuf> = files
             .iter()

@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{fluxcal, listing, refused, stderr, tmp};
+use common::{fluxcal, listing, stderr, tmp};
 use fluxcal_calfile::{CalibrationFile, ErrorStats, ModelName, SensorCalibration, StdErrors};
 
 /// A survey session `survey.ron` of two probes, `a` and `b` 0.5 m apart, over `rows` samples in
@@ -109,4 +109,70 @@ fn parquet_with_tiny_chunks_has_the_rows_and_about_the_size_of_the_default() {
             size("default.parquet")
         );
     }
+}
+
+/// `apply` on a large survey, stopped by `signal` once its temporary file exists: it exits with
+/// `code`, and leaves neither the output nor a temporary file.
+fn interrupted_apply_leaves_nothing(signal: i32, code: i32, out: &str) {
+    let (_g, dir) = tmp();
+    survey(&dir, 300_000);
+    let before = listing(&dir);
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_fluxcal"))
+        .args([
+            "apply",
+            "c.json",
+            "--session",
+            "survey.ron",
+            "--out",
+            out,
+            "--chunk-rows",
+            "100",
+        ])
+        .current_dir(&dir)
+        .env("CI", "1")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let is_tmp = |p: &std::path::PathBuf| {
+        p.to_string_lossy().starts_with(".fluxcal-") && p.to_string_lossy().ends_with(".tmp")
+    };
+    let started = std::time::Instant::now();
+    loop {
+        let tmp_file = listing(&dir).into_iter().find(is_tmp);
+        if let Some(t) = tmp_file
+            && std::fs::metadata(dir.join(t)).is_ok_and(|m| m.len() > 0)
+        {
+            break;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "apply ended before it was signalled; make the survey larger"
+        );
+        assert!(
+            started.elapsed().as_secs() < 60,
+            "no temporary file appeared"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let pid = i32::try_from(child.id()).unwrap();
+    // SAFETY: `pid` is our own child, still running (it has not been waited for).
+    assert_eq!(unsafe { libc::kill(pid, signal) }, 0);
+    let o = child.wait_with_output().unwrap();
+    let msg = stderr(&o);
+    assert_eq!(o.status.code(), Some(code), "{msg}");
+    assert!(msg.contains("interrupted"), "{msg}");
+    assert!(!msg.contains("panicked"), "{msg}");
+    assert_eq!(listing(&dir), before, "left files behind");
+}
+
+#[test]
+fn apply_interrupted_by_sigterm_leaves_no_temporary_file() {
+    interrupted_apply_leaves_nothing(libc::SIGTERM, 143, "o.csv");
+    interrupted_apply_leaves_nothing(libc::SIGTERM, 143, "o.parquet");
+}
+
+#[test]
+fn apply_interrupted_by_sigint_exits_130_and_leaves_nothing() {
+    interrupted_apply_leaves_nothing(libc::SIGINT, 130, "o.csv");
 }

@@ -70,6 +70,7 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
         columns.extend(["x", "y", "z"].map(|c| format!("grad_{}_{}_{c}", pair[0], pair[1])));
     }
 
+    let _graceful = crate::interrupt::Graceful::new();
     let tmp = temp_file_beside(&args.out)?;
     let mut writer = TableWriter::new(tmp.as_file().try_clone()?, &args.out, &columns)?;
     let chunks = vector_chunks(&spec, &base_dir, args.chunk_rows)?;
@@ -83,6 +84,7 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     let mut buffers = ChunkBuffers::new(names.len(), names.len().saturating_sub(1));
     let mut skipped = 0;
     for chunk in chunks {
+        crate::interrupt::check()?;
         let chunk = chunk?;
         skipped += chunk.skipped.total();
         buffers.fill(&chunk.field_nt, &correctors, baselines.as_ref())?;
@@ -93,6 +95,7 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let rows = writer.finish()?;
+    crate::interrupt::check()?;
     persist(tmp, &args.out, args.force)?;
     if skipped > 0 {
         eprintln!("skipped {skipped} rows with missing values");
