@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{fluxcal, listing, stderr, tmp};
+use common::{fluxcal, listing, refused, stderr, tmp};
 use fluxcal_calfile::{CalibrationFile, ErrorStats, ModelName, SensorCalibration, StdErrors};
 
 /// A survey session `survey.ron` of two probes, `a` and `b` 0.5 m apart, over `rows` samples in
@@ -175,4 +175,45 @@ fn apply_interrupted_by_sigterm_leaves_no_temporary_file() {
 #[test]
 fn apply_interrupted_by_sigint_exits_130_and_leaves_nothing() {
     interrupted_apply_leaves_nothing(libc::SIGINT, 130, "o.csv");
+}
+
+#[test]
+fn apply_refuses_to_overwrite_its_own_inputs_even_with_force() {
+    let (_g, dir) = tmp();
+    survey(&dir, 50);
+    std::fs::write(dir.join("s.csv"), "t,F\n0,50000\n1,50000\n").unwrap();
+    let ron = std::fs::read_to_string(dir.join("survey.ron"))
+        .unwrap()
+        .replacen(
+            "sensors:",
+            "scalar: (path: \"s.csv\", time: \"t\", field: \"F\"),\n    sensors:",
+            1,
+        );
+    std::fs::write(dir.join("survey.ron"), ron).unwrap();
+    std::fs::create_dir(dir.join("sub")).unwrap();
+    let before: Vec<Vec<u8>> = ["v.csv", "s.csv"]
+        .iter()
+        .map(|f| std::fs::read(dir.join(f)).unwrap())
+        .collect();
+    for out in ["v.csv", "./v.csv", "sub/../v.csv", "s.csv"] {
+        refused(
+            &[
+                "apply",
+                "c.json",
+                "--session",
+                "survey.ron",
+                "--out",
+                out,
+                "--force",
+            ],
+            &dir,
+            &["is an input", out],
+        );
+    }
+    let after: Vec<Vec<u8>> = ["v.csv", "s.csv"]
+        .iter()
+        .map(|f| std::fs::read(dir.join(f)).unwrap())
+        .collect();
+    assert!(before == after, "an input was changed");
+    apply(&dir, "o.csv", &["--force"]);
 }

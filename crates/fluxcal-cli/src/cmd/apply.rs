@@ -3,7 +3,7 @@
 //! Streams in chunks, so a survey larger than memory works.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -43,6 +43,10 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     let calibration = CalibrationFile::load(&args.calibration)?;
     let spec = read_spec(&args.session)?;
     let base_dir = args.session.parent().map(PathBuf::from).unwrap_or_default();
+    let mut inputs = vec![args.calibration.clone(), args.session.clone()];
+    inputs.push(base_dir.join(&spec.vector.path));
+    inputs.extend(spec.scalar.iter().map(|s| base_dir.join(&s.path)));
+    refuse_overwriting_an_input(&args.out, &inputs)?;
     let correctors = spec
         .sensors
         .iter()
@@ -106,6 +110,25 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
         columns.len(),
         args.out.display()
     );
+    Ok(())
+}
+
+/// `--out --force` naming one of the run's own inputs would destroy it: refused (a path that does
+/// not exist yet cannot be an input).
+fn refuse_overwriting_an_input(out: &Path, inputs: &[PathBuf]) -> Result<()> {
+    let Ok(target) = out.canonicalize() else {
+        return Ok(());
+    };
+    if let Some(input) = inputs
+        .iter()
+        .find(|i| i.canonicalize().is_ok_and(|c| c == target))
+    {
+        bail!(
+            "--out {} is an input of this run ({}); name another output file",
+            out.display(),
+            input.display()
+        );
+    }
     Ok(())
 }
 
