@@ -25,6 +25,40 @@ pub fn write(
     Ok(())
 }
 
+/// Writes the report of `result` straight into `dir` (itself part of a staging directory).
+pub fn write_into(dir: &Path, session: &Session, result: &SessionCalibration) -> Result<()> {
+    write_report(dir, &build(session, result))?;
+    Ok(())
+}
+
+/// Refuses, before any work, a report directory that already holds a report (its `index.html`
+/// or figures), unless `force`.
+pub fn check_destination(dir: &Path, force: bool) -> Result<()> {
+    crate::staging::check_destination(dir)?;
+    if force || !dir.is_dir() {
+        return Ok(());
+    }
+    let index = dir.join("index.html");
+    let existing = if index.exists() {
+        Some(index)
+    } else {
+        std::fs::read_dir(dir)?
+            .filter_map(|e| e.ok())
+            .map(|e| e.path())
+            .find(|p| {
+                let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+                name.starts_with("probe") && (name.ends_with(".svg") || name.ends_with(".png"))
+            })
+    };
+    if let Some(existing) = existing {
+        anyhow::bail!(
+            "{} exists (an earlier report); pass --force to overwrite it",
+            existing.display()
+        );
+    }
+    Ok(())
+}
+
 fn build(session: &Session, result: &SessionCalibration) -> ReportInput {
     let mut probes = Vec::new();
     let mut summary = Vec::new();

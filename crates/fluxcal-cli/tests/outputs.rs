@@ -217,3 +217,56 @@ fn apply_refuses_to_overwrite_its_own_inputs_even_with_force() {
     assert!(before == after, "an input was changed");
     apply(&dir, "o.csv", &["--force"]);
 }
+
+#[test]
+fn demo_over_an_earlier_report_is_refused_before_writing_anything() {
+    let (_g, dir) = tmp();
+    std::fs::create_dir_all(dir.join("d/report")).unwrap();
+    std::fs::write(dir.join("d/report/index.html"), "old").unwrap();
+    refused(
+        &["demo", "--out-dir", "d"],
+        &dir,
+        &["index.html", "--force"],
+    );
+    std::fs::remove_file(dir.join("d/report/index.html")).unwrap();
+    std::fs::write(dir.join("d/report/probe1-p1-error-vs-index.svg"), "old").unwrap();
+    refused(&["demo", "--out-dir", "d"], &dir, &["probe1", "--force"]);
+    // A rerun over an earlier demo's session files is refused too, and changes nothing.
+    std::fs::remove_file(dir.join("d/report/probe1-p1-error-vs-index.svg")).unwrap();
+    std::fs::write(dir.join("d/fluxgates.csv"), "old").unwrap();
+    refused(
+        &["demo", "--out-dir", "d"],
+        &dir,
+        &["fluxgates.csv", "--force"],
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("d/fluxgates.csv")).unwrap(),
+        "old"
+    );
+}
+
+#[test]
+fn calibrate_into_an_earlier_report_is_refused_up_front() {
+    let (_g, dir) = tmp();
+    let o = fluxcal(&["simulate", "lab", "--out-dir", "s"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::create_dir(dir.join("r")).unwrap();
+    std::fs::write(dir.join("r/index.html"), "old").unwrap();
+    let started = std::time::Instant::now();
+    refused(
+        &[
+            "calibrate",
+            "s/session.ron",
+            "--out",
+            "c.json",
+            "--report",
+            "r",
+        ],
+        &dir,
+        &["index.html", "--force"],
+    );
+    assert!(
+        started.elapsed().as_secs_f64() < 5.0,
+        "refused only after the work"
+    );
+}

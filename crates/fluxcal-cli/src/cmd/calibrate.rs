@@ -52,7 +52,7 @@ pub struct CalibrateArgs {
 pub fn run(args: &CalibrateArgs) -> Result<()> {
     output::check_calibration_output(&args.out, args.force)?;
     if let Some(dir) = &args.report {
-        crate::staging::check_destination(dir)?;
+        crate::report::check_destination(dir, args.force)?;
     }
     let session = load_with_bar(&args.session)?;
     let mut options = CalibrateOptions {

@@ -9,9 +9,13 @@ use clap::Args;
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
 use fluxcal_model::PARAMETER_NAMES;
 use fluxcal_model::linalg::{mat_mul, transpose};
-use fluxcal_sim::{LabConfig, LabTruth, SESSION_FILE};
+use fluxcal_sim::{
+    LabConfig, LabTruth, SCALAR_FILE, SESSION_FILE, TRUTH_FILE, VECTOR_FILE, VectorFormat,
+    simulate_lab, write_lab_session,
+};
 
 use crate::cmd::calibrate::{load_with_bar, print_summary};
+use crate::staging::Staging;
 
 /// Arguments of `fluxcal demo`.
 #[derive(Args, Debug)]
@@ -33,13 +37,28 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     if let Some(seed) = args.seed {
         config.seed = seed;
     }
-    let out = args.out_dir.join("calibration.json");
-    if out.exists() && !args.force {
-        anyhow::bail!(
-            "{} exists (an earlier demo); pass --force to overwrite it",
-            out.display()
-        );
+    // Everything is written into one staging directory and moved into place at the end, so a
+    // failure at any step leaves nothing; the outputs of an earlier demo are refused up front.
+    let calibration = "calibration.json";
+    if !args.force {
+        for name in [
+            calibration,
+            SESSION_FILE,
+            VECTOR_FILE,
+            SCALAR_FILE,
+            TRUTH_FILE,
+        ] {
+            let path = args.out_dir.join(name);
+            if path.exists() {
+                anyhow::bail!(
+                    "{} exists (an earlier demo); pass --force to overwrite it",
+                    path.display()
+                );
+            }
+        }
     }
+    crate::report::check_destination(&args.out_dir.join("report"), args.force)?;
+    let staging = Staging::new(&args.out_dir, args.force)?;
     println!(
         "simulating {} probes, {} attitudes, {} samples per probe (configs/lab-gradiometer.ron) into {}",
         config.probes.len(),
@@ -47,17 +66,26 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         config.samples_per_probe()?,
         args.out_dir.display()
     );
-    let (_, simulation) = crate::cmd::simulate::write_lab(&config, &args.out_dir, args.force)?;
+    let simulation = simulate_lab(&config)?;
+    write_lab_session(staging.path(), &simulation, VectorFormat::Csv)?;
     let truth = simulation.truth;
 
-    let session_path = args.out_dir.join(SESSION_FILE);
+    let session_path = staging.path().join(SESSION_FILE);
     let session = load_with_bar(&session_path)?;
     let result = calibrate_session(&session, &CalibrateOptions::default())
-        .with_context(|| session_path.display().to_string())?;
+        .with_context(|| args.out_dir.join(SESSION_FILE).display().to_string())?;
     print_summary(&result);
     compare_with_truth(&result, &truth);
-    crate::report::write(&args.out_dir.join("report"), &session, &result, args.force)?;
-    result.file.save(&out, args.force)?;
+    crate::report::write_into(&staging.path().join("report"), &session, &result)?;
+    result.file.save(&staging.path().join(calibration), false)?;
+    let files = staging.commit()?;
+    let out = args.out_dir.join(calibration);
+    println!(
+        "wrote {} files in {} (the report in {})",
+        files.len(),
+        args.out_dir.display(),
+        args.out_dir.join("report").display()
+    );
     println!("wrote {}", out.display());
     Ok(())
 }
