@@ -9,7 +9,6 @@ use fluxcal_model::linalg::{mat_vec, norm};
 
 use crate::data::{Data, median};
 use crate::error::SolveError;
-use crate::median::parallel_median;
 use crate::par::map_chunks;
 use crate::types::{ModelKind, Plausibility, StopReason};
 
@@ -55,7 +54,7 @@ pub(crate) fn check(
             final_cost_nt2: outcome.final_cost_nt2,
         });
     }
-    let field = parallel_median(&data.b0, &mut Vec::new());
+    let field = median(&mut data.b0.to_vec());
     let model = outcome.model;
     let causes = causes(outcome, field);
 
