@@ -218,6 +218,22 @@ fn apply_refuses_to_overwrite_its_own_inputs_even_with_force() {
     apply(&dir, "o.csv", &["--force"]);
 }
 
+/// The README's main command: `fluxcal demo` from nothing, as a new user runs it, then once more
+/// (refused without --force, done with it).
+#[test]
+fn demo_runs_in_a_fresh_directory_and_reruns_with_force() {
+    let (_g, dir) = tmp();
+    let o = fluxcal(&["demo"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for name in ["calibration.json", "session.ron", "report/index.html"] {
+        assert!(dir.join("fluxcal-demo").join(name).is_file(), "{name}");
+    }
+    let again = fluxcal(&["demo"], &dir);
+    assert_eq!(again.status.code(), Some(2), "{}", stderr(&again));
+    let forced = fluxcal(&["demo", "--force"], &dir);
+    assert!(forced.status.success(), "{}", stderr(&forced));
+}
+
 #[test]
 fn demo_over_an_earlier_report_is_refused_before_writing_anything() {
     let (_g, dir) = tmp();

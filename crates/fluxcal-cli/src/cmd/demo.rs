@@ -57,7 +57,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             }
         }
     }
-    crate::report::check_destination(&args.out_dir.join("report"), args.force)?;
+    // A fresh output directory holds no earlier report; the staging below creates it.
+    if args.out_dir.is_dir() {
+        crate::report::check_destination(&args.out_dir.join("report"), args.force)?;
+    }
     let staging = Staging::new(&args.out_dir, args.force)?;
     println!(
         "simulating {} probes, {} attitudes, {} samples per probe (configs/lab-gradiometer.ron) into {}",
