@@ -464,7 +464,7 @@ fn fit_a_zero_reference_or_field_is_refused() {
         &["z.csv", "line 2", "column 'F'", "not positive"],
     );
     fit_file(&dir, "s.csv", &paired_text(&grid(), 5000.0));
-    for field in ["0", "-5000", "NaN", "inf"] {
+    for field in ["0", "-5000", "NaN", "inf", "1e300"] {
         refused(
             &[
                 "fit",
@@ -477,6 +477,13 @@ fn fit_a_zero_reference_or_field_is_refused() {
             &["--field", "positive"],
         );
     }
+    refused(
+        &[
+            "fit", "s.csv", "--field", "5000", "--name", " ", "--out", "c.json",
+        ],
+        &dir,
+        &["--name", "non-empty"],
+    );
 }
 
 #[test]

@@ -56,9 +56,14 @@ pub fn run(args: &FitArgs) -> Result<()> {
         );
     }
     if let Some(f) = args.field
-        && !(f.is_finite() && f > 0.0)
+        && !(f.is_finite() && f > 0.0 && f <= fluxcal_model::MAX_READING_NT)
     {
-        bail!("--field {f}: the total field must be a positive number of nT");
+        bail!("--field {f:e}: the total field must be a positive number of nT, at most 1e12");
+    }
+    if args.name.as_deref().is_some_and(|n| n.trim().is_empty()) {
+        bail!(
+            "--name: give the sensor a non-empty name (it identifies the sensor in the calibration file)"
+        );
     }
     let columns = PairedColumns {
         x: args.x.clone(),
