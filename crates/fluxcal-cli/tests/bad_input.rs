@@ -877,7 +877,7 @@ fn session_file_that_does_not_exist_or_is_a_directory() {
     refused(
         &["calibrate", "s.ron", "--out", "cal.json"],
         &dir,
-        &["s.ron", "directory"],
+        &["s.ron", "directory", "session description"],
     );
     for session in ["s.ron", "none.ron"] {
         refused(
@@ -908,7 +908,7 @@ fn session_ron_that_does_not_parse() {
         b"(\n    vector: (path: \"v.csv\", time: \"t\"),\n",
         &["session.ron:"],
     );
-    spec_refused(b"", &["session.ron", "empty"]);
+    spec_refused(b"", &["session.ron", "empty", "minimal form"]);
     spec_refused(&garbage(), &["session.ron", "UTF-8"]);
     // Valid RON, but a data file named as the session by mistake.
     spec_refused(b"t,a_x,a_y,a_z\n0,1,2,3\n", &["session.ron:1:"]);

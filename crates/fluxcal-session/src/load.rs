@@ -155,7 +155,14 @@ fn vector_stream(spec: &SessionSpec, table: Table) -> VectorStream {
 /// Parses and checks a session description (RON).
 pub fn read_spec(spec_path: &Path) -> Result<SessionSpec> {
     let file = spec_path.to_path_buf();
-    let metadata = crate::read::regular_file_metadata(spec_path)?;
+    let metadata = crate::read::regular_file_metadata(spec_path).map_err(|e| match e {
+        SessionError::IsDirectory { file } => SessionError::InvalidSpec {
+            file,
+            message: "is a directory; give the session description (a .ron file, docs/formats.md)"
+                .into(),
+        },
+        other => other,
+    })?;
     if metadata.len() > MAX_SPEC_BYTES {
         return Err(SessionError::InvalidSpec {
             file,
@@ -189,8 +196,14 @@ pub(crate) fn parse_spec(spec_path: &Path, bytes: &[u8]) -> Result<SessionSpec> 
             at: crate::error::Place::Line(line as u64),
         }
     })?;
+    // Editors on some systems start UTF-8 files with a byte-order mark; it is not part of the RON.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     if text.trim().is_empty() {
-        return Err(SessionError::EmptyFile { file });
+        return Err(SessionError::InvalidSpec {
+            file,
+            message: "the session description is empty; docs/formats.md shows the minimal form"
+                .into(),
+        });
     }
     // Implicit `Some`: `scalar: (…)` as in the documented minimal form (`Some((…))` also works).
     let options =
@@ -377,7 +390,9 @@ mod tests {
 
     #[test]
     fn nonsense_specs_are_refused() {
-        assert!(matches!(parse(""), Err(SessionError::EmptyFile { .. })));
+        assert!(matches!(parse(""), Err(SessionError::InvalidSpec { .. })));
+        // A byte-order mark is skipped.
+        assert!(parse(&format!("\u{feff}{MINIMAL}")).is_ok());
         assert!(matches!(
             parse(&MINIMAL.replace("\"P2\"", "\"P1\"")),
             Err(SessionError::InvalidSpec { .. })
