@@ -54,7 +54,7 @@ pub(crate) fn check(
             final_cost_nt2: outcome.final_cost_nt2,
         });
     }
-    let field = median(&mut data.b0.to_vec());
+    let field = spaced_median(&data.b0);
     let model = outcome.model;
     let causes = causes(outcome, field);
 
@@ -174,4 +174,15 @@ fn heavy_tailed(data: &Data, model: &ErrorModel, sigma: f64) -> bool {
     }
     let scale = 1.4826 * median(&mut work);
     sigma > HEAVY_TAIL_RATIO * scale
+}
+
+/// Most values a plausibility median looks at: the thresholds need the field's scale, not its
+/// exact median, and a full copy and selection would cost ~0.5 ms per 10⁵ samples.
+const MEDIAN_SAMPLES: usize = 8191;
+
+/// The median of at most [`MEDIAN_SAMPLES`] evenly spaced values (all of them when fewer).
+fn spaced_median(values: &[f64]) -> f64 {
+    let step = values.len().div_ceil(MEDIAN_SAMPLES).max(1);
+    let mut picked: Vec<f64> = values.iter().step_by(step).copied().collect();
+    median(&mut picked)
 }
