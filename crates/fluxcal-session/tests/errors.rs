@@ -44,8 +44,10 @@ fn missing_file_and_directory() {
     says(&e, &sub, &["directory"]);
     let e = load_session(&dir.path().join("missing.ron")).unwrap_err();
     assert!(matches!(e, SessionError::NotFound { .. }));
+    // A directory given as the session description is named as such.
     let e = load_session(dir.path()).unwrap_err();
-    assert!(matches!(e, SessionError::IsDirectory { .. }));
+    assert!(matches!(e, SessionError::InvalidSpec { .. }));
+    says(&e, dir.path(), &["directory", "session description"]);
 }
 
 #[test]
