@@ -8,8 +8,8 @@ mod common;
 
 use std::path::Path;
 
-use common::{fluxcal, grid, paired_text, refused, stderr, tmp};
-use fluxcal_calfile::{CalibrationFile, ErrorStats, ModelName, SensorCalibration, StdErrors};
+use common::{fluxcal, grid, identity_sensor, paired_text, refused, stderr, tmp};
+use fluxcal_calfile::CalibrationFile;
 
 // ---------------------------------------------------------------------------------------------
 // Fixtures: a one-probe session (`a_x, a_y, a_z` at 10 Hz, reference `F` at 2 Hz) whose vector
@@ -156,36 +156,8 @@ fn write_calibration_with(
     names: &[&str],
     edit: impl FnOnce(&mut CalibrationFile),
 ) {
-    let entry = |name: &str| SensorCalibration {
-        name: name.into(),
-        scale: [1.0; 3],
-        theta: [0.0; 3],
-        offset: [0.0; 3],
-        std_error: StdErrors {
-            scale: [0.0; 3],
-            theta: [0.0; 3],
-            offset: [0.0; 3],
-        },
-        correlation: std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j))),
-        residual: ErrorStats {
-            rms_nt: 0.0,
-            max_nt: 0.0,
-        },
-        before: ErrorStats {
-            rms_nt: 0.0,
-            max_nt: 0.0,
-        },
-        n_samples: 10,
-        model: ModelName::Full,
-        sigma_nt: None,
-        convergence: None,
-        position: None,
-        alignment: None,
-        alignment_sigma_rad: None,
-        downweighted_fraction: None,
-    };
     let mut file_value = CalibrationFile {
-        sensors: names.iter().map(|n| entry(n)).collect(),
+        sensors: names.iter().map(|n| identity_sensor(n)).collect(),
         reference_sensor: None,
     };
     edit(&mut file_value);

@@ -5,8 +5,8 @@ mod common;
 
 use std::path::Path;
 
-use common::{fluxcal, listing, refused, stderr, tmp};
-use fluxcal_calfile::{CalibrationFile, ErrorStats, ModelName, SensorCalibration, StdErrors};
+use common::{fluxcal, identity_sensor, listing, refused, stderr, tmp};
+use fluxcal_calfile::CalibrationFile;
 
 /// A survey session `survey.ron` of two probes, `a` and `b` 0.5 m apart, over `rows` samples in
 /// `v.csv` (no scalar reference), and an identity calibration `c.json` of both.
@@ -38,36 +38,8 @@ fn survey(dir: &Path, rows: usize) {
          (name: \"b\", x: \"b_x\", y: \"b_y\", z: \"b_z\", position: (0.5, 0.0, 0.0)),\n    ],\n)\n",
     )
     .unwrap();
-    let entry = |name: &str| SensorCalibration {
-        name: name.into(),
-        scale: [1.0; 3],
-        theta: [0.0; 3],
-        offset: [0.0; 3],
-        std_error: StdErrors {
-            scale: [0.0; 3],
-            theta: [0.0; 3],
-            offset: [0.0; 3],
-        },
-        correlation: std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j))),
-        residual: ErrorStats {
-            rms_nt: 0.0,
-            max_nt: 0.0,
-        },
-        before: ErrorStats {
-            rms_nt: 0.0,
-            max_nt: 0.0,
-        },
-        n_samples: 10,
-        model: ModelName::Full,
-        sigma_nt: None,
-        convergence: None,
-        position: None,
-        alignment: None,
-        alignment_sigma_rad: None,
-        downweighted_fraction: None,
-    };
     CalibrationFile {
-        sensors: vec![entry("a"), entry("b")],
+        sensors: vec![identity_sensor("a"), identity_sensor("b")],
         reference_sensor: Some("a".into()),
     }
     .save(&dir.join("c.json"), true)

@@ -7,6 +7,8 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use fluxcal_calfile::{ErrorStats, ModelName, SensorCalibration, StdErrors};
+
 pub fn fluxcal(args: &[&str], dir: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_fluxcal"))
         .args(args)
@@ -107,4 +109,36 @@ pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
     let new: Vec<_> = after.difference(&before).collect();
     assert!(new.is_empty(), "{args:?} left {new:?} behind");
     msg
+}
+
+/// A calibration entry for an ideal sensor (identity model, zero σ).
+pub fn identity_sensor(name: &str) -> SensorCalibration {
+    SensorCalibration {
+        name: name.into(),
+        scale: [1.0; 3],
+        theta: [0.0; 3],
+        offset: [0.0; 3],
+        std_error: StdErrors {
+            scale: [0.0; 3],
+            theta: [0.0; 3],
+            offset: [0.0; 3],
+        },
+        correlation: std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j))),
+        residual: ErrorStats {
+            rms_nt: 0.0,
+            max_nt: 0.0,
+        },
+        before: ErrorStats {
+            rms_nt: 0.0,
+            max_nt: 0.0,
+        },
+        n_samples: 10,
+        model: ModelName::Full,
+        sigma_nt: None,
+        convergence: None,
+        position: None,
+        alignment: None,
+        alignment_sigma_rad: None,
+        downweighted_fraction: None,
+    }
 }
