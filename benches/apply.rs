@@ -22,7 +22,8 @@ use criterion::{
 use fluxcal::Corrector;
 use fluxcal::align::Baselines;
 use fluxcal::model::linalg::norm;
-use fluxcal::session::{SessionSpec, VectorChunk, read_spec, vector_chunks};
+use fluxcal::prep::SessionSpec;
+use fluxcal::read::{VectorChunk, read_spec, vector_chunks};
 
 /// Rows per chunk when streaming: the default of `fluxcal apply --chunk-rows`.
 const CHUNK_ROWS: usize = 65_536;

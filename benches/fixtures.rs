@@ -20,7 +20,8 @@ mod common;
 
 use std::path::PathBuf;
 
-use fluxcal::session::{SampleMode, read_spec};
+use fluxcal::prep::SampleMode;
+use fluxcal::read::read_spec;
 use fluxcal::sim::{LabConfig, VectorFormat, simulate_lab, write_lab_session};
 
 fn main() {

@@ -24,7 +24,7 @@ use criterion::{
     BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
 };
 use fluxcal::pipeline::{CalibrateOptions, calibrate_session};
-use fluxcal::session::{PlateauSpec, SampleMode, Session};
+use fluxcal::prep::{PlateauSpec, SampleMode, Session};
 use fluxcal::sim::{LabConfig, simulate_lab};
 
 /// The default schedule's length: 50 dwells of 12 s and 49 moves of 4 s.

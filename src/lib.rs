@@ -9,7 +9,8 @@
 //! | [`model`] | the error model `Bm = A K (Bt + b)`, the quadric, conversions (serde only) |
 //! | [`solve`] | the fit: faer QR quadric step, Gauss-Newton, σ, identifiability gate |
 //! | [`calfile`] | the calibration file: schema, JSON/RON, atomic writes, applying it |
-//! | `session` | session files (CSV, Parquet, XYZ), time alignment, plateaus (feature `session`, pulls polars) |
+//! | [`prep`] | a session in memory: spikes, static plateaus, time alignment, clock offset, fit samples (no polars) |
+//! | `read` | session files (CSV, Parquet, XYZ, the RON description) in, tables out (feature `session`, pulls polars) |
 //! | `sim` | simulated calibrations and gradiometer sessions (feature `session`) |
 //! | `align` | rotations of calibrated probes into one frame (feature `session`) |
 //!
@@ -42,16 +43,16 @@ pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
 
 pub use fluxcal_calfile as calfile;
 pub use fluxcal_model as model;
+pub use fluxcal_prep as prep;
 pub use fluxcal_solve as solve;
 
 #[cfg(feature = "session")]
 pub mod pipeline;
 #[cfg(feature = "session")]
 pub use fluxcal_align as align;
-#[cfg(feature = "session")]
-pub use fluxcal_session as session;
-#[cfg(feature = "session")]
 #[doc(no_inline)]
-pub use fluxcal_session::Session;
+pub use fluxcal_prep::Session;
+#[cfg(feature = "session")]
+pub use fluxcal_read as read;
 #[cfg(feature = "session")]
 pub use fluxcal_sim as sim;

@@ -13,9 +13,9 @@ use fluxcal_calfile::{CalibrationFile, SensorCalibration};
 use fluxcal_model::ErrorModel;
 use fluxcal_model::Mat3;
 use fluxcal_model::linalg::{mat_mul, norm, transpose};
-use fluxcal_session::{
+use fluxcal_prep::{
     ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, SampleMode, Session, TimingSpec,
-    estimate_clock_offset, prepare_fit_samples, series_spikes, vector_spikes,
+    estimate_clock_offset, median_step, prepare_fit_samples, series_spikes, vector_spikes,
     without_reference_spikes,
 };
 use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
@@ -27,7 +27,7 @@ use rayon::prelude::*;
 pub enum PipelineError {
     /// The samples could not be prepared (no reference, no plateaus, alignment of the streams).
     #[error(transparent)]
-    Prepare(#[from] fluxcal_session::PrepareError),
+    Prepare(#[from] fluxcal_prep::PrepareError),
     /// One probe could not be calibrated. The solver's error is in the message, not a `source`,
     /// so a printer of the error chain does not repeat it.
     #[error("sensor {probe:?}: {error}")]
@@ -39,7 +39,7 @@ pub enum PipelineError {
     },
     /// The clock offset was asked to be estimated but the data do not determine it.
     #[error("clock offset: {0}")]
-    ClockOffset(#[from] fluxcal_session::ClockOffsetError),
+    ClockOffset(#[from] fluxcal_prep::ClockOffsetError),
     /// The probes could not be aligned.
     #[error("alignment: {0}")]
     Align(#[from] fluxcal_align::AlignError),
@@ -241,7 +241,7 @@ fn bootstrap_alignment(
     // The centre: the estimate of the plateau-row procedure on the full data. In `Plateaus` mode
     // it is the pipeline's own estimate; in the sample modes the bootstrap measures the spread of
     // the plateau-row estimator about its own full-data value.
-    let centre = if samples.report.mode == fluxcal_session::SampleMode::Plateaus {
+    let centre = if samples.report.mode == fluxcal_prep::SampleMode::Plateaus {
         Some(alignment.rotations.clone())
     } else {
         replicate_rotations(samples, &identity, reference, &options.fit)
@@ -431,12 +431,12 @@ fn estimate_offset(
     let reference = session
         .reference
         .as_ref()
-        .ok_or(fluxcal_session::PrepareError::NoReference)?;
+        .ok_or(fluxcal_prep::PrepareError::NoReference)?;
     let Some(probe) = session.vector.probes.get(probe_index) else {
         return Err(PipelineError::UnknownReference(format!("#{probe_index}")));
     };
     // Spikes would survive the estimator's smoothing as bumps of spike × (1 / kernel length).
-    let spike_error = fluxcal_session::PrepareError::Spike;
+    let spike_error = fluxcal_prep::PrepareError::Spike;
     let (reference, _) =
         without_reference_spikes(reference, &plateaus.spikes).map_err(spike_error)?;
     // The calibrated modulus hardly moves while the turntable does, so spikes that a rotation hides
@@ -463,15 +463,6 @@ fn estimate_offset(
     Ok(estimate_clock_offset(
         &time_s, &modulus, &reference, search,
     )?)
-}
-
-fn median_step(t: &[f64]) -> f64 {
-    let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-    if steps.is_empty() {
-        return 0.0;
-    }
-    steps.sort_by(f64::total_cmp);
-    steps[steps.len() / 2]
 }
 
 fn calibrated_plateau_means(samples: &FitSamples, fits: &[Fit]) -> Vec<Vec<[f64; 3]>> {

@@ -12,7 +12,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
 use fluxcal::calfile::{CalibrationFile, Format};
-use fluxcal::session::{PairedColumns, ReadOptions, SessionSpec, read_columns, read_paired};
+use fluxcal::prep::SessionSpec;
+use fluxcal::read::{PairedColumns, ReadOptions, read_columns, read_paired};
 
 const TOKENS: &[&[u8]] = &[
     b",",
@@ -164,7 +165,7 @@ fn xyz_reader_never_panics() {
 #[test]
 fn session_ron_reader_never_panics() {
     fuzz("session.ron", "in.ron", |p| {
-        let _ = fluxcal::session::read_spec(p);
+        let _ = fluxcal::read::read_spec(p);
         if let Ok(text) = std::fs::read_to_string(p) {
             let _ = ron::from_str::<SessionSpec>(&text);
         }

@@ -5,9 +5,8 @@
 
 use fluxcal::model::PARAMETER_NAMES;
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
-use fluxcal::session::{
-    PlateauSpec, SampleMode, Session, load_session, prepare_fit_samples, write_parquet,
-};
+use fluxcal::prep::{PlateauSpec, SampleMode, Session, prepare_fit_samples};
+use fluxcal::read::{load_session, write_parquet};
 use fluxcal::sim::{LabConfig, LabSimulation, VectorFormat, simulate_lab, write_lab_session};
 use fluxcal::{Fit, FitOptions, Reference, Samples, fit};
 

@@ -5,7 +5,7 @@
 
 use fluxcal::model::PARAMETER_NAMES;
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
-use fluxcal::session::{PlateauSpec, Session, SpikeSpec, vector_spikes};
+use fluxcal::prep::{PlateauSpec, Session, SpikeSpec, vector_spikes};
 use fluxcal::sim::{LabConfig, LabSimulation, simulate_lab};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};

@@ -153,7 +153,8 @@ pub fn survey_calibration() -> fluxcal::CalibrationFile {
 /// Writes the survey as `survey.parquet` (columns `t`, `p1_x` … `p4_z`) and its session
 /// description `survey.ron` (no scalar reference) into `dir`; returns the description's path.
 pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBuf {
-    use fluxcal::session::{SensorSpec, SessionSpec, VectorSource, write_parquet};
+    use fluxcal::prep::{SensorSpec, SessionSpec, VectorSource};
+    use fluxcal::read::write_parquet;
     let models = survey_models();
     let mut names = vec!["t".to_string()];
     let mut values: Vec<Vec<f64>> = vec![survey.time_s.clone()];

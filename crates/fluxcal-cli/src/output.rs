@@ -173,7 +173,7 @@ pub fn print_fit(name: &str, fit: &Fit) {
 }
 
 /// Says how many malformed rows `--skip-invalid` dropped, and why.
-pub fn report_skipped(skipped: &fluxcal_session::SkipReport) {
+pub fn report_skipped(skipped: &fluxcal_read::SkipReport) {
     if skipped.total() > 0 {
         eprintln!("skipped {} invalid rows: {skipped}", skipped.total());
     }

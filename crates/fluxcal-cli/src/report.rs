@@ -5,8 +5,8 @@ use std::path::Path;
 use anyhow::Result;
 use fluxcal::pipeline::SessionCalibration;
 use fluxcal_model::linalg::{mat_vec, norm};
+use fluxcal_prep::Session;
 use fluxcal_report::{PairSeries, ProbeSeries, ReportInput, SummaryRow, write_report};
-use fluxcal_session::Session;
 
 use crate::staging::Staging;
 

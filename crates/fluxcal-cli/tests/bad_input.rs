@@ -117,7 +117,7 @@ fn write_rows(path: &Path, fmt: Fmt, names: &[&str], rows: &[Vec<f64>]) {
                 .zip(&columns)
                 .map(|(n, c)| (*n, c.as_slice()))
                 .collect();
-            fluxcal_session::write_parquet(path, &named).unwrap();
+            fluxcal_read::write_parquet(path, &named).unwrap();
         }
         text => write_text(path, text, names, &text_rows(rows)),
     }
@@ -633,7 +633,7 @@ fn session_xyz_missing_value_marker_drops_the_row() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("skipped 1 rows"), "{}", stderr(&o));
-    let t = fluxcal_session::read_columns(&dir.join("o.csv"), &["t"], &Default::default()).unwrap();
+    let t = fluxcal_read::read_columns(&dir.join("o.csv"), &["t"], &Default::default()).unwrap();
     assert_eq!(t.rows(), session_rows(12).0.len() - 1);
 }
 

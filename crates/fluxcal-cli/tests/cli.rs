@@ -210,19 +210,19 @@ fn calibrate_is_byte_identical_whatever_the_thread_count_and_apply_agrees_across
     }
     let cols = ["t", "p2_x", "p3_f", "grad_p1_p2_y"];
     let opts = Default::default();
-    let a = fluxcal_session::read_columns(&dir.join("a.csv"), &cols, &opts).unwrap();
-    let b = fluxcal_session::read_columns(&dir.join("a.parquet"), &cols, &opts).unwrap();
+    let a = fluxcal_read::read_columns(&dir.join("a.csv"), &cols, &opts).unwrap();
+    let b = fluxcal_read::read_columns(&dir.join("a.parquet"), &cols, &opts).unwrap();
     for c in cols {
         assert_eq!(a.column(c).unwrap(), b.column(c).unwrap(), "column {c}");
     }
     // The calibration session's own total fields reproduce the reference within the residual:
     // compare every probe's |B| with the reference interpolated to the vector times.
-    let spec = fluxcal_session::read_spec(&dir.join("lab/session.ron")).unwrap();
+    let spec = fluxcal_read::read_spec(&dir.join("lab/session.ron")).unwrap();
     let scalar =
-        fluxcal_session::read_columns(&dir.join("lab/scalar.csv"), &["t", "F"], &opts).unwrap();
+        fluxcal_read::read_columns(&dir.join("lab/scalar.csv"), &["t", "F"], &opts).unwrap();
     let (tr, fr) = (scalar.column("t").unwrap(), scalar.column("F").unwrap());
     let shifted: Vec<f64> = tr.iter().map(|t| t - spec.timing.clock_offset_s).collect();
-    let all = fluxcal_session::read_columns(
+    let all = fluxcal_read::read_columns(
         &dir.join("a.csv"),
         &["t", "p1_f", "p2_f", "p3_f", "p4_f"],
         &opts,

@@ -62,8 +62,7 @@ fn parquet_with_tiny_chunks_has_the_rows_and_about_the_size_of_the_default() {
     apply(&dir, "odd.parquet", &["--chunk-rows", "777"]);
     let columns = ["t", "a_x", "a_f", "b_z", "grad_a_b_x", "grad_a_b_z"];
     let read = |name: &str| {
-        let t =
-            fluxcal_session::read_columns(&dir.join(name), &columns, &Default::default()).unwrap();
+        let t = fluxcal_read::read_columns(&dir.join(name), &columns, &Default::default()).unwrap();
         columns
             .iter()
             .map(|c| t.column(c).unwrap().to_vec())

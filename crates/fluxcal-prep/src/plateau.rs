@@ -10,6 +10,7 @@
 //! samples spiked, a 1 s window at 25 Hz holds one 40 % of the time, and dwells would fall apart.
 
 use crate::despike::{SpikeError, vector_spikes};
+use crate::numbers::median_step;
 use crate::session::VectorStream;
 use crate::spec::PlateauSpec;
 
@@ -375,12 +376,6 @@ fn check_stream(vector: &VectorStream) -> Result<(), PlateauError> {
         Some(i) => Err(PlateauError::BadTime { index: i + 1 }),
         None => Ok(()),
     }
-}
-
-fn median_step(time_s: &[f64]) -> f64 {
-    let mut steps: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
-    let mid = steps.len() / 2;
-    *steps.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
 #[cfg(test)]

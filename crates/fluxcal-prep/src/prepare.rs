@@ -21,11 +21,11 @@
 //! the estimate in `clock_offset_s`: this module only applies the offset it is given.
 
 use crate::despike::{SpikeError, vector_spikes, without_reference_spikes};
-use crate::error::short;
+use crate::numbers::short_number as short;
 use crate::plateau::{Plateau, PlateauError, detect_plateaus_excluding};
 use crate::session::{ReferenceStream, Session, VectorStream};
 use crate::spec::{PlateauSpec, SampleMode, TimingSpec};
-use crate::timing::{AlignError, Aligned, SampleAlignment, align_reference};
+use crate::timing::{Aligned, SampleAlignment, TimeAlignError, align_reference};
 
 /// Consecutive reference intervals per cluster id.
 ///
@@ -45,7 +45,7 @@ pub enum PrepareError {
     NoReference,
     /// Time alignment failed.
     #[error(transparent)]
-    Align(#[from] AlignError),
+    Align(#[from] TimeAlignError),
     /// Plateau detection failed.
     #[error(transparent)]
     Plateau(#[from] PlateauError),

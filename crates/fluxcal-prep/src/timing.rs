@@ -15,7 +15,7 @@ use crate::spec::TimingSpec;
 /// Why the inputs of the time alignment cannot be used.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[non_exhaustive]
-pub enum AlignError {
+pub enum TimeAlignError {
     /// A stream's time and value columns differ in length.
     #[error("{stream}: {times} time stamps but {values} values; every time stamp needs one value")]
     LengthMismatch {
@@ -132,7 +132,7 @@ pub fn align_reference(
     vector_time_s: &[f64],
     reference: &ReferenceStream,
     timing: &TimingSpec,
-) -> Result<Aligned, AlignError> {
+) -> Result<Aligned, TimeAlignError> {
     check_timing(timing)?;
     check_reference(reference)?;
     check_finite_times("vector", vector_time_s)?;
@@ -190,9 +190,9 @@ fn interpolate(reference: &ReferenceStream, t_ref_clock_s: f64, max_gap_s: f64) 
     }
 }
 
-fn check_timing(timing: &TimingSpec) -> Result<(), AlignError> {
+fn check_timing(timing: &TimingSpec) -> Result<(), TimeAlignError> {
     if !timing.clock_offset_s.is_finite() {
-        return Err(AlignError::InvalidParameter {
+        return Err(TimeAlignError::InvalidParameter {
             parameter: "clock_offset_s",
             value: timing.clock_offset_s,
             reason: "must be a finite number of seconds",
@@ -200,7 +200,7 @@ fn check_timing(timing: &TimingSpec) -> Result<(), AlignError> {
     }
     // +inf (no gap limit) is allowed.
     if timing.max_reference_gap_s.is_nan() || timing.max_reference_gap_s <= 0.0 {
-        return Err(AlignError::InvalidParameter {
+        return Err(TimeAlignError::InvalidParameter {
             parameter: "max_reference_gap_s",
             value: timing.max_reference_gap_s,
             reason: "must be positive (s); use a large value to accept every gap",
@@ -210,9 +210,9 @@ fn check_timing(timing: &TimingSpec) -> Result<(), AlignError> {
 }
 
 /// Checks the reference: equal lengths, finite values, strictly increasing finite times.
-pub(crate) fn check_reference(reference: &ReferenceStream) -> Result<(), AlignError> {
+pub(crate) fn check_reference(reference: &ReferenceStream) -> Result<(), TimeAlignError> {
     if reference.time_s.len() != reference.field_nt.len() {
-        return Err(AlignError::LengthMismatch {
+        return Err(TimeAlignError::LengthMismatch {
             stream: "reference",
             times: reference.time_s.len(),
             values: reference.field_nt.len(),
@@ -220,7 +220,7 @@ pub(crate) fn check_reference(reference: &ReferenceStream) -> Result<(), AlignEr
     }
     // Interval indices are u32 cluster ids.
     if reference.time_s.len() > u32::MAX as usize {
-        return Err(AlignError::InvalidParameter {
+        return Err(TimeAlignError::InvalidParameter {
             parameter: "reference length",
             value: reference.time_s.len() as f64,
             reason: "more than 2^32 reference samples; split the session",
@@ -228,7 +228,7 @@ pub(crate) fn check_reference(reference: &ReferenceStream) -> Result<(), AlignEr
     }
     check_increasing_times("reference", &reference.time_s)?;
     if let Some(index) = reference.field_nt.iter().position(|f| !f.is_finite()) {
-        return Err(AlignError::NonFiniteValue {
+        return Err(TimeAlignError::NonFiniteValue {
             stream: "reference",
             index,
         });
@@ -236,9 +236,12 @@ pub(crate) fn check_reference(reference: &ReferenceStream) -> Result<(), AlignEr
     Ok(())
 }
 
-pub(crate) fn check_finite_times(stream: &'static str, time_s: &[f64]) -> Result<(), AlignError> {
+pub(crate) fn check_finite_times(
+    stream: &'static str,
+    time_s: &[f64],
+) -> Result<(), TimeAlignError> {
     match time_s.iter().position(|t| !t.is_finite()) {
-        Some(index) => Err(AlignError::NonFiniteTime { stream, index }),
+        Some(index) => Err(TimeAlignError::NonFiniteTime { stream, index }),
         None => Ok(()),
     }
 }
@@ -246,10 +249,10 @@ pub(crate) fn check_finite_times(stream: &'static str, time_s: &[f64]) -> Result
 pub(crate) fn check_increasing_times(
     stream: &'static str,
     time_s: &[f64],
-) -> Result<(), AlignError> {
+) -> Result<(), TimeAlignError> {
     check_finite_times(stream, time_s)?;
     match time_s.windows(2).position(|w| w[1] <= w[0]) {
-        Some(i) => Err(AlignError::NotIncreasing {
+        Some(i) => Err(TimeAlignError::NotIncreasing {
             stream,
             index: i + 1,
         }),
@@ -341,7 +344,7 @@ mod tests {
         };
         assert_eq!(
             align_reference(&[0.0], &unsorted, &timing),
-            Err(AlignError::NotIncreasing {
+            Err(TimeAlignError::NotIncreasing {
                 stream: "reference",
                 index: 2
             })
@@ -352,11 +355,11 @@ mod tests {
         };
         assert!(matches!(
             align_reference(&[0.0], &short, &timing),
-            Err(AlignError::LengthMismatch { .. })
+            Err(TimeAlignError::LengthMismatch { .. })
         ));
         assert!(matches!(
             align_reference(&[f64::NAN], &linear_reference(), &timing),
-            Err(AlignError::NonFiniteTime {
+            Err(TimeAlignError::NonFiniteTime {
                 stream: "vector",
                 index: 0
             })
@@ -367,7 +370,7 @@ mod tests {
         };
         assert!(matches!(
             align_reference(&[0.0], &linear_reference(), &bad_gap),
-            Err(AlignError::InvalidParameter {
+            Err(TimeAlignError::InvalidParameter {
                 parameter: "max_reference_gap_s",
                 ..
             })

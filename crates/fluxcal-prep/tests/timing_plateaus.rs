@@ -1,15 +1,50 @@
 //! Time alignment, clock-offset estimate, plateau detection and fit-sample preparation on
-//! simulated laboratory sessions (fixed seeds). Run with `--nocapture` to see the measured numbers.
-
-mod lab_sim;
+//! simulated laboratory sessions (`fluxcal-sim`, fixed seeds). Run with `--nocapture` to see the
+//! measured numbers.
 
 use fluxcal_model::ErrorModel;
-use fluxcal_session::{
+use fluxcal_prep::{
     ClockOffsetError, PlateauSpec, PrepareError, ProbeStream, ReferenceStream, SampleMode,
     TimingSpec, VectorStream, align_reference, detect_plateaus, estimate_clock_offset,
     prepare_fit_samples,
 };
-use lab_sim::{LabConfig, LabSession, simulate};
+use fluxcal_sim::{DriftConfig, LabConfig, LabSimulation, simulate_lab};
+
+/// The session these tests start from: two probes, 50 attitudes (15 s dwell, 4 s move), fluxgates
+/// at 25 Hz with 0.2 nT noise, a 0.5 Hz reference with 0.3 nT noise stamped 1.3 s late, and the
+/// ambient magnitude varying by ±3 nT over a minute (what the clock-offset estimate needs).
+fn lab_config() -> LabConfig {
+    let mut config = LabConfig::default_gradiometer()
+        .with_probe_count(2)
+        .with_seed(1);
+    config.turntable.dwell_s = 15.0;
+    config.turntable.move_s = 4.0;
+    config.fluxgate.rate_hz = 25.0;
+    config.fluxgate.noise_nt = 0.2;
+    config.reference.noise_nt = 0.3;
+    config.reference.clock_offset_s = 1.3;
+    config.ambient.drift = drift(3.0, 60.0);
+    config
+}
+
+/// A sine of `amplitude_nt` and `period_s` on the ambient magnitude, no trend.
+fn drift(amplitude_nt: f64, period_s: f64) -> DriftConfig {
+    DriftConfig {
+        trend_nt_per_s: 0.0,
+        sine_amplitude_nt: amplitude_nt,
+        sine_period_s: period_s,
+        sine_phase_deg: 0.0,
+    }
+}
+
+fn simulate(config: &LabConfig) -> LabSimulation {
+    simulate_lab(config).expect("a valid lab configuration")
+}
+
+/// The true ambient magnitude at vector time `t_s`, nT.
+fn true_magnitude_nt(lab: &LabSimulation, t_s: f64) -> f64 {
+    lab.truth.ambient.magnitude_nt(t_s)
+}
 
 fn timing_with_offset(offset_s: f64) -> TimingSpec {
     TimingSpec {
@@ -28,8 +63,8 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
 }
 
 /// Calibrated modulus of probe `p` with its true model.
-fn calibrated_modulus(lab: &LabSession, p: usize) -> Vec<f64> {
-    let model: ErrorModel = lab.config.probes[p];
+fn calibrated_modulus(lab: &LabSimulation, p: usize) -> Vec<f64> {
+    let model: ErrorModel = lab.truth.probes[p].model;
     lab.session.vector.probes[p]
         .field_nt
         .iter()
@@ -71,17 +106,17 @@ fn interpolation_is_exact_on_a_linear_reference_with_an_offset() {
 
 #[test]
 fn span_and_gap_drops_are_counted() {
-    let mut lab = simulate(&LabConfig {
-        attitudes: 10,
-        ..LabConfig::default()
-    });
-    let offset = lab.config.clock_offset_s;
-    // Cut a 30 s hole in the reference (vector clock 60–90 s).
+    let mut lab = simulate(&lab_config().with_attitude_count(10));
+    let offset = lab.truth.clock_offset_s;
+    let end_s = lab.session.vector.time_s[lab.session.vector.time_s.len() - 1];
+    // Cut a 30 s hole in the reference (vector clock 60–90 s), and 5 s at both ends.
     let reference = lab.session.reference.as_mut().unwrap();
     let keep: Vec<bool> = reference
         .time_s
         .iter()
-        .map(|&t| !(60.0..90.0).contains(&(t - offset)))
+        .map(|&t| {
+            !(60.0..90.0).contains(&(t - offset)) && (5.0..end_s - 5.0).contains(&(t - offset))
+        })
         .collect();
     let mut k = keep.iter();
     reference.time_s.retain(|_| *k.next().unwrap());
@@ -134,17 +169,16 @@ fn span_and_gap_drops_are_counted() {
 
 #[test]
 fn the_clock_offset_is_applied_with_the_right_sign() {
-    let lab = simulate(&LabConfig {
-        clock_offset_s: 3.0,
-        fast_variation_nt: 3.0,
-        ..LabConfig::default()
-    });
+    let mut config = lab_config();
+    config.reference.clock_offset_s = 3.0;
+    config.ambient.drift = drift(6.0, 40.0);
+    let lab = simulate(&config);
     let reference = lab.session.reference.as_ref().unwrap();
     let times = &lab.session.vector.time_s;
     let error_rms = |offset: f64| {
         let aligned = align_reference(times, reference, &timing_with_offset(offset)).unwrap();
         rms((0..times.len())
-            .filter_map(|i| Some(aligned.reference_nt(i)? - lab.true_magnitude_nt(times[i]))))
+            .filter_map(|i| Some(aligned.reference_nt(i)? - true_magnitude_nt(&lab, times[i]))))
     };
     let (right, none, wrong) = (error_rms(3.0), error_rms(0.0), error_rms(-3.0));
     println!(
@@ -156,25 +190,25 @@ fn the_clock_offset_is_applied_with_the_right_sign() {
 
 #[test]
 fn interpolated_reference_error_against_truth() {
-    let lab = simulate(&LabConfig::default());
+    let lab = simulate(&lab_config());
     let reference = lab.session.reference.as_ref().unwrap();
     let times = &lab.session.vector.time_s;
     let aligned = align_reference(
         times,
         reference,
-        &timing_with_offset(lab.config.clock_offset_s),
+        &timing_with_offset(lab.truth.clock_offset_s),
     )
     .unwrap();
     let error = rms((0..times.len())
-        .filter_map(|i| Some(aligned.reference_nt(i)? - lab.true_magnitude_nt(times[i]))));
+        .filter_map(|i| Some(aligned.reference_nt(i)? - true_magnitude_nt(&lab, times[i]))));
     println!(
         "interpolated reference − truth: {error:.3} nT rms (reference noise {} nT, {} of {} samples kept)",
-        lab.config.reference_noise_nt,
+        lab.truth.reference_noise_nt,
         aligned.kept(),
         times.len()
     );
     // Linear interpolation of white noise: rms between σ/√2·… and σ (2/3 of the variance on average).
-    assert!(error < lab.config.reference_noise_nt && error > 0.7 * lab.config.reference_noise_nt);
+    assert!(error < lab.truth.reference_noise_nt && error > 0.7 * lab.truth.reference_noise_nt);
 }
 
 // ---------------------------------------------------------------- clock offset estimate
@@ -184,11 +218,9 @@ fn the_estimate_recovers_a_known_offset_within_its_sigma() {
     let mut z = Vec::new();
     for seed in 1..=12 {
         let offset_s = -2.0 + 0.37 * seed as f64;
-        let lab = simulate(&LabConfig {
-            seed,
-            clock_offset_s: offset_s,
-            ..LabConfig::default()
-        });
+        let mut config = lab_config().with_seed(seed);
+        config.reference.clock_offset_s = offset_s;
+        let lab = simulate(&config);
         let modulus = calibrated_modulus(&lab, 0);
         let estimate = estimate_clock_offset(
             &lab.session.vector.time_s,
@@ -223,11 +255,9 @@ fn the_estimate_recovers_a_known_offset_within_its_sigma() {
 
 #[test]
 fn the_estimate_refuses_a_field_without_variation() {
-    let lab = simulate(&LabConfig {
-        slow_drift_nt: 0.0,
-        fast_variation_nt: 0.0,
-        ..LabConfig::default()
-    });
+    let mut config = lab_config();
+    config.ambient.drift = drift(0.0, 60.0);
+    let lab = simulate(&config);
     let modulus = calibrated_modulus(&lab, 0);
     let result = estimate_clock_offset(
         &lab.session.vector.time_s,
@@ -246,11 +276,9 @@ fn the_estimate_refuses_a_field_without_variation() {
 
 #[test]
 fn a_slow_drift_alone_gives_a_wide_sigma_or_a_refusal() {
-    let lab = simulate(&LabConfig {
-        slow_drift_nt: 3.0,
-        fast_variation_nt: 0.0,
-        ..LabConfig::default()
-    });
+    let mut config = lab_config();
+    config.ambient.drift = drift(3.0, 900.0);
+    let lab = simulate(&config);
     let modulus = calibrated_modulus(&lab, 0);
     let result = estimate_clock_offset(
         &lab.session.vector.time_s,
@@ -260,7 +288,7 @@ fn a_slow_drift_alone_gives_a_wide_sigma_or_a_refusal() {
     );
     println!("3 nT slow drift only: {result:?}");
     if let Ok(estimate) = result {
-        assert!((estimate.offset_s - lab.config.clock_offset_s).abs() < 3.5 * estimate.std_error_s);
+        assert!((estimate.offset_s - lab.truth.clock_offset_s).abs() < 3.5 * estimate.std_error_s);
         assert!(estimate.std_error_s > 0.2);
     }
 }
@@ -272,54 +300,41 @@ fn check_detection(config: &LabConfig, spec: &PlateauSpec) -> (usize, f64) {
     let plateaus = detect_plateaus(&lab.session.vector, spec).unwrap();
     for p in &plateaus {
         let inside_a_dwell = lab
+            .truth
             .dwells
             .iter()
-            .any(|&(a, b)| a <= p.start_s && p.end_s <= b);
+            .any(|d| d.start_s <= p.start_s && p.end_s <= d.end_s);
         assert!(inside_a_dwell, "plateau {p:?} includes move samples");
     }
     let used: f64 = plateaus.iter().map(|p| p.duration_s()).sum();
-    let dwelt: f64 = lab.dwells.iter().map(|(a, b)| b - a).sum();
-    assert_eq!(plateaus.len(), lab.dwells.len(), "config {config:?}");
+    let dwelt: f64 = lab.truth.dwells.iter().map(|d| d.end_s - d.start_s).sum();
+    assert_eq!(plateaus.len(), lab.truth.dwells.len(), "config {config:?}");
     (plateaus.len(), used / dwelt)
 }
 
 #[test]
 fn plateaus_match_the_dwells_across_rates_noises_and_dwell_lengths() {
     let spec = PlateauSpec::default();
+    let case = |seed: u64, rate_hz: f64, noise_nt: f64, dwell_s: f64, move_s: f64| {
+        let mut config = lab_config().with_seed(seed);
+        config.fluxgate.rate_hz = rate_hz;
+        config.fluxgate.noise_nt = noise_nt;
+        config.turntable.dwell_s = dwell_s;
+        config.turntable.move_s = move_s;
+        config
+    };
     let cases = [
-        ("25 Hz, 0.2 nT, dwells 10–20 s", LabConfig::default()),
+        ("25 Hz, 0.2 nT, dwells 15 s", lab_config()),
+        ("10 Hz, 1 nT, dwells 5 s", case(2, 10.0, 1.0, 5.0, 4.0)),
         (
-            "10 Hz, 1 nT, dwells 5–6 s",
-            LabConfig {
-                seed: 2,
-                rate_hz: 10.0,
-                vector_noise_nt: 1.0,
-                dwell_s: (5.0, 6.0),
-                ..LabConfig::default()
-            },
+            "100 Hz, 0.1 nT, dwells 25 s, 1 probe, 30 attitudes",
+            case(3, 100.0, 0.1, 25.0, 4.0)
+                .with_probe_count(1)
+                .with_attitude_count(30),
         ),
         (
-            "100 Hz, 0.1 nT, dwells 25–30 s",
-            LabConfig {
-                seed: 3,
-                rate_hz: 100.0,
-                vector_noise_nt: 0.1,
-                dwell_s: (25.0, 30.0),
-                attitudes: 30,
-                probes: vec![lab_sim::probe_a()],
-                ..LabConfig::default()
-            },
-        ),
-        (
-            "10 Hz, 1 nT, dwells 5–30 s, fast moves",
-            LabConfig {
-                seed: 4,
-                rate_hz: 10.0,
-                vector_noise_nt: 1.0,
-                dwell_s: (5.0, 30.0),
-                move_s: (1.5, 3.0),
-                ..LabConfig::default()
-            },
+            "10 Hz, 1 nT, dwells 5 s, fast moves (1.5 s)",
+            case(4, 10.0, 1.0, 5.0, 1.5),
         ),
     ];
     for (name, config) in cases {
@@ -389,14 +404,14 @@ fn edge_cases_give_empty_results_not_panics() {
 
 // ---------------------------------------------------------------- fit samples
 
-fn prepare(lab: &LabSession, mode: SampleMode) -> fluxcal_session::FitSamples {
+fn prepare(lab: &LabSimulation, mode: SampleMode) -> fluxcal_prep::FitSamples {
     let plateaus = PlateauSpec {
         mode,
         ..PlateauSpec::default()
     };
     prepare_fit_samples(
         &lab.session,
-        &timing_with_offset(lab.config.clock_offset_s),
+        &timing_with_offset(lab.truth.clock_offset_s),
         &plateaus,
     )
     .unwrap()
@@ -404,7 +419,7 @@ fn prepare(lab: &LabSession, mode: SampleMode) -> fluxcal_session::FitSamples {
 
 #[test]
 fn the_three_modes_give_the_same_rows_for_every_probe() {
-    let lab = simulate(&LabConfig::default());
+    let lab = simulate(&lab_config());
     for mode in [
         SampleMode::Plateaus,
         SampleMode::StaticSamples,
@@ -432,10 +447,10 @@ fn the_three_modes_give_the_same_rows_for_every_probe() {
 
 #[test]
 fn plateau_rows_carry_the_ambient_magnitude() {
-    let lab = simulate(&LabConfig::default());
+    let lab = simulate(&lab_config());
     let samples = prepare(&lab, SampleMode::Plateaus);
     let modulus = |p: usize, bm: &[f64; 3]| {
-        let bt = lab.config.probes[p].correct(bm);
+        let bt = lab.truth.probes[p].model.correct(bm);
         (bt[0] * bt[0] + bt[1] * bt[1] + bt[2] * bt[2]).sqrt()
     };
     let with_reference: Vec<_> = samples
@@ -451,7 +466,7 @@ fn plateau_rows_carry_the_ambient_magnitude() {
         / 50.0;
     // The reference of a row against the truth at its epochs: the reference noise, averaged.
     let reference = lab.session.reference.as_ref().unwrap();
-    let offset = lab.config.clock_offset_s;
+    let offset = lab.truth.clock_offset_s;
     let reference_error = rms(with_reference.iter().map(|(m, r)| {
         let epochs: Vec<f64> = reference
             .time_s
@@ -461,7 +476,7 @@ fn plateau_rows_carry_the_ambient_magnitude() {
             .collect();
         let truth = epochs
             .iter()
-            .map(|&t| lab.true_magnitude_nt(t))
+            .map(|&t| true_magnitude_nt(&lab, t))
             .sum::<f64>()
             / epochs.len() as f64;
         r.field_nt - truth
@@ -478,7 +493,7 @@ fn plateau_rows_carry_the_ambient_magnitude() {
          residual with the true calibration {matched:.3} nT rms (time-matched vector means), \
          {whole:.3} nT rms (whole-plateau means)"
     );
-    let expected = lab.config.reference_noise_nt / mean_count.sqrt();
+    let expected = lab.truth.reference_noise_nt / mean_count.sqrt();
     assert!(reference_error < 1.5 * expected && matched < 1.5 * expected);
     assert!(matched < whole);
     // The calibrated mean vectors of the two probes have the same magnitude at each plateau.
@@ -489,10 +504,7 @@ fn plateau_rows_carry_the_ambient_magnitude() {
 
 #[test]
 fn a_session_without_reference_is_refused() {
-    let mut lab = simulate(&LabConfig {
-        attitudes: 5,
-        ..LabConfig::default()
-    });
+    let mut lab = simulate(&lab_config().with_attitude_count(5));
     lab.session.reference = None;
     let result = prepare_fit_samples(
         &lab.session,
@@ -521,12 +533,12 @@ fn which_mode_gives_honest_standard_errors() {
         let (mut estimates, mut plain, mut clustered, mut rows) =
             (Vec::new(), Vec::new(), Vec::new(), 0);
         for seed in seeds.clone() {
-            let lab = simulate(&LabConfig {
-                seed,
-                attitudes: 30,
-                probes: vec![lab_sim::probe_a()],
-                ..LabConfig::default()
-            });
+            let lab = simulate(
+                &lab_config()
+                    .with_seed(seed)
+                    .with_probe_count(1)
+                    .with_attitude_count(30),
+            );
             let samples = prepare(&lab, mode);
             let probe = &samples.probes[0];
             let residual: Vec<f64> = probe
@@ -534,7 +546,7 @@ fn which_mode_gives_honest_standard_errors() {
                 .iter()
                 .zip(&probe.reference_nt)
                 .map(|(bm, f)| {
-                    let bt = lab.config.probes[0].correct(bm);
+                    let bt = lab.truth.probes[0].model.correct(bm);
                     f - (bt[0] * bt[0] + bt[1] * bt[1] + bt[2] * bt[2]).sqrt()
                 })
                 .collect();

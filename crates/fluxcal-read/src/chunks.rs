@@ -3,10 +3,11 @@
 
 use std::path::Path;
 
+use fluxcal_prep::SessionSpec;
+
 use crate::error::Result;
 use crate::load::{check_spec, probe_triples, read_spec, spec_dir, vector_plan};
 use crate::read::{Accumulator, RowSource, SkipReport, open_source};
-use crate::spec::SessionSpec;
 
 /// Consecutive vector samples of every probe.
 #[derive(Clone, Debug, Default, PartialEq)]

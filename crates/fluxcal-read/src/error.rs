@@ -5,6 +5,8 @@ use std::fmt;
 use std::io;
 use std::path::PathBuf;
 
+use fluxcal_prep::short_number as short;
+
 use crate::read::SkipReport;
 
 /// `std::result::Result` with [`SessionError`].
@@ -371,17 +373,6 @@ fn list_names(names: &[String]) -> String {
         text.push_str(&format!(" and {} more", names.len() - SHOWN));
     }
     text
-}
-
-/// A number for a message: as written for everyday magnitudes, in exponent form otherwise (a
-/// time of 1e300 s would print as 301 digits).
-pub(crate) fn short(value: f64) -> String {
-    let magnitude = value.abs();
-    if value == 0.0 || (1e-4..1e15).contains(&magnitude) || !value.is_finite() {
-        format!("{value}")
-    } else {
-        format!("{value:e}")
-    }
 }
 
 fn within_text(within: &Option<String>) -> String {

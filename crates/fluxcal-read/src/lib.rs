@@ -1,17 +1,18 @@
-//! Loading synchronous multi-sensor fluxgate sessions: the files in, checked, as plain vectors.
+//! Reading synchronous multi-sensor fluxgate sessions: the files in, checked, as plain vectors.
 //!
 //! This crate reads a session description (RON, see `docs/formats.md`) and the data files it
-//! names — CSV, Parquet or XYZ, chosen by extension — into a [`Session`]: one vector stream (every
-//! probe on one time base) and an optional scalar reference on its own clock. It also reads
-//! paired samples for a single-sensor fit ([`read_paired`]), any named columns
-//! ([`read_columns`]), streams a survey's vector file in chunks ([`vector_chunks`]), and writes
-//! CSV/Parquet files for tests and the simulator.
+//! names — CSV, Parquet or XYZ, chosen by extension — into a [`fluxcal_prep::Session`]: one
+//! vector stream (every probe on one time base) and an optional scalar reference on its own
+//! clock. It also reads paired samples for a single-sensor fit ([`read_paired`]), any named
+//! columns ([`read_columns`]), streams a survey's vector file in chunks ([`vector_chunks`]), and
+//! writes CSV/Parquet files ([`write_csv`], [`write_parquet`], [`TableWriter`]).
 //!
 //! Every value is checked once, here at the edge: finite numbers, strictly increasing time stamps,
 //! a positive total field. An error names the file, the line (Parquet: the row), the column and
 //! what to do; nothing reachable from the public API panics on bad input.
 //!
-//! What this crate must not know: the calibration model or any solver, the command line, how a
+//! What this crate must not know: despiking, plateaus, time alignment or fit samples (that is
+//! `fluxcal-prep`, which it feeds), the calibration model or any solver, the command line, how a
 //! result is reported. It is the only crate of the workspace that depends on polars.
 #![warn(missing_docs)]
 
@@ -20,15 +21,8 @@ mod error;
 mod load;
 mod paired;
 mod read;
-mod session;
 mod sink;
-mod spec;
 mod write;
-// Time alignment, plateaus and fit samples (written alongside).
-mod despike;
-mod plateau;
-mod prepare;
-mod timing;
 
 pub use chunks::{VectorChunk, VectorChunks, vector_chunks, vector_chunks_from_file};
 pub use error::{Place, Result, SessionError};
@@ -38,15 +32,5 @@ pub use load::{
 };
 pub use paired::{PairedColumns, PairedTable, read_paired};
 pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns};
-pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
 pub use sink::{ROW_GROUP_ROWS, TableWriter};
-pub use spec::{
-    PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, SpikeSpec, TimingSpec,
-    VectorSource,
-};
 pub use write::{write_csv, write_parquet, write_parquet_with_row_groups};
-// These modules choose their own public items.
-pub use despike::*;
-pub use plateau::*;
-pub use prepare::*;
-pub use timing::*;

@@ -3,10 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
+use fluxcal_prep::{ProbeStream, ReferenceStream, Session, SessionSpec, VectorStream};
+
 use crate::error::{Result, SessionError};
 use crate::read::{ColumnPlan, ColumnRole, SkipReport, Table, read_table};
-use crate::session::{ProbeStream, ReferenceStream, Session, VectorStream};
-use crate::spec::SessionSpec;
 
 /// A session description larger than this is not one (a data file named by mistake).
 const MAX_SPEC_BYTES: u64 = 4 << 20;
@@ -336,7 +336,7 @@ mod tests {
         ))
         .unwrap();
         assert_eq!(explicit, spec);
-        assert_eq!(spec.timing, crate::spec::TimingSpec::default());
+        assert_eq!(spec.timing, fluxcal_prep::TimingSpec::default());
     }
 
     #[test]

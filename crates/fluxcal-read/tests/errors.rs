@@ -5,7 +5,7 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use common::{Fixture, session_ron, write_xyz};
-use fluxcal_session::{
+use fluxcal_read::{
     PairedColumns, Place, ReadOptions, SessionError, load_session, read_columns, read_paired,
     vector_chunks_from_file, write_parquet,
 };

@@ -5,7 +5,7 @@ mod common;
 use std::path::Path;
 
 use common::{Fixture, write_any};
-use fluxcal_session::{
+use fluxcal_read::{
     PairedColumns, ReadOptions, SessionError, load_session, load_session_with_progress,
     load_session_with_report, read_columns, read_paired, vector_chunks_from_file, write_csv,
     write_parquet,

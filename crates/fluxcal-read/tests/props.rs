@@ -2,9 +2,7 @@
 
 use std::path::Path;
 
-use fluxcal_session::{
-    PairedColumns, ReadOptions, read_columns, read_paired, read_spec, write_csv,
-};
+use fluxcal_read::{PairedColumns, ReadOptions, read_columns, read_paired, read_spec, write_csv};
 use proptest::prelude::*;
 
 fn finite() -> impl Strategy<Value = f64> {
@@ -123,7 +121,7 @@ proptest! {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("c.parquet");
         let values: Vec<f64> = (0..200).map(|i| f64::from(i) * 0.5 + 1.0).collect();
-        fluxcal_session::write_parquet(&path, &[("x", &values), ("y", &values), ("z", &values), ("F", &values)]).unwrap();
+        fluxcal_read::write_parquet(&path, &[("x", &values), ("y", &values), ("z", &values), ("F", &values)]).unwrap();
         let mut bytes = std::fs::read(&path).unwrap();
         for (index, byte) in &edits {
             let i = index.index(bytes.len());

@@ -3,7 +3,7 @@
 mod common;
 
 use common::magnav_file;
-use fluxcal_session::{PairedColumns, ReadOptions, read_columns, read_paired};
+use fluxcal_read::{PairedColumns, ReadOptions, read_columns, read_paired};
 
 #[test]
 fn sgl_fluxgate_csv_reads() {
@@ -85,7 +85,7 @@ fn sgl_csv_as_a_session_with_one_file_for_both_streams() {
     );
     let spec = dir.path().join("sgl.ron");
     std::fs::write(&spec, ron).unwrap();
-    let session = fluxcal_session::load_session(&spec).unwrap();
+    let session = fluxcal_read::load_session(&spec).unwrap();
     assert_eq!(session.vector.time_s.len(), 1000);
     assert_eq!(
         session.vector.probes[0].field_nt[0],

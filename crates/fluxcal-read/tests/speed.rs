@@ -1,12 +1,12 @@
 //! Parse speed on a million rows. Run in release:
-//! `cargo test --release -p fluxcal-session --test speed -- --ignored --nocapture`
+//! `cargo test --release -p fluxcal-read --test speed -- --ignored --nocapture`
 
 mod common;
 
 use std::time::Instant;
 
 use common::write_xyz;
-use fluxcal_session::{
+use fluxcal_read::{
     PairedColumns, ReadOptions, read_columns, read_paired, write_csv, write_parquet,
 };
 

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use fluxcal_model::linalg::{mat_t_vec, transpose};
 use fluxcal_model::{ErrorModel, Mat3, Vec3};
-use fluxcal_session::{
+use fluxcal_prep::{
     PlateauSpec, ProbeStream, ReferenceStream, ScalarSource, SensorSpec, Session, SessionSpec,
     TimingSpec, VectorSource, VectorStream,
 };

@@ -4,7 +4,7 @@
 //! - [`simulate_paper`] turns one sensor with preset errors (Table 1) through the attitudes of
 //!   Eq. (18) in a constant field and pairs each reading with the reference magnitude;
 //!   [`write_paired_csv`] writes it as `x,y,z,F`.
-//! - [`simulate_lab`] produces a [`fluxcal_session::Session`] — the streams a loader would return —
+//! - [`simulate_lab`] produces a [`fluxcal_prep::Session`] — the streams a loader would return —
 //!   from a [`LabConfig`]: several probes with their own error models and mounting rotations, a
 //!   dwell-and-move turntable schedule, a drifting ambient field, a scalar reference on an offset
 //!   clock. [`write_lab_session`] writes it as the files and `session.ron` a user would have.

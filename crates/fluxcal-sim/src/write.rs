@@ -15,7 +15,7 @@ use crate::lab::{LabSimulation, SESSION_FILE, TRUTH_FILE};
 use crate::paper::PairedSimulation;
 
 /// The file format of the vector stream. Only CSV is written here; Parquet conversion belongs to
-/// the session crate's tools.
+/// `fluxcal-read`'s tools.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[non_exhaustive]
 pub enum VectorFormat {
@@ -46,7 +46,7 @@ pub fn write_paired_csv(path: &Path, sim: &PairedSimulation) -> Result<PathBuf> 
 }
 
 /// Writes a laboratory session into `dir` (created if missing): the vector stream, `scalar.csv`
-/// (`t,F`), `session.ron` (the session's [`fluxcal_session::SessionSpec`]) and `truth.ron` (the
+/// (`t,F`), `session.ron` (the session's [`fluxcal_prep::SessionSpec`]) and `truth.ron` (the
 /// [`crate::LabTruth`]). Returns the path of `session.ron`.
 pub fn write_lab_session(dir: &Path, sim: &LabSimulation, format: VectorFormat) -> Result<PathBuf> {
     let VectorFormat::Csv = format;

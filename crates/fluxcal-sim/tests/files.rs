@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use fluxcal_session::SessionSpec;
+use fluxcal_prep::SessionSpec;
 use fluxcal_sim::{
     LabConfig, LabTruth, PaperConfig, VectorFormat, simulate_lab, simulate_paper,
     write_lab_session, write_paired_csv,

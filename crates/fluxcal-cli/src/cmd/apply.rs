@@ -10,7 +10,7 @@ use clap::Args;
 use fluxcal_align::Baselines;
 use fluxcal_calfile::{CalibrationFile, Corrector, persist, temp_file_beside};
 use fluxcal_model::linalg::norm;
-use fluxcal_session::{TableWriter, read_spec, vector_chunks};
+use fluxcal_read::{TableWriter, read_spec, vector_chunks};
 
 use crate::output::check_table_output;
 

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
-use fluxcal_session::{SampleMode, Session, load_session_with_progress};
+use fluxcal_prep::{SampleMode, Session};
+use fluxcal_read::load_session_with_progress;
 
 use crate::output::{self, SolverArgs};
 

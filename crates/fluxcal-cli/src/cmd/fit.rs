@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use fluxcal_calfile::{CalibrationFile, SensorCalibration};
-use fluxcal_session::{PairedColumns, read_paired};
+use fluxcal_read::{PairedColumns, read_paired};
 use fluxcal_solve::{FitOptions, Reference, Samples, fit};
 
 use crate::output;

@@ -31,7 +31,8 @@
 //! 3 nT slow drift plus three 1 nT variations of 20–90 s periods): σ ≈ 0.07–0.13 s, and
 //! rms((τ̂ − τ)/σ) = 1.06 over 12 seeds. With the slow drift alone the estimate is refused.
 
-use super::{AlignError, check_increasing_times, check_reference};
+use super::{TimeAlignError, check_increasing_times, check_reference};
+use crate::numbers::median_step;
 use crate::session::ReferenceStream;
 
 /// Fewest reference epochs an estimate is made from.
@@ -72,7 +73,7 @@ pub struct ClockOffsetEstimate {
 pub enum ClockOffsetError {
     /// The inputs are malformed.
     #[error(transparent)]
-    Input(#[from] AlignError),
+    Input(#[from] TimeAlignError),
     /// The search interval is empty or not finite.
     #[error("clock-offset search interval ({min_s} s, {max_s} s) must be finite with min < max")]
     InvalidSearch {
@@ -404,12 +405,6 @@ fn interpolate_series(time_s: &[f64], values: &[f64], t: f64) -> f64 {
     values[k] + fraction * (values[k + 1] - values[k])
 }
 
-fn median_step(time_s: &[f64]) -> f64 {
-    let mut steps: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
-    let mid = steps.len() / 2;
-    *steps.select_nth_unstable_by(mid, f64::total_cmp).1
-}
-
 /// Minimum of `f` on `[a, b]` by golden-section search (to 1e-9 of the bracket).
 fn golden_minimum(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
     let ratio = 0.5 * (5f64.sqrt() - 1.0);
@@ -452,9 +447,9 @@ fn check_inputs(
     vector_time_s: &[f64],
     modulus_nt: &[f64],
     reference: &ReferenceStream,
-) -> Result<(), AlignError> {
+) -> Result<(), TimeAlignError> {
     if vector_time_s.len() != modulus_nt.len() {
-        return Err(AlignError::LengthMismatch {
+        return Err(TimeAlignError::LengthMismatch {
             stream: "modulus",
             times: vector_time_s.len(),
             values: modulus_nt.len(),
@@ -462,7 +457,7 @@ fn check_inputs(
     }
     check_increasing_times("vector", vector_time_s)?;
     if let Some(index) = modulus_nt.iter().position(|m| !m.is_finite()) {
-        return Err(AlignError::NonFiniteValue {
+        return Err(TimeAlignError::NonFiniteValue {
             stream: "modulus",
             index,
         });
@@ -513,7 +508,9 @@ mod tests {
         ));
         assert!(matches!(
             estimate_clock_offset(&t, &m[1..], &reference, (-5.0, 5.0)),
-            Err(ClockOffsetError::Input(AlignError::LengthMismatch { .. }))
+            Err(ClockOffsetError::Input(
+                TimeAlignError::LengthMismatch { .. }
+            ))
         ));
         assert!(matches!(
             estimate_clock_offset(&t[..100], &m[..100], &reference, (-5.0, 5.0)),

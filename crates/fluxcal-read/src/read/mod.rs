@@ -98,11 +98,11 @@ impl Table {
 /// XYZ `*` and Parquet nulls mark missing values, and their rows are dropped and counted.
 ///
 /// ```no_run
-/// use fluxcal_session::{read_columns, ReadOptions};
+/// use fluxcal_read::{read_columns, ReadOptions};
 /// let options = ReadOptions { time_column: Some("t".into()), ..ReadOptions::default() };
 /// let table = read_columns("flux.csv".as_ref(), &["t", "flux_a_x"], &options)?;
 /// println!("{} rows", table.rows());
-/// # Ok::<(), fluxcal_session::SessionError>(())
+/// # Ok::<(), fluxcal_read::SessionError>(())
 /// ```
 pub fn read_columns(path: &Path, columns: &[&str], options: &ReadOptions) -> Result<Table> {
     let plan = plan_for(columns, options)?;

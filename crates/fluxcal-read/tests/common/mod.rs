@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use fluxcal_session::{write_csv, write_parquet_with_row_groups};
+use fluxcal_read::{write_csv, write_parquet_with_row_groups};
 
 /// A two-probe session: vector samples at 10 Hz, scalar at 2 Hz.
 pub struct Fixture {
@@ -102,7 +102,7 @@ pub fn write_any(path: &Path, columns: &[(&str, &[f64])]) {
 
 /// The airborne layout: two comment lines, the names in a `/` comment, right-aligned fields.
 pub fn write_xyz(path: &Path, columns: &[(&str, &[f64])]) {
-    let mut text = String::from("/\n/ written by the fluxcal-session tests\n/");
+    let mut text = String::from("/\n/ written by the fluxcal-read tests\n/");
     for (name, _) in columns {
         write!(text, " {name:>24}").unwrap();
     }

@@ -1,0 +1,45 @@
+//! Small numeric helpers shared by the preparation, the readers (`fluxcal-read`) and the facade:
+//! one implementation each.
+
+/// The median step between consecutive time stamps, s (the sample period of a regular stream);
+/// 0 for fewer than two time stamps.
+pub fn median_step(time_s: &[f64]) -> f64 {
+    let mut steps: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
+    if steps.is_empty() {
+        return 0.0;
+    }
+    let mid = steps.len() / 2;
+    *steps.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
+/// A number for a message: as written for everyday magnitudes, in exponent form otherwise (a
+/// time of 1e300 s would print as 301 digits).
+pub fn short_number(value: f64) -> String {
+    let magnitude = value.abs();
+    if value == 0.0 || (1e-4..1e15).contains(&magnitude) || !value.is_finite() {
+        format!("{value}")
+    } else {
+        format!("{value:e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_step_of_an_irregular_stream() {
+        assert_eq!(median_step(&[0.0, 1.0, 3.0, 4.0, 5.0]), 1.0);
+        assert_eq!(median_step(&[0.0, 2.0, 2.5, 5.5]), 2.0);
+        assert_eq!(median_step(&[7.0]), 0.0);
+        assert_eq!(median_step(&[]), 0.0);
+    }
+
+    #[test]
+    fn huge_and_tiny_numbers_are_shown_in_exponent_form() {
+        assert_eq!(short_number(1e300), "1e300");
+        assert_eq!(short_number(-2.5e-9), "-2.5e-9");
+        assert_eq!(short_number(49820.25), "49820.25");
+        assert_eq!(short_number(0.0), "0");
+    }
+}
