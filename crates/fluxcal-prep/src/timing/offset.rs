@@ -28,8 +28,8 @@
 //! too slowly for this session's noise and the estimate is refused ([`ClockOffsetError::NoiseDominated`]).
 //!
 //! Measured on simulated 16 min lab sessions (25 Hz, 0.2 nT fluxgate; 0.5 Hz, 0.3 nT reference;
-//! 3 nT slow drift plus three 1 nT variations of 20–90 s periods): σ ≈ 0.07–0.13 s, and
-//! rms((τ̂ − τ)/σ) = 1.06 over 12 seeds. With the slow drift alone the estimate is refused.
+//! a ±3 nT sine of 60 s period on the magnitude; `fluxcal-sim`): σ ≈ 0.059–0.069 s, and
+//! rms((τ̂ − τ)/σ) = 0.97 over 12 seeds. With a 900 s sine alone the estimate is refused.
 
 use super::{TimeAlignError, check_increasing_times, check_reference};
 use crate::numbers::median_step;
