@@ -51,8 +51,8 @@ fn per_call(mut f: impl FnMut()) -> (f64, f64, f64) {
 fn data(n: usize) -> (Vec<[f64; 3]>, Vec<f64>) {
     let truth = ErrorModel {
         scale: [1.00566, 0.999516, 1.002954],
-        theta_rad: [0.026, -0.0014, 0.0035],
-        offset_nt: [130.242, 45.845, 20.39],
+        theta: [0.026, -0.0014, 0.0035],
+        offset: [130.242, 45.845, 20.39],
     };
     let mut state = 20_240_611u64;
     let mut uniform = move || {

@@ -13,8 +13,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     //    48 attitudes in a slowly drifting 49 000 nT field, with 0.2 nT of noise on every axis.
     let truth = ErrorModel {
         scale: [1.0042, 0.9981, 1.0023],
-        theta_rad: [0.012, -0.003, 0.005],
-        offset_nt: [85.0, -42.0, 17.5],
+        theta: [0.012, -0.003, 0.005],
+        offset: [85.0, -42.0, 17.5],
     };
     let (readings, reference) = simulated_readings(&truth);
 

@@ -17,8 +17,8 @@
 //! use fluxcal::{ErrorModel, FitOptions, Reference, Samples, fit};
 //!
 //! // A sensor with known errors, read at 32 attitudes in a 50 000 nT field (noise-free).
-//! let truth = ErrorModel { scale: [1.004, 0.998, 1.002], theta_rad: [0.01, -0.002, 0.004],
-//!                          offset_nt: [120.0, -40.0, 25.0] };
+//! let truth = ErrorModel { scale: [1.004, 0.998, 1.002], theta: [0.01, -0.002, 0.004],
+//!                          offset: [120.0, -40.0, 25.0] };
 //! let mut readings = Vec::new();
 //! for i in 0..4 {
 //!     for j in 0..8 {

@@ -26,8 +26,8 @@ pub const SEED: u64 = 20_240_611;
 pub fn truth() -> ErrorModel {
     ErrorModel {
         scale: [1.00566, 0.999516, 1.002954],
-        theta_rad: [0.026, -0.0014, 0.0035],
-        offset_nt: [130.242, 45.845, 20.39],
+        theta: [0.026, -0.0014, 0.0035],
+        offset: [130.242, 45.845, 20.39],
     }
 }
 
@@ -80,8 +80,8 @@ pub fn parameter_errors(estimate: &ErrorModel) -> [f64; 3] {
     };
     [
         max(estimate.scale, t.scale, 1e6),
-        max(estimate.theta_rad, t.theta_rad, 1e6),
-        max(estimate.offset_nt, t.offset_nt, 1.0),
+        max(estimate.theta, t.theta, 1e6),
+        max(estimate.offset, t.offset, 1.0),
     ]
 }
 

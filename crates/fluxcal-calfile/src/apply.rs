@@ -11,7 +11,7 @@ use crate::schema::SensorCalibration;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Corrector {
     matrix: Mat3,
-    offset_nt: Vec3,
+    offset: Vec3,
 }
 
 impl Corrector {
@@ -23,7 +23,7 @@ impl Corrector {
             .unwrap_or([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
         Corrector {
             matrix: fluxcal_model::linalg::mat_mul(&r, &l),
-            offset_nt: mat_vec(&r, &cal.offset),
+            offset: mat_vec(&r, &cal.offset),
         }
     }
 
@@ -32,9 +32,9 @@ impl Corrector {
     pub fn correct(&self, bm: &Vec3) -> Vec3 {
         let w = mat_vec(&self.matrix, bm);
         [
-            w[0] - self.offset_nt[0],
-            w[1] - self.offset_nt[1],
-            w[2] - self.offset_nt[2],
+            w[0] - self.offset[0],
+            w[1] - self.offset[1],
+            w[2] - self.offset[2],
         ]
     }
 

@@ -127,8 +127,8 @@ impl SensorCalibration {
         SensorCalibration {
             name: name.into(),
             scale: m.scale,
-            theta: m.theta_rad,
-            offset: m.offset_nt,
+            theta: m.theta,
+            offset: m.offset,
             std_error: StdErrors {
                 scale: [s[0], s[1], s[2]],
                 theta: [s[3], s[4], s[5]],
@@ -158,8 +158,8 @@ impl SensorCalibration {
     pub fn error_model(&self) -> ErrorModel {
         ErrorModel {
             scale: self.scale,
-            theta_rad: self.theta,
-            offset_nt: self.offset,
+            theta: self.theta,
+            offset: self.offset,
         }
     }
 

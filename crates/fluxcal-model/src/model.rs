@@ -21,9 +21,13 @@ pub struct ErrorModel {
     /// Scale factors `(kx, ky, kz)`, dimensionless; 1 is ideal.
     pub scale: Vec3,
     /// Non-orthogonality angles `(θx, θy, θz)` in rad, as in Eq. (2); 0 is ideal.
-    pub theta_rad: Vec3,
+    /// (Files written before the calibration file's naming was adopted say `theta_rad`.)
+    #[serde(alias = "theta_rad")]
+    pub theta: Vec3,
     /// Offsets `(bx, by, bz)` in nT, added to the true field before scaling (Eq. 3–5).
-    pub offset_nt: Vec3,
+    /// (Older files say `offset_nt`.)
+    #[serde(alias = "offset_nt")]
+    pub offset: Vec3,
 }
 
 impl Default for ErrorModel {
@@ -36,8 +40,8 @@ impl ErrorModel {
     /// The ideal sensor: `K = I`, `θ = 0`, `b = 0`.
     pub const IDEAL: ErrorModel = ErrorModel {
         scale: [1.0; 3],
-        theta_rad: [0.0; 3],
-        offset_nt: [0.0; 3],
+        theta: [0.0; 3],
+        offset: [0.0; 3],
     };
 
     /// Checks that the parameters describe a real sensor: finite, positive scale factors and
@@ -53,7 +57,7 @@ impl ErrorModel {
                 return Err(ModelError::NonPositiveScale { axis, value: k });
             }
         }
-        for (axis, &t) in self.theta_rad.iter().enumerate() {
+        for (axis, &t) in self.theta.iter().enumerate() {
             if t.abs() >= std::f64::consts::FRAC_PI_2 {
                 return Err(ModelError::AngleOutOfRange {
                     axis,
@@ -66,7 +70,7 @@ impl ErrorModel {
 
     /// The nine parameters as `[kx, ky, kz, θx, θy, θz, bx, by, bz]` (units: 1, rad, nT).
     pub fn to_params(&self) -> [f64; 9] {
-        let (k, t, b) = (self.scale, self.theta_rad, self.offset_nt);
+        let (k, t, b) = (self.scale, self.theta, self.offset);
         [k[0], k[1], k[2], t[0], t[1], t[2], b[0], b[1], b[2]]
     }
 
@@ -74,14 +78,14 @@ impl ErrorModel {
     pub fn from_params(p: &[f64; 9]) -> Self {
         ErrorModel {
             scale: [p[0], p[1], p[2]],
-            theta_rad: [p[3], p[4], p[5]],
-            offset_nt: [p[6], p[7], p[8]],
+            theta: [p[3], p[4], p[5]],
+            offset: [p[6], p[7], p[8]],
         }
     }
 
     /// The non-orthogonality matrix `A(θ)` of Eq. (2); its rows are the unit sensing directions.
     pub fn non_orthogonality_matrix(&self) -> Mat3 {
-        let [tx, ty, tz] = self.theta_rad;
+        let [tx, ty, tz] = self.theta;
         let (sx, cx) = tx.sin_cos();
         let (sy, cy) = ty.sin_cos();
         let (sz, cz) = tz.sin_cos();
@@ -115,35 +119,35 @@ impl ErrorModel {
     /// Forward model (Eq. 5): what the sensor reads, in nT, for the true field `bt` (nT).
     pub fn measure(&self, bt: &Vec3) -> Vec3 {
         let shifted = [
-            bt[0] + self.offset_nt[0],
-            bt[1] + self.offset_nt[1],
-            bt[2] + self.offset_nt[2],
+            bt[0] + self.offset[0],
+            bt[1] + self.offset[1],
+            bt[2] + self.offset[2],
         ];
         mat_vec(&self.sensitivity_matrix(), &shifted)
     }
 
     /// Inverse model (Eq. 6): the true field, in nT, behind a reading `bm` (nT).
     pub fn correct(&self, bm: &Vec3) -> Vec3 {
-        correct_with(&self.correction_matrix(), &self.offset_nt, bm)
+        correct_with(&self.correction_matrix(), &self.offset, bm)
     }
 
     /// The measured-frame centre of the ellipsoid traced by the readings: `U b`, the reading at `Bt = 0`.
     pub fn measured_centre(&self) -> Vec3 {
-        mat_vec(&self.sensitivity_matrix(), &self.offset_nt)
+        mat_vec(&self.sensitivity_matrix(), &self.offset)
     }
 
     /// The quadric of Eq. (14)–(15): `|Bt|² = Σ cᵢ φᵢ(Bm)`.
     pub fn quadric(&self) -> Quadric {
         let l = self.correction_matrix();
         let m = crate::mat3::mat_mul(&crate::mat3::transpose(&l), &l);
-        let ltb = mat_t_vec(&l, &self.offset_nt);
+        let ltb = mat_t_vec(&l, &self.offset);
         let p = [-2.0 * ltb[0], -2.0 * ltb[1], -2.0 * ltb[2]];
-        Quadric::from_parts(&m, &p, crate::mat3::dot(&self.offset_nt, &self.offset_nt))
+        Quadric::from_parts(&m, &p, crate::mat3::dot(&self.offset, &self.offset))
     }
 
     /// The model whose correction matrix is the upper-triangular `l` (positive diagonal) and whose
-    /// offset is `offset_nt`.
-    pub fn from_correction(l: &Mat3, offset_nt: Vec3) -> Result<Self, ModelError> {
+    /// offset is `offset` (nT).
+    pub fn from_correction(l: &Mat3, offset: Vec3) -> Result<Self, ModelError> {
         for (axis, &d) in [l[0][0], l[1][1], l[2][2]].iter().enumerate() {
             if !d.is_finite() || d <= 0.0 {
                 return Err(ModelError::NonPositiveScale {
@@ -152,16 +156,16 @@ impl ErrorModel {
                 });
             }
         }
-        Self::from_sensitivity(&upper_inverse(l), offset_nt)
+        Self::from_sensitivity(&upper_inverse(l), offset)
     }
 
     /// The model whose sensitivity matrix `A K` is the upper-triangular `u` (positive diagonal).
     ///
     /// Each row of `u` divided by its norm is a unit sensing direction, so this fails only when a
     /// diagonal entry is not positive or an entry is not finite.
-    pub fn from_sensitivity(u: &Mat3, offset_nt: Vec3) -> Result<Self, ModelError> {
+    pub fn from_sensitivity(u: &Mat3, offset: Vec3) -> Result<Self, ModelError> {
         let entries = [u[0][0], u[0][1], u[0][2], u[1][1], u[1][2], u[2][2]];
-        if entries.iter().chain(&offset_nt).any(|v| !v.is_finite()) {
+        if entries.iter().chain(&offset).any(|v| !v.is_finite()) {
             return Err(ModelError::NotFinite {
                 parameter: "sensitivity matrix",
             });
@@ -193,8 +197,8 @@ impl ErrorModel {
         let kx = u[0][0] / (tz.cos() * tx.cos());
         Ok(ErrorModel {
             scale: [kx, ky, kz],
-            theta_rad: [tx, ty, tz],
-            offset_nt,
+            theta: [tx, ty, tz],
+            offset,
         })
     }
 
@@ -219,9 +223,9 @@ impl ErrorModel {
         let l = self.correction_matrix();
         let w = mat_vec(&l, bm); // = Bt + b
         let bt = [
-            w[0] - self.offset_nt[0],
-            w[1] - self.offset_nt[1],
-            w[2] - self.offset_nt[2],
+            w[0] - self.offset[0],
+            w[1] - self.offset[1],
+            w[2] - self.offset[2],
         ];
         let mut jac = [[0.0; 9]; 3];
         // ∂L/∂k_j = −(1/k_j) E_jj L, so only component j of Bt moves.
@@ -234,7 +238,7 @@ impl ErrorModel {
             self.scale[1] * w[1],
             self.scale[2] * w[2],
         ];
-        let [tx, ty, tz] = self.theta_rad;
+        let [tx, ty, tz] = self.theta;
         let (sx, cx) = tx.sin_cos();
         let (sy, cy) = ty.sin_cos();
         let (sz, cz) = tz.sin_cos();
@@ -257,12 +261,12 @@ impl ErrorModel {
 
 /// `L bm − b` for a precomputed correction matrix (the hot loop of the solvers).
 #[inline]
-pub(crate) fn correct_with(l: &Mat3, offset_nt: &Vec3, bm: &Vec3) -> Vec3 {
+pub(crate) fn correct_with(l: &Mat3, offset: &Vec3, bm: &Vec3) -> Vec3 {
     let w = mat_vec(l, bm);
     [
-        w[0] - offset_nt[0],
-        w[1] - offset_nt[1],
-        w[2] - offset_nt[2],
+        w[0] - offset[0],
+        w[1] - offset[1],
+        w[2] - offset[2],
     ]
 }
 
@@ -274,8 +278,8 @@ mod tests {
     pub(crate) fn table1() -> ErrorModel {
         ErrorModel {
             scale: [1.00566, 0.999516, 1.002954],
-            theta_rad: [0.026, -0.0014, 0.0035],
-            offset_nt: [130.242, 45.845, 20.39],
+            theta: [0.026, -0.0014, 0.0035],
+            offset: [130.242, 45.845, 20.39],
         }
     }
 

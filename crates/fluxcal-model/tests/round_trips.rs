@@ -10,10 +10,10 @@ fn model() -> impl Strategy<Value = ErrorModel> {
         prop::array::uniform3(-0.2f64..0.2),
         prop::array::uniform3(-2000.0f64..2000.0),
     )
-        .prop_map(|(scale, theta_rad, offset_nt)| ErrorModel {
+        .prop_map(|(scale, theta, offset)| ErrorModel {
             scale,
-            theta_rad,
-            offset_nt,
+            theta,
+            offset,
         })
 }
 
@@ -47,13 +47,13 @@ proptest! {
 
     #[test]
     fn sensitivity_round_trip(m in model()) {
-        let back = ErrorModel::from_sensitivity(&m.sensitivity_matrix(), m.offset_nt).unwrap();
+        let back = ErrorModel::from_sensitivity(&m.sensitivity_matrix(), m.offset).unwrap();
         prop_assert!(close(&back.to_params(), &m.to_params(), 1e-12), "{back:?} vs {m:?}");
     }
 
     #[test]
     fn correction_round_trip(m in model()) {
-        let back = ErrorModel::from_correction(&m.correction_matrix(), m.offset_nt).unwrap();
+        let back = ErrorModel::from_correction(&m.correction_matrix(), m.offset).unwrap();
         prop_assert!(close(&back.to_params(), &m.to_params(), 1e-12));
     }
 

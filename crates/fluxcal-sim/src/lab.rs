@@ -268,13 +268,13 @@ impl LabConfig {
     /// 4 s move), fluxgates at 25 Hz (0.1 nT), reference at 0.5 Hz (0.3 nT, clock 0.4 s late).
     pub fn default_gradiometer() -> Self {
         let probe =
-            |name: &str, x: f64, scale, theta_rad, offset_nt, axis, angle_deg| ProbeConfig {
+            |name: &str, x: f64, scale, theta, offset, axis, angle_deg| ProbeConfig {
                 name: name.into(),
                 position_m: [x, 0.0, 0.0],
                 model: ErrorModel {
                     scale,
-                    theta_rad,
-                    offset_nt,
+                    theta,
+                    offset,
                 },
                 mounting: MountingRotation { axis, angle_deg },
             };
@@ -383,8 +383,8 @@ impl LabConfig {
             let mut draw3 =
                 |half_width: f64| [0; 3].map(|_| half_width * (2.0 * rng.random::<f64>() - 1.0));
             let scale = draw3(0.005).map(|d| 1.0 + d);
-            let theta_rad = draw3(0.03);
-            let offset_nt = draw3(200.0);
+            let theta = draw3(0.03);
+            let offset = draw3(200.0);
             let axis = draw3(1.0);
             let axis = if axis.iter().all(|a| a.abs() < 1e-3) {
                 [0.0, 0.0, 1.0]
@@ -397,8 +397,8 @@ impl LabConfig {
                 position_m: [0.0; 3],
                 model: ErrorModel {
                     scale,
-                    theta_rad,
-                    offset_nt,
+                    theta,
+                    offset,
                 },
                 mounting: MountingRotation { axis, angle_deg },
             });
@@ -941,7 +941,7 @@ mod tests {
             Err(SimError::NoAttitudes { .. })
         ));
         let mut c = base.clone();
-        c.probes[1].model.theta_rad[0] = 2.0;
+        c.probes[1].model.theta[0] = 2.0;
         assert!(
             matches!(simulate_lab(&c), Err(SimError::InvalidModel { ref sensor, .. }) if sensor == "p2")
         );

@@ -16,8 +16,8 @@ use fluxcal_solve::{FitOptions, GnSolver, Reference, Samples, assess, fit, linea
 fn session(n: usize) -> Vec<[f64; 3]> {
     let truth = ErrorModel {
         scale: [1.00566, 0.999516, 1.002954],
-        theta_rad: [0.026, -0.0014, 0.0035],
-        offset_nt: [130.242, 45.845, 20.39],
+        theta: [0.026, -0.0014, 0.0035],
+        offset: [130.242, 45.845, 20.39],
     };
     // Deterministic pseudo-random directions and noise (a tiny LCG keeps the example dependency-free).
     let mut state = 12345u64;

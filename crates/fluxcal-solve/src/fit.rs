@@ -110,7 +110,7 @@ pub fn refine(
                     needed: MIN_SAMPLES_OFFSETS,
                 });
             }
-            finish_offsets(&data, start.offset_nt, ident, options, &raw)
+            finish_offsets(&data, start.offset, ident, options, &raw)
         }
     }
 }
@@ -126,7 +126,7 @@ pub fn assess(samples: &Samples) -> Result<Identifiability, SolveError> {
 /// of the wrong length; non-finite inputs propagate.
 pub fn field_error(model: &ErrorModel, samples: &Samples) -> ResidualStats {
     let l = model.correction_matrix();
-    let b = model.offset_nt;
+    let b = model.offset;
     let corrected = |bm: &[f64; 3]| {
         let w = fluxcal_model::linalg::mat_vec(&l, bm);
         norm(&[w[0] - b[0], w[1] - b[1], w[2] - b[2]])
@@ -200,7 +200,7 @@ fn finish_offsets(
 ) -> Result<Fit, SolveError> {
     let solved = solve::<OffsetsKernel, 3>(data, start, options, true, None)?;
     let model = ErrorModel {
-        offset_nt: solved.params,
+        offset: solved.params,
         ..ErrorModel::IDEAL
     };
     check(data, &model, ModelKind::OffsetsOnly, &solved, options, raw)?;
@@ -213,7 +213,7 @@ fn finish_offsets(
         }
     }
     let linear = ErrorModel {
-        offset_nt: start,
+        offset: start,
         ..ErrorModel::IDEAL
     };
     Ok(assemble(

@@ -58,13 +58,13 @@ impl Kernel<9> for FullKernel {
         if l.iter().flatten().any(|x| !x.is_finite()) {
             return None;
         }
-        let [tx, ty, tz] = model.theta_rad;
+        let [tx, ty, tz] = model.theta;
         let (sx, cx) = tx.sin_cos();
         let (sy, cy) = ty.sin_cos();
         let (sz, cz) = tz.sin_cos();
         Some(FullKernel {
             l,
-            b: model.offset_nt,
+            b: model.offset,
             k: model.scale,
             inv_k: [1.0 / p[0], 1.0 / p[1], 1.0 / p[2]],
             dtheta: [
@@ -204,8 +204,8 @@ mod tests {
     fn full_kernel_matches_the_model_crates_jacobian() {
         let m = ErrorModel {
             scale: [1.00566, 0.999516, 1.002954],
-            theta_rad: [0.026, -0.0014, 0.0035],
-            offset_nt: [130.242, 45.845, 20.39],
+            theta: [0.026, -0.0014, 0.0035],
+            offset: [130.242, 45.845, 20.39],
         };
         let k = FullKernel::new(&m.to_params()).unwrap();
         for bm in [[31_000.0, -12_000.0, 40_500.0], [-3000.0, 2500.0, -1200.0]] {

@@ -318,8 +318,8 @@ mod tests {
     fn constraint_vanishes_on_a_model_quadric() {
         let model = ErrorModel {
             scale: [1.01, 0.99, 1.003],
-            theta_rad: [0.02, -0.01, 0.004],
-            offset_nt: [0.03, -0.02, 0.01],
+            theta: [0.02, -0.01, 0.004],
+            offset: [0.03, -0.02, 0.01],
         };
         let q = model.quadric();
         let line = Line {

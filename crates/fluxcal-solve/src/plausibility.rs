@@ -87,7 +87,7 @@ pub(crate) fn check(
                 });
             }
         }
-        for (i, &t) in model.theta_rad.iter().enumerate() {
+        for (i, &t) in model.theta.iter().enumerate() {
             if !(t.abs() <= limits.max_abs_theta_rad) {
                 return Err(SolveError::Implausible {
                     parameter: ["θx", "θy", "θz"][i].into(),
@@ -98,10 +98,10 @@ pub(crate) fn check(
             }
         }
     }
-    let b = norm(&model.offset_nt);
+    let b = norm(&model.offset);
     let max_b = limits.max_offset_over_field * field;
     if !(b <= max_b) {
-        let [bx, by, bz] = model.offset_nt;
+        let [bx, by, bz] = model.offset;
         return Err(SolveError::Implausible {
             parameter: "|b|".into(),
             value: b,
@@ -157,7 +157,7 @@ fn common_scale(model: &ErrorModel) -> String {
 /// Whether σ̂ is well above the robust scale of the residuals `|L Bm − b| − B0`.
 fn heavy_tailed(data: &Data, model: &ErrorModel, sigma: f64) -> bool {
     let l = model.correction_matrix();
-    let b = model.offset_nt;
+    let b = model.offset;
     let residuals: Vec<f64> = map_chunks(data.len(), |range| {
         range
             .map(|i| {

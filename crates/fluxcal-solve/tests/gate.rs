@@ -126,7 +126,7 @@ fn survey_directions(n: usize, seed: u64) -> Vec<[f64; 3]> {
 #[test]
 fn nearly_single_axis_survey_data_are_refused_and_fit_by_the_offsets_model() {
     let truth = ErrorModel {
-        offset_nt: [130.242, 45.845, 20.39],
+        offset: [130.242, 45.845, 20.39],
         ..ErrorModel::IDEAL
     };
     let bm = session(&survey_directions(2000, 9), &truth, 0.1, 9);
@@ -158,7 +158,7 @@ fn nearly_single_axis_survey_data_are_refused_and_fit_by_the_offsets_model() {
     let f = fit(&samples, &options).expect("offsets-only fit");
     println!(
         "offsets: {:?} ± {:?}, after {:?}, {:?}",
-        f.model.offset_nt,
+        f.model.offset,
         &f.std_error[6..],
         f.after,
         f.convergence
@@ -167,7 +167,7 @@ fn nearly_single_axis_survey_data_are_refused_and_fit_by_the_offsets_model() {
     assert_eq!(f.model.scale, [1.0; 3]);
     assert!(f.std_error[..6].iter().all(|&s| s == 0.0));
     for i in 0..3 {
-        let z = (f.model.offset_nt[i] - truth.offset_nt[i]).abs() / f.std_error[6 + i];
+        let z = (f.model.offset[i] - truth.offset[i]).abs() / f.std_error[6 + i];
         assert!(z < 4.0, "b{i}: {z} σ");
     }
     assert!(f.after.rms_nt < 0.2, "{:?}", f.after);

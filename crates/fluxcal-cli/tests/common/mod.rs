@@ -36,8 +36,8 @@ pub fn paired_csv(path: &Path, attitudes: &[(f64, f64)], f_nt: f64) {
 pub fn paired_text(attitudes: &[(f64, f64)], f_nt: f64) -> String {
     let model = fluxcal_model::ErrorModel {
         scale: [1.00566, 0.999516, 1.002954],
-        theta_rad: [0.026, -0.0014, 0.0035],
-        offset_nt: [130.242, 45.845, 20.39],
+        theta: [0.026, -0.0014, 0.0035],
+        offset: [130.242, 45.845, 20.39],
     };
     let mut text = String::from("x,y,z,F\n");
     for &(a1, a2) in attitudes {

@@ -68,16 +68,16 @@ impl Default for LabConfig {
 pub fn probe_a() -> ErrorModel {
     ErrorModel {
         scale: [1.012, 0.994, 1.003],
-        theta_rad: [0.0021, -0.0012, 0.0017],
-        offset_nt: [35.0, -22.0, 14.0],
+        theta: [0.0021, -0.0012, 0.0017],
+        offset: [35.0, -22.0, 14.0],
     }
 }
 
 pub fn probe_b() -> ErrorModel {
     ErrorModel {
         scale: [0.991, 1.007, 0.998],
-        theta_rad: [-0.0015, 0.0025, -0.0008],
-        offset_nt: [-18.0, 41.0, -9.0],
+        theta: [-0.0015, 0.0025, -0.0008],
+        offset: [-18.0, 41.0, -9.0],
     }
 }
 

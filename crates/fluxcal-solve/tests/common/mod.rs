@@ -10,8 +10,8 @@ use rand_distr::{Distribution, Normal};
 pub fn table1() -> ErrorModel {
     ErrorModel {
         scale: [1.00566, 0.999516, 1.002954],
-        theta_rad: [0.026, -0.0014, 0.0035],
-        offset_nt: [130.242, 45.845, 20.39],
+        theta: [0.026, -0.0014, 0.0035],
+        offset: [130.242, 45.845, 20.39],
     }
 }
 
