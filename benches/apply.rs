@@ -1,4 +1,4 @@
-//! Applying a calibration: `Corrector::correct_into` alone, the whole in-memory work of
+//! Applying a calibration: `Correction::apply_into` alone (group `apply/correct_into`), the whole in-memory work of
 //! `fluxcal apply` on a 4-probe survey (correct, total field, gradients), and streaming a Parquet
 //! survey through `vector_chunks` with and without that work, at N = 1e3 … 1e6 epochs.
 //!
@@ -19,7 +19,7 @@ use common::{SIZES, label, survey, survey_calibration, write_survey};
 use criterion::{
     BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
 };
-use fluxcal::Corrector;
+use fluxcal::Correction;
 use fluxcal::align::Baselines;
 use fluxcal::model::linalg::norm;
 use fluxcal::session::{SessionSpec, VectorChunk, read_spec, vector_chunks};
@@ -39,7 +39,7 @@ fn timing(group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::Wall
 /// What `fluxcal apply` computes per chunk before writing: corrected vectors, total fields and
 /// the gradients of consecutive pairs, into reused buffers.
 struct Work {
-    correctors: Vec<Corrector>,
+    correctors: Vec<Correction>,
     baselines: Baselines,
     corrected: Vec<Vec<[f64; 3]>>,
     total: Vec<Vec<f64>>,
@@ -56,7 +56,11 @@ impl Work {
             .collect();
         let probes = cal.sensors.len();
         Work {
-            correctors: cal.sensors.iter().map(Corrector::new).collect(),
+            correctors: cal
+                .sensors
+                .iter()
+                .map(|s| s.correction().expect("a rotation"))
+                .collect(),
             baselines: Baselines::new(&positions).expect("distinct positions"),
             corrected: vec![Vec::new(); probes],
             total: vec![Vec::new(); probes],
@@ -74,7 +78,7 @@ impl Work {
             .zip(&self.correctors)
         {
             out.resize(rows, [0.0; 3]);
-            c.correct_into(readings, out);
+            c.apply_into(readings, out).expect("buffers of one length");
             total.clear();
             total.extend(out.iter().map(norm));
         }
@@ -93,7 +97,7 @@ impl Work {
 
 fn bench_in_memory(c: &mut Criterion) {
     let cal = survey_calibration();
-    let corrector = Corrector::new(&cal.sensors[1]);
+    let corrector = cal.sensors[1].correction().expect("a rotation");
     let mut work = Work::new();
     for n in SIZES {
         let data = survey(n);
@@ -108,7 +112,9 @@ fn bench_in_memory(c: &mut Criterion) {
             &data.probes[1],
             |b, r| {
                 b.iter(|| {
-                    corrector.correct_into(black_box(r), &mut out);
+                    corrector
+                        .apply_into(black_box(r), &mut out)
+                        .expect("buffers of one length");
                     black_box(&out);
                 })
             },

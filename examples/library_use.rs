@@ -5,7 +5,7 @@
 
 use fluxcal::model::PARAMETER_NAMES;
 use fluxcal::{
-    CalibrationFile, Corrector, ErrorModel, FitOptions, Reference, Samples, SensorCalibration, fit,
+    CalibrationFile, ErrorModel, FitOptions, Reference, Samples, calibration_entry, fit,
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -29,7 +29,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // 3. Inspect the estimates with their standard errors.
     let (value, sigma, want) = (
         result.model.to_params(),
-        result.std_error,
+        result.std_error.to_array(),
         truth.to_params(),
     );
     for i in 0..9 {
@@ -52,16 +52,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&dir)?;
     let path = dir.join("probe.json");
     let file = CalibrationFile {
-        sensors: vec![SensorCalibration::from_fit("probe", &result)],
+        sensors: vec![calibration_entry("probe", &result)],
         reference_sensor: None,
     };
     file.save(&path, true)?;
 
     // 5. Later, elsewhere: load it and correct new readings.
     let loaded = CalibrationFile::load(&path)?;
-    let corrector = Corrector::new(loaded.require("probe", &path)?);
+    let correction = loaded.require("probe", &path)?.correction()?;
     let new_reading = truth.measure(&[20_000.0, -15_000.0, 42_000.0]);
-    let corrected = corrector.correct(&new_reading);
+    let corrected = correction.apply(&new_reading);
     println!("new reading {new_reading:.2?} nT → corrected {corrected:.2?} nT");
     std::fs::remove_dir_all(&dir)?;
     Ok(())

@@ -8,7 +8,7 @@
 //! |---|---|
 //! | [`model`] | the error model `Bm = A K (Bt + b)`, the quadric, conversions (serde only) |
 //! | [`solve`] | the fit: faer QR quadric step, Gauss-Newton, σ, identifiability gate |
-//! | [`calfile`] | the calibration file: schema, JSON/RON, atomic writes, applying it |
+//! | [`calfile`] | the calibration file: schema, JSON/RON, atomic writes, applying it (model only, no solver) |
 //! | `session` | session files (CSV, Parquet, XYZ), time alignment, plateaus (feature `session`, pulls polars) |
 //! | `sim` | simulated calibrations and gradiometer sessions (feature `session`) |
 //! | `align` | rotations of calibrated probes into one frame (feature `session`) |
@@ -33,10 +33,13 @@
 //! ```
 #![warn(missing_docs)]
 
+mod calibration;
+
+pub use calibration::calibration_entry;
 #[doc(no_inline)]
-pub use fluxcal_calfile::{CalibrationFile, Corrector, SensorCalibration};
+pub use fluxcal_calfile::{CalibrationFile, SensorCalibration};
 #[doc(no_inline)]
-pub use fluxcal_model::{ErrorModel, Quadric};
+pub use fluxcal_model::{Correction, ErrorModel, ParameterSigma, Quadric, Rotation};
 #[doc(no_inline)]
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
 

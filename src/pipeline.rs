@@ -9,7 +9,7 @@
 //! ([`CalibrateOptions::bootstrap_replicates`], method in `docs/alignment.md`).
 
 use fluxcal_align::{AlignOptions, Alignment, align, rotation_vector};
-use fluxcal_calfile::{CalibrationFile, SensorCalibration};
+use fluxcal_calfile::CalibrationFile;
 use fluxcal_model::ErrorModel;
 use fluxcal_model::Mat3;
 use fluxcal_model::linalg::{mat_mul, norm, transpose};
@@ -501,7 +501,7 @@ fn calibration_file(
         .zip(fits)
         .enumerate()
         .map(|(i, (p, f))| {
-            let mut entry = SensorCalibration::from_fit(p.name.clone(), f);
+            let mut entry = crate::calibration_entry(p.name.clone(), f);
             entry.position = Some(p.position_m);
             if let Some(a) = alignment {
                 entry.alignment = a.rotations.get(i).copied();

@@ -33,7 +33,7 @@ fn every_parameter_within_four_sigma_and_residuals_small() {
         for (f, probe) in result.fits.iter().zip(&sim.truth.probes) {
             let (est, want) = (f.model.to_params(), probe.model.to_params());
             let z: Vec<f64> = (0..9)
-                .map(|j| (est[j] - want[j]) / f.std_error[j])
+                .map(|j| (est[j] - want[j]) / f.std_error.to_array()[j])
                 .collect();
             println!(
                 "seed {seed} {}: after max {:.3} nT, rms {:.3} nT; z = {:+.2?}",
@@ -153,8 +153,8 @@ impl Spread {
         for j in 0..9 {
             let e = est[j] - truth[j];
             self.err2[j] += e * e;
-            self.sigma2[j] += f.std_error[j] * f.std_error[j];
-            self.covered += usize::from(e.abs() < 1.96 * f.std_error[j]);
+            self.sigma2[j] += f.std_error.to_array()[j] * f.std_error.to_array()[j];
+            self.covered += usize::from(e.abs() < 1.96 * f.std_error.to_array()[j]);
         }
         self.n += 1;
     }

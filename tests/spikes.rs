@@ -83,7 +83,7 @@ fn z_scores(result: &SessionCalibration, sim: &LabSimulation) -> Vec<[f64; 9]> {
         .zip(&sim.truth.probes)
         .map(|(f, probe)| {
             let (est, want) = (f.model.to_params(), probe.model.to_params());
-            std::array::from_fn(|j| (est[j] - want[j]) / f.std_error[j])
+            std::array::from_fn(|j| (est[j] - want[j]) / f.std_error.to_array()[j])
         })
         .collect()
 }
@@ -234,8 +234,8 @@ fn spiked_sigma_is_honest_monte_carlo() {
         let z = z_scores(&result, &sim)[0];
         let f = &result.fits[0];
         for j in 0..9 {
-            err2[j] += (z[j] * f.std_error[j]).powi(2);
-            sigma2[j] += f.std_error[j].powi(2);
+            err2[j] += (z[j] * f.std_error.to_array()[j]).powi(2);
+            sigma2[j] += f.std_error.to_array()[j].powi(2);
         }
         covered += z.iter().filter(|z| z.abs() <= 1.96).count();
     }

@@ -133,7 +133,7 @@ pub fn survey_calibration() -> fluxcal::CalibrationFile {
                 cluster: None,
             };
             let f = fluxcal::fit(&samples, &FitOptions::default()).expect("a determined fit");
-            let mut entry = fluxcal::SensorCalibration::from_fit(name, &f);
+            let mut entry = fluxcal::calibration_entry(name, &f);
             entry.position = Some(position);
             if i > 0 {
                 let a = 1e-3 * i as f64; // rad, about z then x

@@ -6,20 +6,20 @@
 //! alignment rotation into the common frame. Later versions extend it with optional fields only.
 //!
 //! This crate knows the file formats (JSON or RON, by extension), atomic writing and how to apply
-//! a calibration to readings. It must not know how the parameters were estimated beyond the
-//! solver's result type, nor anything about sessions, polars or the command line.
+//! a calibration to readings ([`SensorCalibration::correction`]). It depends on the model crate
+//! only: it must not know how the parameters were estimated (no solver: reading a calibration
+//! file compiles neither faer nor rayon), nor anything about sessions, polars or the command line.
 #![warn(missing_docs)]
 #![deny(clippy::float_cmp)]
 
-mod apply;
 mod error;
 mod io;
 mod schema;
 
-pub use apply::Corrector;
 pub use error::{CalfileError, Result};
+/// The standard errors' shape, `std_error: { scale, theta, offset }` (the model crate's type).
+pub use fluxcal_model::{Correction, ParameterSigma};
 pub use io::{Format, persist, temp_file_beside, write_atomically};
 pub use schema::{
     AlignmentEntry, CalibrationFile, ConvergenceEntry, ErrorStats, ModelName, SensorCalibration,
-    StdErrors,
 };

@@ -2,8 +2,7 @@
 
 use std::path::Path;
 
-use fluxcal_model::{ErrorModel, Mat3, Vec3};
-use fluxcal_solve::{Fit, ModelKind, ResidualStats};
+use fluxcal_model::{Correction, ErrorModel, Mat3, ModelError, ParameterSigma, Rotation, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CalfileError, Result};
@@ -30,7 +29,7 @@ pub struct SensorCalibration {
     /// Offsets (bx, by, bz), nT, in the true frame (`Bm = A K (Bt + b)`).
     pub offset: Vec3,
     /// One-σ standard errors of the parameters, same units.
-    pub std_error: StdErrors,
+    pub std_error: ParameterSigma,
     /// Correlation matrix of the nine parameters in the order kx, ky, kz, θx, θy, θz, bx, by, bz.
     pub correlation: [[f64; 9]; 9],
     /// Total-field error after correction, `| |Bt| − B0 |` over the fitted samples.
@@ -60,17 +59,6 @@ pub struct SensorCalibration {
     /// Fraction of samples down-weighted by the robust fit (robust fits only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub downweighted_fraction: Option<f64>,
-}
-
-/// Standard errors of the three parameter groups.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct StdErrors {
-    /// Of the scale factors, dimensionless.
-    pub scale: Vec3,
-    /// Of the angles, rad.
-    pub theta: Vec3,
-    /// Of the offsets, nT.
-    pub offset: Vec3,
 }
 
 /// RMS and maximum of a total-field error, nT.
@@ -110,47 +98,39 @@ pub struct AlignmentEntry {
     pub sigma_rad: f64,
 }
 
-impl From<ResidualStats> for ErrorStats {
-    fn from(r: ResidualStats) -> Self {
-        ErrorStats {
-            rms_nt: r.rms_nt,
-            max_nt: r.max_nt,
-        }
-    }
-}
-
 impl SensorCalibration {
-    /// The entry for a solver result.
-    pub fn from_fit(name: impl Into<String>, fit: &Fit) -> Self {
-        let m = &fit.model;
-        let s = &fit.std_error;
+    /// The entry of one probe's estimate: the error model, which parameters were estimated, their
+    /// standard errors and correlation (order of `fluxcal_model::PARAMETER_NAMES`), the samples
+    /// fitted and the total-field error before and after correction. The optional fields
+    /// (`sigma_nt`, `convergence`, `position`, alignment, `downweighted_fraction`) start empty.
+    #[allow(clippy::too_many_arguments)] // one argument per required field of the schema
+    pub fn new(
+        name: impl Into<String>,
+        model: &ErrorModel,
+        kind: ModelName,
+        std_error: ParameterSigma,
+        correlation: [[f64; 9]; 9],
+        n_samples: usize,
+        before: ErrorStats,
+        residual: ErrorStats,
+    ) -> Self {
         SensorCalibration {
             name: name.into(),
-            scale: m.scale,
-            theta: m.theta,
-            offset: m.offset,
-            std_error: StdErrors {
-                scale: [s[0], s[1], s[2]],
-                theta: [s[3], s[4], s[5]],
-                offset: [s[6], s[7], s[8]],
-            },
-            correlation: fit.correlation,
-            residual: fit.after.into(),
-            before: fit.before.into(),
-            n_samples: fit.n_samples,
-            model: match fit.model_kind {
-                ModelKind::Full => ModelName::Full,
-                ModelKind::OffsetsOnly => ModelName::OffsetsOnly,
-            },
-            sigma_nt: Some(fit.sigma_nt),
-            convergence: Some(ConvergenceEntry {
-                iterations: fit.convergence.iterations,
-                stop: format!("{:?}", fit.convergence.stop),
-            }),
+            scale: model.scale,
+            theta: model.theta,
+            offset: model.offset,
+            std_error,
+            correlation,
+            residual,
+            before,
+            n_samples,
+            model: kind,
+            sigma_nt: None,
+            convergence: None,
             position: None,
             alignment: None,
             alignment_sigma_rad: None,
-            downweighted_fraction: fit.robust.as_ref().map(|r| r.downweighted_fraction),
+            downweighted_fraction: None,
         }
     }
 
@@ -161,6 +141,17 @@ impl SensorCalibration {
             theta: self.theta,
             offset: self.offset,
         }
+    }
+
+    /// The correction of this probe's readings into the common frame, `R (L bm − b)`, with `R`
+    /// the alignment (identity when absent). Fails only for an alignment that is not a rotation,
+    /// which [`crate::CalibrationFile::load`] refuses.
+    pub fn correction(&self) -> std::result::Result<Correction, ModelError> {
+        let rotation = match self.alignment {
+            Some(m) => Rotation::from_matrix(m)?,
+            None => Rotation::IDENTITY,
+        };
+        Ok(Correction::of_model(&self.error_model()).then_rotate(&rotation))
     }
 
     /// The alignment, if the file has one.
@@ -259,23 +250,14 @@ fn check_physical(s: &SensorCalibration) -> std::result::Result<(), String> {
 
 /// A rotation must be orthonormal with determinant +1 (to 1e-6, the precision a file keeps).
 fn check_rotation(r: &Mat3) -> std::result::Result<(), String> {
-    use fluxcal_model::linalg::{det3, mat_mul, transpose};
-    if r.iter().flatten().any(|v| !v.is_finite()) {
-        return Err("alignment has a non-finite entry".into());
-    }
-    let rtr = mat_mul(&transpose(r), r);
-    for (i, row) in rtr.iter().enumerate() {
-        for (j, v) in row.iter().enumerate() {
-            let want = if i == j { 1.0 } else { 0.0 };
-            if (v - want).abs() > 1e-6 {
-                return Err("alignment is not an orthonormal matrix".into());
-            }
+    Rotation::from_matrix(*r).map(|_| ()).map_err(|e| {
+        match e {
+            ModelError::NotFinite { .. } => "alignment has a non-finite entry",
+            ModelError::Reflection => "alignment is a reflection (determinant −1), not a rotation",
+            _ => "alignment is not an orthonormal matrix",
         }
-    }
-    if det3(r) <= 0.0 {
-        return Err("alignment is a reflection (determinant −1), not a rotation".into());
-    }
-    Ok(())
+        .into()
+    })
 }
 
 impl CalibrationFile {

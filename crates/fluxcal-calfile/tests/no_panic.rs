@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use fluxcal_calfile::{CalibrationFile, Corrector, Format};
+use fluxcal_calfile::{CalibrationFile, Format};
 use proptest::prelude::*;
 
 const VALID_JSON: &str = r#"{
@@ -45,7 +45,10 @@ fn check(text: &str, format: Format) {
     match CalibrationFile::from_text(text, format, path) {
         Ok(file) => {
             for s in &file.sensors {
-                let _ = Corrector::new(s).correct(&[50_000.0, -1e300, f64::NAN]);
+                let c = s
+                    .correction()
+                    .expect("a loaded entry's alignment is a rotation");
+                let _ = c.apply(&[50_000.0, -1e300, f64::NAN]);
             }
         }
         Err(e) => assert!(e.to_string().contains("cal.json"), "{e}"),

@@ -153,7 +153,10 @@ pub fn print_fit(name: &str, fit: &Fit) {
     for i in 0..9 {
         println!(
             "  {:<4} {:>16.9} {:>12.3e}  {}",
-            PARAMETER_NAMES[i], value[i], fit.std_error[i], PARAMETER_UNITS[i]
+            PARAMETER_NAMES[i],
+            value[i],
+            fit.std_error.to_array()[i],
+            PARAMETER_UNITS[i]
         );
     }
     println!(

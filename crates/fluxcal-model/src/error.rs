@@ -26,6 +26,17 @@ pub enum ModelError {
     /// The quadratic form of a quadric is not positive definite: the samples do not lie on an
     /// ellipsoid, so no fluxgate error model produces them.
     NotEllipsoid,
+    /// A matrix meant as a rotation is not orthonormal.
+    NotOrthonormal,
+    /// A matrix meant as a rotation is a reflection (determinant −1).
+    Reflection,
+    /// A batch's input and output slices have different lengths.
+    LengthMismatch {
+        /// Vectors in the input.
+        input: usize,
+        /// Room in the output.
+        output: usize,
+    },
 }
 
 impl fmt::Display for ModelError {
@@ -47,6 +58,15 @@ impl fmt::Display for ModelError {
             ModelError::NotEllipsoid => write!(
                 f,
                 "the fitted quadric is not an ellipsoid (its quadratic form is not positive definite)"
+            ),
+            ModelError::NotOrthonormal => write!(f, "the matrix is not orthonormal"),
+            ModelError::Reflection => write!(
+                f,
+                "the matrix is a reflection (determinant −1), not a rotation"
+            ),
+            ModelError::LengthMismatch { input, output } => write!(
+                f,
+                "{input} vectors in but room for {output} out; the two must have the same length"
             ),
         }
     }

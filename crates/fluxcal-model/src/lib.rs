@@ -11,21 +11,29 @@
 //!
 //! This crate is pure arithmetic on `[f64; 3]` and `[[f64; 3]; 3]` (row-major): the forward and
 //! inverse model, the correction matrix `L` (the paper's l1..l6), the ten quadric coefficients
-//! c1..c10, the conversions between them and the analytic derivatives the solver needs.
+//! c1..c10, the conversions between them and the analytic derivatives the solver needs; the
+//! shapes every crate shares: [`ParameterSigma`] (standard errors), [`Correction`] (the inverse
+//! model as one matrix and offset, for batches) and [`Rotation`] (proper rotations).
 //! It must not know about files, solvers, sessions or probes: it depends on serde only.
 //! The conventions are written down once, in `docs/model.md`.
 #![warn(missing_docs)]
 #![deny(clippy::float_cmp)]
 
+mod correction;
 mod error;
 mod mat3;
 mod model;
 mod quadric;
+pub mod rotation;
+mod sigma;
 
+pub use correction::Correction;
 pub use error::ModelError;
 pub use mat3::{Mat3, Vec3};
 pub use model::{ErrorModel, PARAMETER_NAMES, PARAMETER_UNITS};
 pub use quadric::Quadric;
+pub use rotation::Rotation;
+pub use sigma::ParameterSigma;
 
 /// The largest magnitude a reading can have, nT (1e12 nT = 1000 T): anything beyond is not a
 /// magnetometer reading, and its square would use up the arithmetic's headroom. Readers and the

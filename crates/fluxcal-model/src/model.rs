@@ -263,11 +263,7 @@ impl ErrorModel {
 #[inline]
 pub(crate) fn correct_with(l: &Mat3, offset: &Vec3, bm: &Vec3) -> Vec3 {
     let w = mat_vec(l, bm);
-    [
-        w[0] - offset[0],
-        w[1] - offset[1],
-        w[2] - offset[2],
-    ]
+    [w[0] - offset[0], w[1] - offset[1], w[2] - offset[2]]
 }
 
 #[cfg(test)]

@@ -94,3 +94,25 @@ fn a_non_ellipsoid_is_refused() {
     };
     assert!(ErrorModel::from_quadric(&q).is_err());
 }
+
+/// Files written before the calibration file's names were adopted (`theta_rad`, `offset_nt`)
+/// still load, to the same model as the current names (`theta`, `offset`).
+#[test]
+fn old_field_names_still_load() {
+    let new: ErrorModel = ron::from_str(
+        "(scale: (1.1, 0.9, 1.0), theta: (0.01, -0.02, 0.03), offset: (5.0, -6.0, 7.0))",
+    )
+    .unwrap();
+    let old: ErrorModel = ron::from_str(
+        "(scale: (1.1, 0.9, 1.0), theta_rad: (0.01, -0.02, 0.03), offset_nt: (5.0, -6.0, 7.0))",
+    )
+    .unwrap();
+    assert_eq!(old, new);
+    assert_eq!(new.theta, [0.01, -0.02, 0.03]);
+    assert_eq!(new.offset, [5.0, -6.0, 7.0]);
+    let written = ron::to_string(&new).unwrap();
+    assert!(
+        written.contains("theta:") && written.contains("offset:"),
+        "{written}"
+    );
+}

@@ -267,17 +267,16 @@ impl LabConfig {
     /// probes at 0, 0.33, 0.67 and 1.0 m, 50 000 nT at 60° inclination, 50 attitudes (12 s dwell,
     /// 4 s move), fluxgates at 25 Hz (0.1 nT), reference at 0.5 Hz (0.3 nT, clock 0.4 s late).
     pub fn default_gradiometer() -> Self {
-        let probe =
-            |name: &str, x: f64, scale, theta, offset, axis, angle_deg| ProbeConfig {
-                name: name.into(),
-                position_m: [x, 0.0, 0.0],
-                model: ErrorModel {
-                    scale,
-                    theta,
-                    offset,
-                },
-                mounting: MountingRotation { axis, angle_deg },
-            };
+        let probe = |name: &str, x: f64, scale, theta, offset, axis, angle_deg| ProbeConfig {
+            name: name.into(),
+            position_m: [x, 0.0, 0.0],
+            model: ErrorModel {
+                scale,
+                theta,
+                offset,
+            },
+            mounting: MountingRotation { axis, angle_deg },
+        };
         LabConfig {
             ambient: AmbientConfig {
                 field_nt: 50_000.0,

@@ -345,7 +345,7 @@ fn assemble<const P: usize>(
     Fit {
         model,
         linear,
-        std_error,
+        std_error: fluxcal_model::ParameterSigma::from_array(&std_error),
         covariance,
         correlation,
         sigma_nt: solved.sigma_nt,

@@ -1,6 +1,6 @@
 //! The inputs, options and results of a fit.
 
-use fluxcal_model::{ErrorModel, Quadric};
+use fluxcal_model::{ErrorModel, ParameterSigma, Quadric};
 use serde::{Deserialize, Serialize};
 
 use crate::gate::Identifiability;
@@ -220,9 +220,10 @@ pub struct Fit {
     pub model: ErrorModel,
     /// The linear step's estimate (for the offsets-only model: the ideal sensor it starts from).
     pub linear: ErrorModel,
-    /// Standard errors of `[kx, ky, kz, θx, θy, θz, bx, by, bz]` (units 1, rad, nT). For the
-    /// offsets-only model the entries of K and θ are 0: they are held fixed.
-    pub std_error: [f64; 9],
+    /// One-σ standard errors of the parameters (units 1, rad, nT; `to_array()` gives them in the
+    /// order of `fluxcal_model::PARAMETER_NAMES`). For the offsets-only model those of K and θ are
+    /// 0: they are held fixed.
+    pub std_error: ParameterSigma,
     /// Covariance of the nine parameters; rows and columns of held-fixed parameters are 0.
     pub covariance: [[f64; 9]; 9],
     /// Correlation matrix of the nine parameters; rows and columns of held-fixed parameters are 0.

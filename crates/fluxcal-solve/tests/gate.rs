@@ -159,15 +159,15 @@ fn nearly_single_axis_survey_data_are_refused_and_fit_by_the_offsets_model() {
     println!(
         "offsets: {:?} ± {:?}, after {:?}, {:?}",
         f.model.offset,
-        &f.std_error[6..],
+        &f.std_error.to_array()[6..],
         f.after,
         f.convergence
     );
     assert_eq!(f.model_kind, ModelKind::OffsetsOnly);
     assert_eq!(f.model.scale, [1.0; 3]);
-    assert!(f.std_error[..6].iter().all(|&s| s == 0.0));
+    assert!(f.std_error.to_array()[..6].iter().all(|&s| s == 0.0));
     for i in 0..3 {
-        let z = (f.model.offset[i] - truth.offset[i]).abs() / f.std_error[6 + i];
+        let z = (f.model.offset[i] - truth.offset[i]).abs() / f.std_error.to_array()[6 + i];
         assert!(z < 4.0, "b{i}: {z} σ");
     }
     assert!(f.after.rms_nt < 0.2, "{:?}", f.after);

@@ -29,7 +29,7 @@ fn run(trials: usize, n: usize, sigma_v: f64, sigma_r: f64, seed: u64) -> Summar
         };
         let f = fit(&samples, &FitOptions::default()).expect("fit");
         est[t] = f.model.to_params();
-        sig[t] = f.std_error;
+        sig[t] = f.std_error.to_array();
     }
     let mut sigma_ratio = [0.0; 9];
     let mut coverage = [0.0; 9];
@@ -100,7 +100,7 @@ fn every_parameter_within_four_sigma_at_0p1_nt() {
         let f = fit(&samples, &FitOptions::default()).expect("fit");
         let p = f.model.to_params();
         for j in 0..9 {
-            let z = (p[j] - truth[j]).abs() / f.std_error[j];
+            let z = (p[j] - truth[j]).abs() / f.std_error.to_array()[j];
             worst = worst.max(z);
             assert!(z < 4.0, "seed {seed} {}: {z:.2} σ", NAMES[j]);
         }
@@ -151,8 +151,8 @@ fn cluster_robust_sigma_is_honest_when_samples_share_reference_noise() {
             "clusters change only the covariance"
         );
         est.push(plain.model.to_params());
-        naive.push(plain.std_error);
-        robust.push(clustered.std_error);
+        naive.push(plain.std_error.to_array());
+        robust.push(clustered.std_error.to_array());
     }
     for j in 0..9 {
         let mean = est.iter().map(|e| e[j]).sum::<f64>() / trials as f64;

@@ -158,6 +158,6 @@ fn results_are_reproducible_bit_for_bit() {
     .unwrap();
     for j in 0..9 {
         let d = (ne.model.to_params()[j] - qr.model.to_params()[j]).abs();
-        assert!(d < 1e-6 * ne.std_error[j], "{j}: {d}");
+        assert!(d < 1e-6 * ne.std_error.to_array()[j], "{j}: {d}");
     }
 }

@@ -118,11 +118,11 @@ fn an_outlier_in_the_paper_data_is_refused_and_huber_recovers() {
     let got = f.model.to_params();
     for i in 0..9 {
         assert!(
-            (got[i] - truth[i]).abs() < 5.0 * f.std_error[i] + 1e-6,
+            (got[i] - truth[i]).abs() < 5.0 * f.std_error.to_array()[i] + 1e-6,
             "parameter {i}: {} vs {} ± {}",
             got[i],
             truth[i],
-            f.std_error[i]
+            f.std_error.to_array()[i]
         );
     }
 }

@@ -38,8 +38,8 @@ fn huber_resists_two_percent_spikes() {
     );
     let (mut worst_plain, mut worst_robust) = (0.0f64, 0.0f64);
     for j in 0..9 {
-        let zr = (robust.model.to_params()[j] - truth[j]).abs() / robust.std_error[j];
-        let zp = (plain.model.to_params()[j] - truth[j]).abs() / robust.std_error[j];
+        let zr = (robust.model.to_params()[j] - truth[j]).abs() / robust.std_error.to_array()[j];
+        let zp = (plain.model.to_params()[j] - truth[j]).abs() / robust.std_error.to_array()[j];
         println!(
             "{:>3}: Huber {zr:.2} σ, least squares {zp:.2} σ (in Huber σ)",
             NAMES[j]

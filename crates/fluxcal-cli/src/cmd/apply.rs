@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use fluxcal_align::Baselines;
-use fluxcal_calfile::{CalibrationFile, Corrector, persist, temp_file_beside};
+use fluxcal_calfile::{CalibrationFile, persist, temp_file_beside};
+use fluxcal_model::Correction;
 use fluxcal_model::linalg::norm;
 use fluxcal_session::{TableWriter, read_spec, vector_chunks};
 
@@ -51,11 +52,12 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
         .sensors
         .iter()
         .map(|s| {
-            calibration
-                .require(&s.name, &args.calibration)
-                .map(Corrector::new)
+            let entry = calibration.require(&s.name, &args.calibration)?;
+            entry
+                .correction()
+                .with_context(|| format!("{}: sensor {:?}", args.calibration.display(), s.name))
         })
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>>>()?;
     let names: Vec<&str> = spec.sensors.iter().map(|s| s.name.as_str()).collect();
     let positions: Vec<[f64; 3]> = spec.sensors.iter().map(|s| s.position).collect();
     let baselines = if names.len() > 1 {
@@ -152,13 +154,13 @@ impl ChunkBuffers {
     fn fill(
         &mut self,
         raw: &[Vec<[f64; 3]>],
-        correctors: &[Corrector],
+        correctors: &[Correction],
         baselines: Option<&Baselines>,
     ) -> Result<()> {
         let rows = raw.first().map_or(0, Vec::len);
         for ((out, readings), c) in self.corrected.iter_mut().zip(raw).zip(correctors) {
             out.resize(rows, [0.0; 3]);
-            c.correct_into(readings, out);
+            c.apply_into(readings, out)?;
         }
         if let Some(b) = baselines {
             for g in &mut self.gradients {

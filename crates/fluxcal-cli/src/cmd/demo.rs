@@ -99,7 +99,7 @@ fn compare_with_truth(result: &SessionCalibration, truth: &LabTruth) {
     for (fit, probe) in result.fits.iter().zip(&truth.probes) {
         let (est, want) = (fit.model.to_params(), probe.model.to_params());
         let z: Vec<f64> = (0..9)
-            .map(|j| (est[j] - want[j]) / fit.std_error[j])
+            .map(|j| (est[j] - want[j]) / fit.std_error.to_array()[j])
             .collect();
         let (worst, zmax) = z
             .iter()

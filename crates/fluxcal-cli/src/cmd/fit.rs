@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use fluxcal_calfile::{CalibrationFile, SensorCalibration};
+use fluxcal_calfile::CalibrationFile;
 use fluxcal_session::{PairedColumns, read_paired};
 use fluxcal_solve::{FitOptions, Reference, Samples, fit};
 
@@ -91,7 +91,7 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
     output::print_fit(&name, &result);
     let file = CalibrationFile {
-        sensors: vec![SensorCalibration::from_fit(name, &result)],
+        sensors: vec![fluxcal::calibration_entry(name, &result)],
         reference_sensor: None,
     };
     file.save(&args.out, args.force)?;

@@ -7,7 +7,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use fluxcal_calfile::{ErrorStats, ModelName, SensorCalibration, StdErrors};
+use fluxcal_calfile::{ErrorStats, ModelName, ParameterSigma, SensorCalibration};
 
 pub fn fluxcal(args: &[&str], dir: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_fluxcal"))
@@ -118,7 +118,7 @@ pub fn identity_sensor(name: &str) -> SensorCalibration {
         scale: [1.0; 3],
         theta: [0.0; 3],
         offset: [0.0; 3],
-        std_error: StdErrors {
+        std_error: ParameterSigma {
             scale: [0.0; 3],
             theta: [0.0; 3],
             offset: [0.0; 3],
