@@ -18,7 +18,7 @@ use fluxcal_session::{
     estimate_clock_offset, prepare_fit_samples, series_spikes, vector_spikes,
     without_reference_spikes,
 };
-use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
+use fluxcal_solve::{CheckedFitOptions, Fit, FitOptions, Reference, Samples, fit_checked};
 use rayon::prelude::*;
 
 /// What can stop a session calibration.
@@ -67,6 +67,9 @@ pub enum PipelineError {
     /// The reference sensor named in the session is not one of its probes.
     #[error("reference_sensor {0:?} is not one of the session's sensors")]
     UnknownReference(String),
+    /// A solver option is out of range ([`FitOptions::check`]).
+    #[error("solver options: {0}")]
+    Options(fluxcal_solve::SolveError),
 }
 
 /// Options of [`calibrate_session`]; the session's own `timing` and `plateaus` are used unless
@@ -87,6 +90,32 @@ pub struct CalibrateOptions {
     /// Seed of the bootstrap (default 0). Replicate `b` draws from a generator seeded by
     /// `(bootstrap_seed, b)` alone, so results do not depend on the number of threads.
     pub bootstrap_seed: u64,
+}
+
+/// [`CalibrateOptions`] that passed [`CalibrateOptions::check`]: what
+/// [`calibrate_session_checked`] takes; the numerical code does not check them again.
+#[derive(Clone, Debug)]
+pub struct CheckedCalibrateOptions {
+    options: CalibrateOptions,
+    fit: CheckedFitOptions,
+}
+
+impl CheckedCalibrateOptions {
+    /// The options.
+    pub fn get(&self) -> &CalibrateOptions {
+        &self.options
+    }
+}
+
+impl CalibrateOptions {
+    /// Checks the options once (the solver's, [`FitOptions::check`]; the session parts are
+    /// checked where the session is read).
+    pub fn check(&self) -> Result<CheckedCalibrateOptions, PipelineError> {
+        Ok(CheckedCalibrateOptions {
+            fit: self.fit.check().map_err(PipelineError::Options)?,
+            options: self.clone(),
+        })
+    }
 }
 
 /// The default number of bootstrap replicates for the alignment σ.
@@ -156,10 +185,21 @@ pub struct SessionCalibration {
 
 /// Calibrates every probe of `session` in parallel, estimates the clock offset if the session
 /// asks for it, and aligns the probes into the reference probe's frame.
+///
+/// The options are checked first ([`CalibrateOptions::check`]).
 pub fn calibrate_session(
     session: &Session,
     options: &CalibrateOptions,
 ) -> Result<SessionCalibration, PipelineError> {
+    calibrate_session_checked(session, &options.check()?)
+}
+
+/// [`calibrate_session`] with options already checked.
+pub fn calibrate_session_checked(
+    session: &Session,
+    checked: &CheckedCalibrateOptions,
+) -> Result<SessionCalibration, PipelineError> {
+    let (options, fit_options) = (checked.get(), &checked.fit);
     let mut timing = options
         .timing
         .clone()
@@ -171,8 +211,8 @@ pub fn calibrate_session(
     let reference_index = reference_index(session)?;
 
     let mut samples = prepare_fit_samples(session, &timing, &plateaus)?;
-    let mut fits = fit_all(&samples, &options.fit)
-        .map_err(|e| explain_few_plateaus(e, &samples, &plateaus))?;
+    let mut fits =
+        fit_all(&samples, fit_options).map_err(|e| explain_few_plateaus(e, &samples, &plateaus))?;
     let mut clock_offset = None;
     if timing.estimate_clock_offset {
         let estimate = estimate_offset(
@@ -184,7 +224,7 @@ pub fn calibrate_session(
         )?;
         timing.clock_offset_s = estimate.offset_s;
         samples = prepare_fit_samples(session, &timing, &plateaus)?;
-        fits = fit_all(&samples, &options.fit)
+        fits = fit_all(&samples, fit_options)
             .map_err(|e| explain_few_plateaus(e, &samples, &plateaus))?;
         clock_offset = Some(estimate);
     }
@@ -198,7 +238,7 @@ pub fn calibrate_session(
     };
     let alignment_uncertainty = match alignment.as_mut() {
         Some(a) if options.bootstrap_replicates > 0 => {
-            let u = bootstrap_alignment(&samples, a, reference_index, options);
+            let u = bootstrap_alignment(&samples, a, reference_index, checked);
             a.sigma_rad.clone_from(&u.sigma_rad);
             a.rotation_covariance.clone_from(&u.covariance);
             Some(u)
@@ -233,8 +273,9 @@ fn bootstrap_alignment(
     samples: &FitSamples,
     alignment: &Alignment,
     reference: usize,
-    options: &CalibrateOptions,
+    checked: &CheckedCalibrateOptions,
 ) -> AlignmentUncertainty {
+    let (options, fit_options) = (checked.get(), &checked.fit);
     let plateaus = samples.plateau_means.len();
     let probes = alignment.rotations.len();
     let identity: Vec<usize> = (0..plateaus).collect();
@@ -244,14 +285,14 @@ fn bootstrap_alignment(
     let centre = if samples.report.mode == fluxcal_session::SampleMode::Plateaus {
         Some(alignment.rotations.clone())
     } else {
-        replicate_rotations(samples, &identity, reference, &options.fit)
+        replicate_rotations(samples, &identity, reference, fit_options)
     };
     let replicates: Vec<Option<Vec<Mat3>>> = (0..options.bootstrap_replicates)
         .into_par_iter()
         .map(|b| {
             let mut rng = SplitMix64::new(options.bootstrap_seed, b as u64);
             let rows: Vec<usize> = (0..plateaus).map(|_| rng.below(plateaus)).collect();
-            replicate_rotations(samples, &rows, reference, &options.fit)
+            replicate_rotations(samples, &rows, reference, fit_options)
         })
         .collect();
 
@@ -304,7 +345,7 @@ fn replicate_rotations(
     samples: &FitSamples,
     rows: &[usize],
     reference: usize,
-    fit_options: &FitOptions,
+    fit_options: &CheckedFitOptions,
 ) -> Option<Vec<Mat3>> {
     let means = &samples.plateau_means;
     let fitted: Vec<usize> = rows
@@ -328,7 +369,7 @@ fn replicate_rotations(
             reference: Reference::PerSample(&reference_nt),
             cluster: None,
         };
-        let model = fit(&s, fit_options).ok()?.model;
+        let model = fit_checked(&s, fit_options).ok()?.model;
         calibrated.push(
             rows.iter()
                 .map(|&k| model.correct(&means[k].vector_nt[probe]))
@@ -402,7 +443,7 @@ fn explain_few_plateaus(
     }
 }
 
-fn fit_all(samples: &FitSamples, options: &FitOptions) -> Result<Vec<Fit>, PipelineError> {
+fn fit_all(samples: &FitSamples, options: &CheckedFitOptions) -> Result<Vec<Fit>, PipelineError> {
     samples
         .probes
         .par_iter()
@@ -412,7 +453,7 @@ fn fit_all(samples: &FitSamples, options: &FitOptions) -> Result<Vec<Fit>, Pipel
                 reference: Reference::PerSample(&p.reference_nt),
                 cluster: p.cluster.as_deref(),
             };
-            fit(&s, options).map_err(|error| PipelineError::Fit {
+            fit_checked(&s, options).map_err(|error| PipelineError::Fit {
                 probe: p.name.clone(),
                 error,
             })

@@ -2,10 +2,13 @@
 
 use std::path::Path;
 
-use anyhow::{Result, bail};
+use anyhow::{Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use fluxcal_model::{PARAMETER_NAMES, PARAMETER_UNITS};
-use fluxcal_solve::{Fit, FitOptions, GnSolver, ModelKind, Plausibility, Robust};
+use fluxcal_solve::{
+    CheckedFitOptions, Fit, FitOption, FitOptions, GnSolver, ModelKind, Plausibility, Robust,
+    SolveError,
+};
 
 /// Which parameters to estimate.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -62,15 +65,10 @@ pub struct SolverArgs {
 }
 
 impl SolverArgs {
-    /// The solver's options.
-    pub fn options(&self) -> Result<FitOptions> {
-        if !(self.huber_k.is_finite() && self.huber_k > 0.0) {
-            bail!("--huber-k {}: must be a positive number", self.huber_k);
-        }
-        if self.max_iterations == 0 && !self.linear_only {
-            bail!("--max-iterations 0: give at least 1, or --linear-only");
-        }
-        Ok(FitOptions {
+    /// The solver's options, checked by the solver ([`FitOptions::check`]); a refusal names the
+    /// flag.
+    pub fn options(&self) -> Result<CheckedFitOptions> {
+        let options = FitOptions {
             max_iterations: self.max_iterations,
             refine: !self.linear_only,
             robust: match self.robust {
@@ -87,6 +85,20 @@ impl SolverArgs {
             },
             plausibility: (!self.no_plausibility_check).then(Plausibility::default),
             ..FitOptions::default()
+        };
+        options.check().map_err(|e| match e {
+            SolveError::InvalidOption {
+                option: FitOption::HuberK,
+                ..
+            } => anyhow!(
+                "--huber-k {}: must be a positive number; 1.345 is typical",
+                self.huber_k
+            ),
+            SolveError::InvalidOption {
+                option: FitOption::MaxIterations,
+                ..
+            } => anyhow!("--max-iterations 0: give at least 1, or --linear-only"),
+            other => anyhow!(other),
         })
     }
 }

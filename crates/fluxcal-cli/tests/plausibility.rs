@@ -152,3 +152,29 @@ fn too_few_iterations_are_refused() {
         ],
     );
 }
+
+/// The solver checks its options ([`fluxcal_solve::FitOptions::check`]); the CLI names the flag.
+#[test]
+fn solver_options_out_of_range_name_the_flag() {
+    let (_d, dir) = tmp();
+    random_csv(&dir.join("r.csv"), 200, 3);
+    refused(
+        &[
+            "fit",
+            "r.csv",
+            "--out",
+            "c.json",
+            "--robust",
+            "huber",
+            "--huber-k",
+            "-1",
+        ],
+        &dir,
+        &["--huber-k -1", "positive"],
+    );
+    refused(
+        &["fit", "r.csv", "--out", "c.json", "--max-iterations", "0"],
+        &dir,
+        &["--max-iterations 0", "--linear-only"],
+    );
+}

@@ -110,7 +110,7 @@ pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
         let groups = scores.len();
         if groups < 2 {
             return Err(SolveError::InvalidOption {
-                option: "cluster".into(),
+                option: crate::FitOption::Cluster,
                 reason: "all samples share one group; the cluster-robust covariance needs at least two (and should have many more than the parameters)".into(),
             });
         }

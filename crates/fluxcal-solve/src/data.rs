@@ -4,7 +4,7 @@ use std::borrow::Cow;
 
 use crate::error::SolveError;
 use crate::par::map_chunks;
-use crate::types::{FitOptions, Reference, Robust, Samples};
+use crate::types::{Reference, Samples};
 
 /// Larger components are not a magnetometer reading (1e12 nT = 1000 T) and their squares would
 /// lose the arithmetic's headroom.
@@ -108,58 +108,6 @@ pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError
         b0,
         cluster: samples.cluster,
     })
-}
-
-pub(crate) fn validate_options(options: &FitOptions) -> Result<(), SolveError> {
-    if !(options.tolerance.is_finite() && options.tolerance > 0.0 && options.tolerance < 1.0) {
-        return Err(SolveError::InvalidOption {
-            option: "tolerance".into(),
-            reason: format!(
-                "{} must be in (0, 1); 1e-10 is the default",
-                options.tolerance
-            ),
-        });
-    }
-    if let Some(Robust::Huber { k }) = options.robust
-        && !(k.is_finite() && k > 0.0)
-    {
-        return Err(SolveError::InvalidOption {
-            option: "huber k".into(),
-            reason: format!("{k} must be a positive number; 1.345 is typical"),
-        });
-    }
-    if let Some(p) = &options.plausibility {
-        let [lo, hi] = p.scale_range;
-        let limits = [
-            (
-                "plausibility scale_range",
-                lo > 0.0 && lo <= 1.0 && hi >= 1.0,
-                "must satisfy 0 < min ≤ 1 ≤ max; [0.5, 2] is the default",
-            ),
-            (
-                "plausibility max_abs_theta_rad",
-                p.max_abs_theta_rad >= 0.0,
-                "must be ≥ 0 (0.3 is the default)",
-            ),
-            (
-                "plausibility max_offset_over_field",
-                p.max_offset_over_field >= 0.0,
-                "must be ≥ 0 (1 is the default)",
-            ),
-            (
-                "plausibility max_residual_over_field",
-                p.max_residual_over_field >= 0.0,
-                "must be ≥ 0 (0.01 is the default)",
-            ),
-        ];
-        if let Some((option, _, reason)) = limits.iter().find(|l| !l.1) {
-            return Err(SolveError::InvalidOption {
-                option: option.to_string(),
-                reason: format!("{p:?}: {reason}"),
-            });
-        }
-    }
-    Ok(())
 }
 
 /// The median `|Bm|` (NaN for no samples).

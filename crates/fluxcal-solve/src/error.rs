@@ -99,8 +99,8 @@ pub enum SolveError {
     /// A fit option is out of range.
     #[error("option {option}: {reason}")]
     InvalidOption {
-        /// The option's name.
-        option: String,
+        /// Which option.
+        option: crate::FitOption,
         /// What is wrong and what is accepted.
         reason: String,
     },

@@ -3,8 +3,9 @@
 use fluxcal_model::ErrorModel;
 use fluxcal_model::linalg::norm;
 
+use crate::checked::CheckedFitOptions;
 use crate::covariance::{std_and_correlation, uncertainty};
-use crate::data::{Data, validate, validate_options};
+use crate::data::{Data, validate};
 use crate::error::SolveError;
 use crate::gate::{
     Identifiability, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, RawPass, measure, measure_with, raw_pass,
@@ -25,8 +26,16 @@ use crate::types::{
 ///
 /// The gate refuses, with the measured numbers and advice, attitudes that do not determine the
 /// model (see [`assess`] and docs/solver.md).
+///
+/// The options are checked first ([`FitOptions::check`]); [`fit_checked`] takes options checked
+/// once for many fits.
 pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
-    validate_options(options)?;
+    fit_checked(samples, &options.check()?)
+}
+
+/// [`fit`] with options already checked.
+pub fn fit_checked(samples: &Samples, options: &CheckedFitOptions) -> Result<Fit, SolveError> {
+    let options = options.get();
     let data = validate(samples)?;
     let n = data.len();
     match options.model {
@@ -81,7 +90,16 @@ pub fn refine(
     start: &ErrorModel,
     options: &FitOptions,
 ) -> Result<Fit, SolveError> {
-    validate_options(options)?;
+    refine_checked(samples, start, &options.check()?)
+}
+
+/// [`refine`] with options already checked.
+pub fn refine_checked(
+    samples: &Samples,
+    start: &ErrorModel,
+    options: &CheckedFitOptions,
+) -> Result<Fit, SolveError> {
+    let options = options.get();
     start.validate().map_err(|e| SolveError::InvalidStart {
         reason: e.to_string(),
     })?;

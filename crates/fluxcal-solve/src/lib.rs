@@ -3,7 +3,9 @@
 //! their uncertainty.
 //!
 //! The pipeline of [`fit`] (equations in `docs/solver.md`):
-//! 1. **Validation** of the input, once, at the edge ([`SolveError`] names the sample and value).
+//! 1. **Validation** of the options ([`FitOptions::check`] → [`CheckedFitOptions`], which the
+//!    numerical code takes) and of the input, once, at the edge ([`SolveError`] names the
+//!    option, or the sample and value).
 //! 2. **Identifiability gate** ([`assess`], [`Identifiability`]): attitudes on one cone, near one
 //!    direction or too ill-conditioned are refused with the measured numbers and advice.
 //! 3. **Linear step** ([`linear_fit`]): the quadric regressors regressed on `B0²` (not `B0`, as
@@ -30,6 +32,7 @@
 // NaN-rejecting form of a positivity test.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+mod checked;
 mod covariance;
 mod data;
 mod dense;
@@ -45,8 +48,9 @@ mod poly;
 mod robust;
 mod types;
 
+pub use checked::{CheckedFitOptions, FitOption};
 pub use error::{Degeneracy, SolveError};
-pub use fit::{assess, field_error, fit, linear_fit, refine};
+pub use fit::{assess, field_error, fit, fit_checked, linear_fit, refine, refine_checked};
 pub use gate::{
     CONE_EIGENVALUE, ConditionSource, Identifiability, MAX_CONDITION, MIN_DESIGN_RATIO,
     MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE,

@@ -56,7 +56,7 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     }
     let session = load_with_bar(&args.session)?;
     let mut options = CalibrateOptions {
-        fit: args.solver.options()?,
+        fit: *args.solver.options()?.get(),
         no_align: args.no_align,
         ..Default::default()
     };

@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use fluxcal_calfile::CalibrationFile;
 use fluxcal_session::{PairedColumns, read_paired};
-use fluxcal_solve::{FitOptions, Reference, Samples, fit};
+use fluxcal_solve::{Reference, Samples, fit_checked};
 
 use crate::output;
 
@@ -86,8 +86,9 @@ pub fn run(args: &FitArgs) -> Result<()> {
         reference,
         cluster: None,
     };
-    let options: FitOptions = args.solver.options()?;
-    let result = fit(&samples, &options).with_context(|| format!("{}", args.file.display()))?;
+    let options = args.solver.options()?;
+    let result =
+        fit_checked(&samples, &options).with_context(|| format!("{}", args.file.display()))?;
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
     output::print_fit(&name, &result);
     let file = CalibrationFile {
