@@ -8,7 +8,7 @@
 //! |---|---|
 //! | [`model`] | the error model `Bm = A K (Bt + b)`, the quadric, conversions (serde only) |
 //! | [`solve`] | the fit: faer QR quadric step, Gauss-Newton, σ, identifiability gate |
-//! | [`calfile`] | the calibration file: schema, JSON/RON, atomic writes, applying it |
+//! | [`calfile`] | the calibration file: schema, JSON/RON, atomic writes, applying it (model only, no solver) |
 //! | [`prep`] | a session in memory: spikes, static plateaus, time alignment, clock offset, fit samples (no polars) |
 //! | `read` | session files (CSV, Parquet, XYZ, the RON description) in, tables out (feature `session`, pulls polars) |
 //! | `sim` | simulated calibrations and gradiometer sessions (feature `session`) |
@@ -18,8 +18,8 @@
 //! use fluxcal::{ErrorModel, FitOptions, Reference, Samples, fit};
 //!
 //! // A sensor with known errors, read at 32 attitudes in a 50 000 nT field (noise-free).
-//! let truth = ErrorModel { scale: [1.004, 0.998, 1.002], theta_rad: [0.01, -0.002, 0.004],
-//!                          offset_nt: [120.0, -40.0, 25.0] };
+//! let truth = ErrorModel { scale: [1.004, 0.998, 1.002], theta: [0.01, -0.002, 0.004],
+//!                          offset: [120.0, -40.0, 25.0] };
 //! let mut readings = Vec::new();
 //! for i in 0..4 {
 //!     for j in 0..8 {
@@ -34,10 +34,13 @@
 //! ```
 #![warn(missing_docs)]
 
+mod calibration;
+
+pub use calibration::calibration_entry;
 #[doc(no_inline)]
-pub use fluxcal_calfile::{CalibrationFile, Corrector, SensorCalibration};
+pub use fluxcal_calfile::{CalibrationFile, SensorCalibration};
 #[doc(no_inline)]
-pub use fluxcal_model::{ErrorModel, Quadric};
+pub use fluxcal_model::{Correction, ErrorModel, ParameterSigma, Quadric, Rotation};
 #[doc(no_inline)]
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
 

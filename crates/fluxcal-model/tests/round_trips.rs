@@ -10,10 +10,10 @@ fn model() -> impl Strategy<Value = ErrorModel> {
         prop::array::uniform3(-0.2f64..0.2),
         prop::array::uniform3(-2000.0f64..2000.0),
     )
-        .prop_map(|(scale, theta_rad, offset_nt)| ErrorModel {
+        .prop_map(|(scale, theta, offset)| ErrorModel {
             scale,
-            theta_rad,
-            offset_nt,
+            theta,
+            offset,
         })
 }
 
@@ -47,13 +47,13 @@ proptest! {
 
     #[test]
     fn sensitivity_round_trip(m in model()) {
-        let back = ErrorModel::from_sensitivity(&m.sensitivity_matrix(), m.offset_nt).unwrap();
+        let back = ErrorModel::from_sensitivity(&m.sensitivity_matrix(), m.offset).unwrap();
         prop_assert!(close(&back.to_params(), &m.to_params(), 1e-12), "{back:?} vs {m:?}");
     }
 
     #[test]
     fn correction_round_trip(m in model()) {
-        let back = ErrorModel::from_correction(&m.correction_matrix(), m.offset_nt).unwrap();
+        let back = ErrorModel::from_correction(&m.correction_matrix(), m.offset).unwrap();
         prop_assert!(close(&back.to_params(), &m.to_params(), 1e-12));
     }
 
@@ -93,4 +93,26 @@ fn a_non_ellipsoid_is_refused() {
         c: [1.0, -1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     };
     assert!(ErrorModel::from_quadric(&q).is_err());
+}
+
+/// Files written before the calibration file's names were adopted (`theta_rad`, `offset_nt`)
+/// still load, to the same model as the current names (`theta`, `offset`).
+#[test]
+fn old_field_names_still_load() {
+    let new: ErrorModel = ron::from_str(
+        "(scale: (1.1, 0.9, 1.0), theta: (0.01, -0.02, 0.03), offset: (5.0, -6.0, 7.0))",
+    )
+    .unwrap();
+    let old: ErrorModel = ron::from_str(
+        "(scale: (1.1, 0.9, 1.0), theta_rad: (0.01, -0.02, 0.03), offset_nt: (5.0, -6.0, 7.0))",
+    )
+    .unwrap();
+    assert_eq!(old, new);
+    assert_eq!(new.theta, [0.01, -0.02, 0.03]);
+    assert_eq!(new.offset, [5.0, -6.0, 7.0]);
+    let written = ron::to_string(&new).unwrap();
+    assert!(
+        written.contains("theta:") && written.contains("offset:"),
+        "{written}"
+    );
 }

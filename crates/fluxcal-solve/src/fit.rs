@@ -3,8 +3,9 @@
 use fluxcal_model::ErrorModel;
 use fluxcal_model::linalg::norm;
 
+use crate::checked::CheckedFitOptions;
 use crate::covariance::{std_and_correlation, uncertainty};
-use crate::data::{Data, validate, validate_options};
+use crate::data::{Data, validate};
 use crate::error::SolveError;
 use crate::gate::{
     Identifiability, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, RawPass, measure, measure_with, raw_pass,
@@ -25,8 +26,16 @@ use crate::types::{
 ///
 /// The gate refuses, with the measured numbers and advice, attitudes that do not determine the
 /// model (see [`assess`] and docs/solver.md).
+///
+/// The options are checked first ([`FitOptions::check`]); [`fit_checked`] takes options checked
+/// once for many fits.
 pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
-    validate_options(options)?;
+    fit_checked(samples, &options.check()?)
+}
+
+/// [`fit`] with options already checked.
+pub fn fit_checked(samples: &Samples, options: &CheckedFitOptions) -> Result<Fit, SolveError> {
+    let options = options.get();
     let data = validate(samples)?;
     let n = data.len();
     match options.model {
@@ -81,7 +90,16 @@ pub fn refine(
     start: &ErrorModel,
     options: &FitOptions,
 ) -> Result<Fit, SolveError> {
-    validate_options(options)?;
+    refine_checked(samples, start, &options.check()?)
+}
+
+/// [`refine`] with options already checked.
+pub fn refine_checked(
+    samples: &Samples,
+    start: &ErrorModel,
+    options: &CheckedFitOptions,
+) -> Result<Fit, SolveError> {
+    let options = options.get();
     start.validate().map_err(|e| SolveError::InvalidStart {
         reason: e.to_string(),
     })?;
@@ -110,7 +128,7 @@ pub fn refine(
                     needed: MIN_SAMPLES_OFFSETS,
                 });
             }
-            finish_offsets(&data, start.offset_nt, ident, options, &raw)
+            finish_offsets(&data, start.offset, ident, options, &raw)
         }
     }
 }
@@ -126,7 +144,7 @@ pub fn assess(samples: &Samples) -> Result<Identifiability, SolveError> {
 /// of the wrong length; non-finite inputs propagate.
 pub fn field_error(model: &ErrorModel, samples: &Samples) -> ResidualStats {
     let l = model.correction_matrix();
-    let b = model.offset_nt;
+    let b = model.offset;
     let corrected = |bm: &[f64; 3]| {
         let w = fluxcal_model::linalg::mat_vec(&l, bm);
         norm(&[w[0] - b[0], w[1] - b[1], w[2] - b[2]])
@@ -200,7 +218,7 @@ fn finish_offsets(
 ) -> Result<Fit, SolveError> {
     let solved = solve::<OffsetsKernel, 3>(data, start, options, true, None)?;
     let model = ErrorModel {
-        offset_nt: solved.params,
+        offset: solved.params,
         ..ErrorModel::IDEAL
     };
     check(data, &model, ModelKind::OffsetsOnly, &solved, options, raw)?;
@@ -213,7 +231,7 @@ fn finish_offsets(
         }
     }
     let linear = ErrorModel {
-        offset_nt: start,
+        offset: start,
         ..ErrorModel::IDEAL
     };
     Ok(assemble(
@@ -345,7 +363,7 @@ fn assemble<const P: usize>(
     Fit {
         model,
         linear,
-        std_error,
+        std_error: fluxcal_model::ParameterSigma::from_array(&std_error),
         covariance,
         correlation,
         sigma_nt: solved.sigma_nt,

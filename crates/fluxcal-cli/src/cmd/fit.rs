@@ -4,9 +4,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use fluxcal_calfile::{CalibrationFile, SensorCalibration};
+use fluxcal_calfile::CalibrationFile;
 use fluxcal_read::{PairedColumns, read_paired};
-use fluxcal_solve::{FitOptions, Reference, Samples, fit};
+use fluxcal_solve::{Reference, Samples, fit_checked};
 
 use crate::output;
 
@@ -86,12 +86,13 @@ pub fn run(args: &FitArgs) -> Result<()> {
         reference,
         cluster: None,
     };
-    let options: FitOptions = args.solver.options()?;
-    let result = fit(&samples, &options).with_context(|| format!("{}", args.file.display()))?;
+    let options = args.solver.options()?;
+    let result =
+        fit_checked(&samples, &options).with_context(|| format!("{}", args.file.display()))?;
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
     output::print_fit(&name, &result);
     let file = CalibrationFile {
-        sensors: vec![SensorCalibration::from_fit(name, &result)],
+        sensors: vec![fluxcal::calibration_entry(name, &result)],
         reference_sensor: None,
     };
     file.save(&args.out, args.force)?;

@@ -7,7 +7,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use fluxcal_calfile::{ErrorStats, ModelName, SensorCalibration, StdErrors};
+use fluxcal_calfile::{ErrorStats, ModelName, ParameterSigma, SensorCalibration};
 
 pub fn fluxcal(args: &[&str], dir: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_fluxcal"))
@@ -36,8 +36,8 @@ pub fn paired_csv(path: &Path, attitudes: &[(f64, f64)], f_nt: f64) {
 pub fn paired_text(attitudes: &[(f64, f64)], f_nt: f64) -> String {
     let model = fluxcal_model::ErrorModel {
         scale: [1.00566, 0.999516, 1.002954],
-        theta_rad: [0.026, -0.0014, 0.0035],
-        offset_nt: [130.242, 45.845, 20.39],
+        theta: [0.026, -0.0014, 0.0035],
+        offset: [130.242, 45.845, 20.39],
     };
     let mut text = String::from("x,y,z,F\n");
     for &(a1, a2) in attitudes {
@@ -118,7 +118,7 @@ pub fn identity_sensor(name: &str) -> SensorCalibration {
         scale: [1.0; 3],
         theta: [0.0; 3],
         offset: [0.0; 3],
-        std_error: StdErrors {
+        std_error: ParameterSigma {
             scale: [0.0; 3],
             theta: [0.0; 3],
             offset: [0.0; 3],
