@@ -39,6 +39,8 @@ mod tests {
     use super::*;
 
     #[test]
+    // Exact values copied, not computed: equality is the point.
+    #[allow(clippy::float_cmp)]
     fn array_order_is_the_parameter_order() {
         let a: [f64; 9] = std::array::from_fn(|i| i as f64 + 0.5);
         let s = ParameterSigma::from_array(&a);
