@@ -12,6 +12,7 @@
 //! | `session` | session files (CSV, Parquet, XYZ), time alignment, plateaus (feature `session`, pulls polars) |
 //! | `sim` | simulated calibrations and gradiometer sessions (feature `session`) |
 //! | `align` | rotations of calibrated probes into one frame (feature `session`) |
+//! | `plan` | predicted σ of a planned session and the attitudes that minimise it (feature `session`) |
 //!
 //! ```
 //! use fluxcal::{ErrorModel, FitOptions, Reference, Samples, fit};
@@ -55,3 +56,6 @@ pub use fluxcal_session as session;
 pub use fluxcal_session::Session;
 #[cfg(feature = "session")]
 pub use fluxcal_sim as sim;
+// Under `session` while fluxcal-sim still depends on the (polars) session crate.
+#[cfg(feature = "session")]
+pub use fluxcal_plan as plan;

@@ -1,0 +1,286 @@
+//! The planner's prediction against what `fluxcal calibrate` does on simulated planned sessions
+//! (fixed seeds). The default run checks a few sessions: the predicted geometry against the
+//! solver's own `(JᵀJ)⁻¹`, every estimate within 4.5 of its σ and the reported σ near the
+//! prediction. The Monte Carlo of docs/planning.md and its table are ignored by default:
+//! `cargo test --release -p fluxcal --test planning -- --ignored --nocapture`
+//! (`FLUXCAL_MC_SEEDS`, default 400 sessions per schedule for the honesty run, 100 for the table).
+
+use fluxcal::align::rotation_vector;
+use fluxcal::model::PARAMETER_NAMES;
+use fluxcal::model::linalg::{mat_mul, transpose};
+use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
+use fluxcal::plan::{
+    Experiment, PLATEAU_WINDOW_S, PlanOptions, Prediction, default_attitudes, field_scale, plan,
+    planned_config, predict,
+};
+use fluxcal::sim::{Attitude, LabConfig, LabSimulation, simulate_lab};
+
+fn seeds(default: u64) -> u64 {
+    std::env::var("FLUXCAL_MC_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+/// One simulated session of `config` with `seed`, calibrated as `fluxcal calibrate` does.
+fn run(config: &LabConfig, seed: u64, bootstrap_replicates: usize) -> (LabSimulation, SessionCalibration) {
+    let sim = simulate_lab(&config.clone().with_seed(seed)).expect("a valid configuration");
+    let options = CalibrateOptions {
+        bootstrap_replicates,
+        ..CalibrateOptions::default()
+    };
+    let cal = calibrate_session(&sim.session, &options).expect("the planned session calibrates");
+    (sim, cal)
+}
+
+/// `δ = rotation_vector(R̂ R_trueᵀ)` per probe, `R_true = Q_refᵀ Q_i`.
+fn rotation_errors(sim: &LabSimulation, cal: &SessionCalibration) -> Vec<[f64; 3]> {
+    let a = cal.alignment.as_ref().expect("several probes are aligned");
+    let q_ref_t = transpose(&sim.truth.probes[a.reference].mounting_rotation);
+    sim.truth
+        .probes
+        .iter()
+        .zip(&a.rotations)
+        .map(|(p, got)| {
+            let want = mat_mul(&q_ref_t, &p.mounting_rotation);
+            rotation_vector(&mat_mul(got, &transpose(&want)))
+        })
+        .collect()
+}
+
+#[test]
+fn the_plateau_window_is_the_pipelines_default() {
+    let default = fluxcal::session::PlateauSpec::default();
+    assert!((default.window_s - PLATEAU_WINDOW_S).abs() < 1e-12);
+    assert!((default.min_duration_s - fluxcal::plan::PLATEAU_MIN_DURATION_S).abs() < 1e-12);
+}
+
+#[test]
+fn planned_sessions_calibrate_as_predicted() {
+    let config = LabConfig::default_gradiometer();
+    let planned = plan(&config, 20, &PlanOptions::default()).expect("a plan");
+    let prediction = &planned.prediction;
+    assert_eq!(prediction.attitudes.len(), 20);
+    assert!(
+        prediction.worst().sigma_nt < planned.baseline.worst().sigma_nt,
+        "planned worst {} nT, default {} nT",
+        prediction.worst().sigma_nt,
+        planned.baseline.worst().sigma_nt
+    );
+    let planned_config = planned_config(&config, &prediction.attitudes);
+    let mut ratios = Vec::new();
+    let mut z2 = Vec::new();
+    for seed in [11, 12, 13] {
+        let (sim, cal) = run(&planned_config, seed, 0);
+        assert_eq!(cal.prepare.plateaus_found, 20, "seed {seed}: every dwell is a plateau");
+        for (i, (fit, truth)) in cal.fits.iter().zip(&sim.truth.probes).enumerate() {
+            let p = &prediction.probes[i];
+            let (est, want) = (fit.model.to_params(), truth.model.to_params());
+            for j in 0..9 {
+                // The geometry: the solver's √(JᵀJ)⁻¹ⱼⱼ = σⱼ / σ̂ against the prediction's σⱼ / σ_row.
+                let solver = fit.std_error[j] / fit.sigma_nt;
+                let predicted = p.std_error[j] / prediction.row_sigma_nt[i];
+                assert!(
+                    (solver / predicted - 1.0).abs() < 0.02,
+                    "seed {seed} {} {}: solver {solver:e}, predicted {predicted:e}",
+                    p.name,
+                    PARAMETER_NAMES[j]
+                );
+                let z = (est[j] - want[j]) / fit.std_error[j];
+                assert!(z.abs() <= 4.5, "seed {seed} {} {}: z = {z}", p.name, PARAMETER_NAMES[j]);
+                z2.push(((est[j] - want[j]) / p.std_error[j]).powi(2));
+            }
+            ratios.push(fit.sigma_nt / prediction.row_sigma_nt[i]);
+        }
+    }
+    let mean_ratio = ratios.iter().sum::<f64>() / ratios.len() as f64;
+    let mean_z2 = z2.iter().sum::<f64>() / z2.len() as f64;
+    println!("reported σ / predicted: mean {mean_ratio:.3}; mean ((est − truth) / predicted σ)² = {mean_z2:.3}");
+    assert!((0.7..=1.3).contains(&mean_ratio), "{mean_ratio}");
+    assert!((0.3..=2.0).contains(&mean_z2), "{mean_z2}");
+}
+
+#[test]
+fn the_rotation_prediction_matches_the_bootstrap() {
+    let config = LabConfig::default_gradiometer();
+    let attitudes = default_attitudes(&config, 50).0;
+    let experiment = Experiment::from_config(&config).expect("a valid configuration");
+    let prediction = predict(&experiment, &attitudes).expect("a prediction");
+    let (_, cal) = run(&config, 5, 100);
+    let a = cal.alignment.as_ref().expect("aligned");
+    for i in 1..4 {
+        let predicted = prediction.probes[i].rotation_sigma_rad.expect("a gradiometer");
+        let ratio = a.sigma_rad[i] / predicted;
+        println!("probe {i}: bootstrap σ {:.3e} rad, predicted {predicted:.3e} rad ({ratio:.2})", a.sigma_rad[i]);
+        assert!((0.6..=1.6).contains(&ratio), "probe {i}: {ratio}");
+    }
+    assert!(prediction.probes[0].rotation_sigma_rad == Some(0.0));
+}
+
+/// Per parameter and probe: the spread of the estimates over the seeds and the mean reported σ,
+/// both over the predicted σ; per rotation: RMS |δ| and the mean reported σ over the predicted.
+struct Honesty {
+    spread: Vec<[f64; 9]>,
+    reported: Vec<[f64; 9]>,
+    rotation_spread: Vec<f64>,
+    rotation_reported: Vec<f64>,
+    /// Per session and probe: reported σ / predicted (one number per fit: σ̂ / σ_row).
+    session_ratios: Vec<f64>,
+    /// Worst empirical spread, nT at the field.
+    worst_spread_nt: f64,
+    /// Worst empirical rotation spread, rad.
+    worst_rotation_rad: f64,
+}
+
+fn monte_carlo(config: &LabConfig, prediction: &Prediction, sessions: u64, replicates: usize) -> Honesty {
+    let probes = prediction.probes.len();
+    let mut sum = vec![[0.0; 9]; probes];
+    let mut sum2 = vec![[0.0; 9]; probes];
+    let mut reported = vec![[0.0; 9]; probes];
+    let mut rot2 = vec![0.0; probes];
+    let mut rot_reported = vec![0.0; probes];
+    let mut session_ratios = Vec::new();
+    let truth = config.probes.iter().map(|p| p.model.to_params()).collect::<Vec<_>>();
+    for seed in 0..sessions {
+        let (sim, cal) = run(config, 1000 + seed, replicates);
+        for (i, fit) in cal.fits.iter().enumerate() {
+            let est = fit.model.to_params();
+            for j in 0..9 {
+                let d = est[j] - truth[i][j];
+                sum[i][j] += d;
+                sum2[i][j] += d * d;
+                reported[i][j] += fit.std_error[j];
+            }
+            session_ratios.push(fit.sigma_nt / prediction.row_sigma_nt[i]);
+        }
+        if probes > 1 {
+            let errors = rotation_errors(&sim, &cal);
+            let a = cal.alignment.as_ref().expect("aligned");
+            for i in 0..probes {
+                rot2[i] += errors[i].iter().map(|x| x * x).sum::<f64>();
+                rot_reported[i] += a.sigma_rad[i];
+            }
+        }
+    }
+    let n = sessions as f64;
+    let scale = field_scale(prediction.field_nt);
+    let mut worst_spread_nt: f64 = 0.0;
+    let spread = (0..probes)
+        .map(|i| {
+            std::array::from_fn(|j| {
+                let mean = sum[i][j] / n;
+                let sd = ((sum2[i][j] / n - mean * mean) * n / (n - 1.0)).max(0.0).sqrt();
+                worst_spread_nt = worst_spread_nt.max(sd * scale[j]);
+                sd / prediction.probes[i].std_error[j]
+            })
+        })
+        .collect();
+    let reported = (0..probes)
+        .map(|i| std::array::from_fn(|j| reported[i][j] / n / prediction.probes[i].std_error[j]))
+        .collect();
+    let predicted_rot = |i: usize| prediction.probes[i].rotation_sigma_rad.unwrap_or(0.0);
+    let rotation_spread = (0..probes)
+        .map(|i| (rot2[i] / n).sqrt() / predicted_rot(i))
+        .collect();
+    let rotation_reported = (0..probes).map(|i| rot_reported[i] / n / predicted_rot(i)).collect();
+    let worst_rotation_rad = (0..probes).map(|i| (rot2[i] / n).sqrt()).fold(0.0, f64::max);
+    Honesty {
+        spread,
+        reported,
+        rotation_spread,
+        rotation_reported,
+        session_ratios,
+        worst_spread_nt,
+        worst_rotation_rad,
+    }
+}
+
+/// Item 3 of the issue: over many seeds of the planned 20-attitude session, spread / predicted in
+/// 0.85–1.15 for every parameter and the reported σ within 0.8–1.25 of the prediction.
+#[test]
+#[ignore = "Monte Carlo of docs/planning.md: run in release with --ignored"]
+fn the_prediction_is_honest_over_many_sessions() {
+    let config = LabConfig::default_gradiometer();
+    let planned = plan(&config, 20, &PlanOptions::default()).expect("a plan");
+    let planned_config = planned_config(&config, &planned.prediction.attitudes);
+    let sessions = seeds(400);
+    let h = monte_carlo(&planned_config, &planned.prediction, sessions, 200);
+    println!("{sessions} planned sessions of 20 attitudes (spread and mean reported σ over the predicted σ):");
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    let (mut rlo, mut rhi) = (f64::INFINITY, 0.0f64);
+    for (i, p) in planned.prediction.probes.iter().enumerate() {
+        println!("  {:<4} spread   {:.3?}", p.name, h.spread[i]);
+        println!("  {:<4} reported {:.3?}", p.name, h.reported[i]);
+        println!(
+            "  {:<4} rotation: RMS |δ| / predicted {:.3}, mean bootstrap σ / predicted {:.3}",
+            p.name, h.rotation_spread[i], h.rotation_reported[i]
+        );
+        for j in 0..9 {
+            lo = lo.min(h.spread[i][j]);
+            hi = hi.max(h.spread[i][j]);
+            rlo = rlo.min(h.reported[i][j]);
+            rhi = rhi.max(h.reported[i][j]);
+        }
+    }
+    let within = h.session_ratios.iter().filter(|r| (0.8..=1.25).contains(*r)).count();
+    println!(
+        "spread / predicted {lo:.3}–{hi:.3}; mean reported / predicted {rlo:.3}–{rhi:.3}; \
+         single fits with reported / predicted in 0.8–1.25: {within} of {} ({:.1} %)",
+        h.session_ratios.len(),
+        100.0 * within as f64 / h.session_ratios.len() as f64
+    );
+    assert!(lo >= 0.85 && hi <= 1.15, "spread / predicted {lo}–{hi}");
+    assert!(rlo >= 0.8 && rhi <= 1.25, "reported / predicted {rlo}–{rhi}");
+    for i in 1..planned.prediction.probes.len() {
+        assert!((0.85..=1.15).contains(&h.rotation_spread[i]), "rotation {i}: {}", h.rotation_spread[i]);
+        assert!((0.8..=1.25).contains(&h.rotation_reported[i]), "rotation {i}: {}", h.rotation_reported[i]);
+    }
+}
+
+/// The table of docs/planning.md.
+#[test]
+#[ignore = "the table of docs/planning.md: run in release with --ignored --nocapture"]
+fn planning_table() {
+    let config = LabConfig::default_gradiometer();
+    let experiment = Experiment::from_config(&config).expect("a valid configuration");
+    let sessions = seeds(100);
+    println!(
+        "| N | session s | schedule | predicted worst σ (nT) | Monte Carlo worst σ (nT) | predicted worst rotation σ (µrad) | Monte Carlo worst rotation (µrad) |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for n in [8usize, 12, 20, 50] {
+        let duration = n as f64 * 12.0 + (n as f64 - 1.0) * 4.0;
+        let planned = match plan(&config, n, &PlanOptions::default()) {
+            Ok(p) => p,
+            Err(e) => {
+                println!("| {n} | {duration} | — | refused: {e} | | | |");
+                continue;
+            }
+        };
+        for (name, p) in [("planned", &planned.prediction), (planned.baseline_name.as_str(), &planned.baseline)] {
+            let h = monte_carlo(&planned_config(&config, &p.attitudes), p, sessions, 0);
+            println!(
+                "| {n} | {duration} | {name} | {:.4} ({} of {}) | {:.4} | {:.3} | {:.3} |",
+                p.worst().sigma_nt,
+                PARAMETER_NAMES[p.worst().parameter],
+                p.probes[p.worst().probe].name,
+                h.worst_spread_nt,
+                1e6 * p.worst_rotation_rad(),
+                1e6 * h.worst_rotation_rad
+            );
+        }
+    }
+    let grid = predict(&experiment, &config.turntable.attitudes.attitudes()).expect("a prediction");
+    let target = grid.worst().sigma_nt;
+    let reached = (10..=50).find(|&n| {
+        plan(&config, n, &PlanOptions::default()).is_ok_and(|p| p.prediction.worst().sigma_nt <= target)
+    });
+    println!(
+        "the 50-attitude grid's worst σ {target:.4} nT is reached by {} planned attitudes",
+        reached.map_or("no number up to 50 of".to_string(), |n| n.to_string())
+    );
+    let attitudes: Vec<Attitude> = plan(&config, 20, &PlanOptions::default())
+        .expect("a plan")
+        .attitudes;
+    println!("the 20 planned attitudes (azimuth°, tilt°): {:?}", attitudes.iter().map(|a| (a.azimuth_deg, a.tilt_deg)).collect::<Vec<_>>());
+}
