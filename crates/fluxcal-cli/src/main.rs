@@ -31,6 +31,8 @@ enum Command {
     Simulate(cmd::simulate::SimulateArgs),
     /// Simulate the embedded laboratory gradiometer session and calibrate it (the main job).
     Demo(cmd::demo::DemoArgs),
+    /// Choose the turntable attitudes that minimise the predicted σ of a lab calibration.
+    Plan(cmd::plan::PlanArgs),
 }
 
 fn main() -> ExitCode {
@@ -43,6 +45,7 @@ fn main() -> ExitCode {
         Command::Apply(args) => cmd::apply::run(&args),
         Command::Simulate(args) => cmd::simulate::run(&args),
         Command::Demo(args) => cmd::demo::run(&args),
+        Command::Plan(args) => cmd::plan::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -29,7 +29,7 @@ mod predict;
 pub use error::{PlanError, Result};
 pub use experiment::{Experiment, PLATEAU_MIN_DURATION_S, PLATEAU_WINDOW_S, ProbePrior, Slot};
 pub use plan::{
-    Plan, PlanOptions, PredictedSensor, PredictionFile, candidate_attitudes, default_attitudes,
+    MAX_PLANNED_ATTITUDES, Plan, PlanOptions, PredictedSensor, PredictionFile, candidate_attitudes, default_attitudes,
     plan, plan_continuation, planned_config, planned_config_ron,
 };
 pub use predict::{

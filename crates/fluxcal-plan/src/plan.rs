@@ -110,6 +110,7 @@ pub fn default_attitudes(config: &LabConfig, count: usize) -> (Vec<Attitude>, St
 /// (docs/planning.md), and predicts it next to the default schedule of the same size.
 pub fn plan(config: &LabConfig, count: usize, options: &PlanOptions) -> Result<Plan> {
     let experiment = Experiment::from_config(config)?;
+    check_count(count)?;
     if count < MIN_ATTITUDES {
         return Err(PlanError::TooFewAttitudes {
             asked: count,
@@ -165,6 +166,7 @@ pub fn plan_continuation(
             })?;
         probe.model = model;
     }
+    check_count(count)?;
     if count == 0 {
         return Err(PlanError::InvalidOption {
             option: "the number of new attitudes".into(),
@@ -198,6 +200,20 @@ pub fn plan_continuation(
         baseline_name: format!("the recorded attitudes, then Spiral(count: {count})"),
         recorded: recorded_prediction,
     })
+}
+
+/// The most attitudes planned at once: 500 dwells of the default timing are 2.2 hours, and the
+/// exchange's cost grows with the count times the candidates.
+pub const MAX_PLANNED_ATTITUDES: usize = 500;
+
+fn check_count(count: usize) -> Result<()> {
+    if count > MAX_PLANNED_ATTITUDES {
+        return Err(PlanError::InvalidOption {
+            option: "the number of attitudes".into(),
+            reason: format!("is {count}; plan at most {MAX_PLANNED_ATTITUDES} at once"),
+        });
+    }
+    Ok(())
 }
 
 /// `config` with its turntable visiting `attitudes` (an explicit list), nothing else changed.
@@ -244,7 +260,7 @@ pub fn candidate_attitudes(step_deg: f64) -> Result<Vec<Attitude>> {
     if !(step_deg.is_finite() && step_deg >= 1.0 && step_deg <= 90.0) {
         return Err(PlanError::InvalidOption {
             option: "candidate step".into(),
-            reason: format!("{step_deg}°: give 1–90 degrees"),
+            reason: format!("is {step_deg}°; give 1–90 degrees"),
         });
     }
     let n = (360.0 / step_deg).round() as usize;

@@ -4,4 +4,5 @@ pub mod apply;
 pub mod calibrate;
 pub mod demo;
 pub mod fit;
+pub mod plan;
 pub mod simulate;

@@ -1,0 +1,214 @@
+//! `fluxcal plan CONFIG.ron --attitudes N --out PLANNED.ron`: the attitudes that minimise the
+//! predicted σ, and the prediction next to the default schedule's (numerics in `fluxcal::plan`).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use fluxcal::calfile::{CalibrationFile, persist, temp_file_beside};
+use fluxcal::model::{PARAMETER_NAMES, PARAMETER_UNITS};
+use fluxcal::plan::{Plan, PlanError, PlanOptions, Prediction, plan, plan_continuation};
+use fluxcal::sim::LabConfig;
+
+use crate::output;
+
+/// Arguments of `fluxcal plan`.
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// The lab configuration (RON, like configs/lab-gradiometer.ron): field, turntable timing,
+    /// noise, the probes' approximate errors.
+    pub config: PathBuf,
+    /// Attitudes to plan: the whole session, or with --from the new ones after it.
+    #[arg(long, value_name = "N")]
+    pub attitudes: usize,
+    /// Where to write the configuration with the planned attitudes as a list (.ron).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the predicted σ in the calibration file's shape (.json).
+    #[arg(long, value_name = "PRED.json")]
+    pub prediction: Option<PathBuf>,
+    /// Continue a session: its calibration (.json or .ron) gives the probes' errors; the
+    /// attitudes already recorded are the configuration's.
+    #[arg(long, value_name = "CAL.json")]
+    pub from: Option<PathBuf>,
+    /// Step of the candidate attitudes on both turntable axes, degrees.
+    #[arg(long, default_value_t = 10.0, value_name = "DEG")]
+    pub step_deg: f64,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Runs `fluxcal plan`.
+pub fn run(args: &PlanArgs) -> Result<()> {
+    check_outputs(args)?;
+    let config = LabConfig::from_ron_file(&args.config)?;
+    let calibration = match &args.from {
+        Some(path) => Some(CalibrationFile::load(path)?),
+        None => None,
+    };
+    let options = PlanOptions {
+        candidate_step_deg: args.step_deg,
+    };
+    let result = match &calibration {
+        None => plan(&config, args.attitudes, &options),
+        Some(cal) => plan_continuation(&config, cal, args.attitudes, &options),
+    };
+    let planned = result.map_err(|e| explain(e, args))?;
+    print_plan(args, &config, &planned, calibration.as_ref());
+
+    let text = fluxcal::plan::planned_config_ron(&config, &planned, &args.config.display().to_string())
+        .context("cannot write the planned configuration as RON")?;
+    let mut staged = vec![(stage(&args.out, text.as_bytes())?, args.out.as_path())];
+    if let Some(path) = &args.prediction {
+        let json = serde_json::to_string_pretty(&planned.prediction.to_file())? + "\n";
+        staged.push((stage(path, json.as_bytes())?, path.as_path()));
+    }
+    for (tmp, path) in staged {
+        persist(tmp, path, args.force)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+fn check_outputs(args: &PlanArgs) -> Result<()> {
+    output::check_output(&args.out, args.force)?;
+    if !has_extension(&args.out, "ron") {
+        bail!(
+            "{}: the planned configuration is RON; name it *.ron",
+            args.out.display()
+        );
+    }
+    if let Some(path) = &args.prediction {
+        output::check_output(path, args.force)?;
+        if !has_extension(path, "json") {
+            bail!(
+                "{}: the prediction is JSON; name it *.json",
+                path.display()
+            );
+        }
+        if path == &args.out {
+            bail!("--prediction and --out name the same file; give two names");
+        }
+    }
+    if args.config.is_dir() {
+        bail!(
+            "{} is a directory; give a lab configuration (.ron) like configs/lab-gradiometer.ron",
+            args.config.display()
+        );
+    }
+    Ok(())
+}
+
+fn has_extension(path: &Path, extension: &str) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case(extension))
+}
+
+fn stage(path: &Path, bytes: &[u8]) -> Result<tempfile::NamedTempFile> {
+    use std::io::Write;
+    let mut tmp = temp_file_beside(path)?;
+    tmp.write_all(bytes)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(tmp)
+}
+
+/// The planner's refusals in the command line's words.
+fn explain(error: PlanError, args: &PlanArgs) -> anyhow::Error {
+    let config = args.config.display();
+    match error {
+        PlanError::TooFewAttitudes { asked, needed } if args.from.is_none() => anyhow::anyhow!(
+            "--attitudes {asked}: the nine-parameter calibration needs at least {needed} attitudes \
+             (one plateau each, more plateaus than parameters); ask for {needed} or more"
+        ),
+        PlanError::TooManyAttitudes { .. } => anyhow::anyhow!("--attitudes {}: {error}", args.attitudes),
+        PlanError::InvalidOption { ref option, ref reason } => match option.as_str() {
+            "candidate step" => anyhow::anyhow!("--step-deg {}: {reason}", args.step_deg),
+            _ => anyhow::anyhow!("--attitudes {}: {option} {reason}", args.attitudes),
+        },
+        PlanError::ProbeNotCalibrated { .. } | PlanError::UnusableCalibration { .. } => {
+            let from = args.from.as_deref().unwrap_or(Path::new("--from")).display();
+            anyhow::anyhow!("{from}: {error} ({config})")
+        }
+        other => anyhow::Error::new(other).context(config.to_string()),
+    }
+}
+
+fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&CalibrationFile>) {
+    let n = planned.attitudes.len();
+    let t = &config.turntable;
+    let duration = n as f64 * t.dwell_s + (n as f64 - 1.0) * t.move_s;
+    match cal {
+        None => println!(
+            "planned {n} attitudes for {} ({} probes; {n} × {} s dwell + {} × {} s moves = {duration} s)",
+            args.config.display(),
+            config.probes.len(),
+            t.dwell_s,
+            n - 1,
+            t.move_s
+        ),
+        Some(cal) => {
+            println!(
+                "planned {} attitudes after the {} recorded ones of {} ({duration} s in all)",
+                n - planned.first_new,
+                planned.first_new,
+                args.config.display()
+            );
+            if cal
+                .sensors
+                .iter()
+                .any(|s| s.n_samples != planned.first_new)
+            {
+                println!(
+                    "note: the calibration fitted {} rows, the configuration has {} attitudes; the \
+                     prediction takes the configuration's attitudes as the recorded ones",
+                    cal.sensors.first().map_or(0, |s| s.n_samples),
+                    planned.first_new
+                );
+            }
+        }
+    }
+    let mut columns: Vec<(&str, &Prediction)> = Vec::new();
+    if let Some(recorded) = &planned.recorded {
+        columns.push(("recorded", recorded));
+    }
+    columns.push(("planned", &planned.prediction));
+    columns.push(("default", &planned.baseline));
+    println!(
+        "predicted 1-σ standard errors of `fluxcal calibrate` (default: {})",
+        planned.baseline_name
+    );
+    print!("{:<10} {:<9}", "sensor", "parameter");
+    for (name, _) in &columns {
+        print!(" {name:>12}");
+    }
+    println!("  unit");
+    for (i, probe) in planned.prediction.probes.iter().enumerate() {
+        for j in 0..9 {
+            print!("{:<10} {:<9}", probe.name, PARAMETER_NAMES[j]);
+            for (_, p) in &columns {
+                print!(" {:>12.3e}", p.probes[i].std_error[j]);
+            }
+            println!("  {}", PARAMETER_UNITS[j]);
+        }
+        if probe.rotation_sigma_rad.is_some() {
+            print!("{:<10} {:<9}", probe.name, "rotation");
+            for (_, p) in &columns {
+                print!(" {:>12.3e}", p.probes[i].rotation_sigma_rad.unwrap_or(f64::NAN));
+            }
+            println!("  rad");
+        }
+    }
+    for (name, p) in &columns {
+        let w = p.worst();
+        println!(
+            "worst σ, {name}: {:.4} nT at the field ({} of {}); row σ {:.4} nT; worst rotation σ {:.3e} rad",
+            w.sigma_nt,
+            PARAMETER_NAMES[w.parameter],
+            p.probes[w.probe].name,
+            p.row_sigma_nt.iter().fold(0.0, |a: f64, &b| a.max(b)),
+            p.worst_rotation_rad()
+        );
+    }
+}
