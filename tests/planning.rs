@@ -234,6 +234,19 @@ fn the_prediction_is_honest_over_many_sessions() {
         h.session_ratios.len(),
         100.0 * within as f64 / h.session_ratios.len() as f64
     );
+    // One fit's σ̂² is σ² χ²_ν / ν with ν = N − 9 (rows less parameters): the share of single fits
+    // within 0.8–1.25 of the prediction that an exact prediction gives, by simulation.
+    let dof = (planned.prediction.attitudes.len() - 9) as f64;
+    let chi2 = rand_distr::ChiSquared::new(dof).expect("positive degrees of freedom");
+    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(9);
+    let draws = 200_000;
+    let expected = (0..draws)
+        .filter(|_| (0.8..=1.25).contains(&(rand_distr::Distribution::sample(&chi2, &mut rng) / dof).sqrt()))
+        .count() as f64
+        / draws as f64;
+    let measured = within as f64 / h.session_ratios.len() as f64;
+    println!("expected for an exact prediction ({dof} degrees of freedom): {:.1} %", 100.0 * expected);
+    assert!((measured - expected).abs() < 0.08, "{measured} vs {expected}");
     assert!(lo >= 0.85 && hi <= 1.15, "spread / predicted {lo}–{hi}");
     assert!(rlo >= 0.8 && rhi <= 1.25, "reported / predicted {rlo}–{rhi}");
     for i in 1..planned.prediction.probes.len() {
@@ -290,4 +303,32 @@ fn planning_table() {
         .expect("a plan")
         .attitudes;
     println!("the 20 planned attitudes (azimuth°, tilt°): {:?}", attitudes.iter().map(|a| (a.azimuth_deg, a.tilt_deg)).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_continuation_lowers_the_worst_sigma_of_the_calibration_made() {
+    let config = LabConfig::default_gradiometer();
+    let options = PlanOptions {
+        candidate_step_deg: 20.0,
+    };
+    let first = plan(&config, 12, &options).expect("a plan");
+    let recorded = planned_config(&config, &first.attitudes);
+    let (_, cal) = run(&recorded, 21, 0);
+    let next = fluxcal::plan::plan_continuation(&recorded, &cal.file, 6, &options).expect("a continuation");
+    assert_eq!(next.first_new, 12);
+    assert_eq!(next.attitudes.len(), 18);
+    assert_eq!(next.attitudes[..12], first.attitudes[..]);
+    for new in &next.attitudes[12..] {
+        assert!(!first.attitudes.contains(new), "{new:?} was recorded already");
+    }
+    let now = next.recorded.as_ref().expect("12 recorded attitudes are enough").worst().sigma_nt;
+    let planned = next.prediction.worst().sigma_nt;
+    let spiral = next.baseline.worst().sigma_nt;
+    println!("worst σ: recorded {now:.4} nT, continued as planned {planned:.4} nT, by a spiral {spiral:.4} nT");
+    assert!(planned < 0.9 * now && planned <= spiral, "{now} {planned} {spiral}");
+    // The file's estimates, not the configuration's errors, are the approximate errors.
+    let mut far = cal.file.clone();
+    far.sensors.retain(|s| s.name != "p3");
+    let err = fluxcal::plan::plan_continuation(&recorded, &far, 6, &options).unwrap_err();
+    assert!(err.to_string().contains("\"p3\""), "{err}");
 }
