@@ -23,7 +23,11 @@ fn seeds(default: u64) -> u64 {
 }
 
 /// One simulated session of `config` with `seed`, calibrated as `fluxcal calibrate` does.
-fn run(config: &LabConfig, seed: u64, bootstrap_replicates: usize) -> (LabSimulation, SessionCalibration) {
+fn run(
+    config: &LabConfig,
+    seed: u64,
+    bootstrap_replicates: usize,
+) -> (LabSimulation, SessionCalibration) {
     let sim = simulate_lab(&config.clone().with_seed(seed)).expect("a valid configuration");
     let options = CalibrateOptions {
         bootstrap_replicates,
@@ -72,7 +76,10 @@ fn planned_sessions_calibrate_as_predicted() {
     let mut z2 = Vec::new();
     for seed in [11, 12, 13] {
         let (sim, cal) = run(&planned_config, seed, 0);
-        assert_eq!(cal.prepare.plateaus_found, 20, "seed {seed}: every dwell is a plateau");
+        assert_eq!(
+            cal.prepare.plateaus_found, 20,
+            "seed {seed}: every dwell is a plateau"
+        );
         for (i, (fit, truth)) in cal.fits.iter().zip(&sim.truth.probes).enumerate() {
             let p = &prediction.probes[i];
             let (est, want) = (fit.model.to_params(), truth.model.to_params());
@@ -87,7 +94,12 @@ fn planned_sessions_calibrate_as_predicted() {
                     PARAMETER_NAMES[j]
                 );
                 let z = (est[j] - want[j]) / fit.std_error[j];
-                assert!(z.abs() <= 4.5, "seed {seed} {} {}: z = {z}", p.name, PARAMETER_NAMES[j]);
+                assert!(
+                    z.abs() <= 4.5,
+                    "seed {seed} {} {}: z = {z}",
+                    p.name,
+                    PARAMETER_NAMES[j]
+                );
                 z2.push(((est[j] - want[j]) / p.std_error[j]).powi(2));
             }
             ratios.push(fit.sigma_nt / prediction.row_sigma_nt[i]);
@@ -95,7 +107,9 @@ fn planned_sessions_calibrate_as_predicted() {
     }
     let mean_ratio = ratios.iter().sum::<f64>() / ratios.len() as f64;
     let mean_z2 = z2.iter().sum::<f64>() / z2.len() as f64;
-    println!("reported σ / predicted: mean {mean_ratio:.3}; mean ((est − truth) / predicted σ)² = {mean_z2:.3}");
+    println!(
+        "reported σ / predicted: mean {mean_ratio:.3}; mean ((est − truth) / predicted σ)² = {mean_z2:.3}"
+    );
     assert!((0.7..=1.3).contains(&mean_ratio), "{mean_ratio}");
     assert!((0.3..=2.0).contains(&mean_z2), "{mean_z2}");
 }
@@ -109,9 +123,15 @@ fn the_rotation_prediction_matches_the_bootstrap() {
     let (_, cal) = run(&config, 5, 100);
     let a = cal.alignment.as_ref().expect("aligned");
     for i in 1..4 {
-        let predicted = prediction.probes[i].rotation_sigma_rad.expect("a gradiometer");
+        let predicted = prediction.probes[i]
+            .rotation_sigma_rad
+            .expect("a gradiometer");
         let ratio = a.sigma_rad[i] / predicted;
-        let noise_only = cal.alignment_uncertainty.as_ref().expect("bootstrapped").noise_only_sigma_rad[i];
+        let noise_only = cal
+            .alignment_uncertainty
+            .as_ref()
+            .expect("bootstrapped")
+            .noise_only_sigma_rad[i];
         println!(
             "probe {i}: bootstrap σ {:.3e} rad, predicted {predicted:.3e} rad ({ratio:.2}); \
              the aligner's noise-only σ {noise_only:.3e} rad",
@@ -137,7 +157,12 @@ struct Honesty {
     worst_rotation_rad: f64,
 }
 
-fn monte_carlo(config: &LabConfig, prediction: &Prediction, sessions: u64, replicates: usize) -> Honesty {
+fn monte_carlo(
+    config: &LabConfig,
+    prediction: &Prediction,
+    sessions: u64,
+    replicates: usize,
+) -> Honesty {
     let probes = prediction.probes.len();
     let mut sum = vec![[0.0; 9]; probes];
     let mut sum2 = vec![[0.0; 9]; probes];
@@ -145,7 +170,11 @@ fn monte_carlo(config: &LabConfig, prediction: &Prediction, sessions: u64, repli
     let mut rot2 = vec![0.0; probes];
     let mut rot_reported = vec![0.0; probes];
     let mut session_ratios = Vec::new();
-    let truth = config.probes.iter().map(|p| p.model.to_params()).collect::<Vec<_>>();
+    let truth = config
+        .probes
+        .iter()
+        .map(|p| p.model.to_params())
+        .collect::<Vec<_>>();
     for seed in 0..sessions {
         let (sim, cal) = run(config, 1000 + seed, replicates);
         for (i, fit) in cal.fits.iter().enumerate() {
@@ -174,7 +203,9 @@ fn monte_carlo(config: &LabConfig, prediction: &Prediction, sessions: u64, repli
         .map(|i| {
             std::array::from_fn(|j| {
                 let mean = sum[i][j] / n;
-                let sd = ((sum2[i][j] / n - mean * mean) * n / (n - 1.0)).max(0.0).sqrt();
+                let sd = ((sum2[i][j] / n - mean * mean) * n / (n - 1.0))
+                    .max(0.0)
+                    .sqrt();
                 worst_spread_nt = worst_spread_nt.max(sd * scale[j]);
                 sd / prediction.probes[i].std_error[j]
             })
@@ -187,8 +218,12 @@ fn monte_carlo(config: &LabConfig, prediction: &Prediction, sessions: u64, repli
     let rotation_spread = (0..probes)
         .map(|i| (rot2[i] / n).sqrt() / predicted_rot(i))
         .collect();
-    let rotation_reported = (0..probes).map(|i| rot_reported[i] / n / predicted_rot(i)).collect();
-    let worst_rotation_rad = (0..probes).map(|i| (rot2[i] / n).sqrt()).fold(0.0, f64::max);
+    let rotation_reported = (0..probes)
+        .map(|i| rot_reported[i] / n / predicted_rot(i))
+        .collect();
+    let worst_rotation_rad = (0..probes)
+        .map(|i| (rot2[i] / n).sqrt())
+        .fold(0.0, f64::max);
     Honesty {
         spread,
         reported,
@@ -210,7 +245,9 @@ fn the_prediction_is_honest_over_many_sessions() {
     let planned_config = planned_config(&config, &planned.prediction.attitudes);
     let sessions = seeds(400);
     let h = monte_carlo(&planned_config, &planned.prediction, sessions, 200);
-    println!("{sessions} planned sessions of 20 attitudes (spread and mean reported σ over the predicted σ):");
+    println!(
+        "{sessions} planned sessions of 20 attitudes (spread and mean reported σ over the predicted σ):"
+    );
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
     let (mut rlo, mut rhi) = (f64::INFINITY, 0.0f64);
     for (i, p) in planned.prediction.probes.iter().enumerate() {
@@ -227,7 +264,11 @@ fn the_prediction_is_honest_over_many_sessions() {
             rhi = rhi.max(h.reported[i][j]);
         }
     }
-    let within = h.session_ratios.iter().filter(|r| (0.8..=1.25).contains(*r)).count();
+    let within = h
+        .session_ratios
+        .iter()
+        .filter(|r| (0.8..=1.25).contains(*r))
+        .count();
     println!(
         "spread / predicted {lo:.3}–{hi:.3}; mean reported / predicted {rlo:.3}–{rhi:.3}; \
          single fits with reported / predicted in 0.8–1.25: {within} of {} ({:.1} %)",
@@ -241,19 +282,38 @@ fn the_prediction_is_honest_over_many_sessions() {
     let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(9);
     let draws = 200_000;
     let expected = (0..draws)
-        .filter(|_| (0.8..=1.25).contains(&(rand_distr::Distribution::sample(&chi2, &mut rng) / dof).sqrt()))
+        .filter(|_| {
+            (0.8..=1.25).contains(&(rand_distr::Distribution::sample(&chi2, &mut rng) / dof).sqrt())
+        })
         .count() as f64
         / draws as f64;
     let measured = within as f64 / h.session_ratios.len() as f64;
-    println!("expected for an exact prediction ({dof} degrees of freedom): {:.1} %", 100.0 * expected);
-    assert!((measured - expected).abs() < 0.08, "{measured} vs {expected}");
+    println!(
+        "expected for an exact prediction ({dof} degrees of freedom): {:.1} %",
+        100.0 * expected
+    );
+    assert!(
+        (measured - expected).abs() < 0.08,
+        "{measured} vs {expected}"
+    );
     assert!(lo >= 0.85 && hi <= 1.15, "spread / predicted {lo}–{hi}");
-    assert!(rlo >= 0.8 && rhi <= 1.25, "reported / predicted {rlo}–{rhi}");
+    assert!(
+        rlo >= 0.8 && rhi <= 1.25,
+        "reported / predicted {rlo}–{rhi}"
+    );
     for i in 1..planned.prediction.probes.len() {
-        assert!((0.85..=1.15).contains(&h.rotation_spread[i]), "rotation {i}: {}", h.rotation_spread[i]);
+        assert!(
+            (0.85..=1.15).contains(&h.rotation_spread[i]),
+            "rotation {i}: {}",
+            h.rotation_spread[i]
+        );
         // The pipeline's plateau bootstrap is conservative with few plateaus (docs/planning.md):
         // it must not be below the prediction; how far above it is, is printed.
-        assert!(h.rotation_reported[i] >= 0.8, "rotation {i}: {}", h.rotation_reported[i]);
+        assert!(
+            h.rotation_reported[i] >= 0.8,
+            "rotation {i}: {}",
+            h.rotation_reported[i]
+        );
     }
 }
 
@@ -277,7 +337,10 @@ fn planning_table() {
                 continue;
             }
         };
-        for (name, p) in [("planned", &planned.prediction), (planned.baseline_name.as_str(), &planned.baseline)] {
+        for (name, p) in [
+            ("planned", &planned.prediction),
+            (planned.baseline_name.as_str(), &planned.baseline),
+        ] {
             let h = monte_carlo(&planned_config(&config, &p.attitudes), p, sessions, 0);
             println!(
                 "| {n} | {duration} | {name} | {:.4} ({} of {}) | {:.4} | {:.3} | {:.3} |",
@@ -293,7 +356,8 @@ fn planning_table() {
     let grid = predict(&experiment, &config.turntable.attitudes.attitudes()).expect("a prediction");
     let target = grid.worst().sigma_nt;
     let reached = (10..=50).find(|&n| {
-        plan(&config, n, &PlanOptions::default()).is_ok_and(|p| p.prediction.worst().sigma_nt <= target)
+        plan(&config, n, &PlanOptions::default())
+            .is_ok_and(|p| p.prediction.worst().sigma_nt <= target)
     });
     println!(
         "the 50-attitude grid's worst σ {target:.4} nT is reached by {} planned attitudes",
@@ -302,7 +366,13 @@ fn planning_table() {
     let attitudes: Vec<Attitude> = plan(&config, 20, &PlanOptions::default())
         .expect("a plan")
         .attitudes;
-    println!("the 20 planned attitudes (azimuth°, tilt°): {:?}", attitudes.iter().map(|a| (a.azimuth_deg, a.tilt_deg)).collect::<Vec<_>>());
+    println!(
+        "the 20 planned attitudes (azimuth°, tilt°): {:?}",
+        attitudes
+            .iter()
+            .map(|a| (a.azimuth_deg, a.tilt_deg))
+            .collect::<Vec<_>>()
+    );
 }
 
 #[test]
@@ -314,18 +384,32 @@ fn a_continuation_lowers_the_worst_sigma_of_the_calibration_made() {
     let first = plan(&config, 12, &options).expect("a plan");
     let recorded = planned_config(&config, &first.attitudes);
     let (_, cal) = run(&recorded, 21, 0);
-    let next = fluxcal::plan::plan_continuation(&recorded, &cal.file, 6, &options).expect("a continuation");
+    let next = fluxcal::plan::plan_continuation(&recorded, &cal.file, 6, &options)
+        .expect("a continuation");
     assert_eq!(next.first_new, 12);
     assert_eq!(next.attitudes.len(), 18);
     assert_eq!(next.attitudes[..12], first.attitudes[..]);
     for new in &next.attitudes[12..] {
-        assert!(!first.attitudes.contains(new), "{new:?} was recorded already");
+        assert!(
+            !first.attitudes.contains(new),
+            "{new:?} was recorded already"
+        );
     }
-    let now = next.recorded.as_ref().expect("12 recorded attitudes are enough").worst().sigma_nt;
+    let now = next
+        .recorded
+        .as_ref()
+        .expect("12 recorded attitudes are enough")
+        .worst()
+        .sigma_nt;
     let planned = next.prediction.worst().sigma_nt;
     let spiral = next.baseline.worst().sigma_nt;
-    println!("worst σ: recorded {now:.4} nT, continued as planned {planned:.4} nT, by a spiral {spiral:.4} nT");
-    assert!(planned < 0.9 * now && planned <= spiral, "{now} {planned} {spiral}");
+    println!(
+        "worst σ: recorded {now:.4} nT, continued as planned {planned:.4} nT, by a spiral {spiral:.4} nT"
+    );
+    assert!(
+        planned < 0.9 * now && planned <= spiral,
+        "{now} {planned} {spiral}"
+    );
     // The file's estimates, not the configuration's errors, are the approximate errors.
     let mut far = cal.file.clone();
     far.sensors.retain(|s| s.name != "p3");

@@ -20,12 +20,26 @@ fn a_planned_session_simulates_and_calibrates_as_predicted() {
     let (_guard, dir) = tmp();
     lab_config(&dir);
     let o = fluxcal(
-        &["plan", "lab.ron", "--attitudes", "20", "--out", "planned.ron", "--prediction", "pred.json", "--step-deg", "20"],
+        &[
+            "plan",
+            "lab.ron",
+            "--attitudes",
+            "20",
+            "--out",
+            "planned.ron",
+            "--prediction",
+            "pred.json",
+            "--step-deg",
+            "20",
+        ],
         &dir,
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
-    assert!(out.contains("planned 20 attitudes") && out.contains("rotation"), "{out}");
+    assert!(
+        out.contains("planned 20 attitudes") && out.contains("rotation"),
+        "{out}"
+    );
     assert!(out.contains("Spiral(count: 20)"), "{out}");
     let planned = fluxcal::sim::LabConfig::from_ron_file(&dir.join("planned.ron")).unwrap();
     assert_eq!(planned.turntable.attitudes.len(), 20);
@@ -33,7 +47,14 @@ fn a_planned_session_simulates_and_calibrates_as_predicted() {
     assert_eq!(pred["sensors"].as_array().unwrap().len(), 4);
 
     let o = fluxcal(
-        &["simulate", "lab", "--config", "planned.ron", "--out-dir", "session"],
+        &[
+            "simulate",
+            "lab",
+            "--config",
+            "planned.ron",
+            "--out-dir",
+            "session",
+        ],
         &dir,
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -48,13 +69,26 @@ fn a_planned_session_simulates_and_calibrates_as_predicted() {
         let predicted = p["std_error"]["offset"][0].as_f64().unwrap();
         let ratio = s.std_error.offset[0] / predicted;
         // One fit's σ̂ has 11 degrees of freedom here: ±21 % (1σ) about the prediction.
-        assert!((0.5..=1.6).contains(&ratio), "{}: reported / predicted {ratio}", s.name);
+        assert!(
+            (0.5..=1.6).contains(&ratio),
+            "{}: reported / predicted {ratio}",
+            s.name
+        );
     }
 
     // Continue the planned session by five attitudes.
     let o = fluxcal(
         &[
-            "plan", "planned.ron", "--from", "cal.json", "--attitudes", "5", "--out", "next.ron", "--step-deg", "20",
+            "plan",
+            "planned.ron",
+            "--from",
+            "cal.json",
+            "--attitudes",
+            "5",
+            "--out",
+            "next.ron",
+            "--step-deg",
+            "20",
         ],
         &dir,
     );
@@ -74,36 +108,108 @@ fn bad_requests_are_refused_and_write_nothing() {
         let o = fluxcal(args, &dir);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stdout(&o));
         let msg = stderr(&o);
-        assert!(msg.contains(needle), "{args:?}: {msg:?} should mention {needle:?}");
+        assert!(
+            msg.contains(needle),
+            "{args:?}: {msg:?} should mention {needle:?}"
+        );
         assert!(msg.lines().count() == 1, "{msg}");
         assert!(!dir.join("p.ron").exists() && !dir.join("p.json").exists());
     };
-    refused(&["plan", "lab.ron", "--attitudes", "8", "--out", "p.ron"], "--attitudes 8");
-    refused(&["plan", "lab.ron", "--attitudes", "501", "--out", "p.ron"], "--attitudes 501");
-    refused(&["plan", "lab.ron", "--attitudes", "20", "--step-deg", "0", "--out", "p.ron"], "--step-deg 0");
-    refused(&["plan", "missing.ron", "--attitudes", "20", "--out", "p.ron"], "missing.ron");
-    refused(&["plan", "lab.ron", "--attitudes", "20", "--out", "p.json"], "*.ron");
     refused(
-        &["plan", "lab.ron", "--attitudes", "20", "--out", "p.ron", "--prediction", "p.ron"],
+        &["plan", "lab.ron", "--attitudes", "8", "--out", "p.ron"],
+        "--attitudes 8",
+    );
+    refused(
+        &["plan", "lab.ron", "--attitudes", "501", "--out", "p.ron"],
+        "--attitudes 501",
+    );
+    refused(
+        &[
+            "plan",
+            "lab.ron",
+            "--attitudes",
+            "20",
+            "--step-deg",
+            "0",
+            "--out",
+            "p.ron",
+        ],
+        "--step-deg 0",
+    );
+    refused(
+        &["plan", "missing.ron", "--attitudes", "20", "--out", "p.ron"],
+        "missing.ron",
+    );
+    refused(
+        &["plan", "lab.ron", "--attitudes", "20", "--out", "p.json"],
+        "*.ron",
+    );
+    refused(
+        &[
+            "plan",
+            "lab.ron",
+            "--attitudes",
+            "20",
+            "--out",
+            "p.ron",
+            "--prediction",
+            "p.ron",
+        ],
         "*.json",
     );
-    std::fs::write(dir.join("broken.ron"), "(\n  ambient: (field_nt: \"x\"),\n)").unwrap();
-    refused(&["plan", "broken.ron", "--attitudes", "20", "--out", "p.ron"], "broken.ron:2:");
-    let short = include_str!("../../../configs/lab-gradiometer.ron").replace("dwell_s: 12.0", "dwell_s: 3.0");
+    std::fs::write(
+        dir.join("broken.ron"),
+        "(\n  ambient: (field_nt: \"x\"),\n)",
+    )
+    .unwrap();
+    refused(
+        &["plan", "broken.ron", "--attitudes", "20", "--out", "p.ron"],
+        "broken.ron:2:",
+    );
+    let short = include_str!("../../../configs/lab-gradiometer.ron")
+        .replace("dwell_s: 12.0", "dwell_s: 3.0");
     std::fs::write(dir.join("short.ron"), short).unwrap();
-    refused(&["plan", "short.ron", "--attitudes", "20", "--out", "p.ron"], "turntable.dwell_s");
+    refused(
+        &["plan", "short.ron", "--attitudes", "20", "--out", "p.ron"],
+        "turntable.dwell_s",
+    );
     std::fs::write(dir.join("cal.json"), "{\"sensors\": []}").unwrap();
     refused(
-        &["plan", "lab.ron", "--from", "cal.json", "--attitudes", "5", "--out", "p.ron"],
+        &[
+            "plan",
+            "lab.ron",
+            "--from",
+            "cal.json",
+            "--attitudes",
+            "5",
+            "--out",
+            "p.ron",
+        ],
         "cal.json",
     );
     std::fs::write(dir.join("bad.json"), "{\"sensors\": [}").unwrap();
     refused(
-        &["plan", "lab.ron", "--from", "bad.json", "--attitudes", "5", "--out", "p.ron"],
+        &[
+            "plan",
+            "lab.ron",
+            "--from",
+            "bad.json",
+            "--attitudes",
+            "5",
+            "--out",
+            "p.ron",
+        ],
         "bad.json",
     );
     std::fs::write(dir.join("p.ron"), "keep").unwrap();
-    let o = fluxcal(&["plan", "lab.ron", "--attitudes", "12", "--out", "p.ron"], &dir);
-    assert!(!o.status.success() && stderr(&o).contains("--force"), "{}", stderr(&o));
+    let o = fluxcal(
+        &["plan", "lab.ron", "--attitudes", "12", "--out", "p.ron"],
+        &dir,
+    );
+    assert!(
+        !o.status.success() && stderr(&o).contains("--force"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(std::fs::read_to_string(dir.join("p.ron")).unwrap(), "keep");
 }

@@ -54,9 +54,7 @@ pub enum PlanError {
         probe: String,
     },
     /// The calibration file's entry cannot serve as the probe's approximate errors.
-    #[error(
-        "probe {probe:?}: {reason}; plan from the nine-parameter calibration of the session"
-    )]
+    #[error("probe {probe:?}: {reason}; plan from the nine-parameter calibration of the session")]
     UnusableCalibration {
         /// The probe's name.
         probe: String,

@@ -81,9 +81,12 @@ impl Problem<'_> {
                 row[j] += RIDGE;
             }
             let inverse = spd_inverse(&m)?;
-            state
-                .projected
-                .push(self.candidates[i].iter().map(|x| mat_vec(&inverse, x)).collect());
+            state.projected.push(
+                self.candidates[i]
+                    .iter()
+                    .map(|x| mat_vec(&inverse, x))
+                    .collect(),
+            );
             state.inverse.push(inverse);
         }
         Some(())

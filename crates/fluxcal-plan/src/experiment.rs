@@ -196,7 +196,14 @@ mod tests {
         assert_eq!(s.matched_samples, 231);
         let first = e.slot(0, 50);
         assert_eq!(first.plateau_samples, 263);
-        let field = e.probe_field_nt(0, &Attitude { azimuth_deg: 10.0, tilt_deg: 20.0 }, 5e4);
+        let field = e.probe_field_nt(
+            0,
+            &Attitude {
+                azimuth_deg: 10.0,
+                tilt_deg: 20.0,
+            },
+            5e4,
+        );
         assert!((fluxcal_model::linalg::norm(&field) - 5e4).abs() < 1e-9);
     }
 

@@ -18,6 +18,9 @@
 //! file of `fluxcal-calfile` as its inputs.
 #![warn(missing_docs)]
 #![deny(clippy::float_cmp)]
+// Index loops mirror the small dense kernels' equations; `!(x > 0.0)` is the deliberate
+// NaN-rejecting form of a positivity test.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 mod error;
 mod exchange;
@@ -29,9 +32,7 @@ mod predict;
 pub use error::{PlanError, Result};
 pub use experiment::{Experiment, PLATEAU_MIN_DURATION_S, PLATEAU_WINDOW_S, ProbePrior, Slot};
 pub use plan::{
-    MAX_PLANNED_ATTITUDES, Plan, PlanOptions, PredictedSensor, PredictionFile, candidate_attitudes, default_attitudes,
-    plan, plan_continuation, planned_config, planned_config_ron,
+    MAX_PLANNED_ATTITUDES, Plan, PlanOptions, PredictedSensor, PredictionFile, candidate_attitudes,
+    default_attitudes, plan, plan_continuation, planned_config, planned_config_ron,
 };
-pub use predict::{
-    MIN_ATTITUDES, Prediction, ProbePrediction, Worst, field_scale, predict,
-};
+pub use predict::{MIN_ATTITUDES, Prediction, ProbePrediction, Worst, field_scale, predict};

@@ -135,6 +135,6 @@ mod tests {
         for k in 0..3 {
             assert!((got[k] - want[k]).abs() < 1e-12);
         }
-        assert_eq!(transpose(&skew_t(&c))[0][1], -c[2]);
+        assert!((transpose(&skew_t(&c))[0][1] + c[2]).abs() < 1e-15);
     }
 }

@@ -257,7 +257,7 @@ pub fn planned_config_ron(
 /// The attitude grid the planner chooses from: every `step` degrees of azimuth in [0, 360) and
 /// of tilt in (−180, 180].
 pub fn candidate_attitudes(step_deg: f64) -> Result<Vec<Attitude>> {
-    if !(step_deg.is_finite() && step_deg >= 1.0 && step_deg <= 90.0) {
+    if !(1.0..=90.0).contains(&step_deg) {
         return Err(PlanError::InvalidOption {
             option: "candidate step".into(),
             reason: format!("is {step_deg}°; give 1–90 degrees"),

@@ -194,7 +194,8 @@ pub fn predict(experiment: &Experiment, attitudes: &[Attitude]) -> Result<Predic
         normal_inverse.push(inverse);
     }
     if experiment.probes.len() > 1 {
-        let rotations = rotation_covariances(experiment, &all_rows, &normal_inverse, &probes, &slots);
+        let rotations =
+            rotation_covariances(experiment, &all_rows, &normal_inverse, &probes, &slots);
         for (p, cov) in probes.iter_mut().zip(rotations) {
             p.rotation_sigma_rad = Some((cov[0][0] + cov[1][1] + cov[2][2]).max(0.0).sqrt());
             p.rotation_covariance = Some(cov);
@@ -270,7 +271,10 @@ fn rotation_covariances(
                 &mul(&normal_inverse[i], &shared),
                 &normal_inverse[reference],
             );
-            let own = mul(&mul(&ai, &probes[i].covariance), &crate::linalg::transpose(&ai));
+            let own = mul(
+                &mul(&ai, &probes[i].covariance),
+                &crate::linalg::transpose(&ai),
+            );
             let theirs = mul(
                 &mul(&a0, &probes[reference].covariance),
                 &crate::linalg::transpose(&a0),

@@ -57,8 +57,9 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     let planned = result.map_err(|e| explain(e, args))?;
     print_plan(args, &config, &planned, calibration.as_ref());
 
-    let text = fluxcal::plan::planned_config_ron(&config, &planned, &args.config.display().to_string())
-        .context("cannot write the planned configuration as RON")?;
+    let text =
+        fluxcal::plan::planned_config_ron(&config, &planned, &args.config.display().to_string())
+            .context("cannot write the planned configuration as RON")?;
     let mut staged = vec![(stage(&args.out, text.as_bytes())?, args.out.as_path())];
     if let Some(path) = &args.prediction {
         let json = serde_json::to_string_pretty(&planned.prediction.to_file())? + "\n";
@@ -82,10 +83,7 @@ fn check_outputs(args: &PlanArgs) -> Result<()> {
     if let Some(path) = &args.prediction {
         output::check_output(path, args.force)?;
         if !has_extension(path, "json") {
-            bail!(
-                "{}: the prediction is JSON; name it *.json",
-                path.display()
-            );
+            bail!("{}: the prediction is JSON; name it *.json", path.display());
         }
         if path == &args.out {
             bail!("--prediction and --out name the same file; give two names");
@@ -122,13 +120,22 @@ fn explain(error: PlanError, args: &PlanArgs) -> anyhow::Error {
             "--attitudes {asked}: the nine-parameter calibration needs at least {needed} attitudes \
              (one plateau each, more plateaus than parameters); ask for {needed} or more"
         ),
-        PlanError::TooManyAttitudes { .. } => anyhow::anyhow!("--attitudes {}: {error}", args.attitudes),
-        PlanError::InvalidOption { ref option, ref reason } => match option.as_str() {
+        PlanError::TooManyAttitudes { .. } => {
+            anyhow::anyhow!("--attitudes {}: {error}", args.attitudes)
+        }
+        PlanError::InvalidOption {
+            ref option,
+            ref reason,
+        } => match option.as_str() {
             "candidate step" => anyhow::anyhow!("--step-deg {}: {reason}", args.step_deg),
             _ => anyhow::anyhow!("--attitudes {}: {option} {reason}", args.attitudes),
         },
         PlanError::ProbeNotCalibrated { .. } | PlanError::UnusableCalibration { .. } => {
-            let from = args.from.as_deref().unwrap_or(Path::new("--from")).display();
+            let from = args
+                .from
+                .as_deref()
+                .unwrap_or(Path::new("--from"))
+                .display();
             anyhow::anyhow!("{from}: {error} ({config})")
         }
         other => anyhow::Error::new(other).context(config.to_string()),
@@ -155,11 +162,7 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
                 planned.first_new,
                 args.config.display()
             );
-            if cal
-                .sensors
-                .iter()
-                .any(|s| s.n_samples != planned.first_new)
-            {
+            if cal.sensors.iter().any(|s| s.n_samples != planned.first_new) {
                 println!(
                     "note: the calibration fitted {} rows, the configuration has {} attitudes; the \
                      prediction takes the configuration's attitudes as the recorded ones",
@@ -195,7 +198,10 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
         if probe.rotation_sigma_rad.is_some() {
             print!("{:<10} {:<9}", probe.name, "rotation");
             for (_, p) in &columns {
-                print!(" {:>12.3e}", p.probes[i].rotation_sigma_rad.unwrap_or(f64::NAN));
+                print!(
+                    " {:>12.3e}",
+                    p.probes[i].rotation_sigma_rad.unwrap_or(f64::NAN)
+                );
             }
             println!("  rad");
         }
