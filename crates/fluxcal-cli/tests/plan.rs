@@ -104,103 +104,66 @@ fn a_planned_session_simulates_and_calibrates_as_predicted() {
 fn bad_requests_are_refused_and_write_nothing() {
     let (_guard, dir) = tmp();
     lab_config(&dir);
-    let refused = |args: &[&str], needle: &str| {
-        let o = fluxcal(args, &dir);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stdout(&o));
+    let refused = |command: &str, needle: &str| {
+        let args: Vec<&str> = command.split_whitespace().collect();
+        let o = fluxcal(&args, &dir);
+        assert_eq!(o.status.code(), Some(2), "{command}: {}", stdout(&o));
         let msg = stderr(&o);
         assert!(
             msg.contains(needle),
-            "{args:?}: {msg:?} should mention {needle:?}"
+            "{command}: {msg:?} should mention {needle:?}"
         );
         assert!(msg.lines().count() == 1, "{msg}");
         assert!(!dir.join("p.ron").exists() && !dir.join("p.json").exists());
     };
-    refused(
-        &["plan", "lab.ron", "--attitudes", "8", "--out", "p.ron"],
-        "--attitudes 8",
-    );
-    refused(
-        &["plan", "lab.ron", "--attitudes", "501", "--out", "p.ron"],
-        "--attitudes 501",
-    );
-    refused(
-        &[
-            "plan",
-            "lab.ron",
-            "--attitudes",
-            "20",
-            "--step-deg",
-            "0",
-            "--out",
-            "p.ron",
-        ],
-        "--step-deg 0",
-    );
-    refused(
-        &["plan", "missing.ron", "--attitudes", "20", "--out", "p.ron"],
-        "missing.ron",
-    );
-    refused(
-        &["plan", "lab.ron", "--attitudes", "20", "--out", "p.json"],
-        "*.ron",
-    );
-    refused(
-        &[
-            "plan",
-            "lab.ron",
-            "--attitudes",
-            "20",
-            "--out",
-            "p.ron",
-            "--prediction",
-            "p.ron",
-        ],
-        "*.json",
-    );
+    let config = include_str!("../../../configs/lab-gradiometer.ron");
     std::fs::write(
         dir.join("broken.ron"),
         "(\n  ambient: (field_nt: \"x\"),\n)",
     )
     .unwrap();
-    refused(
-        &["plan", "broken.ron", "--attitudes", "20", "--out", "p.ron"],
-        "broken.ron:2:",
-    );
-    let short = include_str!("../../../configs/lab-gradiometer.ron")
-        .replace("dwell_s: 12.0", "dwell_s: 3.0");
-    std::fs::write(dir.join("short.ron"), short).unwrap();
-    refused(
-        &["plan", "short.ron", "--attitudes", "20", "--out", "p.ron"],
-        "turntable.dwell_s",
-    );
+    std::fs::write(
+        dir.join("short.ron"),
+        config.replace("dwell_s: 12.0", "dwell_s: 3.0"),
+    )
+    .unwrap();
     std::fs::write(dir.join("cal.json"), "{\"sensors\": []}").unwrap();
-    refused(
-        &[
-            "plan",
-            "lab.ron",
-            "--from",
-            "cal.json",
-            "--attitudes",
-            "5",
-            "--out",
-            "p.ron",
-        ],
-        "cal.json",
-    );
     std::fs::write(dir.join("bad.json"), "{\"sensors\": [}").unwrap();
-    refused(
-        &[
-            "plan",
-            "lab.ron",
-            "--from",
+    for (command, needle) in [
+        ("plan lab.ron --attitudes 8 --out p.ron", "--attitudes 8"),
+        (
+            "plan lab.ron --attitudes 501 --out p.ron",
+            "--attitudes 501",
+        ),
+        (
+            "plan lab.ron --attitudes 20 --step-deg 0 --out p.ron",
+            "--step-deg 0",
+        ),
+        ("plan missing.ron --attitudes 20 --out p.ron", "missing.ron"),
+        ("plan lab.ron --attitudes 20 --out p.json", "*.ron"),
+        (
+            "plan lab.ron --attitudes 20 --out p.ron --prediction p.ron",
+            "*.json",
+        ),
+        (
+            "plan broken.ron --attitudes 20 --out p.ron",
+            "broken.ron:2:",
+        ),
+        (
+            "plan short.ron --attitudes 20 --out p.ron",
+            "turntable.dwell_s",
+        ),
+        (
+            "plan lab.ron --from cal.json --attitudes 5 --out p.ron",
+            "cal.json",
+        ),
+        (
+            "plan lab.ron --from bad.json --attitudes 5 --out p.ron",
             "bad.json",
-            "--attitudes",
-            "5",
-            "--out",
-            "p.ron",
-        ],
-        "bad.json",
-    );
+        ),
+    ] {
+        refused(command, needle);
+    }
     std::fs::write(dir.join("p.ron"), "keep").unwrap();
     let o = fluxcal(
         &["plan", "lab.ron", "--attitudes", "12", "--out", "p.ron"],
