@@ -13,6 +13,7 @@
 //! | `read` | session files (CSV, Parquet, XYZ, the RON description) in, tables out (feature `session`, pulls polars) |
 //! | `sim` | simulated calibrations and gradiometer sessions (feature `session`) |
 //! | `align` | rotations of calibrated probes into one frame (feature `session`) |
+//! | `plan` | predicted σ of a planned session and the attitudes that minimise it (feature `session`) |
 //!
 //! ```
 //! use fluxcal::{ErrorModel, FitOptions, Reference, Samples, fit};
@@ -59,3 +60,6 @@ pub use fluxcal_prep::Session;
 pub use fluxcal_read as read;
 #[cfg(feature = "session")]
 pub use fluxcal_sim as sim;
+// Under `session` while fluxcal-sim still depends on the (polars) session crate.
+#[cfg(feature = "session")]
+pub use fluxcal_plan as plan;
