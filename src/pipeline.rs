@@ -8,7 +8,7 @@
 //! scatter, so the pipeline replaces it by a plateau bootstrap of fit and alignment together
 //! ([`CalibrateOptions::bootstrap_replicates`], method in `docs/alignment.md`).
 
-use fluxcal_align::{AlignOptions, Alignment, align, rotation_vector};
+use fluxcal_align::{AlignOptions, Alignment, SplitMix64, align, rotation_vector};
 use fluxcal_calfile::{CalibrationFile, SensorCalibration};
 use fluxcal_model::ErrorModel;
 use fluxcal_model::Mat3;
@@ -20,6 +20,9 @@ use fluxcal_session::{
 };
 use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
 use rayon::prelude::*;
+
+mod synchronous;
+pub use synchronous::SampleBootstrap;
 
 /// What can stop a session calibration.
 #[derive(Debug, thiserror::Error)]
@@ -48,7 +51,8 @@ pub enum PipelineError {
     #[error(
         "{plateaus_found} static plateaus found ({with_reference} with a reference), the model needs \
          at least {needed}: check plateaus.window_s = {window_s} s, max_std_nt = {max_std_nt} nT and \
-         min_duration_s = {min_duration_s} s against the dwells (docs/plateaus.md), or record more attitudes"
+         min_duration_s = {min_duration_s} s against the dwells (docs/plateaus.md), record more attitudes, \
+         or fit every sample with --mode all"
     )]
     TooFewPlateaus {
         /// Plateaus detected.
@@ -63,6 +67,21 @@ pub enum PipelineError {
         max_std_nt: f64,
         /// The shortest plateau kept, s.
         min_duration_s: f64,
+    },
+    /// A fit failed after the default mode (`auto`) chose every sample for want of plateaus.
+    #[error(
+        "sensor {probe:?}: {error} (every sample was fitted because {plateaus_with_reference} static \
+         plateaus with a reference were found, fewer than {minimum}; --mode plateaus forces plateau rows)"
+    )]
+    FitOfEverySample {
+        /// The probe's name.
+        probe: String,
+        /// Why.
+        error: fluxcal_solve::SolveError,
+        /// Plateaus with a reference found.
+        plateaus_with_reference: usize,
+        /// The fewest with which `auto` fits plateau rows.
+        minimum: usize,
     },
     /// The reference sensor named in the session is not one of its probes.
     #[error("reference_sensor {0:?} is not one of the session's sensors")]
@@ -118,6 +137,8 @@ impl Default for CalibrateOptions {
 /// plateaus.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AlignmentUncertainty {
+    /// What was resampled: plateaus, or blocks of every-sample rows (`All` mode).
+    pub method: BootstrapMethod,
     /// Replicates asked for.
     pub replicates: usize,
     /// Replicates whose fit or alignment failed (left out of the spread).
@@ -131,6 +152,15 @@ pub struct AlignmentUncertainty {
     pub noise_only_sigma_rad: Vec<f64>,
     /// The aligner's own covariance, rad².
     pub noise_only_covariance: Vec<Mat3>,
+}
+
+/// What an alignment bootstrap resamples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BootstrapMethod {
+    /// Whole plateaus (`Plateaus` and `StaticSamples` modes).
+    Plateaus,
+    /// Blocks of consecutive rows in time, this many (`All` mode, see [`SampleBootstrap`]).
+    TimeBlocks(usize),
 }
 
 /// Everything a session calibration produced.
@@ -148,10 +178,13 @@ pub struct SessionCalibration {
     pub clock_offset: Option<ClockOffsetEstimate>,
     /// The alignment, for sessions of several probes.
     pub alignment: Option<Alignment>,
-    /// Calibrated (not yet aligned) plateau-mean vectors per probe, nT: what the aligner saw.
+    /// Calibrated (not yet aligned) vectors per probe, nT: what the aligner saw — plateau means,
+    /// or in `All` mode every fitted sample.
     pub calibrated_plateau_means: Vec<Vec<[f64; 3]>>,
     /// The bootstrap behind the alignment σ, when it ran.
     pub alignment_uncertainty: Option<AlignmentUncertainty>,
+    /// In `All` mode, the block bootstrap over time of fit and alignment, when it ran.
+    pub sample_bootstrap: Option<SampleBootstrap>,
 }
 
 /// Calibrates every probe of `session` in parallel, estimates the clock offset if the session
@@ -171,8 +204,8 @@ pub fn calibrate_session(
     let reference_index = reference_index(session)?;
 
     let mut samples = prepare_fit_samples(session, &timing, &plateaus)?;
-    let mut fits = fit_all(&samples, &options.fit)
-        .map_err(|e| explain_few_plateaus(e, &samples, &plateaus))?;
+    let mut fits =
+        fit_all(&samples, &options.fit).map_err(|e| explain_fit_error(e, &samples, &plateaus))?;
     let mut clock_offset = None;
     if timing.estimate_clock_offset {
         let estimate = estimate_offset(
@@ -185,18 +218,49 @@ pub fn calibrate_session(
         timing.clock_offset_s = estimate.offset_s;
         samples = prepare_fit_samples(session, &timing, &plateaus)?;
         fits = fit_all(&samples, &options.fit)
-            .map_err(|e| explain_few_plateaus(e, &samples, &plateaus))?;
+            .map_err(|e| explain_fit_error(e, &samples, &plateaus))?;
         clock_offset = Some(estimate);
     }
 
-    let calibrated_plateau_means = calibrated_plateau_means(&samples, &fits);
+    // Without plateaus (`All` mode) the probes are compared sample by sample.
+    let every_sample = samples.report.mode == SampleMode::All;
+    let calibrated_plateau_means = if every_sample {
+        synchronous::calibrated_samples(&samples, &fits)
+    } else {
+        calibrated_plateau_means(&samples, &fits)
+    };
     let mut alignment = if session.vector.probes.len() > 1 && !options.no_align {
         let slices: Vec<&[[f64; 3]]> = calibrated_plateau_means.iter().map(Vec::as_slice).collect();
         Some(align(&slices, reference_index, &AlignOptions::default())?)
     } else {
         None
     };
+    let mut sample_bootstrap = None;
     let alignment_uncertainty = match alignment.as_mut() {
+        Some(a) if options.bootstrap_replicates > 0 && every_sample => {
+            sample_bootstrap = synchronous::block_bootstrap(
+                &samples,
+                &fits,
+                Some((&a.rotations, reference_index)),
+                &options.fit,
+                options.bootstrap_replicates,
+                options.bootstrap_seed,
+            );
+            sample_bootstrap.as_ref().map(|b| {
+                let u = AlignmentUncertainty {
+                    method: BootstrapMethod::TimeBlocks(b.blocks),
+                    replicates: b.replicates,
+                    replicates_failed: b.replicates_failed,
+                    sigma_rad: b.rotation_sigma_rad.clone(),
+                    covariance: b.rotation_covariance.clone(),
+                    noise_only_sigma_rad: a.sigma_rad.clone(),
+                    noise_only_covariance: a.rotation_covariance.clone(),
+                };
+                a.sigma_rad.clone_from(&u.sigma_rad);
+                a.rotation_covariance.clone_from(&u.covariance);
+                u
+            })
+        }
         Some(a) if options.bootstrap_replicates > 0 => {
             let u = bootstrap_alignment(&samples, a, reference_index, options);
             a.sigma_rad.clone_from(&u.sigma_rad);
@@ -222,6 +286,7 @@ pub fn calibrate_session(
         alignment,
         calibrated_plateau_means,
         alignment_uncertainty,
+        sample_bootstrap,
     })
 }
 
@@ -288,6 +353,7 @@ fn bootstrap_alignment(
         .map(|c| (c[0][0] + c[1][1] + c[2][2]).max(0.0).sqrt())
         .collect();
     AlignmentUncertainty {
+        method: BootstrapMethod::Plateaus,
         replicates: options.bootstrap_replicates,
         replicates_failed: options.bootstrap_replicates - used,
         sigma_rad,
@@ -341,31 +407,6 @@ fn replicate_rotations(
         .map(|a| a.rotations)
 }
 
-/// SplitMix64 (Steele, Lea & Flood 2014): a tiny, fixed generator, so the bootstrap draws do not
-/// depend on any crate's version.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn new(seed: u64, stream: u64) -> Self {
-        let mut g = SplitMix64(seed ^ 0x6A09_E667_F3BC_C909);
-        let s = g.next_u64() ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        SplitMix64(s)
-    }
-
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `0..n` (n > 0), by the multiply-shift method (bias below 2⁻⁶⁴ · n).
-    fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
-    }
-}
-
 fn reference_index(session: &Session) -> Result<usize, PipelineError> {
     match &session.spec.reference_sensor {
         None => Ok(0),
@@ -378,19 +419,29 @@ fn reference_index(session: &Session) -> Result<usize, PipelineError> {
     }
 }
 
-/// Fits every probe in parallel. Each fit is single-threaded and independent, so the results do
-/// not depend on the number of threads.
-/// In `Plateaus` mode a fit short of rows is short of plateaus: say so, with the settings.
-fn explain_few_plateaus(
+/// In `Plateaus` mode a fit short of rows is short of plateaus: say so, with the settings. When
+/// `auto` chose every sample, say why.
+fn explain_fit_error(
     error: PipelineError,
     samples: &FitSamples,
     plateaus: &PlateauSpec,
 ) -> PipelineError {
+    if let (PipelineError::Fit { probe, error }, Some(choice)) =
+        (&error, samples.report.mode_choice)
+        && choice.chosen == SampleMode::All
+    {
+        return PipelineError::FitOfEverySample {
+            probe: probe.clone(),
+            error: error.clone(),
+            plateaus_with_reference: choice.plateaus_with_reference,
+            minimum: choice.minimum,
+        };
+    }
     match error {
         PipelineError::Fit {
             error: fluxcal_solve::SolveError::TooFewSamples { needed, .. },
             ..
-        } if plateaus.mode == SampleMode::Plateaus => PipelineError::TooFewPlateaus {
+        } if samples.report.mode == SampleMode::Plateaus => PipelineError::TooFewPlateaus {
             plateaus_found: samples.report.plateaus_found,
             with_reference: samples.report.samples_fitted,
             needed,
@@ -402,6 +453,8 @@ fn explain_few_plateaus(
     }
 }
 
+/// Fits every probe in parallel. Each fit is single-threaded and independent, so the results do
+/// not depend on the number of threads.
 fn fit_all(samples: &FitSamples, options: &FitOptions) -> Result<Vec<Fit>, PipelineError> {
     samples
         .probes

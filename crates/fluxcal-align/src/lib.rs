@@ -12,7 +12,13 @@
 //!
 //! by orthogonal Procrustes / Wahba (SVD of the 3×3 cross-covariance with the determinant fix), with
 //! the covariance of each rotation from the residual scatter and the attitude spread. [`gradients`]
-//! and [`Baselines`] turn aligned fields into the gradient along the bar (nT/m). The method, the
+//! and [`Baselines`] turn aligned fields into the gradient along the bar (nT/m).
+//!
+//! The epochs may be static plateaus (means over each dwell) or, for a session rotated
+//! continuously, every synchronous sample: the logger samples all probes at the same instants, so
+//! the field is the same at every probe at each one. Neighbouring samples then share noise, and
+//! [`blocks_from_labels`], [`resample_blocks`] and [`rotation_spread`] give the block bootstrap
+//! over time that the σ of such an alignment needs. The method, the
 //! uncertainty formula and the conventions are written down in `docs/alignment.md`.
 //!
 //! ```
@@ -38,6 +44,7 @@
 #![deny(clippy::float_cmp)]
 
 mod alignment;
+mod bootstrap;
 mod error;
 mod gradient;
 mod procrustes;
@@ -45,6 +52,7 @@ mod rotation;
 mod uncertainty;
 
 pub use alignment::{AlignOptions, Alignment, DifferenceStats, MIN_EPOCHS, align};
+pub use bootstrap::{RotationSpread, SplitMix64, blocks_from_labels, resample_blocks, rotation_spread};
 pub use error::{AlignError, Result};
 pub use gradient::{
     Baselines, Gradient, GradientComparison, GradientStats, gradient_stats, gradients,

@@ -123,7 +123,7 @@ fn build(session: &Session, result: &SessionCalibration) -> ReportInput {
         }
     }
     let r = &result.prepare;
-    let notes = vec![
+    let mut notes = vec![
         format!("session: {}", session.base_dir.display()),
         format!(
             "samples read {}; dropped {} outside the reference span, {} in reference gaps, {} while moving, {} as spikes; {} reference spikes removed",
@@ -139,6 +139,7 @@ fn build(session: &Session, result: &SessionCalibration) -> ReportInput {
             r.plateaus_found, r.samples_fitted, r.mode, r.clock_offset_s
         ),
     ];
+    notes.extend(r.mode_choice.map(|c| c.reason()));
     ReportInput {
         title: "fluxcal calibration report".into(),
         summary,

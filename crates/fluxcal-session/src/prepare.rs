@@ -12,6 +12,9 @@
 //!   intervals).
 //! - `All`: every vector sample that has a reference, with cluster ids.
 //!
+//! `Auto` (the default) is `Plateaus` when at least [`AUTO_MIN_PLATEAUS`] plateaus have a
+//! reference and `All` otherwise; [`PrepareReport::mode_choice`] says which and why.
+//!
 //! In every mode, spikes ([`PlateauSpec::spikes`](crate::PlateauSpec)) are left out first: reference
 //! samples that are spikes are removed before interpolation, and a vector sample with a spike in
 //! any probe is left out of plateau detection, plateau means and sample rows, for every probe.
@@ -35,6 +38,60 @@ use crate::timing::{AlignError, Aligned, SampleAlignment, align_reference};
 /// 5 % for B = 5 (measured 1.06–1.09×), while a 15 min session at a 0.5 Hz reference still has
 /// ~90 clusters.
 pub const CLUSTER_INTERVALS: u32 = 5;
+
+/// Static plateaus with a reference that [`SampleMode::Auto`] needs to fit one row per plateau;
+/// with fewer it fits every sample (`All`). Twenty plateau rows leave a nine-parameter fit 11
+/// residual degrees of freedom, and the plateau bootstrap of the alignment σ is validated at 40–50
+/// plateaus (docs/alignment.md); a session with fewer dwells than that was not recorded as
+/// stop-and-go, and every sample (with its cluster-robust σ) is the better estimate.
+pub const AUTO_MIN_PLATEAUS: usize = 20;
+
+/// What [`SampleMode::Auto`] chose, and why.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ModeChoice {
+    /// `Plateaus` or `All`.
+    pub chosen: SampleMode,
+    /// Static plateaus found that have a reference value.
+    pub plateaus_with_reference: usize,
+    /// [`AUTO_MIN_PLATEAUS`].
+    pub minimum: usize,
+}
+
+impl ModeChoice {
+    /// The choice in a sentence, for a summary: which mode and why.
+    pub fn reason(&self) -> String {
+        let (n, min) = (self.plateaus_with_reference, self.minimum);
+        match self.chosen {
+            SampleMode::Plateaus => format!(
+                "mode plateaus chosen: {n} static plateaus with a reference (at least {min}), one row each"
+            ),
+            _ => format!(
+                "mode all chosen: {n} static plateaus with a reference, fewer than the {min} a \
+                 plateau fit needs (a continuously rotated session?), so every sample is fitted, \
+                 with σ from blocks of reference epochs; --mode plateaus forces plateau rows"
+            ),
+        }
+    }
+}
+
+/// The mode to use for `requested`, and the choice when `Auto` made one.
+fn resolve_mode(requested: SampleMode, means: &[PlateauMean]) -> (SampleMode, Option<ModeChoice>) {
+    if requested != SampleMode::Auto {
+        return (requested, None);
+    }
+    let plateaus_with_reference = means.iter().filter(|m| m.reference.is_some()).count();
+    let chosen = if plateaus_with_reference >= AUTO_MIN_PLATEAUS {
+        SampleMode::Plateaus
+    } else {
+        SampleMode::All
+    };
+    let choice = ModeChoice {
+        chosen,
+        plateaus_with_reference,
+        minimum: AUTO_MIN_PLATEAUS,
+    };
+    (chosen, Some(choice))
+}
 
 /// Why the fit samples cannot be prepared.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -160,8 +217,10 @@ pub struct PrepareReport {
     pub plateaus_without_reference: usize,
     /// Rows per probe handed to the fit.
     pub samples_fitted: usize,
-    /// The mode used.
+    /// The mode used (never `Auto`: what it chose).
     pub mode: SampleMode,
+    /// What `Auto` chose and why; `None` when the mode was asked for.
+    pub mode_choice: Option<ModeChoice>,
     /// The clock offset applied, s.
     pub clock_offset_s: f64,
 }
@@ -217,10 +276,11 @@ pub fn prepare_fit_samples(
         .map(|p| plateau_mean(vector, reference, &aligned, &spikes, p))
         .collect();
 
+    let (mode, mode_choice) = resolve_mode(plateaus.mode, &plateau_means);
     let in_plateau = membership(vector.time_s.len(), &detected);
     let kept = |i: &usize| matches!(aligned.samples[*i], SampleAlignment::Kept { .. });
     let (dropped_moving, dropped_spikes) = {
-        let used = |i: &usize| plateaus.mode == SampleMode::All || in_plateau[*i];
+        let used = |i: &usize| mode == SampleMode::All || in_plateau[*i];
         let candidates = (0..vector.time_s.len()).filter(kept);
         let moving = candidates.clone().filter(|i| !used(i)).count();
         let spiked = candidates.filter(used).filter(|&i| spikes[i]).count();
@@ -228,8 +288,10 @@ pub fn prepare_fit_samples(
     };
 
     let clean = |i: &usize| !spikes[*i];
-    let rows = match plateaus.mode {
-        SampleMode::Plateaus => Rows::from_plateaus(&plateau_means, vector.probes.len()),
+    let rows = match mode {
+        SampleMode::Plateaus | SampleMode::Auto => {
+            Rows::from_plateaus(&plateau_means, vector.probes.len())
+        }
         SampleMode::StaticSamples => Rows::from_samples(
             vector,
             &aligned,
@@ -255,7 +317,8 @@ pub fn prepare_fit_samples(
             .filter(|m| m.reference.is_none())
             .count(),
         samples_fitted: rows.time_s.len(),
-        mode: plateaus.mode,
+        mode,
+        mode_choice,
         clock_offset_s: timing.clock_offset_s,
     };
     let probes = vector

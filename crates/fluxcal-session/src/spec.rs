@@ -102,7 +102,7 @@ pub struct PlateauSpec {
     pub max_std_nt: f64,
     /// Shortest plateau kept, s.
     pub min_duration_s: f64,
-    /// What the fit uses.
+    /// What the fit uses (default `Auto`).
     pub mode: SampleMode,
     /// Isolated spikes left out of detection, plateau means and fit rows.
     pub spikes: SpikeSpec,
@@ -114,7 +114,7 @@ impl Default for PlateauSpec {
             window_s: 1.0,
             max_std_nt: 3.0,
             min_duration_s: 2.0,
-            mode: SampleMode::Plateaus,
+            mode: SampleMode::Auto,
             spikes: SpikeSpec::default(),
         }
     }
@@ -155,6 +155,9 @@ impl Default for SpikeSpec {
 /// Which samples the fit uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum SampleMode {
+    /// `Plateaus` when the session has enough static plateaus with a reference
+    /// (`AUTO_MIN_PLATEAUS`), otherwise `All` (a session rotated continuously): the default.
+    Auto,
     /// One averaged sample per static plateau (the paper's attitude groups).
     Plateaus,
     /// Every vector sample inside a plateau, each with the interpolated reference.

@@ -22,7 +22,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Result, SimError, each_finite, finite, non_negative, positive};
 use crate::noise::Gaussian;
 use crate::rotation::axis_angle;
-use crate::schedule::{Attitude, AttitudeSchedule, Schedule, TurntableConfig};
+use crate::schedule::{Attitude, AttitudeSchedule, TurntableConfig};
+use crate::trajectory::{Motion, Trajectory};
 
 /// The text of `configs/lab-gradiometer.ron`, embedded: the default laboratory session
 /// (equal to [`LabConfig::default_gradiometer`]).
@@ -48,8 +49,12 @@ pub struct LabConfig {
     pub ambient: AmbientConfig,
     /// The probes along the bar, in order; the first is the gradiometer's reference probe.
     pub probes: Vec<ProbeConfig>,
-    /// The turntable's program.
+    /// The turntable's program (used when `motion` is `Turntable`, the default).
+    #[serde(default = "default_turntable")]
     pub turntable: TurntableConfig,
+    /// How the bar moves: the turntable's stop-and-go program (default) or a continuous motion.
+    #[serde(default)]
+    pub motion: Motion,
     /// The vector logger.
     pub fluxgate: FluxgateConfig,
     /// The scalar reference magnetometer.
@@ -171,6 +176,10 @@ fn yes() -> bool {
     true
 }
 
+fn default_turntable() -> TurntableConfig {
+    LabConfig::default_gradiometer().turntable
+}
+
 /// A simulated laboratory session: the streams as a loader would return them, and the truth.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LabSimulation {
@@ -189,7 +198,7 @@ pub struct LabTruth {
     pub probes: Vec<ProbeTruth>,
     /// The true clock offset of the reference, s (whether or not the session declares it).
     pub clock_offset_s: f64,
-    /// The still windows, one per attitude, in order.
+    /// The still windows, one per attitude, in order (none for a continuous motion).
     pub dwells: Vec<DwellWindow>,
     /// Unit direction of the ambient field in the lab frame.
     pub field_direction_lab: [f64; 3],
@@ -336,6 +345,7 @@ impl LabConfig {
                 dwell_s: 12.0,
                 move_s: 4.0,
             },
+            motion: Motion::Turntable,
             fluxgate: FluxgateConfig {
                 rate_hz: 25.0,
                 noise_nt: 0.1,
@@ -415,7 +425,7 @@ impl LabConfig {
     }
 
     /// The same session with `count` attitudes from [`AttitudeSchedule::Spiral`] (dwell and move
-    /// times unchanged).
+    /// times unchanged; the turntable's program, used when `motion` is `Turntable`).
     pub fn with_attitude_count(mut self, count: usize) -> Self {
         self.turntable.attitudes = AttitudeSchedule::Spiral { count };
         self
@@ -423,10 +433,18 @@ impl LabConfig {
 
     /// The same session stretched or shrunk in time (dwell and move scaled together) so that
     /// each probe has `samples` vector samples (give at least one per attitude).
+    /// A continuous motion is stretched instead: its legs and turns, or the tumble's length.
     pub fn with_samples_per_probe(mut self, samples: usize) -> Self {
+        let target_s = samples as f64 / self.fluxgate.rate_hz;
+        if self.motion != Motion::Turntable {
+            if let Ok(unit) = self.duration_s() {
+                self.motion.stretched(target_s / unit);
+            }
+            return self;
+        }
         let n = self.turntable.attitudes.len() as f64;
         let unit = n * self.turntable.dwell_s + (n - 1.0) * self.turntable.move_s;
-        let factor = samples as f64 / self.fluxgate.rate_hz / unit;
+        let factor = target_s / unit;
         self.turntable.dwell_s *= factor;
         self.turntable.move_s *= factor;
         self
@@ -440,7 +458,7 @@ impl LabConfig {
 
     /// The session's length from the first dwell's start to the last dwell's end, s.
     pub fn duration_s(&self) -> Result<f64> {
-        Ok(Schedule::new(&self.turntable)?.duration_s())
+        Ok(Trajectory::new(&self.motion, &self.turntable)?.duration_s())
     }
 
     /// The number of vector samples per probe: `round(duration_s · rate_hz)`, at `k / rate_hz`.
@@ -464,7 +482,12 @@ impl LabConfig {
         self.checked().map(|_| ())
     }
 
-    fn checked(&self) -> Result<Schedule> {
+    /// The bar-to-lab rotation `R` at vector time `t_s` (`B_lab = R B_bar`), row-major.
+    pub fn bar_to_lab(&self, t_s: f64) -> Result<Mat3> {
+        Ok(Trajectory::new(&self.motion, &self.turntable)?.bar_to_lab_at(t_s))
+    }
+
+    fn checked(&self) -> Result<Trajectory> {
         let a = &self.ambient;
         positive("ambient.field_nt", a.field_nt)?;
         finite("ambient.inclination_deg", a.inclination_deg)?;
@@ -511,16 +534,20 @@ impl LabConfig {
             }
             finite(&at("mounting.angle_deg"), p.mounting.angle_deg)?;
         }
-        let schedule = Schedule::new(&self.turntable)?;
+        let schedule = Trajectory::new(&self.motion, &self.turntable)?;
         positive("fluxgate.rate_hz", self.fluxgate.rate_hz)?;
         non_negative("fluxgate.noise_nt", self.fluxgate.noise_nt)?;
         positive("reference.rate_hz", self.reference.rate_hz)?;
         non_negative("reference.noise_nt", self.reference.noise_nt)?;
         finite("reference.clock_offset_s", self.reference.clock_offset_s)?;
         if self.samples_per_probe()? == 0 {
+            let (what, fix) = match self.motion {
+                Motion::Turntable => ("turntable", "lengthen the dwell"),
+                _ => ("motion", "lengthen it"),
+            };
             return Err(SimError::invalid(
-                "turntable",
-                "is shorter than one fluxgate sample; lengthen the dwell",
+                what,
+                format!("is shorter than one fluxgate sample; {fix}"),
             ));
         }
         let reference_samples =
@@ -631,7 +658,7 @@ fn simulate_reference(
     stream
 }
 
-fn lab_truth(config: &LabConfig, schedule: &Schedule) -> LabTruth {
+fn lab_truth(config: &LabConfig, trajectory: &Trajectory) -> LabTruth {
     let probes = config
         .probes
         .iter()
@@ -642,20 +669,23 @@ fn lab_truth(config: &LabConfig, schedule: &Schedule) -> LabTruth {
             position_m: p.position_m,
         })
         .collect();
-    let dwells = schedule
-        .attitudes
-        .iter()
-        .enumerate()
-        .map(|(i, attitude)| {
-            let (start_s, end_s) = schedule.dwell_window(i);
-            DwellWindow {
-                start_s,
-                end_s,
-                attitude: *attitude,
-                bar_to_lab: attitude.bar_to_lab(),
-            }
-        })
-        .collect();
+    // A continuous motion has no dwell.
+    let dwells = trajectory.schedule().map_or_else(Vec::new, |schedule| {
+        schedule
+            .attitudes
+            .iter()
+            .enumerate()
+            .map(|(i, attitude)| {
+                let (start_s, end_s) = schedule.dwell_window(i);
+                DwellWindow {
+                    start_s,
+                    end_s,
+                    attitude: *attitude,
+                    bar_to_lab: attitude.bar_to_lab(),
+                }
+            })
+            .collect()
+    });
     LabTruth {
         probes,
         clock_offset_s: config.reference.clock_offset_s,

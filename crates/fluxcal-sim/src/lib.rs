@@ -8,6 +8,8 @@
 //!   from a [`LabConfig`]: several probes with their own error models and mounting rotations, a
 //!   dwell-and-move turntable schedule, a drifting ambient field, a scalar reference on an offset
 //!   clock. [`write_lab_session`] writes it as the files and `session.ron` a user would have.
+//!   Instead of the turntable's stop and go the bar may move continuously ([`Motion`]): a tumble
+//!   that covers the sphere, or an aircraft's compensation pattern — no dwell, no plateau.
 //!
 //! Everything is deterministic from the configuration's seed (`StdRng::seed_from_u64`). The
 //! forward model is [`fluxcal_model::ErrorModel::measure`]; this crate must not know how a
@@ -36,6 +38,7 @@ mod noise;
 mod paper;
 mod rotation;
 mod schedule;
+mod trajectory;
 mod write;
 
 pub use error::{Result, SimError};
@@ -46,4 +49,5 @@ pub use lab::{
 };
 pub use paper::{AttitudeGrid, PAPER_TABLE1_RON, PairedSimulation, PaperConfig, simulate_paper};
 pub use schedule::{Attitude, AttitudeSchedule, TurntableConfig};
+pub use trajectory::{AirborneConfig, LAB_CONTINUOUS_RON, Motion, TumbleConfig};
 pub use write::{VectorFormat, write_lab_session, write_paired_csv};

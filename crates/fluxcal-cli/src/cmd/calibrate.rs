@@ -13,7 +13,10 @@ use crate::output::{self, SolverArgs};
 /// Which samples the fit uses (overrides the session file's `plateaus.mode`).
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum ModeArg {
-    /// One averaged sample per static plateau (default).
+    /// `plateaus` when the session has at least 20 static plateaus with a reference, else `all`
+    /// (default).
+    Auto,
+    /// One averaged sample per static plateau.
     Plateaus,
     /// Every sample inside a plateau (cluster-robust σ).
     Static,
@@ -35,7 +38,7 @@ pub struct CalibrateArgs {
     /// Do not align the probes (by default a session of several probes is aligned).
     #[arg(long)]
     pub no_align: bool,
-    /// Samples to fit (default: the session file's `plateaus.mode`, itself `Plateaus` by default).
+    /// Samples to fit (default: the session file's `plateaus.mode`, itself `Auto` by default).
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
     /// Estimate the clock offset between the vector logger and the reference from the data.
@@ -63,6 +66,7 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     if let Some(mode) = args.mode {
         let mut plateaus = session.spec.plateaus.clone();
         plateaus.mode = match mode {
+            ModeArg::Auto => SampleMode::Auto,
             ModeArg::Plateaus => SampleMode::Plateaus,
             ModeArg::Static => SampleMode::StaticSamples,
             ModeArg::All => SampleMode::All,
@@ -123,6 +127,9 @@ pub fn print_summary(result: &SessionCalibration) {
         r.mode,
         r.clock_offset_s
     );
+    if let Some(choice) = &r.mode_choice {
+        println!("{}", choice.reason());
+    }
     if let Some(c) = &result.clock_offset {
         println!(
             "estimated clock offset {:.3} ± {:.3} s",
