@@ -224,6 +224,9 @@ pub fn calibrate_session(
 
     // Without plateaus (`All` mode) the probes are compared sample by sample.
     let every_sample = samples.report.mode == SampleMode::All;
+    if every_sample {
+        synchronous::widen_cluster_covariance(&mut fits, &samples);
+    }
     let calibrated_plateau_means = if every_sample {
         synchronous::calibrated_samples(&samples, &fits)
     } else {

@@ -246,11 +246,17 @@ fn sigma_is_honest_short_monte_carlo() {
 #[test]
 #[ignore = "Monte Carlo of about 10 minutes in release; run with --ignored --nocapture"]
 fn sigma_is_honest_monte_carlo() {
-    let sessions = std::env::var("FLUXCAL_MC_SESSIONS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(200);
-    let [cluster, _, rotation, _] = monte_carlo(sessions, 5000, 200);
+    let env = |name: &str, default: u64| {
+        std::env::var(name)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(default)
+    };
+    let [cluster, _, rotation, _] = monte_carlo(
+        env("FLUXCAL_MC_SESSIONS", 200),
+        env("FLUXCAL_MC_SAMPLES", 7500) as usize,
+        env("FLUXCAL_MC_REPLICATES", 200) as usize,
+    );
     assert_honest(&cluster, "parameters", (0.85, 1.15), (0.92, 0.98));
     assert_honest(&rotation, "rotations", (0.85, 1.15), (0.92, 0.98));
 }

@@ -37,6 +37,42 @@ pub struct SampleBootstrap {
     pub rotation_sigma_rad: Vec<f64>,
 }
 
+/// Widens each fit's cluster-robust covariance for the two things the solver's sandwich does not
+/// see in an every-sample fit, by the variance factor `(G − 1)/(G − p) · B/(B − ½)`:
+///
+/// - few clusters: the solver scales by `G/(G − 1)`, but the residuals of G clusters have lost p
+///   fitted parameters' worth of spread (`G/(G − p)`, as `N/(N − p)` for independent rows);
+/// - a block of B = `CLUSTER_INTERVALS` reference intervals shares its boundary epoch with the
+///   next, whose noise the sandwich counts as independent (`B/(B − ½)` when the reference noise
+///   dominates, docs/plateaus.md).
+///
+/// Measured on tumbled sessions (tests/continuous.rs): without it the σ were 10–30 % small.
+pub(crate) fn widen_cluster_covariance(fits: &mut [Fit], samples: &FitSamples) {
+    let Some(labels) = samples.probes.first().and_then(|p| p.cluster.as_deref()) else {
+        return;
+    };
+    let clusters = blocks_from_labels(labels, 1).len() as f64;
+    let b = f64::from(fluxcal_session::CLUSTER_INTERVALS);
+    for f in fits {
+        let p = match f.model_kind {
+            fluxcal_solve::ModelKind::OffsetsOnly => 3.0,
+            _ => 9.0,
+        };
+        if clusters <= p + 1.0 {
+            continue;
+        }
+        let factor = (clusters - 1.0) / (clusters - p) * b / (b - 0.5);
+        for row in f.covariance.iter_mut() {
+            for x in row.iter_mut() {
+                *x *= factor;
+            }
+        }
+        for s in f.std_error.iter_mut() {
+            *s *= factor.sqrt();
+        }
+    }
+}
+
 /// Every probe's calibrated vector at every fitted row, nT: the epochs of a synchronous alignment.
 pub(crate) fn calibrated_samples(samples: &FitSamples, fits: &[Fit]) -> Vec<Vec<[f64; 3]>> {
     samples

@@ -708,7 +708,7 @@ fn session_fewer_samples_than_parameters() {
     let (_g, dir) = tmp();
     good_session(&dir, Fmt::Csv, 6);
     refused(
-        &["calibrate", "session.ron", "--out", "cal.json"],
+        &["calibrate", "session.ron", "--out", "cal.json", "--mode", "plateaus"],
         &dir,
         &[
             "session.ron",
@@ -723,7 +723,7 @@ fn session_fewer_samples_than_parameters() {
     let ron = std::fs::read_to_string(dir.join("session.ron")).unwrap();
     let strict = ron.replacen(
         "sensors:",
-        "plateaus: (min_duration_s: 1e9),\n    sensors:",
+        "plateaus: (min_duration_s: 1e9, mode: Plateaus),\n    sensors:",
         1,
     );
     std::fs::write(dir.join("session.ron"), strict).unwrap();
