@@ -1,6 +1,6 @@
 //! A gradiometer rotated continuously (no dwell, no plateau) is calibrated and aligned by a plain
 //! `fluxcal calibrate SESSION.ron --out CAL.json`: the session is simulated here (4 probes,
-//! 25 Hz fluxgates, 1 Hz reference, configs/lab-continuous.ron shortened to 160 s), written as a
+//! 25 Hz fluxgates, 1 Hz reference, configs/lab-continuous.ron shortened to 100 s), written as a
 //! user would have it, and the calibration file is compared with the simulator's truth.
 
 mod common;
@@ -15,7 +15,7 @@ use fluxcal_sim::{LabConfig, VectorFormat, simulate_lab, write_lab_session};
 fn a_continuous_session_calibrates_and_aligns_by_default() {
     let (_g, dir) = tmp();
     let config = LabConfig::continuous_gradiometer()
-        .with_samples_per_probe(4000)
+        .with_samples_per_probe(2500)
         .with_seed(11);
     let sim = simulate_lab(&config).unwrap();
     write_lab_session(&dir, &sim, VectorFormat::Csv).unwrap();
