@@ -60,19 +60,32 @@ fn a_tumbled_session_is_fitted_sample_by_sample_and_aligned() {
     let choice = r.mode_choice.expect("auto chose the mode");
     assert_eq!(choice.chosen, SampleMode::All);
     assert_eq!(choice.minimum, AUTO_MIN_PLATEAUS);
-    assert!(choice.reason().contains("0 static plateaus"), "{}", choice.reason());
+    assert!(
+        choice.reason().contains("0 static plateaus"),
+        "{}",
+        choice.reason()
+    );
     assert!(r.samples_fitted > 2400, "{r:?}");
 
     for (f, probe) in result.fits.iter().zip(&sim.truth.probes) {
         let (est, want) = (f.model.to_params(), probe.model.to_params());
         for j in 0..9 {
             let z = (est[j] - want[j]) / f.std_error[j];
-            assert!(z.abs() < 4.5, "{} {}: z = {z}", probe.name, PARAMETER_NAMES[j]);
+            assert!(
+                z.abs() < 4.5,
+                "{} {}: z = {z}",
+                probe.name,
+                PARAMETER_NAMES[j]
+            );
         }
     }
     let a = result.alignment.as_ref().expect("four probes are aligned");
     let u = result.alignment_uncertainty.as_ref().expect("bootstrapped");
-    assert!(matches!(u.method, BootstrapMethod::TimeBlocks(n) if n > 20), "{:?}", u.method);
+    assert!(
+        matches!(u.method, BootstrapMethod::TimeBlocks(n) if n > 20),
+        "{:?}",
+        u.method
+    );
     assert_eq!(u.replicates_failed, 0);
     for (i, d) in rotation_errors(&result, &sim.truth).iter().enumerate() {
         let err = d.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -80,11 +93,20 @@ fn a_tumbled_session_is_fitted_sample_by_sample_and_aligned() {
         if i != a.reference {
             // The calibration errors move the rotation far more than the samples' own scatter.
             assert!(a.sigma_rad[i] > 2.0 * u.noise_only_sigma_rad[i], "{u:?}");
-            assert!(err < 4.5 * a.sigma_rad[i], "probe {i}: {err:e} rad, σ {:e}", a.sigma_rad[i]);
+            assert!(
+                err < 4.5 * a.sigma_rad[i],
+                "probe {i}: {err:e} rad, σ {:e}",
+                a.sigma_rad[i]
+            );
         }
     }
     // What the aligner saw: every fitted sample of every probe.
-    assert!(result.calibrated_plateau_means.iter().all(|v| v.len() == r.samples_fitted));
+    assert!(
+        result
+            .calibrated_plateau_means
+            .iter()
+            .all(|v| v.len() == r.samples_fitted)
+    );
 }
 
 /// The compensation pattern sees the field only on a wobbling cone about the vertical: either
@@ -109,7 +131,9 @@ fn an_airborne_pattern_is_refused_with_the_reason_or_its_sigma_cover_the_truth()
             Ok(result) => {
                 for (f, probe) in result.fits.iter().zip(&sim.truth.probes) {
                     let (est, want) = (f.model.to_params(), probe.model.to_params());
-                    let z: Vec<f64> = (0..9).map(|j| (est[j] - want[j]) / f.std_error[j]).collect();
+                    let z: Vec<f64> = (0..9)
+                        .map(|j| (est[j] - want[j]) / f.std_error[j])
+                        .collect();
                     println!("seed {seed} {}: accepted, z = {z:+.2?}", probe.name);
                     assert!(z.iter().all(|z| z.abs() < 4.5), "{z:?}");
                 }
@@ -163,9 +187,9 @@ impl Honesty {
 
     fn report(&self, what: &str) {
         let r = self.ratios();
-        let (lo, hi) = r
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+        let (lo, hi) = r.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        });
         println!(
             "{what}: spread/σ {lo:.3}–{hi:.3} (mean {:.3}), ±1.96 σ coverage {:.1} % of {}",
             r.iter().sum::<f64>() / r.len() as f64,
@@ -218,7 +242,9 @@ fn monte_carlo(sessions: u64, samples: usize, replicates: usize) -> [Honesty; 4]
             }
         }
     }
-    println!("{sessions} tumbled sessions, 4 probes, {samples} samples per probe at 25 Hz, 1 Hz reference, {replicates} replicates:");
+    println!(
+        "{sessions} tumbled sessions, 4 probes, {samples} samples per probe at 25 Hz, 1 Hz reference, {replicates} replicates:"
+    );
     cluster.report("parameters, widened cluster-robust σ (reported)");
     unwidened.report("parameters, the solver's cluster-robust σ");
     bootstrap.report("parameters, block-bootstrap σ");
@@ -235,7 +261,10 @@ fn assert_honest(h: &Honesty, what: &str, ratio: (f64, f64), coverage: (f64, f64
         );
     }
     let c = h.coverage();
-    assert!((coverage.0..=coverage.1).contains(&c), "{what}: coverage {c}");
+    assert!(
+        (coverage.0..=coverage.1).contains(&c),
+        "{what}: coverage {c}"
+    );
 }
 
 /// A few sessions, in seconds: the reported σ are the right size within wide bounds, and the
@@ -245,10 +274,18 @@ fn sigma_is_honest_short_monte_carlo() {
     let [cluster, _, rotation, noise_only] = monte_carlo(3, 2000, 20);
     let mean = |h: &Honesty| h.ratios().iter().sum::<f64>() / h.names.len() as f64;
     for (h, what) in [(&cluster, "parameters"), (&rotation, "rotations")] {
-        assert!((0.4..=2.5).contains(&mean(h)), "{what}: mean spread/σ {}", mean(h));
+        assert!(
+            (0.4..=2.5).contains(&mean(h)),
+            "{what}: mean spread/σ {}",
+            mean(h)
+        );
         assert!(h.coverage() >= 0.7, "{what}: coverage {}", h.coverage());
     }
-    assert!(noise_only.ratios().iter().all(|&r| r > 1.2), "{:?}", noise_only.ratios());
+    assert!(
+        noise_only.ratios().iter().all(|&r| r > 1.2),
+        "{:?}",
+        noise_only.ratios()
+    );
 }
 
 /// The acceptance run: spread/σ within 0.85–1.15 and ±1.96 σ coverage 95 ± 3 % for the nine

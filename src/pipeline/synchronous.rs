@@ -167,7 +167,12 @@ fn replicate(
         let model = fit(&s, fit_options).ok()?.model;
         parameters.push(model.to_params());
         if reference.is_some() {
-            calibrated.push(vector_nt.iter().map(|bm| model.correct(bm)).collect::<Vec<_>>());
+            calibrated.push(
+                vector_nt
+                    .iter()
+                    .map(|bm| model.correct(bm))
+                    .collect::<Vec<_>>(),
+            );
         }
     }
     let rotations = match reference {

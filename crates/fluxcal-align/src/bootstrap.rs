@@ -142,7 +142,10 @@ mod tests {
         let labels = [0, 0, 1, 1, 1, 2, 4, 4];
         assert_eq!(blocks_from_labels(&labels, 1), vec![0..2, 2..5, 5..6, 6..8]);
         assert_eq!(blocks_from_labels(&labels, 2), vec![0..5, 5..8]);
-        assert_eq!(blocks_from_labels(&labels, 0), blocks_from_labels(&labels, 1));
+        assert_eq!(
+            blocks_from_labels(&labels, 0),
+            blocks_from_labels(&labels, 1)
+        );
         assert!(blocks_from_labels(&[], 3).is_empty());
     }
 
@@ -164,12 +167,18 @@ mod tests {
                 counts[chunk[0] / 3] += 1;
             }
         }
-        assert!(counts.iter().all(|&c| (3700..4300).contains(&c)), "{counts:?}");
+        assert!(
+            counts.iter().all(|&c| (3700..4300).contains(&c)),
+            "{counts:?}"
+        );
     }
 
     #[test]
     fn spread_of_known_rotations() {
-        let centre = vec![crate::IDENTITY, axis_angle_to_matrix(&[0.0, 0.0, 1.0], 0.01)];
+        let centre = vec![
+            crate::IDENTITY,
+            axis_angle_to_matrix(&[0.0, 0.0, 1.0], 0.01),
+        ];
         let turn = |a: f64| mat_mul(&axis_angle_to_matrix(&[1.0, 0.0, 0.0], a), &centre[1]);
         let replicates = vec![
             Some(vec![crate::IDENTITY, turn(2e-5)]),

@@ -52,7 +52,9 @@ mod rotation;
 mod uncertainty;
 
 pub use alignment::{AlignOptions, Alignment, DifferenceStats, MIN_EPOCHS, align};
-pub use bootstrap::{RotationSpread, SplitMix64, blocks_from_labels, resample_blocks, rotation_spread};
+pub use bootstrap::{
+    RotationSpread, SplitMix64, blocks_from_labels, resample_blocks, rotation_spread,
+};
 pub use error::{AlignError, Result};
 pub use gradient::{
     Baselines, Gradient, GradientComparison, GradientStats, gradient_stats, gradients,

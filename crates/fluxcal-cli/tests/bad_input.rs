@@ -708,7 +708,14 @@ fn session_fewer_samples_than_parameters() {
     let (_g, dir) = tmp();
     good_session(&dir, Fmt::Csv, 6);
     refused(
-        &["calibrate", "session.ron", "--out", "cal.json", "--mode", "plateaus"],
+        &[
+            "calibrate",
+            "session.ron",
+            "--out",
+            "cal.json",
+            "--mode",
+            "plateaus",
+        ],
         &dir,
         &[
             "session.ron",

@@ -46,7 +46,11 @@ fn a_continuous_session_calibrates_and_aligns_by_default() {
         let sigma = entry.alignment_sigma_rad.expect("with its σ");
         assert!(error < 2e-5, "{}: {error:e} rad", entry.name);
         if entry.name != "p1" {
-            assert!(sigma > 0.0 && error < 4.5 * sigma, "{}: {error:e} rad, σ {sigma:e}", entry.name);
+            assert!(
+                sigma > 0.0 && error < 4.5 * sigma,
+                "{}: {error:e} rad, σ {sigma:e}",
+                entry.name
+            );
         }
     }
 }

@@ -426,6 +426,7 @@ fn the_three_modes_give_the_same_rows_for_every_probe() {
             SampleMode::Plateaus => assert_eq!(r.samples_fitted, 50 - r.plateaus_without_reference),
             SampleMode::StaticSamples => assert_eq!(r.samples_fitted, kept - r.dropped_moving),
             SampleMode::All => assert_eq!(r.samples_fitted, kept),
+            SampleMode::Auto => panic!("the report names the mode used, never Auto"),
         }
     }
 }

@@ -317,7 +317,9 @@ mod tests {
         for k in 1..=steps {
             let r = trajectory.bar_to_lab_at(k as f64 * dt);
             let d = mat_mul(&r, &transpose(&previous));
-            let angle = ((d[0][0] + d[1][1] + d[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0).acos();
+            let angle = ((d[0][0] + d[1][1] + d[2][2] - 1.0) / 2.0)
+                .clamp(-1.0, 1.0)
+                .acos();
             worst = worst.max(angle);
             previous = r;
         }
@@ -374,7 +376,9 @@ mod tests {
     #[test]
     fn bad_motions_are_refused_by_name() {
         let expect = |motion: Motion, needle: &str| {
-            let err = Trajectory::new(&motion, &turntable()).unwrap_err().to_string();
+            let err = Trajectory::new(&motion, &turntable())
+                .unwrap_err()
+                .to_string();
             assert!(err.contains(needle), "{err:?} should mention {needle:?}");
         };
         let mut tumble = TumbleConfig::hand_tumble();
