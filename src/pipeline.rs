@@ -7,12 +7,16 @@
 //! from the reference noise shared by all probes) move the rotation without showing in that
 //! scatter, so the pipeline replaces it by a plateau bootstrap of fit and alignment together
 //! ([`CalibrateOptions::bootstrap_replicates`], method in `docs/alignment.md`).
+//!
+//! A session with too few plateaus (rotated continuously) is fitted sample by sample when its mode
+//! is `auto` (the default); the probes are then aligned on their synchronous calibrated samples and
+//! the bootstrap draws blocks of time instead of plateaus (`synchronous`).
 
-use fluxcal_align::{AlignOptions, Alignment, SplitMix64, align, rotation_vector};
+use fluxcal_align::{AlignOptions, Alignment, SplitMix64, align, rotation_spread};
 use fluxcal_calfile::{CalibrationFile, SensorCalibration};
 use fluxcal_model::ErrorModel;
 use fluxcal_model::Mat3;
-use fluxcal_model::linalg::{mat_mul, norm, transpose};
+use fluxcal_model::linalg::norm;
 use fluxcal_session::{
     ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, SampleMode, Session, TimingSpec,
     estimate_clock_offset, prepare_fit_samples, series_spikes, vector_spikes,
@@ -126,7 +130,9 @@ impl Default for CalibrateOptions {
 
 /// How the alignment σ was obtained.
 ///
-/// The bootstrap resamples the plateaus with replacement, refits every probe's calibration on the
+/// In `All` mode ([`BootstrapMethod::TimeBlocks`]) the bootstrap draws blocks of consecutive rows
+/// and refits every probe on them ([`SampleBootstrap`], docs/alignment.md). Otherwise it resamples
+/// the plateaus with replacement, refits every probe's calibration on the
 /// resampled plateau-mean rows (the `Plateaus`-mode rows, whatever the session's mode), realigns
 /// on the resampled plateaus, and takes the spread of each replicate rotation about the centre:
 /// `δ_b = rotation_vector(R_b R̂ᵀ)` (common frame, the aligner's convention),
@@ -304,7 +310,6 @@ fn bootstrap_alignment(
     options: &CalibrateOptions,
 ) -> AlignmentUncertainty {
     let plateaus = samples.plateau_means.len();
-    let probes = alignment.rotations.len();
     let identity: Vec<usize> = (0..plateaus).collect();
     // The centre: the estimate of the plateau-row procedure on the full data. In `Plateaus` mode
     // it is the pipeline's own estimate; in the sample modes the bootstrap measures the spread of
@@ -323,38 +328,18 @@ fn bootstrap_alignment(
         })
         .collect();
 
-    let mut sums = vec![[[0.0; 3]; 3]; probes];
-    let mut used = 0usize;
-    if let Some(centre) = &centre {
-        for rotations in replicates.iter().flatten() {
-            used += 1;
-            for (i, sum) in sums.iter_mut().enumerate() {
-                let d = rotation_vector(&mat_mul(&rotations[i], &transpose(&centre[i])));
-                for (a, row) in sum.iter_mut().enumerate() {
-                    for (c, x) in row.iter_mut().enumerate() {
-                        *x += d[a] * d[c];
-                    }
-                }
-            }
-        }
-    }
-    let covariance: Vec<Mat3> = sums
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            if used == 0 {
-                return alignment.rotation_covariance[i];
-            }
-            if i == reference {
-                return [[0.0; 3]; 3];
-            }
-            s.map(|row| row.map(|x| x / used as f64))
-        })
-        .collect();
-    let sigma_rad = covariance
-        .iter()
-        .map(|c| (c[0][0] + c[1][1] + c[2][2]).max(0.0).sqrt())
-        .collect();
+    let spread = centre
+        .as_ref()
+        .and_then(|c| rotation_spread(c, &replicates, reference));
+    let (used, sigma_rad, covariance) = match spread {
+        Some(s) => (s.used, s.sigma_rad, s.covariance),
+        // No replicate succeeded: keep the aligner's own values.
+        None => (
+            0,
+            alignment.sigma_rad.clone(),
+            alignment.rotation_covariance.clone(),
+        ),
+    };
     AlignmentUncertainty {
         method: BootstrapMethod::Plateaus,
         replicates: options.bootstrap_replicates,

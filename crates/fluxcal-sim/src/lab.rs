@@ -737,7 +737,7 @@ fn session_spec(config: &LabConfig) -> SessionSpec {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use fluxcal_model::linalg::{mat_vec, norm};
 
@@ -748,7 +748,7 @@ mod tests {
     }
 
     /// Eigenvalues of a symmetric 3×3 matrix (cyclic Jacobi).
-    fn symmetric_eigenvalues(mut a: Mat3) -> [f64; 3] {
+    pub(crate) fn symmetric_eigenvalues(mut a: Mat3) -> [f64; 3] {
         for _ in 0..50 {
             for (p, q) in [(0, 1), (0, 2), (1, 2)] {
                 if a[p][q].abs() < 1e-300 {

@@ -194,7 +194,7 @@ impl Schedule {
 }
 
 /// The signed turn from `from` to `to`, degrees, in (−180, 180].
-fn shorter_way(from: f64, to: f64) -> f64 {
+pub(crate) fn shorter_way(from: f64, to: f64) -> f64 {
     let d = (to - from).rem_euclid(360.0);
     if d > 180.0 { d - 360.0 } else { d }
 }

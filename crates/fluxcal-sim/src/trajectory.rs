@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Result, SimError, each_finite, finite, non_negative, positive};
 use crate::lab::LabConfig;
 use crate::rotation::{axis_angle, rot_y, rot_z};
-use crate::schedule::{Schedule, TurntableConfig};
+use crate::schedule::{Schedule, TurntableConfig, shorter_way};
 
 /// The text of `configs/lab-continuous.ron`, embedded: the default gradiometer tumbled
 /// continuously (equal to [`LabConfig::continuous_gradiometer`]).
@@ -233,12 +233,6 @@ fn rot_x(angle_rad: f64) -> Mat3 {
     axis_angle(&[1.0, 0.0, 0.0], angle_rad)
 }
 
-/// The signed turn from `from` to `to`, degrees, in (−180, 180].
-fn shorter_way(from: f64, to: f64) -> f64 {
-    let d = (to - from).rem_euclid(360.0);
-    if d > 180.0 { d - 360.0 } else { d }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -265,24 +259,9 @@ mod tests {
         symmetric_eigenvalues(m)
     }
 
-    /// Eigenvalues of a symmetric 3×3 matrix, ascending (cyclic Jacobi).
-    fn symmetric_eigenvalues(mut a: Mat3) -> [f64; 3] {
-        for _ in 0..50 {
-            for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-                if a[p][q].abs() < 1e-300 {
-                    continue;
-                }
-                let theta = 0.5 * (2.0 * a[p][q]).atan2(a[q][q] - a[p][p]);
-                let (s, c) = theta.sin_cos();
-                let mut j = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-                j[p][p] = c;
-                j[q][q] = c;
-                j[p][q] = s;
-                j[q][p] = -s;
-                a = mat_mul(&transpose(&j), &mat_mul(&a, &j));
-            }
-        }
-        let mut e = [a[0][0], a[1][1], a[2][2]];
+    /// Eigenvalues of a symmetric 3×3 matrix, ascending.
+    fn symmetric_eigenvalues(a: Mat3) -> [f64; 3] {
+        let mut e = crate::lab::tests::symmetric_eigenvalues(a);
         e.sort_by(f64::total_cmp);
         e
     }
