@@ -236,9 +236,9 @@ fn monte_carlo(sessions: u64, samples: usize, replicates: usize) -> [Honesty; 4]
             if i == a.reference {
                 continue;
             }
-            for c in 0..3 {
-                rotation.add(c, d[c], u.covariance[i][c][c].sqrt());
-                noise_only.add(c, d[c], u.noise_only_covariance[i][c][c].sqrt());
+            for (c, &dc) in d.iter().enumerate() {
+                rotation.add(c, dc, u.covariance[i][c][c].sqrt());
+                noise_only.add(c, dc, u.noise_only_covariance[i][c][c].sqrt());
             }
         }
     }
