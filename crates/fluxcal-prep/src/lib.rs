@@ -29,8 +29,8 @@ pub use plateau::{
     static_mask_excluding,
 };
 pub use prepare::{
-    CLUSTER_INTERVALS, FitSamples, PlateauMean, PlateauReference, PrepareError, PrepareReport,
-    ProbeSamples, prepare_fit_samples,
+    AUTO_MIN_PLATEAUS, CLUSTER_INTERVALS, FitSamples, ModeChoice, PlateauMean, PlateauReference,
+    PrepareError, PrepareReport, ProbeSamples, prepare_fit_samples,
 };
 pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
 pub use spec::{
