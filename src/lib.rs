@@ -34,28 +34,43 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod apply;
 mod calibration;
+mod columns;
+pub mod pipeline;
+#[cfg(feature = "report")]
+pub mod report_data;
+pub mod truth;
 
+pub use apply::{ApplyError, ChunkBuffers, SurveyCorrection};
+#[cfg(feature = "session")]
+pub use apply::{CorrectedChunk, CorrectedChunks, apply_session};
 pub use calibration::calibration_entry;
+pub use columns::{fit_columns, vector_from_columns};
 #[doc(no_inline)]
 pub use fluxcal_calfile::{CalibrationFile, SensorCalibration};
 #[doc(no_inline)]
 pub use fluxcal_model::{Correction, ErrorModel, ParameterSigma, Quadric, Rotation};
 #[doc(no_inline)]
+pub use fluxcal_prep::Session;
+#[cfg(feature = "session")]
+#[doc(no_inline)]
+pub use fluxcal_read::load_session;
+#[doc(no_inline)]
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
+pub use pipeline::{
+    CalibrateOptions, PipelineError, SessionCalibration, calibrate_session,
+    calibrate_session_checked,
+};
+pub use truth::{TruthComparison, compare_with_truth};
 
+pub use fluxcal_align as align;
 pub use fluxcal_calfile as calfile;
 pub use fluxcal_model as model;
 pub use fluxcal_prep as prep;
-pub use fluxcal_solve as solve;
-
-#[cfg(feature = "session")]
-pub mod pipeline;
-#[cfg(feature = "session")]
-pub use fluxcal_align as align;
-#[doc(no_inline)]
-pub use fluxcal_prep::Session;
 #[cfg(feature = "session")]
 pub use fluxcal_read as read;
-#[cfg(feature = "session")]
+#[cfg(feature = "report")]
+pub use fluxcal_report as report;
 pub use fluxcal_sim as sim;
+pub use fluxcal_solve as solve;

@@ -4,8 +4,8 @@ use std::path::Path;
 
 use anyhow::{Result, anyhow, bail};
 use clap::{Args, ValueEnum};
-use fluxcal_model::{PARAMETER_NAMES, PARAMETER_UNITS};
-use fluxcal_solve::{
+use fluxcal::model::{PARAMETER_NAMES, PARAMETER_UNITS};
+use fluxcal::solve::{
     CheckedFitOptions, Fit, FitOption, FitOptions, GnSolver, ModelKind, Plausibility, Robust,
     SolveError,
 };
@@ -112,7 +112,7 @@ pub fn check_output(path: &Path, force: bool) -> Result<()> {
 /// [`check_output`] for a calibration file, also refusing an extension other than .json/.ron.
 pub fn check_calibration_output(path: &Path, force: bool) -> Result<()> {
     check_output(path, force)?;
-    fluxcal_calfile::Format::from_path(path)?;
+    fluxcal::calfile::Format::from_path(path)?;
     Ok(())
 }
 
@@ -188,7 +188,7 @@ pub fn print_fit(name: &str, fit: &Fit) {
 }
 
 /// Says how many malformed rows `--skip-invalid` dropped, and why.
-pub fn report_skipped(skipped: &fluxcal_read::SkipReport) {
+pub fn report_skipped(skipped: &fluxcal::read::SkipReport) {
     if skipped.total() > 0 {
         eprintln!("skipped {} invalid rows: {skipped}", skipped.total());
     }

@@ -9,7 +9,7 @@ mod common;
 use std::path::Path;
 
 use common::{fluxcal, grid, identity_sensor, paired_text, refused, stderr, tmp};
-use fluxcal_calfile::CalibrationFile;
+use fluxcal::calfile::CalibrationFile;
 
 // ---------------------------------------------------------------------------------------------
 // Fixtures: a one-probe session (`a_x, a_y, a_z` at 10 Hz, reference `F` at 2 Hz) whose vector
@@ -117,7 +117,7 @@ fn write_rows(path: &Path, fmt: Fmt, names: &[&str], rows: &[Vec<f64>]) {
                 .zip(&columns)
                 .map(|(n, c)| (*n, c.as_slice()))
                 .collect();
-            fluxcal_read::write_parquet(path, &named).unwrap();
+            fluxcal::read::write_parquet(path, &named).unwrap();
         }
         text => write_text(path, text, names, &text_rows(rows)),
     }
@@ -633,7 +633,7 @@ fn session_xyz_missing_value_marker_drops_the_row() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("skipped 1 rows"), "{}", stderr(&o));
-    let t = fluxcal_read::read_columns(&dir.join("o.csv"), &["t"], &Default::default()).unwrap();
+    let t = fluxcal::read::read_columns(&dir.join("o.csv"), &["t"], &Default::default()).unwrap();
     assert_eq!(t.rows(), session_rows(12).0.len() - 1);
 }
 

@@ -12,7 +12,7 @@ fn fit_recovers_table1_and_writes_json_and_ron() {
     for out in ["cal.json", "cal.ron"] {
         let o = fluxcal(&["fit", "s.csv", "--out", out], &dir);
         assert!(o.status.success(), "{}", stderr(&o));
-        let cal = fluxcal_calfile::CalibrationFile::load(&dir.join(out)).unwrap();
+        let cal = fluxcal::calfile::CalibrationFile::load(&dir.join(out)).unwrap();
         let s = &cal.sensors[0];
         assert_eq!(s.name, "s");
         assert!((s.scale[0] - 1.00566).abs() < 1e-9 && (s.offset[0] - 130.242).abs() < 1e-6);
@@ -153,7 +153,7 @@ fn simulate_paper_then_fit_is_exact() {
     assert!(stdout(&o).contains("worst"));
     let o = fluxcal(&["fit", "p/paper.csv", "--out", "p/cal.json"], &dir);
     assert!(o.status.success(), "{}", stderr(&o));
-    let cal = fluxcal_calfile::CalibrationFile::load(&dir.join("p/cal.json")).unwrap();
+    let cal = fluxcal::calfile::CalibrationFile::load(&dir.join("p/cal.json")).unwrap();
     let want = [
         1.00566, 0.999516, 1.002954, 0.026, -0.0014, 0.0035, 130.242, 45.845, 20.39,
     ];
@@ -185,7 +185,7 @@ fn calibrate_is_byte_identical_whatever_the_thread_count_and_apply_agrees_across
         files.windows(2).all(|w| w[0] == w[1]),
         "calibration files differ between runs"
     );
-    let cal = fluxcal_calfile::CalibrationFile::load(&dir.join("cal-1-0.json")).unwrap();
+    let cal = fluxcal::calfile::CalibrationFile::load(&dir.join("cal-1-0.json")).unwrap();
     assert_eq!(cal.sensors.len(), 4);
     assert_eq!(cal.reference_sensor.as_deref(), Some("p1"));
     assert!(
@@ -210,19 +210,19 @@ fn calibrate_is_byte_identical_whatever_the_thread_count_and_apply_agrees_across
     }
     let cols = ["t", "p2_x", "p3_f", "grad_p1_p2_y"];
     let opts = Default::default();
-    let a = fluxcal_read::read_columns(&dir.join("a.csv"), &cols, &opts).unwrap();
-    let b = fluxcal_read::read_columns(&dir.join("a.parquet"), &cols, &opts).unwrap();
+    let a = fluxcal::read::read_columns(&dir.join("a.csv"), &cols, &opts).unwrap();
+    let b = fluxcal::read::read_columns(&dir.join("a.parquet"), &cols, &opts).unwrap();
     for c in cols {
         assert_eq!(a.column(c).unwrap(), b.column(c).unwrap(), "column {c}");
     }
     // The calibration session's own total fields reproduce the reference within the residual:
     // compare every probe's |B| with the reference interpolated to the vector times.
-    let spec = fluxcal_read::read_spec(&dir.join("lab/session.ron")).unwrap();
+    let spec = fluxcal::read::read_spec(&dir.join("lab/session.ron")).unwrap();
     let scalar =
-        fluxcal_read::read_columns(&dir.join("lab/scalar.csv"), &["t", "F"], &opts).unwrap();
+        fluxcal::read::read_columns(&dir.join("lab/scalar.csv"), &["t", "F"], &opts).unwrap();
     let (tr, fr) = (scalar.column("t").unwrap(), scalar.column("F").unwrap());
     let shifted: Vec<f64> = tr.iter().map(|t| t - spec.timing.clock_offset_s).collect();
-    let all = fluxcal_read::read_columns(
+    let all = fluxcal::read::read_columns(
         &dir.join("a.csv"),
         &["t", "p1_f", "p2_f", "p3_f", "p4_f"],
         &opts,

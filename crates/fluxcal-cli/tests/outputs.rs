@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 
 use common::{fluxcal, identity_sensor, listing, refused, stderr, tmp};
-use fluxcal_calfile::CalibrationFile;
+use fluxcal::calfile::CalibrationFile;
 
 /// A survey session `survey.ron` of two probes, `a` and `b` 0.5 m apart, over `rows` samples in
 /// `v.csv` (no scalar reference), and an identity calibration `c.json` of both.
@@ -62,7 +62,8 @@ fn parquet_with_tiny_chunks_has_the_rows_and_about_the_size_of_the_default() {
     apply(&dir, "odd.parquet", &["--chunk-rows", "777"]);
     let columns = ["t", "a_x", "a_f", "b_z", "grad_a_b_x", "grad_a_b_z"];
     let read = |name: &str| {
-        let t = fluxcal_read::read_columns(&dir.join(name), &columns, &Default::default()).unwrap();
+        let t =
+            fluxcal::read::read_columns(&dir.join(name), &columns, &Default::default()).unwrap();
         columns
             .iter()
             .map(|c| t.column(c).unwrap().to_vec())

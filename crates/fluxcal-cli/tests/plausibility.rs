@@ -153,7 +153,7 @@ fn too_few_iterations_are_refused() {
     );
 }
 
-/// The solver checks its options ([`fluxcal_solve::FitOptions::check`]); the CLI names the flag.
+/// The solver checks its options ([`fluxcal::solve::FitOptions::check`]); the CLI names the flag.
 #[test]
 fn solver_options_out_of_range_name_the_flag() {
     let (_d, dir) = tmp();

@@ -5,13 +5,12 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
-use fluxcal_align::Baselines;
-use fluxcal_calfile::{CalibrationFile, persist, temp_file_beside};
-use fluxcal_model::Correction;
-use fluxcal_model::linalg::norm;
-use fluxcal_read::{TableWriter, read_spec, vector_chunks};
+use fluxcal::CalibrationFile;
+use fluxcal::apply::{CorrectedChunk, SurveyCorrection};
+use fluxcal::calfile::{persist, temp_file_beside};
+use fluxcal::read::{TableWriter, read_spec};
 
 use crate::output::check_table_output;
 
@@ -48,38 +47,15 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     inputs.push(base_dir.join(&spec.vector.path));
     inputs.extend(spec.scalar.iter().map(|s| base_dir.join(&s.path)));
     refuse_overwriting_an_input(&args.out, &inputs)?;
-    let correctors = spec
-        .sensors
-        .iter()
-        .map(|s| {
-            let entry = calibration.require(&s.name, &args.calibration)?;
-            entry
-                .correction()
-                .with_context(|| format!("{}: sensor {:?}", args.calibration.display(), s.name))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let names: Vec<&str> = spec.sensors.iter().map(|s| s.name.as_str()).collect();
-    let positions: Vec<[f64; 3]> = spec.sensors.iter().map(|s| s.position).collect();
-    let baselines = if names.len() > 1 {
-        Some(
-            Baselines::new(&positions)
-                .with_context(|| format!("{}: sensor positions", args.session.display()))?,
-        )
-    } else {
-        None
-    };
+    let correction =
+        SurveyCorrection::for_session(&calibration, &args.calibration, &spec, &args.session)?;
     let mut columns = vec!["t".to_string()];
-    for n in &names {
-        columns.extend(["x", "y", "z", "f"].map(|c| format!("{n}_{c}")));
-    }
-    for pair in names.windows(2) {
-        columns.extend(["x", "y", "z"].map(|c| format!("grad_{}_{}_{c}", pair[0], pair[1])));
-    }
+    columns.extend(correction.column_names());
 
     let _graceful = crate::interrupt::Graceful::new();
     let tmp = temp_file_beside(&args.out)?;
     let mut writer = TableWriter::new(tmp.as_file().try_clone()?, &args.out, &columns)?;
-    let chunks = vector_chunks(&spec, &base_dir, args.chunk_rows)?;
+    let mut chunks = correction.chunks(&spec, &base_dir, args.chunk_rows)?;
     let show = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
     let bar = if show {
         indicatif::ProgressBar::new(0)
@@ -87,15 +63,17 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
         indicatif::ProgressBar::hidden()
     };
 
-    let mut buffers = ChunkBuffers::new(names.len(), names.len().saturating_sub(1));
+    let mut chunk = CorrectedChunk::default();
     let mut skipped = 0;
-    for chunk in chunks {
+    loop {
         crate::interrupt::check()?;
-        let chunk = chunk?;
+        let Some(filled) = chunks.next_into(&mut chunk) else {
+            break;
+        };
+        filled?;
         skipped += chunk.skipped.total();
-        buffers.fill(&chunk.field_nt, &correctors, baselines.as_ref())?;
         let mut cols: Vec<&[f64]> = vec![&chunk.time_s];
-        cols.extend(buffers.columns());
+        cols.extend(chunk.data.columns());
         writer.write_chunk(&cols)?;
         bar.inc(chunk.time_s.len() as u64);
     }
@@ -132,67 +110,4 @@ fn refuse_overwriting_an_input(out: &Path, inputs: &[PathBuf]) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// Per-chunk buffers, reused: corrected vectors per probe, gradients per pair, and the flat
-/// columns written out.
-struct ChunkBuffers {
-    corrected: Vec<Vec<[f64; 3]>>,
-    gradients: Vec<Vec<[f64; 3]>>,
-    flat: Vec<Vec<f64>>,
-}
-
-impl ChunkBuffers {
-    fn new(probes: usize, pairs: usize) -> Self {
-        ChunkBuffers {
-            corrected: vec![Vec::new(); probes],
-            gradients: vec![Vec::new(); pairs],
-            flat: vec![Vec::new(); 4 * probes + 3 * pairs],
-        }
-    }
-
-    fn fill(
-        &mut self,
-        raw: &[Vec<[f64; 3]>],
-        correctors: &[Correction],
-        baselines: Option<&Baselines>,
-    ) -> Result<()> {
-        let rows = raw.first().map_or(0, Vec::len);
-        for ((out, readings), c) in self.corrected.iter_mut().zip(raw).zip(correctors) {
-            out.resize(rows, [0.0; 3]);
-            c.apply_into(readings, out)?;
-        }
-        if let Some(b) = baselines {
-            for g in &mut self.gradients {
-                g.resize(rows, [0.0; 3]);
-            }
-            let fields: Vec<&[[f64; 3]]> = self.corrected.iter().map(Vec::as_slice).collect();
-            let mut outs: Vec<&mut [[f64; 3]]> =
-                self.gradients.iter_mut().map(Vec::as_mut_slice).collect();
-            b.gradients_into(&fields, &mut outs)?;
-        }
-        // `flat` has 4 columns per probe and 3 per pair (`new`), so `col + k` stays in bounds.
-        let mut col = 0;
-        for probe in &self.corrected {
-            for k in 0..4 {
-                let flat = &mut self.flat[col + k];
-                flat.clear();
-                flat.extend(probe.iter().map(|v| if k < 3 { v[k] } else { norm(v) }));
-            }
-            col += 4;
-        }
-        for pair in &self.gradients {
-            for k in 0..3 {
-                let flat = &mut self.flat[col + k];
-                flat.clear();
-                flat.extend(pair.iter().map(|v| v[k]));
-            }
-            col += 3;
-        }
-        Ok(())
-    }
-
-    fn columns(&self) -> impl Iterator<Item = &[f64]> {
-        self.flat.iter().map(Vec::as_slice)
-    }
 }

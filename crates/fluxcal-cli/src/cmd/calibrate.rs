@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
-use fluxcal_prep::{SampleMode, Session};
-use fluxcal_read::load_session_with_progress;
+use fluxcal::prep::{SampleMode, Session};
+use fluxcal::read::load_session_with_progress;
 
 use crate::output::{self, SolverArgs};
 
@@ -150,7 +150,7 @@ pub fn print_summary(result: &SessionCalibration) {
         let align = match &result.alignment {
             Some(a) => format!(
                 "{:.4}° ± {:.2} µrad",
-                fluxcal_align::rotation_angle(&a.rotations[i]).to_degrees(),
+                fluxcal::align::rotation_angle(&a.rotations[i]).to_degrees(),
                 1e6 * a.sigma_rad[i]
             ),
             None => "-".into(),

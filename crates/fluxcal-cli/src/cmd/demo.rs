@@ -7,12 +7,11 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
-use fluxcal_model::PARAMETER_NAMES;
-use fluxcal_model::linalg::{mat_mul, transpose};
-use fluxcal_sim::{
+use fluxcal::sim::{
     LabConfig, LabTruth, SCALAR_FILE, SESSION_FILE, TRUTH_FILE, VECTOR_FILE, VectorFormat,
     simulate_lab, write_lab_session,
 };
+use fluxcal::truth::compare_with_truth;
 
 use crate::cmd::calibrate::{load_with_bar, print_summary};
 use crate::staging::Staging;
@@ -33,7 +32,7 @@ pub struct DemoArgs {
 
 /// Runs `fluxcal demo`.
 pub fn run(args: &DemoArgs) -> Result<()> {
-    let mut config = LabConfig::from_ron_str(fluxcal_sim::LAB_GRADIOMETER_RON)?;
+    let mut config = LabConfig::from_ron_str(fluxcal::sim::LAB_GRADIOMETER_RON)?;
     if let Some(seed) = args.seed {
         config.seed = seed;
     }
@@ -78,7 +77,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let result = calibrate_session(&session, &CalibrateOptions::default())
         .with_context(|| args.out_dir.join(SESSION_FILE).display().to_string())?;
     print_summary(&result);
-    compare_with_truth(&result, &truth);
+    print_truth_comparison(&result, &truth);
     crate::report::write_into(&staging.path().join("report"), &session, &result)?;
     result.file.save(&staging.path().join(calibration), false)?;
     let files = staging.commit()?;
@@ -94,39 +93,28 @@ pub fn run(args: &DemoArgs) -> Result<()> {
 }
 
 /// How far each estimate is from the truth, in units of its own σ, and the alignment error.
-fn compare_with_truth(result: &SessionCalibration, truth: &LabTruth) {
+fn print_truth_comparison(result: &SessionCalibration, truth: &LabTruth) {
+    let comparison = compare_with_truth(result, truth);
     println!("estimate − truth, in units of the estimate's own σ (|z| ≤ 4 expected):");
-    for (fit, probe) in result.fits.iter().zip(&truth.probes) {
-        let (est, want) = (fit.model.to_params(), probe.model.to_params());
-        let z: Vec<f64> = (0..9)
-            .map(|j| (est[j] - want[j]) / fit.std_error.to_array()[j])
-            .collect();
-        let (worst, zmax) = z
-            .iter()
-            .enumerate()
-            .map(|(j, v)| (j, v.abs()))
-            .fold((0, 0.0), |acc, (j, v)| if v > acc.1 { (j, v) } else { acc });
-        let cells: Vec<String> = z.iter().map(|v| format!("{v:+.2}")).collect();
+    for probe in &comparison.probes {
+        let cells: Vec<String> = probe.z.iter().map(|v| format!("{v:+.2}")).collect();
         println!(
             "  {:<6} z = [{}]  max |z| {:.2} ({})",
             probe.name,
             cells.join(" "),
-            zmax,
-            PARAMETER_NAMES[worst]
+            probe.max_abs_z,
+            probe.worst_parameter
         );
     }
-    if let Some(a) = &result.alignment {
-        let q_ref = truth.probes[a.reference].mounting_rotation;
+    if let Some(alignment) = &comparison.alignment {
         println!("alignment rotation error (true R = Q_refᵀ Q_i):");
-        for (i, probe) in truth.probes.iter().enumerate() {
-            let want = mat_mul(&transpose(&q_ref), &probe.mounting_rotation);
-            let err = fluxcal_align::angle_between(&a.rotations[i], &want);
+        for probe in alignment {
             println!(
                 "  {:<6} true angle {:.4}°, error {:.2e} rad (σ {:.2e} rad)",
                 probe.name,
-                fluxcal_align::rotation_angle(&want).to_degrees(),
-                err,
-                a.sigma_rad[i]
+                probe.true_angle_rad.to_degrees(),
+                probe.error_rad,
+                probe.sigma_rad
             );
         }
     }

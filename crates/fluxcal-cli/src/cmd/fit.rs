@@ -4,9 +4,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use fluxcal_calfile::CalibrationFile;
-use fluxcal_read::{PairedColumns, read_paired};
-use fluxcal_solve::{Reference, Samples, fit_checked};
+use fluxcal::calfile::CalibrationFile;
+use fluxcal::read::{PairedColumns, read_paired};
+use fluxcal::solve::{Reference, Samples, fit_checked};
 
 use crate::output;
 
@@ -56,7 +56,7 @@ pub fn run(args: &FitArgs) -> Result<()> {
         );
     }
     if let Some(f) = args.field
-        && !(f.is_finite() && f > 0.0 && f <= fluxcal_model::MAX_READING_NT)
+        && !(f.is_finite() && f > 0.0 && f <= fluxcal::model::MAX_READING_NT)
     {
         bail!("--field {f:e}: the total field must be a positive number of nT, at most 1e12");
     }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use fluxcal_sim::{
+use fluxcal::sim::{
     LabConfig, LabSimulation, PaperConfig, VectorFormat, simulate_lab, simulate_paper,
     write_lab_session, write_paired_csv,
 };
@@ -73,7 +73,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         } => {
             let mut cfg = match config {
                 Some(path) => PaperConfig::from_ron_file(path)?,
-                None => PaperConfig::from_ron_str(fluxcal_sim::PAPER_TABLE1_RON)?,
+                None => PaperConfig::from_ron_str(fluxcal::sim::PAPER_TABLE1_RON)?,
             };
             if let Some(v) = vector_noise_nt {
                 cfg.vector_noise_nt = *v;
@@ -106,7 +106,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         } => {
             let mut cfg = match config {
                 Some(path) => LabConfig::from_ron_file(path)?,
-                None => LabConfig::from_ron_str(fluxcal_sim::LAB_GRADIOMETER_RON)?,
+                None => LabConfig::from_ron_str(fluxcal::sim::LAB_GRADIOMETER_RON)?,
             };
             if let Some(s) = seed {
                 cfg.seed = *s;

@@ -7,7 +7,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use fluxcal_calfile::{ErrorStats, ModelName, ParameterSigma, SensorCalibration};
+use fluxcal::calfile::{ErrorStats, ModelName, ParameterSigma, SensorCalibration};
 
 pub fn fluxcal(args: &[&str], dir: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_fluxcal"))
@@ -34,7 +34,7 @@ pub fn paired_csv(path: &Path, attitudes: &[(f64, f64)], f_nt: f64) {
 
 /// The text of [`paired_csv`].
 pub fn paired_text(attitudes: &[(f64, f64)], f_nt: f64) -> String {
-    let model = fluxcal_model::ErrorModel {
+    let model = fluxcal::model::ErrorModel {
         scale: [1.00566, 0.999516, 1.002954],
         theta: [0.026, -0.0014, 0.0035],
         offset: [130.242, 45.845, 20.39],

@@ -1,0 +1,560 @@
+//! Applying a calibration to survey data: every vector sample corrected into the common frame,
+//! its total field, and the gradients of consecutive probes along the bar.
+//!
+//! [`SurveyCorrection`] binds a calibration file to the probes of a survey (in order along the
+//! bar); it applies to in-memory arrays ([`SurveyCorrection::apply`]) and, with the `session`
+//! feature, to a session's vector file in chunks ([`apply_session`], [`CorrectedChunks`]), so a
+//! survey larger than memory works. This is what `fluxcal apply` runs.
+
+use std::path::{Path, PathBuf};
+
+use fluxcal_align::{AlignError, Baselines};
+use fluxcal_calfile::{CalfileError, CalibrationFile};
+use fluxcal_model::linalg::norm;
+use fluxcal_model::{Correction, ModelError, Vec3};
+use fluxcal_prep::SessionSpec;
+
+/// What can stop applying a calibration.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ApplyError {
+    /// A probe of the survey is not in the calibration file.
+    #[error(transparent)]
+    Calibration(#[from] CalfileError),
+    /// A probe's calibration entry cannot be applied (its alignment is not a rotation).
+    #[error("{}: sensor {sensor:?}", calibration.display())]
+    Sensor {
+        /// The calibration file.
+        calibration: PathBuf,
+        /// The probe's name.
+        sensor: String,
+        /// Why.
+        #[source]
+        source: ModelError,
+    },
+    /// The probe positions cannot give gradients (two probes at one place, a non-finite value).
+    #[error("{}: sensor positions", session.display())]
+    Positions {
+        /// The session description (or whatever named the positions).
+        session: PathBuf,
+        /// Why.
+        #[source]
+        source: AlignError,
+    },
+    /// The readings given are not one series per probe of the survey.
+    #[error("readings of {given} probes given, the survey has {expected}")]
+    Probes {
+        /// Series given.
+        given: usize,
+        /// Probes of the survey.
+        expected: usize,
+    },
+    /// A probe's readings are not as long as the first probe's.
+    #[error(transparent)]
+    Correct(ModelError),
+    /// The corrected series do not fit the gradient buffers.
+    #[error(transparent)]
+    Gradient(AlignError),
+    /// The session's vector file could not be read.
+    #[cfg(feature = "session")]
+    #[error(transparent)]
+    Read(#[from] fluxcal_read::SessionError),
+}
+
+/// A calibration bound to the probes of a survey: one correction (error model, then alignment
+/// into the common frame) per probe, and the baselines of consecutive probes when there are
+/// several.
+#[derive(Clone, Debug)]
+pub struct SurveyCorrection {
+    names: Vec<String>,
+    correctors: Vec<Correction>,
+    baselines: Option<Baselines>,
+}
+
+impl SurveyCorrection {
+    /// The calibration of each probe `names[i]` at `positions_m[i]` (m, common frame, in order
+    /// along the bar), taken from `calibration`; `calibration_path` and `positions_source` only
+    /// name the files in errors.
+    pub fn new(
+        calibration: &CalibrationFile,
+        calibration_path: &Path,
+        names: &[&str],
+        positions_m: &[[f64; 3]],
+        positions_source: &Path,
+    ) -> Result<SurveyCorrection, ApplyError> {
+        let correctors = names
+            .iter()
+            .map(|name| {
+                let entry = calibration.require(name, calibration_path)?;
+                entry.correction().map_err(|source| ApplyError::Sensor {
+                    calibration: calibration_path.to_path_buf(),
+                    sensor: name.to_string(),
+                    source,
+                })
+            })
+            .collect::<Result<Vec<_>, ApplyError>>()?;
+        let baselines = if names.len() > 1 {
+            Some(
+                Baselines::new(positions_m).map_err(|source| ApplyError::Positions {
+                    session: positions_source.to_path_buf(),
+                    source,
+                })?,
+            )
+        } else {
+            None
+        };
+        Ok(SurveyCorrection {
+            names: names.iter().map(|n| n.to_string()).collect(),
+            correctors,
+            baselines,
+        })
+    }
+
+    /// [`SurveyCorrection::new`] for the sensors of a session description read from
+    /// `session_path`.
+    pub fn for_session(
+        calibration: &CalibrationFile,
+        calibration_path: &Path,
+        spec: &SessionSpec,
+        session_path: &Path,
+    ) -> Result<SurveyCorrection, ApplyError> {
+        let names: Vec<&str> = spec.sensors.iter().map(|s| s.name.as_str()).collect();
+        let positions: Vec<[f64; 3]> = spec.sensors.iter().map(|s| s.position).collect();
+        SurveyCorrection::new(
+            calibration,
+            calibration_path,
+            &names,
+            &positions,
+            session_path,
+        )
+    }
+
+    /// The probes, in order along the bar.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The columns of [`CorrectedChunk::columns`] after the time column `t`, as `fluxcal apply`
+    /// names them: per probe `NAME_x, NAME_y, NAME_z` (nT, common frame) and `NAME_f` (total
+    /// field, nT), then per consecutive pair `grad_A_B_x, _y, _z` (nT/m).
+    pub fn column_names(&self) -> Vec<String> {
+        let mut columns = Vec::new();
+        for n in &self.names {
+            columns.extend(["x", "y", "z", "f"].map(|c| format!("{n}_{c}")));
+        }
+        for pair in self.names.windows(2) {
+            columns.extend(["x", "y", "z"].map(|c| format!("grad_{}_{}_{c}", pair[0], pair[1])));
+        }
+        columns
+    }
+
+    /// Applies the calibration to in-memory readings: `field_nt[i]` holds probe `i`'s (x, y, z)
+    /// readings, nT, all of one length.
+    pub fn apply<R: AsRef<[Vec3]>>(&self, field_nt: &[R]) -> Result<ChunkBuffers, ApplyError> {
+        let mut buffers = self.buffers();
+        buffers.fill(field_nt, &self.correctors, self.baselines.as_ref())?;
+        Ok(buffers)
+    }
+
+    /// Empty buffers of this survey's shape, for [`SurveyCorrection::apply_into`].
+    pub fn buffers(&self) -> ChunkBuffers {
+        let probes = self.names.len();
+        ChunkBuffers::new(probes, probes.saturating_sub(1))
+    }
+
+    /// [`SurveyCorrection::apply`] into reused buffers (from [`SurveyCorrection::buffers`]).
+    pub fn apply_into<R: AsRef<[Vec3]>>(
+        &self,
+        field_nt: &[R],
+        buffers: &mut ChunkBuffers,
+    ) -> Result<(), ApplyError> {
+        buffers.fill(field_nt, &self.correctors, self.baselines.as_ref())
+    }
+}
+
+/// Per-chunk buffers, reused: corrected vectors per probe, gradients per pair, and the flat
+/// columns written out.
+#[derive(Clone, Debug, Default)]
+pub struct ChunkBuffers {
+    corrected: Vec<Vec<[f64; 3]>>,
+    gradients: Vec<Vec<[f64; 3]>>,
+    flat: Vec<Vec<f64>>,
+}
+
+impl ChunkBuffers {
+    fn new(probes: usize, pairs: usize) -> Self {
+        ChunkBuffers {
+            corrected: vec![Vec::new(); probes],
+            gradients: vec![Vec::new(); pairs],
+            flat: vec![Vec::new(); 4 * probes + 3 * pairs],
+        }
+    }
+
+    fn fill<R: AsRef<[Vec3]>>(
+        &mut self,
+        raw: &[R],
+        correctors: &[Correction],
+        baselines: Option<&Baselines>,
+    ) -> Result<(), ApplyError> {
+        if raw.len() != correctors.len() || self.corrected.len() != correctors.len() {
+            return Err(ApplyError::Probes {
+                given: raw.len(),
+                expected: correctors.len(),
+            });
+        }
+        let rows = raw.first().map_or(0, |r| r.as_ref().len());
+        for ((out, readings), c) in self.corrected.iter_mut().zip(raw).zip(correctors) {
+            out.resize(rows, [0.0; 3]);
+            c.apply_into(readings.as_ref(), out)
+                .map_err(ApplyError::Correct)?;
+        }
+        if let Some(b) = baselines {
+            for g in &mut self.gradients {
+                g.resize(rows, [0.0; 3]);
+            }
+            let fields: Vec<&[[f64; 3]]> = self.corrected.iter().map(Vec::as_slice).collect();
+            let mut outs: Vec<&mut [[f64; 3]]> =
+                self.gradients.iter_mut().map(Vec::as_mut_slice).collect();
+            b.gradients_into(&fields, &mut outs)
+                .map_err(ApplyError::Gradient)?;
+        }
+        // `flat` has 4 columns per probe and 3 per pair (`new`), so `col + k` stays in bounds.
+        let mut col = 0;
+        for probe in &self.corrected {
+            for k in 0..4 {
+                let flat = &mut self.flat[col + k];
+                flat.clear();
+                flat.extend(probe.iter().map(|v| if k < 3 { v[k] } else { norm(v) }));
+            }
+            col += 4;
+        }
+        for pair in &self.gradients {
+            for k in 0..3 {
+                let flat = &mut self.flat[col + k];
+                flat.clear();
+                flat.extend(pair.iter().map(|v| v[k]));
+            }
+            col += 3;
+        }
+        Ok(())
+    }
+
+    /// Samples held.
+    pub fn rows(&self) -> usize {
+        self.corrected.first().map_or(0, Vec::len)
+    }
+
+    /// Probe `probe`'s corrected vectors, nT (common frame); empty for a probe out of range.
+    pub fn corrected_nt(&self, probe: usize) -> &[[f64; 3]] {
+        self.corrected.get(probe).map_or(&[], Vec::as_slice)
+    }
+
+    /// Probe `probe`'s total field `|B|`, nT; empty for a probe out of range.
+    pub fn total_nt(&self, probe: usize) -> &[f64] {
+        if probe >= self.corrected.len() {
+            return &[];
+        }
+        self.flat.get(4 * probe + 3).map_or(&[], Vec::as_slice)
+    }
+
+    /// The gradient of the consecutive pair (`pair`, `pair + 1`), nT/m (common frame): the
+    /// component differences over the baseline length; empty for a pair out of range.
+    pub fn gradient_nt_per_m(&self, pair: usize) -> &[[f64; 3]] {
+        self.gradients.get(pair).map_or(&[], Vec::as_slice)
+    }
+
+    /// The flat columns, in the order of [`SurveyCorrection::column_names`].
+    pub fn columns(&self) -> impl Iterator<Item = &[f64]> {
+        self.flat.iter().map(Vec::as_slice)
+    }
+}
+
+#[cfg(feature = "session")]
+pub use session::{CorrectedChunk, CorrectedChunks, apply_session};
+
+#[cfg(feature = "session")]
+mod session {
+    use std::path::{Path, PathBuf};
+
+    use fluxcal_calfile::CalibrationFile;
+    use fluxcal_prep::SessionSpec;
+    use fluxcal_read::{SkipReport, VectorChunks, read_spec, vector_chunks};
+
+    use super::{ApplyError, ChunkBuffers, SurveyCorrection};
+
+    /// One chunk of a session, calibrated.
+    #[derive(Clone, Debug, Default)]
+    pub struct CorrectedChunk {
+        /// Index of the chunk's first sample among the samples kept so far.
+        pub first_sample: u64,
+        /// Sample times, s.
+        pub time_s: Vec<f64>,
+        /// Rows dropped while reading this chunk (missing-value markers).
+        pub skipped: SkipReport,
+        /// The corrected vectors, total fields and gradients.
+        pub data: ChunkBuffers,
+    }
+
+    /// The vector file of a session, calibrated chunk by chunk; see [`apply_session`]. After an
+    /// error it ends.
+    #[derive(Debug)]
+    pub struct CorrectedChunks {
+        correction: SurveyCorrection,
+        chunks: VectorChunks,
+    }
+
+    /// Applies `calibration` (read from `calibration_path`) to the session described by the RON
+    /// file `session_path`, in chunks of `chunk_rows` samples (at least 1).
+    ///
+    /// ```no_run
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// use std::path::Path;
+    /// let cal_path = Path::new("calibration.json");
+    /// let calibration = fluxcal::CalibrationFile::load(cal_path)?;
+    /// for chunk in fluxcal::apply::apply_session(&calibration, cal_path, Path::new("survey.ron"), 65_536)? {
+    ///     let chunk = chunk?;
+    ///     println!("{} samples, first gradient {:?} nT/m", chunk.time_s.len(), chunk.data.gradient_nt_per_m(0).first());
+    /// }
+    /// # Ok(())
+    /// # }
+    /// ```
+    pub fn apply_session(
+        calibration: &CalibrationFile,
+        calibration_path: &Path,
+        session_path: &Path,
+        chunk_rows: usize,
+    ) -> Result<CorrectedChunks, ApplyError> {
+        let spec = read_spec(session_path)?;
+        let base_dir = session_path.parent().map(PathBuf::from).unwrap_or_default();
+        let correction =
+            SurveyCorrection::for_session(calibration, calibration_path, &spec, session_path)?;
+        correction.chunks(&spec, &base_dir, chunk_rows)
+    }
+
+    impl SurveyCorrection {
+        /// Streams the vector file of `spec` (paths relative to `base_dir`) in chunks of
+        /// `chunk_rows` samples and calibrates each.
+        pub fn chunks(
+            self,
+            spec: &SessionSpec,
+            base_dir: &Path,
+            chunk_rows: usize,
+        ) -> Result<CorrectedChunks, ApplyError> {
+            Ok(CorrectedChunks {
+                chunks: vector_chunks(spec, base_dir, chunk_rows)?,
+                correction: self,
+            })
+        }
+    }
+
+    impl CorrectedChunks {
+        /// The calibration applied.
+        pub fn correction(&self) -> &SurveyCorrection {
+            &self.correction
+        }
+
+        /// Bytes of the vector file read so far and its size, for a progress bar.
+        pub fn progress(&self) -> (u64, u64) {
+            self.chunks.progress()
+        }
+
+        /// The next chunk into `chunk`, reusing its buffers; `None` at the end.
+        pub fn next_into(&mut self, chunk: &mut CorrectedChunk) -> Option<Result<(), ApplyError>> {
+            let raw = match self.chunks.next()? {
+                Ok(raw) => raw,
+                Err(e) => return Some(Err(e.into())),
+            };
+            if chunk.data.corrected.len() != self.correction.names.len() {
+                chunk.data = self.correction.buffers();
+            }
+            chunk.first_sample = raw.first_sample;
+            chunk.skipped = raw.skipped;
+            chunk.time_s = raw.time_s;
+            Some(self.correction.apply_into(&raw.field_nt, &mut chunk.data))
+        }
+
+        /// Calibrates every chunk into one reused buffer and hands each to `sink`; stops at the
+        /// first error (the sink's or the calibration's).
+        pub fn for_each_into<E: From<ApplyError>>(
+            mut self,
+            mut sink: impl FnMut(&CorrectedChunk) -> Result<(), E>,
+        ) -> Result<(), E> {
+            let mut chunk = CorrectedChunk::default();
+            while let Some(filled) = self.next_into(&mut chunk) {
+                filled?;
+                sink(&chunk)?;
+            }
+            Ok(())
+        }
+    }
+
+    impl Iterator for CorrectedChunks {
+        type Item = Result<CorrectedChunk, ApplyError>;
+
+        fn next(&mut self) -> Option<Self::Item> {
+            let mut chunk = CorrectedChunk::default();
+            self.next_into(&mut chunk).map(|r| r.map(|()| chunk))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fluxcal_calfile::{ErrorStats, ModelName, SensorCalibration};
+    use fluxcal_model::{ErrorModel, ParameterSigma, Rotation};
+
+    fn entry(name: &str, model: &ErrorModel, rotation: &Rotation) -> SensorCalibration {
+        let stats = ErrorStats {
+            rms_nt: 0.0,
+            max_nt: 0.0,
+        };
+        let mut e = SensorCalibration::new(
+            name,
+            model,
+            ModelName::Full,
+            ParameterSigma::from_array(&[1e-6; 9]),
+            [[0.0; 9]; 9],
+            40,
+            stats,
+            stats,
+        );
+        e.alignment = Some(*rotation.matrix());
+        e
+    }
+
+    /// Two probes with their own errors and mountings in a field linear over the bar: the
+    /// corrected vectors are the field at each probe, the totals its modulus, the gradient `G d̂`.
+    #[test]
+    fn arrays_recover_the_field_and_its_gradient() {
+        let models = [
+            ErrorModel {
+                scale: [1.004, 0.998, 1.002],
+                theta: [0.01, -0.002, 0.004],
+                offset: [120.0, -40.0, 25.0],
+            },
+            ErrorModel {
+                scale: [0.997, 1.003, 1.001],
+                theta: [-0.006, 0.003, 0.002],
+                offset: [-60.0, 15.0, 80.0],
+            },
+        ];
+        let rotations = [
+            Rotation::IDENTITY,
+            Rotation::from_rotation_vector(&[0.01, -0.02, 0.015]),
+        ];
+        let positions = [[0.0, 0.0, 0.0], [0.3, 0.0, 1.2]];
+        let calibration = CalibrationFile {
+            sensors: vec![
+                entry("p1", &models[0], &rotations[0]),
+                entry("p2", &models[1], &rotations[1]),
+            ],
+            reference_sensor: Some("p1".into()),
+        };
+        let gradient = [[2.0, -1.0, 0.5], [0.3, 4.0, -2.0], [1.0, 0.0, -3.0]]; // nT/m
+        let field_at = |p: &[f64; 3], k: usize| -> [f64; 3] {
+            let b0 = [
+                18_000.0 + 100.0 * k as f64,
+                -4_000.0,
+                45_000.0 - 30.0 * k as f64,
+            ];
+            std::array::from_fn(|a| b0[a] + (0..3).map(|c| gradient[a][c] * p[c]).sum::<f64>())
+        };
+        let epochs = 5;
+        let readings: Vec<Vec<[f64; 3]>> = (0..2)
+            .map(|i| {
+                (0..epochs)
+                    .map(|k| {
+                        let in_probe_frame =
+                            rotations[i].inverse().apply(&field_at(&positions[i], k));
+                        models[i].measure(&in_probe_frame)
+                    })
+                    .collect()
+            })
+            .collect();
+        let survey = SurveyCorrection::new(
+            &calibration,
+            Path::new("cal.json"),
+            &["p1", "p2"],
+            &positions,
+            Path::new("s.ron"),
+        )
+        .unwrap();
+        let out = survey.apply(&readings).unwrap();
+        assert_eq!(out.rows(), epochs);
+        let d = [0.3, 0.0, 1.2];
+        let length = norm(&d);
+        for k in 0..epochs {
+            for (i, p) in positions.iter().enumerate() {
+                let want = field_at(p, k);
+                let got = out.corrected_nt(i)[k];
+                for a in 0..3 {
+                    assert!(
+                        (got[a] - want[a]).abs() < 1e-7,
+                        "probe {i} epoch {k}: {got:?} vs {want:?}"
+                    );
+                }
+                assert!((out.total_nt(i)[k] - norm(&want)).abs() < 1e-7);
+            }
+            let g = out.gradient_nt_per_m(0)[k];
+            for a in 0..3 {
+                let want = (0..3).map(|c| gradient[a][c] * d[c]).sum::<f64>() / length;
+                assert!((g[a] - want).abs() < 1e-6, "{g:?}");
+            }
+        }
+        assert_eq!(survey.column_names().len(), out.columns().count());
+        assert_eq!(survey.column_names()[8], "grad_p1_p2_x");
+        assert!(out.gradient_nt_per_m(1).is_empty() && out.total_nt(2).is_empty());
+    }
+
+    #[test]
+    fn wrong_shapes_and_names_are_refused() {
+        let model = ErrorModel {
+            scale: [1.0; 3],
+            theta: [0.0; 3],
+            offset: [0.0; 3],
+        };
+        let calibration = CalibrationFile {
+            sensors: vec![
+                entry("p1", &model, &Rotation::IDENTITY),
+                entry("p2", &model, &Rotation::IDENTITY),
+            ],
+            reference_sensor: None,
+        };
+        let (cal, session) = (Path::new("cal.json"), Path::new("s.ron"));
+        let missing = SurveyCorrection::new(
+            &calibration,
+            cal,
+            &["p1", "p9"],
+            &[[0.0; 3], [1.0; 3]],
+            session,
+        );
+        assert!(matches!(missing, Err(ApplyError::Calibration(_))));
+        let together = SurveyCorrection::new(
+            &calibration,
+            cal,
+            &["p1", "p2"],
+            &[[0.0; 3], [0.0; 3]],
+            session,
+        );
+        assert!(matches!(together, Err(ApplyError::Positions { .. })));
+        let survey = SurveyCorrection::new(
+            &calibration,
+            cal,
+            &["p1", "p2"],
+            &[[0.0; 3], [1.0; 3]],
+            session,
+        )
+        .unwrap();
+        let one = vec![vec![[1.0; 3]; 4]];
+        assert!(matches!(
+            survey.apply(&one),
+            Err(ApplyError::Probes {
+                given: 1,
+                expected: 2
+            })
+        ));
+        let ragged = vec![vec![[1.0; 3]; 4], vec![[1.0; 3]; 3]];
+        assert!(matches!(survey.apply(&ragged), Err(ApplyError::Correct(_))));
+    }
+}
