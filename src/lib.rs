@@ -1,8 +1,12 @@
 //! fluxcal: scalar calibration of three-axis fluxgate magnetometers, alone or as the probes of an
 //! inline gradiometer.
 //!
-//! This facade is what a survey-processing crate depends on. It re-exports the pipeline's crates,
-//! each usable alone:
+//! This facade is what a survey-processing crate depends on, and the only door the CLI uses. It
+//! owns every pipeline — [`fit_columns`] (one probe from x/y/z/F columns), [`calibrate_session`]
+//! ([`pipeline`]), [`apply`] (a calibration to arrays, or to a session chunk by chunk: corrected
+//! vectors, total fields, gradients), [`truth`] (a calibration against a simulation's truth) and,
+//! with the feature `report`, `report_data` (the report's numbers) — and re-exports the crates
+//! beneath, each usable alone:
 //!
 //! | crate | what it is for |
 //! |---|---|
@@ -10,9 +14,12 @@
 //! | [`solve`] | the fit: faer QR quadric step, Gauss-Newton, σ, identifiability gate |
 //! | [`calfile`] | the calibration file: schema, JSON/RON, atomic writes, applying it (model only, no solver) |
 //! | [`prep`] | a session in memory: spikes, static plateaus, time alignment, clock offset, fit samples (no polars) |
-//! | `read` | session files (CSV, Parquet, XYZ, the RON description) in, tables out (feature `session`, pulls polars) |
-//! | `sim` | simulated calibrations and gradiometer sessions (feature `session`) |
-//! | `align` | rotations of calibrated probes into one frame (feature `session`) |
+//! | [`align`] | rotations of calibrated probes into one frame, gradients |
+//! | [`sim`] | simulated calibrations and gradiometer sessions (no polars) |
+//! | `read` | session files (CSV, Parquet, XYZ, the RON description) in, tables out (feature `session`, the default; pulls polars) |
+//! | `report` | the report's figures and index (feature `report`) |
+//!
+//! Without the `session` feature the facade keeps everything but file reading: no polars.
 //!
 //! ```
 //! use fluxcal::{ErrorModel, FitOptions, Reference, Samples, fit};

@@ -1,5 +1,6 @@
-//! `fluxcal`: the command line over the fluxcal crates. It parses arguments, calls the library and
-//! prints; every computation lives in the library crates, so the CLI must not know any numerics.
+//! `fluxcal`: the command line over the `fluxcal` facade, its only fluxcal dependency. It parses
+//! arguments, calls the facade, prints and handles files (staging, overwrite checks, signals);
+//! every computation lives in the library, so the CLI must not know any numerics.
 
 mod cmd;
 mod interrupt;

@@ -4,8 +4,9 @@
 //! It is handed finished series — the total-field error before and after calibration per fitted
 //! sample, the direction of the corrected field, the inter-probe differences before and after
 //! alignment — and a summary row per probe, and it only draws and writes them. It must not know the
-//! solver, sessions, calibration files or polars: the CLI computes every number and this crate stays
-//! an independent leaf that depends on no other fluxcal crate.
+//! solver, sessions, calibration files or polars: the facade computes every number
+//! (`fluxcal::report_data`) and this crate stays an independent leaf that depends on no other
+//! fluxcal crate.
 //!
 //! Text is rendered with the bundled DejaVu Sans through plotters' `ab_glyph` backend, so no
 //! system font library is needed. Series are decimated for drawing (min/max per bucket, at most
