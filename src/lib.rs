@@ -1,8 +1,12 @@
 //! fluxcal: scalar calibration of three-axis fluxgate magnetometers, alone or as the probes of an
 //! inline gradiometer.
 //!
-//! This facade is what a survey-processing crate depends on. It re-exports the pipeline's crates,
-//! each usable alone:
+//! This facade is what a survey-processing crate depends on, and the only door the CLI uses. It
+//! owns every pipeline — [`fit_columns`] (one probe from x/y/z/F columns), [`calibrate_session`]
+//! ([`pipeline`]), [`apply`] (a calibration to arrays, or to a session chunk by chunk: corrected
+//! vectors, total fields, gradients), [`truth`] (a calibration against a simulation's truth) and,
+//! with the feature `report`, `report_data` (the report's numbers) — and re-exports the crates
+//! beneath, each usable alone:
 //!
 //! | crate | what it is for |
 //! |---|---|
@@ -10,10 +14,13 @@
 //! | [`solve`] | the fit: faer QR quadric step, Gauss-Newton, σ, identifiability gate |
 //! | [`calfile`] | the calibration file: schema, JSON/RON, atomic writes, applying it (model only, no solver) |
 //! | [`prep`] | a session in memory: spikes, static plateaus, time alignment, clock offset, fit samples (no polars) |
-//! | `read` | session files (CSV, Parquet, XYZ, the RON description) in, tables out (feature `session`, pulls polars) |
-//! | `sim` | simulated calibrations and gradiometer sessions (feature `session`) |
-//! | `align` | rotations of calibrated probes into one frame (feature `session`) |
-//! | `plan` | predicted σ of a planned session and the attitudes that minimise it (feature `session`) |
+//! | [`align`] | rotations of calibrated probes into one frame, gradients |
+//! | [`sim`] | simulated calibrations and gradiometer sessions (no polars) |
+//! | `read` | session files (CSV, Parquet, XYZ, the RON description) in, tables out (feature `session`, the default; pulls polars) |
+//! | [`plan`] | predicted σ of a planned session and the attitudes that minimise it |
+//! | `report` | the report's figures and index (feature `report`) |
+//!
+//! Without the `session` feature the facade keeps everything but file reading: no polars.
 //!
 //! ```
 //! use fluxcal::{ErrorModel, FitOptions, Reference, Samples, fit};
@@ -35,31 +42,44 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod apply;
 mod calibration;
+mod columns;
+pub mod pipeline;
+#[cfg(feature = "report")]
+pub mod report_data;
+pub mod truth;
 
+pub use apply::{ApplyError, ChunkBuffers, SurveyCorrection};
+#[cfg(feature = "session")]
+pub use apply::{CorrectedChunk, CorrectedChunks, apply_session};
 pub use calibration::calibration_entry;
+pub use columns::{fit_columns, vector_from_columns};
 #[doc(no_inline)]
 pub use fluxcal_calfile::{CalibrationFile, SensorCalibration};
 #[doc(no_inline)]
 pub use fluxcal_model::{Correction, ErrorModel, ParameterSigma, Quadric, Rotation};
 #[doc(no_inline)]
+pub use fluxcal_prep::Session;
+#[cfg(feature = "session")]
+#[doc(no_inline)]
+pub use fluxcal_read::load_session;
+#[doc(no_inline)]
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
+pub use pipeline::{
+    CalibrateOptions, PipelineError, SessionCalibration, calibrate_session,
+    calibrate_session_checked,
+};
+pub use truth::{TruthComparison, compare_with_truth};
 
+pub use fluxcal_align as align;
 pub use fluxcal_calfile as calfile;
 pub use fluxcal_model as model;
 pub use fluxcal_prep as prep;
-pub use fluxcal_solve as solve;
-
-#[cfg(feature = "session")]
-pub mod pipeline;
-#[cfg(feature = "session")]
-pub use fluxcal_align as align;
-#[doc(no_inline)]
-pub use fluxcal_prep::Session;
 #[cfg(feature = "session")]
 pub use fluxcal_read as read;
-#[cfg(feature = "session")]
+#[cfg(feature = "report")]
+pub use fluxcal_report as report;
 pub use fluxcal_sim as sim;
-// Under `session` while fluxcal-sim still depends on the (polars) session crate.
-#[cfg(feature = "session")]
 pub use fluxcal_plan as plan;
+pub use fluxcal_solve as solve;

@@ -6,10 +6,10 @@
 mod common;
 
 use common::{fluxcal, stderr, stdout, tmp};
-use fluxcal_align::angle_between;
-use fluxcal_calfile::CalibrationFile;
-use fluxcal_model::linalg::{mat_mul, transpose};
-use fluxcal_sim::{LabConfig, VectorFormat, simulate_lab, write_lab_session};
+use fluxcal::align::angle_between;
+use fluxcal::calfile::CalibrationFile;
+use fluxcal::model::linalg::{mat_mul, transpose};
+use fluxcal::sim::{LabConfig, VectorFormat, simulate_lab, write_lab_session};
 
 #[test]
 fn a_continuous_session_calibrates_and_aligns_by_default() {
