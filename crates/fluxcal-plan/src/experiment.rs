@@ -94,7 +94,7 @@ impl Experiment {
 
     /// The field in probe `probe`'s orthogonal frame at `attitude`, nT (`Qᵀ Rᵀ B_lab`), at
     /// magnitude `field_nt`.
-    pub fn probe_field_nt(&self, probe: usize, attitude: &Attitude, field_nt: f64) -> Vec3 {
+    pub(crate) fn probe_field_nt(&self, probe: usize, attitude: &Attitude, field_nt: f64) -> Vec3 {
         let bar = mat_t_vec(&attitude.bar_to_lab(), &self.direction_lab);
         let p = mat_t_vec(&self.probes[probe].mounting, &bar);
         p.map(|c| c * field_nt)

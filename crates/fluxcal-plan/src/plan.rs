@@ -239,7 +239,10 @@ pub fn planned_config_ron(
         plan.attitudes.len(),
         worst.sigma_nt,
         fluxcal_model::PARAMETER_NAMES[worst.parameter],
-        plan.prediction.probes[worst.probe].name,
+        plan.prediction
+            .probes
+            .get(worst.probe)
+            .map_or("no probe", |p| p.name.as_str()),
         plan.baseline.worst().sigma_nt,
         plan.baseline_name,
     );

@@ -212,7 +212,9 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
             "worst σ, {name}: {:.4} nT at the field ({} of {}); row σ {:.4} nT; worst rotation σ {:.3e} rad",
             w.sigma_nt,
             PARAMETER_NAMES[w.parameter],
-            p.probes[w.probe].name,
+            p.probes
+                .get(w.probe)
+                .map_or("no probe", |p| p.name.as_str()),
             p.row_sigma_nt.iter().fold(0.0, |a: f64, &b| a.max(b)),
             p.worst_rotation_rad()
         );
