@@ -1,7 +1,9 @@
 //! Writes a report from synthetic data, to look at the figures:
 //! `cargo run -p fluxcal-report --example sample_report -- /tmp/fluxcal-report-sample`
 
-use fluxcal_report::{PairSeries, ProbeSeries, ReportInput, SummaryRow, write_report};
+use fluxcal_report::{
+    GradientSeries, PairSeries, ProbeSeries, ReportInput, SummaryRow, write_report,
+};
 use std::path::PathBuf;
 
 /// Small deterministic noise source, so the example needs no random-number crate.
@@ -74,6 +76,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|i| 45.0 + 30.0 * (i as f64 / 140.0).sin() + noise.gauss())
             .collect(),
         after_nt: (0..2400).map(|_| 1.5 + 0.4 * noise.gauss()).collect(),
+        ..PairSeries::default()
+    };
+    let gradient = GradientSeries {
+        name: "P2 − P1".into(),
+        baseline_m: 0.5,
+        before_nt_per_m: pair.before_nt.iter().map(|v| v / 0.5).collect(),
+        after_nt_per_m: pair.after_nt.iter().map(|v| v / 0.5).collect(),
+        ..GradientSeries::default()
     };
     let input = ReportInput {
         title: "Calibration of gradiometer G1 (synthetic)".into(),
@@ -84,6 +94,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "2412 samples read, 12 dropped (malformed rows)".into(),
             "7 attitude plateaus".into(),
         ],
+        gradients: vec![gradient],
+        ..ReportInput::default()
     };
     let files = write_report(&dir, &input)?;
     println!("{}", files.index.display());

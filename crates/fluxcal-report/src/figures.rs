@@ -5,7 +5,8 @@ use crate::decimate::{
     scatter_indices,
 };
 use crate::error::{ReportError, Result};
-use crate::input::{PairSeries, ProbeSeries, ReportInput};
+use crate::input::{GradientSeries, PairSeries, ProbeSeries, ReportInput};
+use crate::text::CleanText;
 use image::ImageEncoder;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -53,13 +54,18 @@ pub(crate) fn write_all(dir: &Path, input: &ReportInput) -> Result<Vec<FigureFil
     for (i, probe) in input.probes.iter().enumerate() {
         let stem = format!("probe{}-{}", i + 1, slug(&probe.name));
         let name = display_name(&probe.name, "probe", i);
+        let against = if times(&probe.time_s, probe.before_error_nt.len()).is_some() {
+            "time (s from the session's first vector sample; a plateau's mean time in plateau mode)"
+        } else {
+            "fitted row number"
+        };
         figures.push(write_figure(
             dir,
-            &format!("{stem}-error-vs-index"),
-            &ErrorVsIndex { probe, name: &name },
-            format!("{name}: total-field error against sample index"),
+            &format!("{stem}-error-vs-time"),
+            &ErrorVsTime { probe, name: &name },
+            format!("{name}: total-field error before and after calibration"),
             format!(
-                "Total-field error of {name} against sample index: |Bm| − B0 before calibration \
+                "Total-field error of {name} against {against}: |Bm| − B0 before calibration \
                  (top) and |Bt| − B0 after calibration (bottom), each panel on its own scale, nT."
             ),
         )?);
@@ -83,8 +89,25 @@ pub(crate) fn write_all(dir: &Path, input: &ReportInput) -> Result<Vec<FigureFil
                 pairs: &input.inter_probe,
             },
             "Inter-probe differences".to_string(),
-            "Difference |B_i − B_ref| between each probe and the reference probe per epoch, before \
+            "Difference |B_i − B_ref| between each calibrated probe and the reference probe at each \
+             static plateau, against time (s from the session's first vector sample), before \
              alignment (top) and after alignment (bottom), each panel on its own scale, nT."
+                .to_string(),
+        )?);
+    }
+    if !input.gradients.is_empty() {
+        figures.push(write_figure(
+            dir,
+            "gradient-along-the-bar",
+            &AlongBar {
+                gradients: &input.gradients,
+            },
+            "Gradient along the bar".to_string(),
+            "Magnitude of the gradient between consecutive probes, |B_(i+1) − B_i| / L, at each \
+             static plateau against time (s from the session's first vector sample): from the raw \
+             readings (top) and from the calibrated and aligned readings (bottom), each panel on \
+             its own scale, nT/m. In a uniform calibration field the true gradient is near zero, \
+             so the bottom panel shows what calibration leaves of the probes' differences."
                 .to_string(),
         )?);
     }
@@ -133,7 +156,9 @@ fn write_png(path: &Path, figure: &impl Figure) -> Result<()> {
     let (w, h) = FIGURE_SIZE;
     let mut rgb = vec![0u8; w as usize * h as usize * 3];
     {
-        let root = BitMapBackend::with_buffer(&mut rgb, FIGURE_SIZE).into_drawing_area();
+        // plotters' own text drawing ignores each glyph's left bearing ("nT" comes out "n T").
+        let root =
+            CleanText::new(BitMapBackend::with_buffer(&mut rgb, FIGURE_SIZE)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| draw_error(&e))?;
         figure.draw(&root).map_err(|e| draw_error(&e))?;
         root.present().map_err(|e| draw_error(&e))?;
@@ -153,13 +178,13 @@ pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     })
 }
 
-/// Total-field error before (top) and after (bottom) calibration against sample index.
-struct ErrorVsIndex<'a> {
+/// Total-field error before (top) and after (bottom) calibration against time (or row number).
+struct ErrorVsTime<'a> {
     probe: &'a ProbeSeries,
     name: &'a str,
 }
 
-impl Figure for ErrorVsIndex<'_> {
+impl Figure for ErrorVsTime<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         let body = root.titled(
             &format!(
@@ -171,31 +196,35 @@ impl Figure for ErrorVsIndex<'_> {
         let panels = body.split_evenly((2, 1));
         let before = &self.probe.before_error_nt;
         let after = &self.probe.after_error_nt;
+        let before = [Line {
+            legend: stats_legend("before", before, "nT"),
+            values: before,
+            x: times(&self.probe.time_s, before.len()),
+            colour: BEFORE_COLOUR,
+        }];
+        let after = [Line {
+            legend: stats_legend("after", after, "nT"),
+            values: after,
+            x: times(&self.probe.time_s, after.len()),
+            colour: AFTER_COLOUR,
+        }];
         // Both panels share the x range so the same sample sits at the same place.
-        let x_range = index_range(before.len().max(after.len()));
+        let (x_range, x_desc) = x_axis(before.iter().chain(&after), "fitted row number");
         line_panel(
             &panels[0],
             "before calibration",
-            "sample index",
+            x_desc,
             "|Bm| − B0 (nT)",
             x_range.clone(),
-            &[Line {
-                legend: error_legend("before", before),
-                values: before,
-                colour: BEFORE_COLOUR,
-            }],
+            &before,
         )?;
         line_panel(
             &panels[1],
             "after calibration",
-            "sample index",
+            x_desc,
             "|Bt| − B0 (nT)",
             x_range,
-            &[Line {
-                legend: error_legend("after", after),
-                values: after,
-                colour: AFTER_COLOUR,
-            }],
+            &after,
         )
     }
 }
@@ -251,38 +280,89 @@ impl Figure for InterProbe<'_> {
             (FONT, 24),
         )?;
         let panels = body.split_evenly((2, 1));
-        let longest = self
-            .pairs
-            .iter()
-            .map(|p| p.before_nt.len().max(p.after_nt.len()))
-            .max()
-            .unwrap_or(0);
         let lines = |pick: fn(&PairSeries) -> &Vec<f64>| -> Vec<Line<'_>> {
             self.pairs
                 .iter()
                 .enumerate()
                 .map(|(i, pair)| Line {
-                    legend: error_legend(&display_name(&pair.name, "pair", i), pick(pair)),
+                    legend: stats_legend(&display_name(&pair.name, "pair", i), pick(pair), "nT"),
                     values: pick(pair),
+                    x: times(&pair.time_s, pick(pair).len()),
                     colour: PAIR_COLOURS[i % PAIR_COLOURS.len()],
                 })
                 .collect()
         };
+        let (before, after) = (lines(|p| &p.before_nt), lines(|p| &p.after_nt));
+        let (x_range, x_desc) = x_axis(before.iter().chain(&after), "plateau number");
         line_panel(
             &panels[0],
             "before alignment",
-            "epoch index",
+            x_desc,
             "|B_i − B_ref| (nT)",
-            index_range(longest),
-            &lines(|p| &p.before_nt),
+            x_range.clone(),
+            &before,
         )?;
         line_panel(
             &panels[1],
             "after alignment",
-            "epoch index",
+            x_desc,
             "|B_i − B_ref| (nT)",
-            index_range(longest),
-            &lines(|p| &p.after_nt),
+            x_range,
+            &after,
+        )
+    }
+}
+
+/// The gradient between consecutive probes before (top) and after (bottom) calibration.
+struct AlongBar<'a> {
+    gradients: &'a [GradientSeries],
+}
+
+impl Figure for AlongBar<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let body = root.titled(
+            "Gradient along the bar before and after calibration",
+            (FONT, 24),
+        )?;
+        let panels = body.split_evenly((2, 1));
+        let lines = |pick: fn(&GradientSeries) -> &Vec<f64>| -> Vec<Line<'_>> {
+            self.gradients
+                .iter()
+                .enumerate()
+                .map(|(i, g)| {
+                    let name = display_name(&g.name, "pair", i);
+                    let label = if g.baseline_m.is_finite() {
+                        format!("{name} ({} m)", significant_short(g.baseline_m))
+                    } else {
+                        name
+                    };
+                    Line {
+                        legend: stats_legend(&label, pick(g), "nT/m"),
+                        values: pick(g),
+                        x: times(&g.time_s, pick(g).len()),
+                        colour: PAIR_COLOURS[i % PAIR_COLOURS.len()],
+                    }
+                })
+                .collect()
+        };
+        let before = lines(|g| &g.before_nt_per_m);
+        let after = lines(|g| &g.after_nt_per_m);
+        let (x_range, x_desc) = x_axis(before.iter().chain(&after), "plateau number");
+        line_panel(
+            &panels[0],
+            "before calibration (raw readings)",
+            x_desc,
+            "|ΔB| / L (nT/m)",
+            x_range.clone(),
+            &before,
+        )?;
+        line_panel(
+            &panels[1],
+            "after calibration and alignment",
+            x_desc,
+            "|ΔB| / L (nT/m)",
+            x_range,
+            &after,
         )
     }
 }
@@ -291,7 +371,48 @@ impl Figure for InterProbe<'_> {
 struct Line<'a> {
     legend: String,
     values: &'a [f64],
+    /// The x value of each sample (times, s); `None`: the sample's number.
+    x: Option<&'a [f64]>,
     colour: RGBColor,
+}
+
+impl Line<'_> {
+    fn x_at(&self, i: usize) -> f64 {
+        self.x.map_or(i as f64, |x| x[i])
+    }
+}
+
+/// `time_s` when it has one time per sample, else `None` (the samples are then numbered).
+fn times(time_s: &[f64], len: usize) -> Option<&[f64]> {
+    (len > 0 && time_s.len() == len).then_some(time_s)
+}
+
+/// The x range and label of a panel: time in s when every line has times, else the sample
+/// number under `numbered` (e.g. "plateau number").
+fn x_axis<'a, 'b: 'a>(
+    lines: impl Iterator<Item = &'a Line<'b>> + Clone,
+    numbered: &'static str,
+) -> (Range<f64>, &'static str) {
+    let timed = lines.clone().all(|l| l.x.is_some() || l.values.is_empty());
+    let time_range = finite_min_max(
+        lines
+            .clone()
+            .flat_map(|l| l.x.unwrap_or(&[]).iter().copied()),
+    );
+    match time_range {
+        Some((lo, hi)) if timed => {
+            let range = if hi > lo {
+                lo..hi
+            } else {
+                padded_range([lo, hi])
+            };
+            (range, "time (s)")
+        }
+        _ => {
+            let longest = lines.map(|l| l.values.len()).max().unwrap_or(0);
+            (index_range(longest), numbered)
+        }
+    }
 }
 
 fn line_panel<DB: DrawingBackend>(
@@ -307,7 +428,8 @@ fn line_panel<DB: DrawingBackend>(
         .map(|line| {
             min_max_indices(line.values, MAX_DRAWN_POINTS)
                 .into_iter()
-                .map(|i| (i as f64, line.values[i]))
+                .map(|i| (line.x_at(i), line.values[i]))
+                .filter(|(x, _)| x.is_finite())
                 .collect()
         })
         .collect();
@@ -473,10 +595,10 @@ fn tick_format(range: &Range<f64>) -> impl Fn(&f64) -> String {
     }
 }
 
-fn error_legend(label: &str, values: &[f64]) -> String {
+fn stats_legend(label: &str, values: &[f64], unit: &str) -> String {
     match rms_and_max_abs(values) {
         Some((rms, max)) => format!(
-            "{label}: RMS {} nT, max |·| {} nT",
+            "{label}: RMS {} {unit}, max |·| {} {unit}",
             significant(rms),
             significant(max)
         ),
@@ -499,6 +621,20 @@ pub(crate) fn significant(v: f64) -> String {
     }
     let decimals = (3 - magnitude).max(0) as usize;
     format!("{v:.decimals$}")
+}
+
+/// Up to three significant digits, trailing zeros dropped: 0.33, 1.2, 150.
+fn significant_short(v: f64) -> String {
+    let text = format!(
+        "{:.*}",
+        2usize.saturating_sub(v.abs().log10().floor().max(0.0) as usize),
+        v
+    );
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
 }
 
 /// A name for titles and tables; unnamed items are numbered, e.g. "probe 2".

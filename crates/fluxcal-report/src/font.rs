@@ -6,7 +6,7 @@ use plotters::style::{FontStyle, register_font};
 use std::sync::OnceLock;
 
 /// DejaVu Sans: covers −, Δ, σ, ° and the other glyphs the figures use.
-static DEJAVU_SANS: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+pub(crate) static DEJAVU_SANS: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 /// Registers DejaVu Sans as "sans-serif" (the family plotters uses by default), once per process.
 pub(crate) fn register_bundled_font() -> Result<()> {

@@ -1,8 +1,11 @@
-//! `index.md` and `index.html`: the title, the summary table, the notes and the figures.
+//! `index.md` and `index.html`: the title, the summary table, the calibration table, the notes
+//! and the figures.
+//!
+//! Angles are shown in mrad everywhere (θ, alignment angle and their σ), as on the terminal.
 
 use crate::error::Result;
 use crate::figures::{FigureFiles, display_name, significant, write_file};
-use crate::input::{ReportInput, SummaryRow};
+use crate::input::{ParameterRow, ReferenceNoiseLimit, ReportInput, SummaryRow};
 use std::path::{Path, PathBuf};
 
 /// Writes both index files and returns the path of `index.html`.
@@ -11,20 +14,123 @@ pub(crate) fn write_index(
     input: &ReportInput,
     figures: &[FigureFiles],
 ) -> Result<PathBuf> {
-    let table = SummaryTable::new(&input.summary);
+    let tables = Tables {
+        summary: SummaryTable::new(&input.summary),
+        parameters: parameter_table(&input.parameters),
+    };
     write_file(
         &dir.join("index.md"),
-        markdown(input, &table, figures).as_bytes(),
+        markdown(input, &tables, figures).as_bytes(),
     )?;
     let html_path = dir.join("index.html");
-    write_file(&html_path, html(input, &table, figures).as_bytes())?;
+    write_file(&html_path, html(input, &tables, figures).as_bytes())?;
     Ok(html_path)
 }
 
-/// The summary as text cells, shared by both formats so they cannot disagree.
+/// A table as text cells, shared by both formats so they cannot disagree.
 struct SummaryTable {
     headers: Vec<String>,
     rows: Vec<Vec<String>>,
+}
+
+/// The index's two tables.
+struct Tables {
+    summary: SummaryTable,
+    /// `None` when no parameters were given.
+    parameters: Option<SummaryTable>,
+}
+
+/// The calibration table: a row per parameter, a column per probe, so that many parameters of a
+/// few probes stay readable. θ is converted from rad to mrad.
+fn parameter_table(rows: &[ParameterRow]) -> Option<SummaryTable> {
+    if rows.is_empty() {
+        return None;
+    }
+    let mut headers = vec!["parameter".to_string(), "unit".to_string()];
+    headers.extend(
+        rows.iter()
+            .enumerate()
+            .map(|(i, r)| display_name(&r.name, "probe", i)),
+    );
+    let mut table = Vec::new();
+    let text_row = |label: &str, cell: &dyn Fn(&ParameterRow) -> String| {
+        let mut cells = vec![label.to_string(), String::new()];
+        cells.extend(rows.iter().map(cell));
+        cells
+    };
+    table.push(text_row("model", &|r| r.model.clone()));
+    if rows.iter().any(|r| r.profile.is_some()) {
+        table.push(text_row("profile", &|r| {
+            r.profile.clone().unwrap_or_else(|| "—".into())
+        }));
+    }
+    let groups: [(
+        &str,
+        [&str; 3],
+        f64,
+        fn(&ParameterRow) -> ([f64; 3], [f64; 3]),
+    ); 3] = [
+        ("", ["kx", "ky", "kz"], 1.0, |r| (r.scale, r.scale_sigma)),
+        ("mrad", ["θx", "θy", "θz"], 1e3, |r| {
+            (r.theta_rad, r.theta_sigma_rad)
+        }),
+        ("nT", ["bx", "by", "bz"], 1.0, |r| {
+            (r.offset_nt, r.offset_sigma_nt)
+        }),
+    ];
+    for (unit, names, factor, pick) in groups {
+        for (axis, name) in names.iter().enumerate() {
+            let mut cells = vec![name.to_string(), unit.to_string()];
+            cells.extend(rows.iter().map(|r| {
+                let (value, sigma) = pick(r);
+                with_sigma(value[axis] * factor, sigma[axis] * factor)
+            }));
+            table.push(cells);
+        }
+    }
+    Some(SummaryTable {
+        headers,
+        rows: table,
+    })
+}
+
+/// `value ± σ` with σ to two significant digits and the value to the same decimal place, the
+/// usual way of writing a measured quantity; four significant digits when σ is not positive.
+pub(crate) fn with_sigma(value: f64, sigma: f64) -> String {
+    if !value.is_finite() {
+        return "n/a".to_string();
+    }
+    if !(sigma.is_finite() && sigma > 0.0) {
+        let sigma = if sigma == 0.0 {
+            "0".to_string()
+        } else {
+            "n/a".to_string()
+        };
+        return format!("{} ± {sigma}", significant(value));
+    }
+    let decimals = (1 - sigma.log10().floor() as i32).clamp(0, 15) as usize;
+    format!("{value:.decimals$} ± {sigma:.decimals$}")
+}
+
+/// The sentence said when the reference's noise sets the residual after calibration.
+pub(crate) fn reference_noise_sentence(limit: &ReferenceNoiseLimit) -> String {
+    format!(
+        "The residual after calibration is set by the scalar reference's noise, not by the \
+         probes: every probe's residual follows the same curve (smallest correlation between two \
+         probes {}) and its RMS is within a factor {} of the reference's noise at the fitted rows \
+         ({} nT). A quieter reference, not another fit, would lower it.",
+        fixed(limit.smallest_correlation, 2),
+        fixed(limit.largest_ratio, 2),
+        significant(limit.reference_noise_nt),
+    )
+}
+
+fn fixed(v: f64, decimals: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.decimals$}")
+    } else {
+        "n/a".to_string()
+    }
 }
 
 impl SummaryTable {
@@ -45,8 +151,7 @@ impl SummaryTable {
             .iter()
             .any(|r| r.alignment_angle_rad.is_some() || r.alignment_sigma_rad.is_some());
         if aligned {
-            headers.push("alignment angle (mrad)".into());
-            headers.push("alignment σ (mrad)".into());
+            headers.push("alignment angle ± σ (mrad)".into());
         }
         let mut extra_headers: Vec<&str> = Vec::new();
         for (key, _) in summary.iter().flat_map(|r| &r.extra) {
@@ -56,7 +161,11 @@ impl SummaryTable {
         }
         headers.extend(extra_headers.iter().map(|h| h.to_string()));
 
-        let milliradians = |v: Option<f64>| v.map_or("—".to_string(), |r| significant(r * 1e3));
+        let milliradians = |angle: Option<f64>, sigma: Option<f64>| match (angle, sigma) {
+            (Some(a), Some(s)) => with_sigma(a * 1e3, s * 1e3),
+            (Some(a), None) => significant(a * 1e3),
+            _ => "—".to_string(),
+        };
         let rows = summary
             .iter()
             .enumerate()
@@ -71,8 +180,7 @@ impl SummaryTable {
                     significant(r.sigma_nt),
                 ];
                 if aligned {
-                    cells.push(milliradians(r.alignment_angle_rad));
-                    cells.push(milliradians(r.alignment_sigma_rad));
+                    cells.push(milliradians(r.alignment_angle_rad, r.alignment_sigma_rad));
                 }
                 for header in &extra_headers {
                     let value = r.extra.iter().find(|(k, _)| k == header);
@@ -85,25 +193,22 @@ impl SummaryTable {
     }
 }
 
-fn markdown(input: &ReportInput, table: &SummaryTable, figures: &[FigureFiles]) -> String {
+fn markdown(input: &ReportInput, tables: &Tables, figures: &[FigureFiles]) -> String {
     let mut md = format!("# {}\n\n## Summary\n\n", md_line(&input.title));
-    if table.rows.is_empty() {
+    if tables.summary.rows.is_empty() {
         md.push_str("No probes.\n\n");
     } else {
-        let row = |cells: &[String]| {
-            let cells: Vec<String> = cells.iter().map(|c| md_cell(c)).collect();
-            format!("| {} |\n", cells.join(" | "))
-        };
-        md.push_str(&row(&table.headers));
-        // Right-align the numeric columns (all but the probe name).
-        let align: Vec<String> = (0..table.headers.len())
-            .map(|i| if i == 0 { "---".into() } else { "---:".into() })
-            .collect();
-        md.push_str(&format!("| {} |\n", align.join(" | ")));
-        for cells in &table.rows {
-            md.push_str(&row(cells));
-        }
-        md.push('\n');
+        md.push_str(&md_table(&tables.summary, 1));
+    }
+    if let Some(limit) = &input.reference_noise {
+        md.push_str(&format!(
+            "{}\n\n",
+            md_line(&reference_noise_sentence(limit))
+        ));
+    }
+    if let Some(parameters) = &tables.parameters {
+        md.push_str("## Calibration\n\n");
+        md.push_str(&md_table(parameters, 2));
     }
     if !input.notes.is_empty() {
         md.push_str("## Notes\n\n");
@@ -130,34 +235,52 @@ fn markdown(input: &ReportInput, table: &SummaryTable, figures: &[FigureFiles]) 
     md
 }
 
-fn html(input: &ReportInput, table: &SummaryTable, figures: &[FigureFiles]) -> String {
+/// A Markdown table whose first `text_columns` columns are left-aligned, the rest (numbers) right.
+fn md_table(table: &SummaryTable, text_columns: usize) -> String {
+    let row = |cells: &[String]| {
+        let cells: Vec<String> = cells.iter().map(|c| md_cell(c)).collect();
+        format!("| {} |\n", cells.join(" | "))
+    };
+    let mut md = row(&table.headers);
+    let align: Vec<&str> = (0..table.headers.len())
+        .map(|i| if i < text_columns { "---" } else { "---:" })
+        .collect();
+    md.push_str(&format!("| {} |\n", align.join(" | ")));
+    for cells in &table.rows {
+        md.push_str(&row(cells));
+    }
+    md.push('\n');
+    md
+}
+
+fn html(input: &ReportInput, tables: &Tables, figures: &[FigureFiles]) -> String {
     let title = escape_html(&input.title);
     let mut html = format!(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
          <title>{title}</title>\n<style>\n\
          body {{ font-family: sans-serif; max-width: 1040px; margin: 2em auto; padding: 0 1em; }}\n\
-         table {{ border-collapse: collapse; }}\n\
+         table {{ border-collapse: collapse; margin-bottom: 1em; }}\n\
          th, td {{ border: 1px solid #bbb; padding: 0.25em 0.6em; }}\n\
-         td {{ text-align: right; }} td:first-child {{ text-align: left; }}\n\
+         td {{ text-align: right; white-space: nowrap; font-variant-numeric: tabular-nums; }}\n\
+         td.text {{ text-align: left; }}\n\
+         p.finding {{ border-left: 4px solid #0072b2; padding-left: 0.8em; }}\n\
          figure {{ margin: 2em 0; }} img {{ max-width: 100%; height: auto; }}\n\
          </style>\n</head>\n<body>\n<h1>{title}</h1>\n<h2>Summary</h2>\n"
     );
-    if table.rows.is_empty() {
+    if tables.summary.rows.is_empty() {
         html.push_str("<p>No probes.</p>\n");
     } else {
-        html.push_str("<table>\n<tr>");
-        for h in &table.headers {
-            html.push_str(&format!("<th>{}</th>", escape_html(h)));
-        }
-        html.push_str("</tr>\n");
-        for cells in &table.rows {
-            html.push_str("<tr>");
-            for c in cells {
-                html.push_str(&format!("<td>{}</td>", escape_html(c)));
-            }
-            html.push_str("</tr>\n");
-        }
-        html.push_str("</table>\n");
+        html.push_str(&html_table(&tables.summary, 1, "summary"));
+    }
+    if let Some(limit) = &input.reference_noise {
+        html.push_str(&format!(
+            "<p class=\"finding\" id=\"reference-noise\">{}</p>\n",
+            escape_html(&reference_noise_sentence(limit))
+        ));
+    }
+    if let Some(parameters) = &tables.parameters {
+        html.push_str("<h2>Calibration</h2>\n");
+        html.push_str(&html_table(parameters, 2, "parameters"));
     }
     if !input.notes.is_empty() {
         html.push_str("<h2>Notes</h2>\n<ul>\n");
@@ -183,6 +306,29 @@ fn html(input: &ReportInput, table: &SummaryTable, figures: &[FigureFiles]) -> S
         ));
     }
     html.push_str("</body>\n</html>\n");
+    html
+}
+
+/// An HTML table with an id; the first `text_columns` columns are left-aligned text.
+fn html_table(table: &SummaryTable, text_columns: usize, id: &str) -> String {
+    let mut html = format!("<table id=\"{id}\">\n<tr>");
+    for h in &table.headers {
+        html.push_str(&format!("<th>{}</th>", escape_html(h)));
+    }
+    html.push_str("</tr>\n");
+    for cells in &table.rows {
+        html.push_str("<tr>");
+        for (i, c) in cells.iter().enumerate() {
+            let class = if i < text_columns {
+                " class=\"text\""
+            } else {
+                ""
+            };
+            html.push_str(&format!("<td{class}>{}</td>", escape_html(c)));
+        }
+        html.push_str("</tr>\n");
+    }
+    html.push_str("</table>\n");
     html
 }
 
@@ -238,11 +384,45 @@ mod tests {
             aligned
                 .headers
                 .iter()
-                .any(|h| h == "alignment angle (mrad)")
+                .any(|h| h == "alignment angle ± σ (mrad)")
         );
         assert_eq!(aligned.rows[0][7], "2.000");
-        assert_eq!(aligned.rows[0][8], "—");
-        assert_eq!(aligned.rows[0][9], "7");
-        assert_eq!(aligned.headers[9], "fit iterations");
+        assert_eq!(aligned.rows[0][8], "7");
+        assert_eq!(aligned.headers[8], "fit iterations");
+    }
+
+    #[test]
+    fn values_carry_the_digits_of_their_sigma() {
+        assert_eq!(with_sigma(1.0041234, 0.0000346), "1.004123 ± 0.000035");
+        assert_eq!(with_sigma(-15.3, 662.0), "-15 ± 662");
+        assert_eq!(with_sigma(13.58248, 0.000138), "13.58248 ± 0.00014");
+        assert_eq!(with_sigma(0.5, 0.0), "0.5000 ± 0");
+        assert_eq!(with_sigma(0.5, f64::NAN), "0.5000 ± n/a");
+        assert_eq!(with_sigma(f64::INFINITY, 1.0), "n/a");
+    }
+
+    #[test]
+    fn parameter_table_is_in_mrad_and_shows_the_profile_only_when_given() {
+        let row = ParameterRow {
+            name: "p1".into(),
+            model: "full".into(),
+            scale: [1.002, 0.0, 0.0],
+            scale_sigma: [0.00001, 0.0, 0.0],
+            theta_rad: [0.0012, 0.0, 0.0],
+            theta_sigma_rad: [0.0000031, 0.0, 0.0],
+            ..ParameterRow::default()
+        };
+        let table = parameter_table(std::slice::from_ref(&row)).unwrap();
+        assert_eq!(table.rows[0], ["model", "", "full"]);
+        assert_eq!(table.rows[1], ["kx", "", "1.002000 ± 0.000010"]);
+        assert_eq!(table.rows[4], ["θx", "mrad", "1.2000 ± 0.0031"]);
+        assert_eq!(table.rows.len(), 10);
+        let profiled = ParameterRow {
+            profile: Some("mems".into()),
+            ..row
+        };
+        let table = parameter_table(&[profiled, ParameterRow::default()]).unwrap();
+        assert_eq!(table.rows[1], ["profile", "", "mems", "—"]);
+        assert!(parameter_table(&[]).is_none());
     }
 }

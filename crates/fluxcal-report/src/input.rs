@@ -16,9 +16,71 @@ pub struct ReportInput {
     pub inter_probe: Vec<PairSeries>,
     /// Free lines for the index, e.g. samples read and dropped, plateaus found.
     pub notes: Vec<String>,
+    /// Every probe's nine parameters ± σ, for the calibration table; empty: no table.
+    pub parameters: Vec<ParameterRow>,
+    /// The gradient along the bar before and after calibration, one entry per consecutive pair;
+    /// empty: no gradient figure.
+    pub gradients: Vec<GradientSeries>,
+    /// Set when the caller found that the scalar reference's noise sets every probe's residual
+    /// after calibration; the index then says so under the summary.
+    pub reference_noise: Option<ReferenceNoiseLimit>,
 }
 
-/// One probe's line in the summary table. All field values are in nT, angles in radians.
+/// One probe's calibration as estimated: the nine parameters of `Bm = A K (Bt + b)` with their
+/// one-σ standard errors, in the units of the calibration file (k dimensionless, θ rad, b nT).
+/// The table shows θ in mrad.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ParameterRow {
+    /// Probe name.
+    pub name: String,
+    /// Which parameters were estimated, in the words of `--model` (e.g. "full", "offsets").
+    pub model: String,
+    /// The sensor profile the fit used (e.g. "fluxgate", "mems"), when one was given.
+    pub profile: Option<String>,
+    /// Scale factors (kx, ky, kz), dimensionless.
+    pub scale: [f64; 3],
+    /// Their σ.
+    pub scale_sigma: [f64; 3],
+    /// Non-orthogonality angles (θx, θy, θz), rad.
+    pub theta_rad: [f64; 3],
+    /// Their σ, rad.
+    pub theta_sigma_rad: [f64; 3],
+    /// Offsets (bx, by, bz), nT.
+    pub offset_nt: [f64; 3],
+    /// Their σ, nT.
+    pub offset_sigma_nt: [f64; 3],
+}
+
+/// The gradient between two consecutive probes on the bar, per epoch, before and after
+/// calibration (magnitudes, nT/m).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GradientSeries {
+    /// Pair name, e.g. "p2 − p1".
+    pub name: String,
+    /// Distance between the two probes, m.
+    pub baseline_m: f64,
+    /// Time of each epoch, s from the session's first vector sample; when its length differs from
+    /// the series', epochs are drawn against their number instead.
+    pub time_s: Vec<f64>,
+    /// |B_{i+1} − B_i| / L from the raw readings, nT/m.
+    pub before_nt_per_m: Vec<f64>,
+    /// |B_{i+1} − B_i| / L from the calibrated (and aligned) readings, nT/m.
+    pub after_nt_per_m: Vec<f64>,
+}
+
+/// Why every probe's residual after calibration looks the same: the reference's noise sets it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ReferenceNoiseLimit {
+    /// The scalar reference's noise at the fitted rows, nT (one σ).
+    pub reference_noise_nt: f64,
+    /// The smallest correlation between two probes' residuals after calibration.
+    pub smallest_correlation: f64,
+    /// The largest ratio of a probe's RMS residual after calibration to the reference noise.
+    pub largest_ratio: f64,
+}
+
+/// One probe's line in the summary table. All field values are in nT, angles in radians (the
+/// table shows them in mrad).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SummaryRow {
     /// Probe name, e.g. "P1".
@@ -49,6 +111,10 @@ pub struct SummaryRow {
 pub struct ProbeSeries {
     /// Probe name, used in figure titles and file names.
     pub name: String,
+    /// Time of each fitted row, s from the session's first vector sample (a plateau's mean time in
+    /// plateau mode); when its length differs from the error series', rows are drawn against their
+    /// number instead.
+    pub time_s: Vec<f64>,
     /// |Bm| − B0 per fitted sample, nT, in sample order.
     pub before_error_nt: Vec<f64>,
     /// |Bt| − B0 per fitted sample, nT, in sample order.
@@ -64,6 +130,8 @@ pub struct ProbeSeries {
 pub struct PairSeries {
     /// Pair name, e.g. "P2 − P1".
     pub name: String,
+    /// Time of each epoch, s from the session's first vector sample (as [`ProbeSeries::time_s`]).
+    pub time_s: Vec<f64>,
     /// |B_i − B_ref| per epoch before alignment, nT.
     pub before_nt: Vec<f64>,
     /// |B_i − B_ref| per epoch after alignment, nT.

@@ -3,7 +3,8 @@
 //!
 //! It is handed finished series — the total-field error before and after calibration per fitted
 //! sample, the direction of the corrected field, the inter-probe differences before and after
-//! alignment — and a summary row per probe, and it only draws and writes them. It must not know the
+//! alignment, the gradient along the bar before and after calibration — a summary row and the
+//! nine parameters ± σ per probe, and it only draws and writes them. It must not know the
 //! solver, sessions, calibration files or polars: the CLI computes every number and this crate stays
 //! an independent leaf that depends on no other fluxcal crate.
 //!
@@ -31,6 +32,7 @@
 //!     }],
 //!     probes: vec![ProbeSeries {
 //!         name: "P1".into(),
+//!         time_s: vec![0.0, 30.0, 60.0],
 //!         before_error_nt: vec![200.0, -300.0, 410.0],
 //!         after_error_nt: vec![1.0, -2.9, 0.4],
 //!         direction_azimuth_deg: vec![10.0, 120.0, -45.0],
@@ -38,6 +40,7 @@
 //!     }],
 //!     inter_probe: vec![],
 //!     notes: vec!["3 samples read, 0 dropped".into()],
+//!     ..ReportInput::default()
 //! };
 //! let files = write_report(std::path::Path::new("report"), &input)?;
 //! println!("{}", files.index.display());
@@ -53,10 +56,14 @@ mod figures;
 mod font;
 mod index;
 mod input;
+mod text;
 
 pub use decimate::MAX_DRAWN_POINTS;
 pub use error::{ReportError, Result};
-pub use input::{PairSeries, ProbeSeries, ReportFiles, ReportInput, SummaryRow};
+pub use input::{
+    GradientSeries, PairSeries, ParameterRow, ProbeSeries, ReferenceNoiseLimit, ReportFiles,
+    ReportInput, SummaryRow,
+};
 
 use std::path::Path;
 

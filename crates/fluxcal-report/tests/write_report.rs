@@ -1,6 +1,9 @@
 //! End-to-end: reports written from synthetic data, including the awkward cases.
 
-use fluxcal_report::{PairSeries, ProbeSeries, ReportError, ReportInput, SummaryRow, write_report};
+use fluxcal_report::{
+    GradientSeries, PairSeries, ParameterRow, ProbeSeries, ReferenceNoiseLimit, ReportError,
+    ReportInput, SummaryRow, write_report,
+};
 use std::path::Path;
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
@@ -18,6 +21,7 @@ fn probe(name: &str, n: usize) -> ProbeSeries {
         after_error_nt: wave(n, 0.8, 3.0),
         direction_azimuth_deg: (0..n).map(|i| (i as f64 * 7.3) % 360.0 - 180.0).collect(),
         direction_elevation_deg: wave(n, 80.0, 90.0),
+        ..ProbeSeries::default()
     }
 }
 
@@ -46,8 +50,10 @@ fn gradiometer(n: usize) -> ReportInput {
             name: "P2 − P1".into(),
             before_nt: wave(n, 40.0, 30.0).iter().map(|v| v + 50.0).collect(),
             after_nt: wave(n, 1.0, 5.0).iter().map(|v| v + 1.5).collect(),
+            ..PairSeries::default()
         }],
         notes: vec!["500 samples read, 3 dropped".into()],
+        ..ReportInput::default()
     }
 }
 
@@ -79,6 +85,17 @@ fn check_files(dir: &Path, input: &ReportInput) -> Vec<String> {
     svgs
 }
 
+fn timed(mut input: ReportInput) -> ReportInput {
+    let seconds = |n: usize| (0..n).map(|i| 12.0 * i as f64).collect::<Vec<f64>>();
+    for p in &mut input.probes {
+        p.time_s = seconds(p.before_error_nt.len());
+    }
+    for p in &mut input.inter_probe {
+        p.time_s = seconds(p.before_nt.len());
+    }
+    input
+}
+
 #[test]
 fn gradiometer_report_has_every_file_and_label() {
     let dir = tempfile::tempdir().unwrap();
@@ -87,22 +104,118 @@ fn gradiometer_report_has_every_file_and_label() {
     assert_eq!(svgs.len(), 5, "2 figures per probe + inter-probe");
     let all = svgs.concat();
     for label in [
-        "sample index",
+        "fitted row number",
         "|Bm| − B0 (nT)",
         "|Bt| − B0 (nT)",
         "field azimuth in probe frame (°)",
         "field elevation in probe frame (°)",
-        "epoch index",
+        "plateau number",
         "|B_i − B_ref| (nT)",
     ] {
         // The SVG backend writes text escaped as XML.
         assert!(all.contains(label), "no axis label {label:?}");
     }
+    assert!(!all.contains("sample index") && !all.contains("time (s)"));
     let md = std::fs::read_to_string(dir.path().join("index.md")).unwrap();
-    assert!(md.contains("after RMS (nT)") && md.contains("alignment angle (mrad)"));
+    assert!(md.contains("after RMS (nT)") && md.contains("alignment angle ± σ (mrad)"));
+    assert!(md.contains("| 2.50 ± 0.10 |"), "{md}");
     assert!(md.contains("500 samples read, 3 dropped"));
     let html = std::fs::read_to_string(dir.path().join("index.html")).unwrap();
     assert!(html.contains("Synthetic gradiometer &lt;G1&gt;"));
+    // Neither a calibration table, a gradient figure nor the noise sentence without their data.
+    assert!(!html.contains("id=\"parameters\"") && !html.contains("reference-noise"));
+    assert!(!dir.path().join("gradient-along-the-bar.svg").exists());
+}
+
+#[test]
+fn timed_series_are_drawn_against_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let svgs = check_files(dir.path(), &timed(gradiometer(50)));
+    for svg in &svgs {
+        let against_time = svg.contains("time (s)");
+        let attitude = svg.contains("field azimuth");
+        assert!(
+            against_time != attitude,
+            "every line figure is against time"
+        );
+        assert!(!svg.contains("row number") && !svg.contains("plateau number"));
+    }
+    // The last time, 49 × 12 = 588 s, is on the axis's scale.
+    let svg = std::fs::read_to_string(dir.path().join("probe1-p1-error-vs-time.svg")).unwrap();
+    assert!(svg.contains("\n500\n"), "a tick at 500 s");
+}
+
+#[test]
+fn calibration_table_gradient_figure_and_noise_sentence() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut input = timed(gradiometer(60));
+    input.parameters = vec![
+        ParameterRow {
+            name: "P1".into(),
+            model: "full".into(),
+            profile: Some("fluxgate".into()),
+            scale: [1.0041234, 0.998, 1.0],
+            scale_sigma: [0.0000346, 1e-5, 1e-5],
+            theta_rad: [0.0012, -0.0005, 0.0],
+            theta_sigma_rad: [3.1e-6, 3e-6, 3e-6],
+            offset_nt: [120.4567, -40.0, 25.0],
+            offset_sigma_nt: [0.0123, 0.01, 0.01],
+        },
+        ParameterRow {
+            name: "P2".into(),
+            model: "offsets".into(),
+            ..ParameterRow::default()
+        },
+    ];
+    input.gradients = vec![GradientSeries {
+        name: "P2 − P1".into(),
+        baseline_m: 0.33,
+        time_s: (0..60).map(|i| 12.0 * i as f64).collect(),
+        before_nt_per_m: wave(60, 400.0, 7.0).iter().map(|v| v + 1500.0).collect(),
+        after_nt_per_m: wave(60, 0.02, 3.0).iter().map(|v| v + 0.05).collect(),
+    }];
+    input.reference_noise = Some(ReferenceNoiseLimit {
+        reference_noise_nt: 0.1013,
+        smallest_correlation: 0.973,
+        largest_ratio: 1.137,
+    });
+    let svgs = check_files(dir.path(), &input);
+    assert_eq!(
+        svgs.len(),
+        6,
+        "2 figures per probe + inter-probe + gradient"
+    );
+    let gradient = std::fs::read_to_string(dir.path().join("gradient-along-the-bar.svg")).unwrap();
+    assert!(gradient.contains("(nT/m)") && gradient.contains("P2 − P1 (0.33 m)"));
+    let png = std::fs::read(dir.path().join("gradient-along-the-bar.png")).unwrap();
+    assert!(
+        png.len() > 20_000,
+        "a drawn PNG, not a blank one: {} bytes",
+        png.len()
+    );
+
+    let html = std::fs::read_to_string(dir.path().join("index.html")).unwrap();
+    let table = &html[html.find("<table id=\"parameters\">").expect("table")..];
+    let table = &table[..table.find("</table>").unwrap()];
+    for cell in [
+        "<th>P1</th><th>P2</th>",
+        "<td class=\"text\">profile</td><td class=\"text\"></td><td>fluxgate</td><td>—</td>",
+        "<td>1.004123 ± 0.000035</td>",
+        "<td class=\"text\">θx</td><td class=\"text\">mrad</td><td>1.2000 ± 0.0031</td>",
+        "<td>120.457 ± 0.012</td>",
+        "<td>offsets</td>",
+    ] {
+        assert!(table.contains(cell), "no {cell:?} in {table}");
+    }
+    let sentence = "set by the scalar reference's noise";
+    assert!(html.contains(&sentence.replace('\'', "&#39;")) && html.contains("(0.1013 nT)"));
+    assert!(html.contains("smallest correlation between two probes 0.97"));
+    let md = std::fs::read_to_string(dir.path().join("index.md")).unwrap();
+    assert!(md.contains(sentence) && md.contains("## Calibration"));
+    assert!(
+        md.contains("| θx | mrad | 1.2000 ± 0.0031 | 0.000 ± 0 |"),
+        "{md}"
+    );
 }
 
 #[test]
@@ -133,6 +246,7 @@ fn empty_nan_constant_and_mismatched_series_do_not_panic() {
                 after_error_nt: vec![nan; 100],
                 direction_azimuth_deg: vec![nan; 100],
                 direction_elevation_deg: vec![nan; 100],
+                ..ProbeSeries::default()
             },
             ProbeSeries {
                 name: "constant".into(),
@@ -140,6 +254,7 @@ fn empty_nan_constant_and_mismatched_series_do_not_panic() {
                 after_error_nt: vec![0.0; 100],
                 direction_azimuth_deg: vec![10.0; 100],
                 direction_elevation_deg: vec![0.0; 100],
+                ..ProbeSeries::default()
             },
             ProbeSeries {
                 name: "one sample, short directions".into(),
@@ -147,6 +262,7 @@ fn empty_nan_constant_and_mismatched_series_do_not_panic() {
                 after_error_nt: vec![0.1, f64::INFINITY, -0.2],
                 direction_azimuth_deg: vec![400.0],
                 direction_elevation_deg: vec![],
+                time_s: vec![1.0, 2.0],
             },
         ],
         inter_probe: vec![
@@ -155,9 +271,25 @@ fn empty_nan_constant_and_mismatched_series_do_not_panic() {
                 name: "P3 − P1".into(),
                 before_nt: vec![nan, 1.0, nan],
                 after_nt: vec![2.0; 10],
+                time_s: vec![nan; 10],
             },
         ],
         notes: vec!["line one\nline two | with a pipe".into()],
+        gradients: vec![
+            GradientSeries::default(),
+            GradientSeries {
+                name: "p2 − p1".into(),
+                baseline_m: f64::NAN,
+                time_s: vec![5.0],
+                before_nt_per_m: vec![3.0],
+                after_nt_per_m: vec![nan, f64::INFINITY],
+            },
+        ],
+        parameters: vec![ParameterRow::default()],
+        reference_noise: Some(ReferenceNoiseLimit {
+            reference_noise_nt: nan,
+            ..ReferenceNoiseLimit::default()
+        }),
     };
     check_files(dir.path(), &input);
 }
@@ -172,11 +304,10 @@ fn a_million_samples_are_decimated() {
         title: "long".into(),
         summary: vec![row("long", n)],
         probes: vec![p],
-        inter_probe: vec![],
-        notes: vec![],
+        ..ReportInput::default()
     };
     check_files(dir.path(), &input);
-    let svg = std::fs::read_to_string(dir.path().join("probe1-long-error-vs-index.svg")).unwrap();
+    let svg = std::fs::read_to_string(dir.path().join("probe1-long-error-vs-time.svg")).unwrap();
     // ~5000 points per series, not a million: the file stays small.
     assert!(svg.len() < 2_000_000, "SVG of {} bytes", svg.len());
 }
