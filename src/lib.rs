@@ -47,6 +47,8 @@ pub use fluxcal_solve as solve;
 #[cfg(feature = "session")]
 pub mod pipeline;
 #[cfg(feature = "session")]
+pub mod report_input;
+#[cfg(feature = "session")]
 pub use fluxcal_align as align;
 #[cfg(feature = "session")]
 pub use fluxcal_session as session;

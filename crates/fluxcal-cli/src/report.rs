@@ -4,20 +4,30 @@ use std::path::Path;
 
 use anyhow::Result;
 use fluxcal::pipeline::SessionCalibration;
+use fluxcal::report_input::{
+    after_residuals_nt, bar_gradients, plateau_times_s, reference_noise_check, row_times_s,
+    session_start_s,
+};
+use fluxcal_calfile::{ModelName, SensorCalibration};
 use fluxcal_model::linalg::{mat_vec, norm};
-use fluxcal_report::{PairSeries, ProbeSeries, ReportInput, SummaryRow, write_report};
+use fluxcal_report::{
+    GradientSeries, PairSeries, ParameterRow, ProbeSeries, ReferenceNoiseLimit, ReportInput,
+    SummaryRow, write_report,
+};
 use fluxcal_session::Session;
 
 use crate::staging::Staging;
 
-/// Writes the report of `result` into `dir` (through a staging directory).
+/// Writes the report of `result` into `dir` (through a staging directory). `session_file` is the
+/// session description as the user will find it, named in the report's notes.
 pub fn write(
     dir: &Path,
+    session_file: &Path,
     session: &Session,
     result: &SessionCalibration,
     force: bool,
 ) -> Result<()> {
-    let input = build(session, result);
+    let input = build(session_file, session, result);
     let staging = Staging::new(dir, force)?;
     write_report(staging.path(), &input)?;
     let files = staging.commit()?;
@@ -26,8 +36,13 @@ pub fn write(
 }
 
 /// Writes the report of `result` straight into `dir` (itself part of a staging directory).
-pub fn write_into(dir: &Path, session: &Session, result: &SessionCalibration) -> Result<()> {
-    write_report(dir, &build(session, result))?;
+pub fn write_into(
+    dir: &Path,
+    session_file: &Path,
+    session: &Session,
+    result: &SessionCalibration,
+) -> Result<()> {
+    write_report(dir, &build(session_file, session, result))?;
     Ok(())
 }
 
@@ -59,19 +74,24 @@ pub fn check_destination(dir: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
-fn build(session: &Session, result: &SessionCalibration) -> ReportInput {
+fn build(session_file: &Path, session: &Session, result: &SessionCalibration) -> ReportInput {
+    let origin_s = session_start_s(session);
+    let row_times = row_times_s(result, origin_s);
+    let plateau_times = plateau_times_s(result, origin_s);
+    let after = after_residuals_nt(result);
     let mut probes = Vec::new();
     let mut summary = Vec::new();
     for (i, (p, fit)) in result.samples.probes.iter().zip(&result.fits).enumerate() {
         let mut series = ProbeSeries {
             name: p.name.clone(),
+            time_s: row_times.clone(),
+            after_error_nt: after[i].clone(),
             ..Default::default()
         };
         for (bm, b0) in p.vector_nt.iter().zip(&p.reference_nt) {
             let bt = fit.model.correct(bm);
             let f = norm(&bt);
             series.before_error_nt.push(norm(bm) - b0);
-            series.after_error_nt.push(f - b0);
             series
                 .direction_azimuth_deg
                 .push(bt[1].atan2(bt[0]).to_degrees());
@@ -88,11 +108,17 @@ fn build(session: &Session, result: &SessionCalibration) -> ReportInput {
             after_rms_nt: fit.after.rms_nt,
             after_max_nt: fit.after.max_nt,
             sigma_nt: fit.sigma_nt,
+            // The reference probe defines the common frame: no angle of its own ("—").
             alignment_angle_rad: result
                 .alignment
                 .as_ref()
+                .filter(|a| a.reference != i)
                 .map(|a| fluxcal_align::rotation_angle(&a.rotations[i])),
-            alignment_sigma_rad: result.alignment.as_ref().map(|a| a.sigma_rad[i]),
+            alignment_sigma_rad: result
+                .alignment
+                .as_ref()
+                .filter(|a| a.reference != i)
+                .map(|a| a.sigma_rad[i]),
             extra: vec![("iterations".into(), fit.convergence.iterations.to_string())],
         });
     }
@@ -107,6 +133,7 @@ fn build(session: &Session, result: &SessionCalibration) -> ReportInput {
             );
             let mut pair = PairSeries {
                 name,
+                time_s: plateau_times.clone(),
                 ..Default::default()
             };
             for (b, r) in probe.iter().zip(reference) {
@@ -122,9 +149,40 @@ fn build(session: &Session, result: &SessionCalibration) -> ReportInput {
             inter_probe.push(pair);
         }
     }
+    let mut notes = vec![format!("session: {}", session_file.display())];
+    let names = |pair: [usize; 2]| {
+        let name = |i: usize| result.samples.probes[i].name.as_str();
+        format!("{} − {}", name(pair[1]), name(pair[0]))
+    };
+    let gradients = match bar_gradients(result) {
+        Ok(gradients) => gradients
+            .into_iter()
+            .map(|g| GradientSeries {
+                name: names(g.pair),
+                baseline_m: g.baseline_m,
+                time_s: plateau_times.clone(),
+                before_nt_per_m: g.before_nt_per_m,
+                after_nt_per_m: g.after_nt_per_m,
+            })
+            .collect(),
+        Err(e) => {
+            notes.push(format!(
+                "no gradient figure: the sensors' positions in {} give no baselines ({e})",
+                session_file.display()
+            ));
+            Vec::new()
+        }
+    };
+    let reference_noise = reference_noise_check(session, result)
+        .filter(|c| c.sets_residual())
+        .map(|c| ReferenceNoiseLimit {
+            reference_noise_nt: c.reference_noise_nt,
+            smallest_correlation: c.smallest_correlation,
+            smallest_ratio: c.ratio_range.0,
+            largest_ratio: c.ratio_range.1,
+        });
     let r = &result.prepare;
-    let notes = vec![
-        format!("session: {}", session.base_dir.display()),
+    notes.extend([
         format!(
             "samples read {}; dropped {} outside the reference span, {} in reference gaps, {} while moving, {} as spikes; {} reference spikes removed",
             r.samples_read,
@@ -138,12 +196,36 @@ fn build(session: &Session, result: &SessionCalibration) -> ReportInput {
             "{} static plateaus found; {} samples fitted per probe (mode {:?}); clock offset {:.3} s",
             r.plateaus_found, r.samples_fitted, r.mode, r.clock_offset_s
         ),
-    ];
+    ]);
     ReportInput {
         title: "fluxcal calibration report".into(),
         summary,
         probes,
         inter_probe,
         notes,
+        parameters: result.file.sensors.iter().map(parameter_row).collect(),
+        gradients,
+        reference_noise,
+    }
+}
+
+/// A calibration-file entry as the report's table row: the numbers written to the file.
+fn parameter_row(entry: &SensorCalibration) -> ParameterRow {
+    ParameterRow {
+        name: entry.name.clone(),
+        // The words of `--model`.
+        model: match entry.model {
+            ModelName::Full => "full",
+            ModelName::OffsetsOnly => "offsets",
+        }
+        .into(),
+        // Sensor profiles (`fluxgate|mems`) are not in the calibration file yet.
+        profile: None,
+        scale: entry.scale,
+        scale_sigma: entry.std_error.scale,
+        theta_rad: entry.theta,
+        theta_sigma_rad: entry.std_error.theta,
+        offset_nt: entry.offset,
+        offset_sigma_nt: entry.std_error.offset,
     }
 }

@@ -117,10 +117,18 @@ pub(crate) fn reference_noise_sentence(limit: &ReferenceNoiseLimit) -> String {
     format!(
         "The residual after calibration is set by the scalar reference's noise, not by the \
          probes: every probe's residual follows the same curve (smallest correlation between two \
-         probes {}) and its RMS is within a factor {} of the reference's noise at the fitted rows \
+         probes {}) and each probe's RMS is {} times the reference's noise at the fitted rows \
          ({} nT). A quieter reference, not another fit, would lower it.",
         fixed(limit.smallest_correlation, 2),
-        fixed(limit.largest_ratio, 2),
+        if fixed(limit.smallest_ratio, 2) == fixed(limit.largest_ratio, 2) {
+            fixed(limit.largest_ratio, 2)
+        } else {
+            format!(
+                "{}–{}",
+                fixed(limit.smallest_ratio, 2),
+                fixed(limit.largest_ratio, 2)
+            )
+        },
         significant(limit.reference_noise_nt),
     )
 }

@@ -75,7 +75,9 @@ pub struct ReferenceNoiseLimit {
     pub reference_noise_nt: f64,
     /// The smallest correlation between two probes' residuals after calibration.
     pub smallest_correlation: f64,
-    /// The largest ratio of a probe's RMS residual after calibration to the reference noise.
+    /// The smallest ratio of a probe's RMS residual after calibration to the reference noise.
+    pub smallest_ratio: f64,
+    /// The largest such ratio.
     pub largest_ratio: f64,
 }
 

@@ -177,6 +177,7 @@ fn calibration_table_gradient_figure_and_noise_sentence() {
     input.reference_noise = Some(ReferenceNoiseLimit {
         reference_noise_nt: 0.1013,
         smallest_correlation: 0.973,
+        smallest_ratio: 0.912,
         largest_ratio: 1.137,
     });
     let svgs = check_files(dir.path(), &input);
@@ -210,6 +211,7 @@ fn calibration_table_gradient_figure_and_noise_sentence() {
     let sentence = "set by the scalar reference's noise";
     assert!(html.contains(&sentence.replace('\'', "&#39;")) && html.contains("(0.1013 nT)"));
     assert!(html.contains("smallest correlation between two probes 0.97"));
+    assert!(html.contains("RMS is 0.91–1.14 times the reference"));
     let md = std::fs::read_to_string(dir.path().join("index.md")).unwrap();
     assert!(md.contains(sentence) && md.contains("## Calibration"));
     assert!(

@@ -78,7 +78,8 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         .with_context(|| args.session.display().to_string())?;
     print_summary(&result);
     if let Some(dir) = &args.report {
-        crate::report::write(dir, &session, &result, args.force)?;
+        let session_file = std::path::absolute(&args.session).unwrap_or(args.session.clone());
+        crate::report::write(dir, &session_file, &session, &result, args.force)?;
     }
     result.file.save(&args.out, args.force)?;
     println!("wrote {}", args.out.display());
@@ -130,7 +131,7 @@ pub fn print_summary(result: &SessionCalibration) {
         );
     }
     println!(
-        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>20}",
+        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>24}",
         "sensor",
         "n",
         "before rms",
@@ -142,20 +143,29 @@ pub fn print_summary(result: &SessionCalibration) {
         "alignment"
     );
     println!(
-        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>20}",
-        "", "", "nT", "nT", "nT", "nT", "nT", "", "angle ± σ"
+        "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>24}",
+        "", "", "nT", "nT", "nT", "nT", "nT", "", "angle ± σ (mrad)"
     );
     for (i, (entry, fit)) in result.file.sensors.iter().zip(&result.fits).enumerate() {
+        // mrad, as in the report (docs/report.md); σ to two significant digits.
         let align = match &result.alignment {
-            Some(a) => format!(
-                "{:.4}° ± {:.2} µrad",
-                fluxcal_align::rotation_angle(&a.rotations[i]).to_degrees(),
-                1e6 * a.sigma_rad[i]
-            ),
+            Some(a) if a.reference != i => {
+                let (angle, sigma) = (
+                    1e3 * fluxcal_align::rotation_angle(&a.rotations[i]),
+                    1e3 * a.sigma_rad[i],
+                );
+                let decimals = if sigma > 0.0 && sigma.is_finite() {
+                    (1 - sigma.log10().floor() as i32).clamp(0, 12) as usize
+                } else {
+                    4
+                };
+                format!("{angle:.decimals$} ± {sigma:.decimals$}")
+            }
+            Some(_) => "reference".into(),
             None => "-".into(),
         };
         println!(
-            "{:<8} {:>6} {:>11.3} {:>11.3} {:>10.4} {:>10.4} {:>8.4} {:>5} {:>20}",
+            "{:<8} {:>6} {:>11.3} {:>11.3} {:>10.4} {:>10.4} {:>8.4} {:>5} {:>24}",
             entry.name,
             fit.n_samples,
             fit.before.rms_nt,

@@ -79,7 +79,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         .with_context(|| args.out_dir.join(SESSION_FILE).display().to_string())?;
     print_summary(&result);
     compare_with_truth(&result, &truth);
-    crate::report::write_into(&staging.path().join("report"), &session, &result)?;
+    // The report names the session file where it will be once the staging directory is moved.
+    let session_file = args.out_dir.join(SESSION_FILE);
+    let session_file = std::path::absolute(&session_file).unwrap_or(session_file);
+    crate::report::write_into(
+        &staging.path().join("report"),
+        &session_file,
+        &session,
+        &result,
+    )?;
     result.file.save(&staging.path().join(calibration), false)?;
     let files = staging.commit()?;
     let out = args.out_dir.join(calibration);
