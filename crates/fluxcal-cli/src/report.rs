@@ -173,7 +173,15 @@ fn build(session_file: &Path, session: &Session, result: &SessionCalibration) ->
             Vec::new()
         }
     };
-    let reference_noise = reference_noise_check(session, result)
+    let check = reference_noise_check(session, result);
+    if let Some(c) = &check {
+        notes.push(format!(
+            "reference noise at the fitted rows {:.4} nT; probes' residuals after calibration: \
+             smallest correlation {:.2}, RMS {:.2}–{:.2} times the reference noise",
+            c.reference_noise_nt, c.smallest_correlation, c.ratio_range.0, c.ratio_range.1
+        ));
+    }
+    let reference_noise = check
         .filter(|c| c.sets_residual())
         .map(|c| ReferenceNoiseLimit {
             reference_noise_nt: c.reference_noise_nt,
