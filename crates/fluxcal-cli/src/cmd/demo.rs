@@ -129,12 +129,13 @@ fn compare_with_truth(result: &SessionCalibration, truth: &LabTruth) {
         for (i, probe) in truth.probes.iter().enumerate() {
             let want = mat_mul(&transpose(&q_ref), &probe.mounting_rotation);
             let err = fluxcal_align::angle_between(&a.rotations[i], &want);
+            // mrad, as every angle on the terminal and in the report (docs/report.md).
             println!(
-                "  {:<6} true angle {:.4}°, error {:.2e} rad (σ {:.2e} rad)",
+                "  {:<6} true angle {:.5} mrad, error {:.2e} mrad (σ {:.2e} mrad)",
                 probe.name,
-                fluxcal_align::rotation_angle(&want).to_degrees(),
-                err,
-                a.sigma_rad[i]
+                1e3 * fluxcal_align::rotation_angle(&want),
+                1e3 * err,
+                1e3 * a.sigma_rad[i]
             );
         }
     }
