@@ -107,7 +107,10 @@ fn demo_report_is_a_calibration_record() {
         .expect("alignment column");
     let terminal = stdout(&o);
     assert!(terminal.contains("angle ± σ (mrad)"), "{terminal}");
-    assert!(!terminal.contains('°') || !terminal.contains("µrad"));
+    assert!(
+        !terminal.contains('°') && !terminal.contains("µrad"),
+        "{terminal}"
+    );
     for (sensor, row) in file.sensors.iter().zip(&summary[1..]) {
         let cell = &row[column];
         if Some(&sensor.name) == file.reference_sensor.as_ref() {

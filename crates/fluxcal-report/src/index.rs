@@ -40,6 +40,14 @@ struct Tables {
     parameters: Option<SummaryTable>,
 }
 
+/// Unit shown, parameter names, factor from the input's unit, and the (values, σ) of a row.
+type ParameterGroup = (
+    &'static str,
+    [&'static str; 3],
+    f64,
+    fn(&ParameterRow) -> ([f64; 3], [f64; 3]),
+);
+
 /// The calibration table: a row per parameter, a column per probe, so that many parameters of a
 /// few probes stay readable. θ is converted from rad to mrad.
 fn parameter_table(rows: &[ParameterRow]) -> Option<SummaryTable> {
@@ -64,12 +72,7 @@ fn parameter_table(rows: &[ParameterRow]) -> Option<SummaryTable> {
             r.profile.clone().unwrap_or_else(|| "—".into())
         }));
     }
-    let groups: [(
-        &str,
-        [&str; 3],
-        f64,
-        fn(&ParameterRow) -> ([f64; 3], [f64; 3]),
-    ); 3] = [
+    let groups: [ParameterGroup; 3] = [
         ("", ["kx", "ky", "kz"], 1.0, |r| (r.scale, r.scale_sigma)),
         ("mrad", ["θx", "θy", "θz"], 1e3, |r| {
             (r.theta_rad, r.theta_sigma_rad)
