@@ -163,6 +163,7 @@ fn build(session_file: &Path, session: &Session, result: &SessionCalibration) ->
                 time_s: plateau_times.clone(),
                 before_nt_per_m: g.before_nt_per_m,
                 after_nt_per_m: g.after_nt_per_m,
+                aligned: result.alignment.is_some(),
             })
             .collect(),
         Err(e) => {

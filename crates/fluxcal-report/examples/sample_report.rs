@@ -83,6 +83,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         baseline_m: 0.5,
         before_nt_per_m: pair.before_nt.iter().map(|v| v / 0.5).collect(),
         after_nt_per_m: pair.after_nt.iter().map(|v| v / 0.5).collect(),
+        aligned: true,
         ..GradientSeries::default()
     };
     let input = ReportInput {

@@ -356,9 +356,14 @@ impl Figure for AlongBar<'_> {
             x_range.clone(),
             &before,
         )?;
+        let after_caption = if self.gradients.iter().all(|g| g.aligned) {
+            "after calibration and alignment"
+        } else {
+            "after calibration (probes not aligned)"
+        };
         line_panel(
             &panels[1],
-            "after calibration and alignment",
+            after_caption,
             x_desc,
             "|ΔB| / L (nT/m)",
             x_range,

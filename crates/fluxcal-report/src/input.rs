@@ -66,6 +66,8 @@ pub struct GradientSeries {
     pub before_nt_per_m: Vec<f64>,
     /// |B_{i+1} − B_i| / L from the calibrated (and aligned) readings, nT/m.
     pub after_nt_per_m: Vec<f64>,
+    /// Whether `after_nt_per_m` comes from aligned readings (false for a `--no-align` calibration).
+    pub aligned: bool,
 }
 
 /// Why every probe's residual after calibration looks the same: the reference's noise sets it.

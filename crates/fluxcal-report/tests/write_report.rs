@@ -173,6 +173,7 @@ fn calibration_table_gradient_figure_and_noise_sentence() {
         time_s: (0..60).map(|i| 12.0 * i as f64).collect(),
         before_nt_per_m: wave(60, 400.0, 7.0).iter().map(|v| v + 1500.0).collect(),
         after_nt_per_m: wave(60, 0.02, 3.0).iter().map(|v| v + 0.05).collect(),
+        aligned: true,
     }];
     input.reference_noise = Some(ReferenceNoiseLimit {
         reference_noise_nt: 0.1013,
@@ -188,6 +189,7 @@ fn calibration_table_gradient_figure_and_noise_sentence() {
     );
     let gradient = std::fs::read_to_string(dir.path().join("gradient-along-the-bar.svg")).unwrap();
     assert!(gradient.contains("(nT/m)") && gradient.contains("P2 − P1 (0.33 m)"));
+    assert!(gradient.contains("after calibration and alignment"));
     let png = std::fs::read(dir.path().join("gradient-along-the-bar.png")).unwrap();
     assert!(
         png.len() > 20_000,
@@ -285,6 +287,7 @@ fn empty_nan_constant_and_mismatched_series_do_not_panic() {
                 time_s: vec![5.0],
                 before_nt_per_m: vec![3.0],
                 after_nt_per_m: vec![nan, f64::INFINITY],
+                aligned: false,
             },
         ],
         parameters: vec![ParameterRow::default()],
