@@ -48,6 +48,7 @@ mod columns;
 pub mod pipeline;
 #[cfg(feature = "report")]
 pub mod report_data;
+pub mod report_input;
 pub mod truth;
 
 pub use apply::{ApplyError, ChunkBuffers, SurveyCorrection};
@@ -75,11 +76,11 @@ pub use truth::{TruthComparison, compare_with_truth};
 pub use fluxcal_align as align;
 pub use fluxcal_calfile as calfile;
 pub use fluxcal_model as model;
+pub use fluxcal_plan as plan;
 pub use fluxcal_prep as prep;
 #[cfg(feature = "session")]
 pub use fluxcal_read as read;
 #[cfg(feature = "report")]
 pub use fluxcal_report as report;
 pub use fluxcal_sim as sim;
-pub use fluxcal_plan as plan;
 pub use fluxcal_solve as solve;

@@ -1,29 +1,49 @@
 //! The report's input from a session calibration (feature `report`): per fitted sample the
 //! total-field error before and after calibration and the direction of the corrected field, per
-//! probe pair the differences before and after alignment, and a summary row per probe. The
-//! report crate only draws and writes them ([`crate::report::write_report`]).
+//! probe pair the differences before and after alignment, the gradients along the bar, the
+//! parameter table and a summary row per probe. The report crate only draws and writes them
+//! ([`crate::report::write_report`]).
 
+use std::path::Path;
+
+use fluxcal_calfile::{ModelName, SensorCalibration};
 use fluxcal_model::linalg::{mat_vec, norm};
 use fluxcal_prep::Session;
-use fluxcal_report::{PairSeries, ProbeSeries, ReportInput, SummaryRow};
+use fluxcal_report::{
+    GradientSeries, PairSeries, ParameterRow, ProbeSeries, ReferenceNoiseLimit, ReportInput,
+    SummaryRow,
+};
 
 use crate::pipeline::SessionCalibration;
+use crate::report_input::{
+    after_residuals_nt, bar_gradients, plateau_times_s, reference_noise_check, row_times_s,
+    session_start_s,
+};
 
-/// The report of `result`, the calibration of `session`: what `fluxcal calibrate --report DIR`
-/// draws.
-pub fn report_input(session: &Session, result: &SessionCalibration) -> ReportInput {
+/// The report of `result`, the calibration of `session` read from `session_file`: what
+/// `fluxcal calibrate --report DIR` draws.
+pub fn report_input(
+    session_file: &Path,
+    session: &Session,
+    result: &SessionCalibration,
+) -> ReportInput {
+    let origin_s = session_start_s(session);
+    let row_times = row_times_s(result, origin_s);
+    let plateau_times = plateau_times_s(result, origin_s);
+    let after = after_residuals_nt(result);
     let mut probes = Vec::new();
     let mut summary = Vec::new();
     for (i, (p, fit)) in result.samples.probes.iter().zip(&result.fits).enumerate() {
         let mut series = ProbeSeries {
             name: p.name.clone(),
+            time_s: row_times.clone(),
+            after_error_nt: after[i].clone(),
             ..Default::default()
         };
         for (bm, b0) in p.vector_nt.iter().zip(&p.reference_nt) {
             let bt = fit.model.correct(bm);
             let f = norm(&bt);
             series.before_error_nt.push(norm(bm) - b0);
-            series.after_error_nt.push(f - b0);
             series
                 .direction_azimuth_deg
                 .push(bt[1].atan2(bt[0]).to_degrees());
@@ -40,11 +60,17 @@ pub fn report_input(session: &Session, result: &SessionCalibration) -> ReportInp
             after_rms_nt: fit.after.rms_nt,
             after_max_nt: fit.after.max_nt,
             sigma_nt: fit.sigma_nt,
+            // The reference probe defines the common frame: no angle of its own ("—").
             alignment_angle_rad: result
                 .alignment
                 .as_ref()
+                .filter(|a| a.reference != i)
                 .map(|a| fluxcal_align::rotation_angle(&a.rotations[i])),
-            alignment_sigma_rad: result.alignment.as_ref().map(|a| a.sigma_rad[i]),
+            alignment_sigma_rad: result
+                .alignment
+                .as_ref()
+                .filter(|a| a.reference != i)
+                .map(|a| a.sigma_rad[i]),
             extra: vec![("iterations".into(), fit.convergence.iterations.to_string())],
         });
     }
@@ -59,6 +85,7 @@ pub fn report_input(session: &Session, result: &SessionCalibration) -> ReportInp
             );
             let mut pair = PairSeries {
                 name,
+                time_s: plateau_times.clone(),
                 ..Default::default()
             };
             for (b, r) in probe.iter().zip(reference) {
@@ -74,9 +101,49 @@ pub fn report_input(session: &Session, result: &SessionCalibration) -> ReportInp
             inter_probe.push(pair);
         }
     }
+    let mut notes = vec![format!("session: {}", session_file.display())];
+    let names = |pair: [usize; 2]| {
+        let name = |i: usize| result.samples.probes[i].name.as_str();
+        format!("{} − {}", name(pair[1]), name(pair[0]))
+    };
+    let gradients = match bar_gradients(result) {
+        Ok(gradients) => gradients
+            .into_iter()
+            .map(|g| GradientSeries {
+                name: names(g.pair),
+                baseline_m: g.baseline_m,
+                time_s: plateau_times.clone(),
+                before_nt_per_m: g.before_nt_per_m,
+                after_nt_per_m: g.after_nt_per_m,
+                aligned: result.alignment.is_some(),
+            })
+            .collect(),
+        Err(e) => {
+            notes.push(format!(
+                "no gradient figure: the sensors' positions in {} give no baselines ({e})",
+                session_file.display()
+            ));
+            Vec::new()
+        }
+    };
+    let check = reference_noise_check(session, result);
+    if let Some(c) = &check {
+        notes.push(format!(
+            "reference noise at the fitted rows {:.4} nT; probes' residuals after calibration: \
+             smallest correlation {:.2}, RMS {:.2}–{:.2} times the reference noise",
+            c.reference_noise_nt, c.smallest_correlation, c.ratio_range.0, c.ratio_range.1
+        ));
+    }
+    let reference_noise = check
+        .filter(|c| c.sets_residual())
+        .map(|c| ReferenceNoiseLimit {
+            reference_noise_nt: c.reference_noise_nt,
+            smallest_correlation: c.smallest_correlation,
+            smallest_ratio: c.ratio_range.0,
+            largest_ratio: c.ratio_range.1,
+        });
     let r = &result.prepare;
-    let mut notes = vec![
-        format!("session: {}", session.base_dir.display()),
+    notes.extend([
         format!(
             "samples read {}; dropped {} outside the reference span, {} in reference gaps, {} while moving, {} as spikes; {} reference spikes removed",
             r.samples_read,
@@ -90,7 +157,7 @@ pub fn report_input(session: &Session, result: &SessionCalibration) -> ReportInp
             "{} static plateaus found; {} samples fitted per probe (mode {:?}); clock offset {:.3} s",
             r.plateaus_found, r.samples_fitted, r.mode, r.clock_offset_s
         ),
-    ];
+    ]);
     notes.extend(r.mode_choice.map(|c| c.reason()));
     ReportInput {
         title: "fluxcal calibration report".into(),
@@ -98,5 +165,29 @@ pub fn report_input(session: &Session, result: &SessionCalibration) -> ReportInp
         probes,
         inter_probe,
         notes,
+        parameters: result.file.sensors.iter().map(parameter_row).collect(),
+        gradients,
+        reference_noise,
+    }
+}
+
+/// A calibration-file entry as the report's table row: the numbers written to the file.
+fn parameter_row(entry: &SensorCalibration) -> ParameterRow {
+    ParameterRow {
+        name: entry.name.clone(),
+        // The words of `--model`.
+        model: match entry.model {
+            ModelName::Full => "full",
+            ModelName::OffsetsOnly => "offsets",
+        }
+        .into(),
+        // Sensor profiles (`fluxgate|mems`) are not in the calibration file yet.
+        profile: None,
+        scale: entry.scale,
+        scale_sigma: entry.std_error.scale,
+        theta_rad: entry.theta,
+        theta_sigma_rad: entry.std_error.theta,
+        offset_nt: entry.offset,
+        offset_sigma_nt: entry.std_error.offset,
     }
 }

@@ -11,14 +11,16 @@ use fluxcal::report_data::report_input;
 
 use crate::staging::Staging;
 
-/// Writes the report of `result` into `dir` (through a staging directory).
+/// Writes the report of `result` into `dir` (through a staging directory). `session_file` is the
+/// session description as the user will find it, named in the report's notes.
 pub fn write(
     dir: &Path,
+    session_file: &Path,
     session: &Session,
     result: &SessionCalibration,
     force: bool,
 ) -> Result<()> {
-    let input = report_input(session, result);
+    let input = report_input(session_file, session, result);
     let staging = Staging::new(dir, force)?;
     write_report(staging.path(), &input)?;
     let files = staging.commit()?;
@@ -27,8 +29,13 @@ pub fn write(
 }
 
 /// Writes the report of `result` straight into `dir` (itself part of a staging directory).
-pub fn write_into(dir: &Path, session: &Session, result: &SessionCalibration) -> Result<()> {
-    write_report(dir, &report_input(session, result))?;
+pub fn write_into(
+    dir: &Path,
+    session_file: &Path,
+    session: &Session,
+    result: &SessionCalibration,
+) -> Result<()> {
+    write_report(dir, &report_input(session_file, session, result))?;
     Ok(())
 }
 

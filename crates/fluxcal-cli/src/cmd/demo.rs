@@ -78,7 +78,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         .with_context(|| args.out_dir.join(SESSION_FILE).display().to_string())?;
     print_summary(&result);
     print_truth_comparison(&result, &truth);
-    crate::report::write_into(&staging.path().join("report"), &session, &result)?;
+    // The report names the session file where it will be once the staging directory is moved.
+    let session_file = args.out_dir.join(SESSION_FILE);
+    let session_file = std::path::absolute(&session_file).unwrap_or(session_file);
+    crate::report::write_into(
+        &staging.path().join("report"),
+        &session_file,
+        &session,
+        &result,
+    )?;
     result.file.save(&staging.path().join(calibration), false)?;
     let files = staging.commit()?;
     let out = args.out_dir.join(calibration);
@@ -109,12 +117,13 @@ fn print_truth_comparison(result: &SessionCalibration, truth: &LabTruth) {
     if let Some(alignment) = &comparison.alignment {
         println!("alignment rotation error (true R = Q_refᵀ Q_i):");
         for probe in alignment {
+            // mrad, as every angle on the terminal and in the report (docs/report.md).
             println!(
-                "  {:<6} true angle {:.4}°, error {:.2e} rad (σ {:.2e} rad)",
+                "  {:<6} true angle {:.5} mrad, error {:.2e} mrad (σ {:.2e} mrad)",
                 probe.name,
-                probe.true_angle_rad.to_degrees(),
-                probe.error_rad,
-                probe.sigma_rad
+                1e3 * probe.true_angle_rad,
+                1e3 * probe.error_rad,
+                1e3 * probe.sigma_rad
             );
         }
     }
