@@ -60,7 +60,9 @@ pub fn fit(samples: &Samples, options: &FitOptions) -> Result<Fit, SolveError> {
             if let Some(err) = ident.refusal(ModelKind::OffsetsOnly) {
                 return Err(err);
             }
-            finish_offsets(&data, [0.0; 3], ident, options, &raw)
+            // Start where the gate looked from: the sphere fit's centre (zero if it had none).
+            let start = ident.centre_nt;
+            finish_offsets(&data, start, ident, options, &raw)
         }
     }
 }
@@ -177,7 +179,7 @@ fn finish_full(
     let solved =
         solve::<FullKernel, 9>(data, start.to_params(), options, options.refine, at_start)?;
     let model = ErrorModel::from_params(&solved.params);
-    check(data, &model, ModelKind::Full, &solved, options, raw)?;
+    check(data, &model, ModelKind::Full, &solved, options)?;
     let before = raw.before;
     let covariance = solved.covariance;
     Ok(assemble(
@@ -203,7 +205,7 @@ fn finish_offsets(
         offset_nt: solved.params,
         ..ErrorModel::IDEAL
     };
-    check(data, &model, ModelKind::OffsetsOnly, &solved, options, raw)?;
+    check(data, &model, ModelKind::OffsetsOnly, &solved, options)?;
     let before = raw.before;
     // K and θ are held fixed: their rows and columns stay zero.
     let mut covariance = [[0.0; 9]; 9];
@@ -234,7 +236,6 @@ fn check<const P: usize>(
     kind: ModelKind,
     solved: &Solved<P>,
     options: &FitOptions,
-    raw: &RawPass,
 ) -> Result<(), SolveError> {
     let outcome = Outcome {
         model,
@@ -247,7 +248,6 @@ fn check<const P: usize>(
         last_cost_change_nt2: solved.last_cost_change,
         final_cost_nt2: solved.convergence.final_cost_nt2,
         tolerance: options.tolerance,
-        median_magnitude_nt: raw.median_magnitude,
     };
     plausibility::check(data, &outcome, options.plausibility.as_ref())
 }

@@ -1,8 +1,11 @@
 //! The identifiability gate: does the session determine the model? (docs/solver.md, "Gate").
 //!
 //! Three measurements, each compared with a documented threshold:
-//! - the eigenvalues of the covariance of the unit field directions (one near zero: one cone or
-//!   plane; two near zero: one direction or one arc);
+//! - the spread of what the fit sees: the eigenvalues of the covariance of the offset-corrected
+//!   directions `(Bm − centre)/|Bm − centre|` (centre from the linear step, whatever its size), and,
+//!   as a guard that a wrong centre cannot invent spread, of the readings themselves relative to
+//!   their squared distance from that centre (translation invariant: offsets cannot hide it).
+//!   One near zero: one cone or plane; two near zero: one direction or one arc;
 //! - `σ9/σ1` of the scaled quadric design (the attitudes must fix nine of its ten directions);
 //! - the condition number of the column-scaled Jacobian at the linear estimate.
 
@@ -13,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use rayon::prelude::*;
 
 use crate::data::{Data, median};
-use crate::dense::{scaled_condition, symmetric_eigenvalues3};
+use crate::dense::{cholesky, cholesky_solve, scaled_condition, symmetric_eigenvalues3};
 use crate::error::{Degeneracy, SolveError};
 use crate::gauss_newton::{Evaluation, evaluate_normal};
 use crate::kernel::{FullKernel, Kernel};
@@ -58,10 +61,15 @@ pub struct Identifiability {
     /// Ascending eigenvalues of the covariance of the unit directions `(Bm − centre)/|Bm − centre|`
     /// (isotropic directions give 1/3 each).
     pub direction_eigenvalues: [f64; 3],
-    /// The same for the raw directions `Bm/|Bm|`.
+    /// The same for the raw directions `Bm/|Bm|` (reported only: large offsets crowd them into one
+    /// direction even when the field covers the sphere).
     pub raw_direction_eigenvalues: [f64; 3],
+    /// Ascending eigenvalues of the covariance of the readings `Bm`, divided by their mean squared
+    /// distance from `centre_nt` (isotropic full coverage gives about 1/3 each). Offsets do not
+    /// change it; a centre far from the true one can only lower it.
+    pub spread_eigenvalues: [f64; 3],
     /// The centre removed (nT): the linear fit's ellipsoid centre `U b` when it was available and
-    /// plausible (below half the median |Bm|), else zero.
+    /// finite (an algebraic sphere fit's centre for the offsets-only model), else zero.
     pub centre_nt: [f64; 3],
     /// Whether `centre_nt` came from the linear fit.
     pub centred_on_linear_fit: bool,
@@ -83,9 +91,10 @@ impl Identifiability {
     /// The error the gate raises for `kind`, if it refuses.
     pub fn refusal(&self, kind: ModelKind) -> Option<SolveError> {
         let [l1, l2, l3] = self.direction_eigenvalues;
+        let [s1, s2, s3] = self.spread_eigenvalues;
         let [r1, r2, r3] = self.raw_direction_eigenvalues;
         let eig = format!(
-            "direction-covariance eigenvalues {l1:.2e}, {l2:.2e}, {l3:.2e} (raw {r1:.2e}, {r2:.2e}, {r3:.2e})"
+            "offset-corrected direction-covariance eigenvalues {l1:.2e}, {l2:.2e}, {l3:.2e} (reading spread {s1:.2e}, {s2:.2e}, {s3:.2e}; raw directions {r1:.2e}, {r2:.2e}, {r3:.2e})"
         );
         let (reason, measured, advice) = match kind {
             ModelKind::Full => {
@@ -98,12 +107,12 @@ impl Identifiability {
                     ),
                     Degeneracy::OneDirection => (
                         reason,
-                        format!("{eig}; the second is below {ONE_DIRECTION_EIGENVALUE:.0e}"),
-                        "scale factors and angles cannot be separated from the offsets; the data support only the offsets-only model (--model offsets, ModelKind::OffsetsOnly), or fly/rotate through more headings and tilts".to_string(),
+                        format!("{eig}; the second (of either) is below {ONE_DIRECTION_EIGENVALUE:.0e}"),
+                        "scale factors and angles cannot be separated from the offsets; the data support only the offsets-only model (--model offsets), or fly/rotate through more headings and tilts".to_string(),
                     ),
                     Degeneracy::SingleCone => (
                         reason,
-                        format!("{eig}; the smallest is below {CONE_EIGENVALUE:.0e}"),
+                        format!("{eig}; the smallest (of either) is below {CONE_EIGENVALUE:.0e}"),
                         "tilt the turntable axis and add attitudes about a second axis".to_string(),
                     ),
                     Degeneracy::IllConditioned => (
@@ -273,21 +282,162 @@ pub(crate) fn raw_pass(data: &Data) -> RawPass {
     }
 }
 
-/// The moments of the directions of `Bm − centre`.
-fn centred_moments(data: &Data, centre: &[f64; 3]) -> Moments {
+/// Sums over `d = Bm − centre`: the unit directions' moments, and `Σ d`, `Σ d dᵀ` (the readings'
+/// own covariance, which no centre changes) with `Σ |d|²` to scale it.
+#[derive(Clone, Copy, Default)]
+struct Centred {
+    directions: Moments,
+    sum: [f64; 3],
+    second: [[f64; 3]; 3],
+    squared: f64,
+}
+
+impl Centred {
+    fn merge(&mut self, other: &Centred) {
+        self.directions.merge(&other.directions);
+        self.squared += other.squared;
+        for i in 0..3 {
+            self.sum[i] += other.sum[i];
+            for j in 0..3 {
+                self.second[i][j] += other.second[i][j];
+            }
+        }
+    }
+
+    /// Eigenvalues of the readings' covariance over their mean squared distance from the centre,
+    /// ascending, clamped at 0: the directions' spread as the readings themselves set it.
+    fn spread_eigenvalues(&self) -> [f64; 3] {
+        let c = self.directions.count as f64;
+        self.covariance_eigenvalues(self.squared / c)
+    }
+
+    /// Eigenvalues of the readings' covariance over `scale²`, ascending, clamped at 0.
+    fn covariance_eigenvalues(&self, mean_squared: f64) -> [f64; 3] {
+        let c = self.directions.count as f64;
+        if !(c > 0.0 && mean_squared > 0.0) {
+            return [0.0; 3];
+        }
+        let cov: [[f64; 3]; 3] = std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                (self.second[i][j] / c - self.sum[i] * self.sum[j] / (c * c)) / mean_squared
+            })
+        });
+        symmetric_eigenvalues3(&cov).map(|e| e.max(0.0))
+    }
+}
+
+/// One centre the gate looked from, with what it saw.
+struct Candidate {
+    centre: [f64; 3],
+    from_linear: bool,
+    lam: [f64; 3],
+    spread: [f64; 3],
+    moments: Centred,
+}
+
+impl Candidate {
+    fn new(data: &Data, centre: [f64; 3], from_linear: bool) -> Candidate {
+        let moments = centred_moments(data, &centre);
+        Candidate {
+            centre,
+            from_linear,
+            lam: moments.directions.eigenvalues(),
+            spread: moments.spread_eigenvalues(),
+            moments,
+        }
+    }
+
+    /// The spread the verdict uses: the smaller of the directions' and the readings'.
+    fn score(&self) -> [f64; 3] {
+        std::array::from_fn(|i| self.lam[i].min(self.spread[i]))
+    }
+
+    /// Whether this candidate sees more spread: the second eigenvalue first (one direction is the
+    /// graver degeneracy), then the smallest.
+    fn better_than(&self, other: &Candidate) -> bool {
+        let (a, b) = (self.score(), other.score());
+        (a[1].min(ONE_DIRECTION_EIGENVALUE), a[0]) > (b[1].min(ONE_DIRECTION_EIGENVALUE), b[0])
+    }
+}
+
+/// The moments of `Bm − centre`.
+fn centred_moments(data: &Data, centre: &[f64; 3]) -> Centred {
     let parts = map_chunks(data.len(), |range| {
-        let mut moments = Moments::default();
+        let mut m = Centred::default();
         for bm in &data.bm[range] {
             let d = [bm[0] - centre[0], bm[1] - centre[1], bm[2] - centre[2]];
-            moments.add(&d, norm(&d));
+            let r = norm(&d);
+            m.directions.add(&d, r);
+            m.squared += r * r;
+            for i in 0..3 {
+                m.sum[i] += d[i];
+                for j in i..3 {
+                    m.second[i][j] += d[i] * d[j];
+                }
+            }
         }
-        moments
+        m
     });
-    let mut moments = Moments::default();
-    for m in &parts {
-        moments.merge(m);
+    let mut m = Centred::default();
+    for p in &parts {
+        m.merge(p);
     }
-    moments.symmetric()
+    m.directions = m.directions.symmetric();
+    for i in 0..3 {
+        for j in 0..i {
+            m.second[i][j] = m.second[j][i];
+        }
+    }
+    m
+}
+
+/// The centre of the algebraic sphere fit `|Bm − c|² = B0²`, linear in `(c, |c|²)`: where the
+/// offsets-only model's gate looks from (and its iteration starts) when there is no linear step.
+/// `None` when the 4×4 normal equations are singular.
+pub(crate) fn sphere_centre(data: &Data, scale: f64) -> Option<[f64; 3]> {
+    if !(scale > 0.0) {
+        return None;
+    }
+    // Rows [2 Bm/s, −1] · [c/s, |c|²/s²] = (|Bm|² − B0²)/s², accumulated as normal equations.
+    let parts = map_chunks(data.len(), |range| {
+        let mut ata = [[0.0; 4]; 4];
+        let mut atb = [0.0; 4];
+        for i in range {
+            let bm = &data.bm[i];
+            let x = [bm[0] / scale, bm[1] / scale, bm[2] / scale];
+            let row = [2.0 * x[0], 2.0 * x[1], 2.0 * x[2], -1.0];
+            let f = data.b0[i] / scale;
+            let rhs = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] - f * f;
+            for a in 0..4 {
+                atb[a] += row[a] * rhs;
+                for b in 0..4 {
+                    ata[a][b] += row[a] * row[b];
+                }
+            }
+        }
+        (ata, atb)
+    });
+    let mut ata = [[0.0; 4]; 4];
+    let mut atb = [0.0; 4];
+    for (a, b) in &parts {
+        for i in 0..4 {
+            atb[i] += b[i];
+            for j in 0..4 {
+                ata[i][j] += a[i][j];
+            }
+        }
+    }
+    let r = cholesky(&ata)?;
+    let x = cholesky_solve(&r, &atb);
+    let c = [x[0] * scale, x[1] * scale, x[2] * scale];
+    c.iter().all(|v| v.is_finite()).then_some(c)
+}
+
+/// The median of at most 8 191 evenly spaced values: the field's scale, not its exact median.
+fn spaced_median(values: &[f64]) -> f64 {
+    let step = values.len().div_ceil(8191).max(1);
+    let mut picked: Vec<f64> = values.iter().step_by(step).copied().collect();
+    median(&mut picked)
 }
 
 /// The gate's full-model result: the measurements, the linear fit it computed and the
@@ -328,24 +478,59 @@ pub(crate) fn measure_with(
     raw: &RawPass,
 ) -> (Identifiability, Option<Evaluation<9>>) {
     let n = data.len();
-    let typical = raw.median_magnitude;
-    let centre = start
-        .map(ErrorModel::measured_centre)
-        .filter(|c| norm(c) <= 0.5 * typical);
-    let centred_on_linear_fit = centre.is_some();
-    let centre_nt = centre.unwrap_or([0.0; 3]);
-    let raw_moments = raw.moments;
-    let centred_moments = if centred_on_linear_fit {
-        centred_moments(data, &centre_nt)
-    } else {
-        raw_moments
-    };
-    let raw = raw_moments.eigenvalues();
-    let centred = if centred_on_linear_fit {
-        centred_moments.eigenvalues()
-    } else {
-        raw
-    };
+    // The centre the fit sees: the linear step's (or, for the offsets-only model, the sphere
+    // fit's), however far from zero. Large offsets are normal for MEMS sensors; a wrong centre is
+    // caught by the reading spread below, which no centre can raise.
+    let field = spaced_median(&data.b0);
+    // Candidate centres, most informed first: the linear step's (or, for the offsets-only model,
+    // the sphere fit's), the sphere fit's, and zero (the raw view). A candidate is admissible when
+    // the readings lie about a field's distance from it (within a factor 2: gains beyond that are
+    // implausible); zero always is. The first whose spread passes is used; if none passes, the
+    // best of them decides. The reading spread keeps a wrong centre from inventing spread.
+    let linear = start.map(ErrorModel::measured_centre);
+    let sphere = || sphere_centre(data, raw.median_magnitude);
+    let mut best: Option<Candidate> = None;
+    let mut tried_sphere = false;
+    for k in 0..3 {
+        let centre = match k {
+            0 => linear.or_else(|| {
+                tried_sphere = true;
+                sphere()
+            }),
+            1 if !tried_sphere => sphere(),
+            1 => None,
+            _ => Some([0.0; 3]),
+        };
+        let Some(centre) = centre.filter(|c| c.iter().all(|x| x.is_finite())) else {
+            continue;
+        };
+        let candidate = Candidate::new(data, centre, k == 0 && linear.is_some());
+        let admissible = k == 2 || {
+            let m = &candidate.moments;
+            let typical = (m.squared / m.directions.count.max(1) as f64).sqrt();
+            typical >= 0.5 * field && typical <= 2.0 * field
+        };
+        if !admissible {
+            continue;
+        }
+        let passes = candidate.score()[1] >= ONE_DIRECTION_EIGENVALUE
+            && candidate.score()[0] >= CONE_EIGENVALUE;
+        if best.as_ref().is_none_or(|b| candidate.better_than(b)) {
+            best = Some(candidate);
+        }
+        if passes {
+            break;
+        }
+    }
+    // Zero is always admissible, so `best` is set; the fallback only keeps this panic-free.
+    let best = best.unwrap_or_else(|| Candidate::new(data, [0.0; 3], false));
+    let centred_on_linear_fit = best.from_linear;
+    let centre_nt = best.centre;
+    let centred_all = best.moments;
+    let centred_moments = centred_all.directions;
+    let raw = raw.moments.eigenvalues();
+    let centred = best.lam;
+    let spread = best.spread;
 
     let evaluation = start
         .and_then(|m| FullKernel::new(&m.to_params()))
@@ -355,6 +540,7 @@ pub(crate) fn measure_with(
         n_samples: n,
         direction_eigenvalues: centred,
         raw_direction_eigenvalues: raw,
+        spread_eigenvalues: spread,
         centre_nt,
         centred_on_linear_fit,
         condition_number: f64::INFINITY,
@@ -377,14 +563,23 @@ pub(crate) fn measure_with(
         ident.offsets_condition_number = scaled_condition(&centred_moments.second);
     }
 
-    // Decide on the smaller of the centred and raw spreads: a wrong centre can only invent spread.
-    let lam: [f64; 3] = std::array::from_fn(|i| centred[i].min(raw[i]));
+    // Decide on the smaller of the corrected directions' and the readings' spreads: a wrong centre
+    // can invent direction spread, but it only lowers the readings' spread relative to it.
+    let lam: [f64; 3] = std::array::from_fn(|i| centred[i].min(spread[i]));
     ident.verdict = if n < MIN_SAMPLES {
         Some(Degeneracy::TooFewSamples)
-    } else if lam[1] < ONE_DIRECTION_EIGENVALUE {
-        Some(Degeneracy::OneDirection)
-    } else if lam[0] < CONE_EIGENVALUE {
-        Some(Degeneracy::SingleCone)
+    } else if lam[1] < ONE_DIRECTION_EIGENVALUE || lam[0] < CONE_EIGENVALUE {
+        // Which degeneracy: the readings' own extent in units of the field tells a circle (one
+        // rotation axis: a field-sized extent in two directions) from a patch or an arc, even
+        // when a degenerate linear fit put the centre far away.
+        let extent = centred_all.covariance_eigenvalues(field * field);
+        Some(
+            if lam[1] >= ONE_DIRECTION_EIGENVALUE || extent[1] >= ONE_DIRECTION_EIGENVALUE {
+                Degeneracy::SingleCone
+            } else {
+                Degeneracy::OneDirection
+            },
+        )
     } else if !(ident.design_ratio().is_nan() || ident.design_ratio() >= MIN_DESIGN_RATIO)
         || !(ident.condition_number <= MAX_CONDITION)
     {

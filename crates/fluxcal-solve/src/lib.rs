@@ -53,7 +53,7 @@ pub use gate::{
 };
 pub use types::{
     Convergence, Fit, FitOptions, GnSolver, LinearFit, ModelKind, Plausibility, Reference,
-    ResidualStats, Robust, RobustReport, Samples, StopReason,
+    ResidualStats, Robust, RobustReport, Samples, SensorProfile, StopReason,
 };
 
 /// The largest magnitude (nT) accepted for a vector component or a reference value.

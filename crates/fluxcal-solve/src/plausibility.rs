@@ -10,7 +10,7 @@ use fluxcal_model::linalg::{mat_vec, norm};
 use crate::data::{Data, median};
 use crate::error::SolveError;
 use crate::par::map_chunks;
-use crate::types::{ModelKind, Plausibility, StopReason};
+use crate::types::{ModelKind, Plausibility, SensorProfile, StopReason};
 
 /// A robust residual scale (1.4826·MAD) below `σ̂ / HEAVY_TAIL_RATIO` marks the residuals as
 /// heavy-tailed: for Gaussian residuals the two agree (ratio ≈ 1).
@@ -32,11 +32,10 @@ pub(crate) struct Outcome<'a> {
     pub last_cost_change_nt2: f64,
     pub final_cost_nt2: f64,
     pub tolerance: f64,
-    /// The median |Bm| of the raw readings (nT).
-    pub median_magnitude_nt: f64,
 }
 
-/// Refuses an implausible fit (`Ok` when `limits` is `None` or the fit passes).
+/// Refuses an implausible fit (`Ok` when `limits` is `None` or the fit passes). A refusal names
+/// the sensor profile whose limits would accept the fit, when one would.
 pub(crate) fn check(
     data: &Data,
     outcome: &Outcome,
@@ -45,6 +44,26 @@ pub(crate) fn check(
     let Some(limits) = limits else {
         return Ok(());
     };
+    let Err(mut err) = check_limits(data, outcome, limits) else {
+        return Ok(());
+    };
+    let accepting = SensorProfile::ALL.into_iter().find(|p| {
+        let other = p.plausibility();
+        other != *limits && check_limits(data, outcome, &other).is_ok()
+    });
+    if let Some(p) = accepting
+        && let SolveError::Implausible { advice, .. } | SolveError::PoorFit { advice, .. } =
+            &mut err
+    {
+        let name = p.name();
+        *advice = format!(
+            "the {name} profile accepts this fit: if the sensor is one, add --sensor {name}; {advice}"
+        );
+    }
+    Err(err)
+}
+
+fn check_limits(data: &Data, outcome: &Outcome, limits: &Plausibility) -> Result<(), SolveError> {
     if limits.require_convergence && outcome.stop == StopReason::MaxIterations {
         return Err(SolveError::NotConverged {
             iterations: outcome.iterations,
@@ -56,13 +75,13 @@ pub(crate) fn check(
     }
     let field = spaced_median(&data.b0);
     let model = outcome.model;
-    let causes = causes(outcome, field);
+    let causes = causes(data, outcome, field);
 
     let max_sigma = limits.max_residual_over_field * field;
     if !(outcome.sigma_nt <= max_sigma) {
         let advice = if !outcome.robust && heavy_tailed(data, model, outcome.sigma_nt) {
             format!(
-                "the residuals are heavy-tailed (σ̂ is more than {HEAVY_TAIL_RATIO} times their robust scale 1.4826·MAD): a few outliers dominate; try --robust huber (Robust::Huber), or remove them; {causes}"
+                "the residuals are heavy-tailed (σ̂ is more than {HEAVY_TAIL_RATIO} times their robust scale 1.4826·MAD): a few outliers dominate; try --robust huber, or remove them; {causes}"
             )
         } else {
             causes.clone()
@@ -116,14 +135,14 @@ pub(crate) fn check(
 }
 
 /// The likely causes, in the order of how often they happen.
-fn causes(outcome: &Outcome, field: f64) -> String {
-    let ratio = outcome.median_magnitude_nt / field;
+fn causes(data: &Data, outcome: &Outcome, field: f64) -> String {
+    let magnitude = centred_median(data, outcome.model);
+    let ratio = magnitude / field;
     let units = if (0.5..=2.0).contains(&ratio) {
         "a wrong --field or units".to_string()
     } else {
         format!(
-            "the readings' median magnitude is {:.4e} nT but the reference's is {field:.4e} nT (ratio {ratio:.3e}): probably a wrong --field or the vectors and reference in different units",
-            outcome.median_magnitude_nt
+            "the readings' median magnitude about their fitted centre is {magnitude:.4e} nT but the reference's is {field:.4e} nT (ratio {ratio:.3e}): probably a wrong --field or the vectors and reference in different units (--units)"
         )
     };
     let huber = if outcome.robust {
@@ -132,7 +151,7 @@ fn causes(outcome: &Outcome, field: f64) -> String {
         ", outliers (try --robust huber)"
     };
     format!(
-        "likely causes: {units}, vectors and reference that do not belong together or do not follow the model{huber}; --no-plausibility-check (FitOptions::plausibility = None) accepts it for an unusual sensor"
+        "likely causes: {units}, vectors and reference that do not belong together or do not follow the model{huber}; --no-plausibility-check accepts it for an unusual sensor"
     )
 }
 
@@ -174,6 +193,21 @@ fn heavy_tailed(data: &Data, model: &ErrorModel, sigma: f64) -> bool {
     }
     let scale = 1.4826 * median(&mut work);
     sigma > HEAVY_TAIL_RATIO * scale
+}
+
+/// The median of `|Bm − c|` over spaced samples, `c` the fitted model's centre in the measured
+/// frame: the readings' size without their offsets (raw magnitudes mislead when offsets are
+/// comparable to the field), still in the readings' own units (K not applied).
+fn centred_median(data: &Data, model: &ErrorModel) -> f64 {
+    let c = model.measured_centre();
+    let step = data.len().div_ceil(MEDIAN_SAMPLES).max(1);
+    let mut picked: Vec<f64> = data
+        .bm
+        .iter()
+        .step_by(step)
+        .map(|bm| norm(&[bm[0] - c[0], bm[1] - c[1], bm[2] - c[2]]))
+        .collect();
+    median(&mut picked)
 }
 
 /// Most values a plausibility median looks at: the thresholds need the field's scale, not its

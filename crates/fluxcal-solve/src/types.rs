@@ -122,13 +122,54 @@ pub struct Plausibility {
 }
 
 impl Default for Plausibility {
+    /// The fluxgate profile's limits ([`SensorProfile::Fluxgate`]).
     fn default() -> Self {
-        Plausibility {
-            require_convergence: true,
-            scale_range: [0.5, 2.0],
-            max_abs_theta_rad: 0.3,
-            max_offset_over_field: 1.0,
-            max_residual_over_field: 0.01,
+        SensorProfile::Fluxgate.plausibility()
+    }
+}
+
+/// The class of sensor being calibrated: it sets the plausibility limits (docs/solver.md,
+/// "Sensor profiles"). The identifiability gate does not depend on it: geometry is geometry.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorProfile {
+    /// A laboratory or survey fluxgate: offsets below the field, σ̂ below 1 % of it.
+    #[default]
+    Fluxgate,
+    /// A MEMS (magnetoresistive, Hall, magneto-inductive) or IMU magnetometer: offsets up to 20×
+    /// the field (hard iron of the board), σ̂ up to 5 % of it (noise and quantisation).
+    Mems,
+}
+
+impl SensorProfile {
+    /// Every profile, narrowest limits first.
+    pub const ALL: [SensorProfile; 2] = [SensorProfile::Fluxgate, SensorProfile::Mems];
+
+    /// The profile's name as the command line and the files spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            SensorProfile::Fluxgate => "fluxgate",
+            SensorProfile::Mems => "mems",
+        }
+    }
+
+    /// The plausibility limits of the profile (every threshold's physical reason: docs/solver.md).
+    pub fn plausibility(self) -> Plausibility {
+        match self {
+            SensorProfile::Fluxgate => Plausibility {
+                require_convergence: true,
+                scale_range: [0.5, 2.0],
+                max_abs_theta_rad: 0.3,
+                max_offset_over_field: 1.0,
+                max_residual_over_field: 0.01,
+            },
+            SensorProfile::Mems => Plausibility {
+                require_convergence: true,
+                scale_range: [0.5, 2.0],
+                max_abs_theta_rad: 0.3,
+                max_offset_over_field: 20.0,
+                max_residual_over_field: 0.05,
+            },
         }
     }
 }
