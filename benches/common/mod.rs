@@ -174,6 +174,7 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
         vector: VectorSource {
             path: "survey.parquet".into(),
             time: "t".into(),
+            units: None,
         },
         scalar: None,
         sensors: models
@@ -189,6 +190,7 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
         timing: Default::default(),
         plateaus: Default::default(),
         reference_sensor: None,
+        sensor: None,
     };
     let path = dir.join("survey.ron");
     let text = ron::ser::to_string_pretty(&spec, ron::ser::PrettyConfig::default())

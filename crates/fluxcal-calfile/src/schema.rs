@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use fluxcal_model::{ErrorModel, Mat3, Vec3};
-use fluxcal_solve::{Fit, ModelKind, ResidualStats};
+use fluxcal_model::{ErrorModel, Mat3, Units, Vec3};
+use fluxcal_solve::{Fit, ModelKind, ResidualStats, SensorProfile};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CalfileError, Result};
@@ -60,6 +60,14 @@ pub struct SensorCalibration {
     /// Fraction of samples down-weighted by the robust fit (robust fits only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub downweighted_fraction: Option<f64>,
+    /// The sensor profile whose plausibility limits the fit passed (`fluxgate` or `mems`; absent
+    /// in files written before profiles existed, and when the check was switched off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorProfile>,
+    /// `counts` when the readings were raw counts: then offsets, σ and residuals are in counts,
+    /// not nT. Absent means nT.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<Units>,
 }
 
 /// Standard errors of the three parameter groups.
@@ -151,6 +159,8 @@ impl SensorCalibration {
             alignment: None,
             alignment_sigma_rad: None,
             downweighted_fraction: fit.robust.as_ref().map(|r| r.downweighted_fraction),
+            sensor: None,
+            units: None,
         }
     }
 

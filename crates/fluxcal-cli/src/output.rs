@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use fluxcal_model::{PARAMETER_NAMES, PARAMETER_UNITS};
-use fluxcal_solve::{Fit, FitOptions, GnSolver, ModelKind, Plausibility, Robust};
+use fluxcal_solve::{Fit, FitOptions, GnSolver, ModelKind, Robust, SensorProfile};
 
 /// Which parameters to estimate.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -14,6 +14,24 @@ pub enum ModelArg {
     Full,
     /// Offsets only (K = 1, θ = 0 held fixed): for data with too little attitude spread.
     Offsets,
+}
+
+/// The class of sensor (sets the plausibility limits, docs/solver.md "Sensor profiles").
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SensorArg {
+    /// Laboratory or survey fluxgate: offsets below the field, σ below 1 % of it.
+    Fluxgate,
+    /// MEMS or IMU magnetometer: offsets up to 20× the field, σ up to 5 % of it.
+    Mems,
+}
+
+impl From<SensorArg> for SensorProfile {
+    fn from(s: SensorArg) -> Self {
+        match s {
+            SensorArg::Fluxgate => SensorProfile::Fluxgate,
+            SensorArg::Mems => SensorProfile::Mems,
+        }
+    }
 }
 
 /// Re-weighting of outliers.
@@ -55,15 +73,35 @@ pub struct SolverArgs {
     /// Linear algebra of the Gauss-Newton step.
     #[arg(long, value_enum, default_value = "normal")]
     pub gn: GnArg,
-    /// Accept a fit that did not converge or whose parameters no usual fluxgate has (scale factors
-    /// outside [0.5, 2], |θ| > 0.3 rad, |b| above the field, residual σ above 1 % of the field).
+    /// Class of sensor: its plausibility limits (fluxgate: |b| up to the field, σ up to 1 % of
+    /// it; mems: |b| up to 20× the field, σ up to 5 %; both: scale factors in [0.5, 2],
+    /// |θ| ≤ 0.3 rad). Default fluxgate (for `calibrate`: the session's `sensor`).
+    #[arg(long, value_enum)]
+    pub sensor: Option<SensorArg>,
+    /// Accept a fit that did not converge or whose parameters are outside the sensor profile's
+    /// limits.
     #[arg(long)]
     pub no_plausibility_check: bool,
 }
 
 impl SolverArgs {
-    /// The solver's options.
+    /// The sensor profile: `--sensor`, else `default`.
+    pub fn profile(&self, default: SensorProfile) -> SensorProfile {
+        self.sensor.map_or(default, SensorProfile::from)
+    }
+
+    /// The profile written into the calibration file: none when the check was switched off.
+    pub fn checked_profile(&self, default: SensorProfile) -> Option<SensorProfile> {
+        (!self.no_plausibility_check).then(|| self.profile(default))
+    }
+
+    /// The solver's options, with the limits of `--sensor` (or the fluxgate profile).
     pub fn options(&self) -> Result<FitOptions> {
+        self.options_for(SensorProfile::Fluxgate)
+    }
+
+    /// The solver's options, with the limits of `--sensor`, else of `default`.
+    pub fn options_for(&self, default: SensorProfile) -> Result<FitOptions> {
         if !(self.huber_k.is_finite() && self.huber_k > 0.0) {
             bail!("--huber-k {}: must be a positive number", self.huber_k);
         }
@@ -85,7 +123,9 @@ impl SolverArgs {
                 GnArg::Normal => GnSolver::NormalEquations,
                 GnArg::Qr => GnSolver::Qr,
             },
-            plausibility: (!self.no_plausibility_check).then(Plausibility::default),
+            plausibility: self
+                .checked_profile(default)
+                .map(SensorProfile::plausibility),
             ..FitOptions::default()
         })
     }

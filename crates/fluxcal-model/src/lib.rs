@@ -21,11 +21,13 @@ mod error;
 mod mat3;
 mod model;
 mod quadric;
+mod units;
 
 pub use error::ModelError;
 pub use mat3::{Mat3, Vec3};
 pub use model::{ErrorModel, PARAMETER_NAMES, PARAMETER_UNITS};
 pub use quadric::Quadric;
+pub use units::{PLAUSIBLE_FIELD_NT, Units};
 
 /// The largest magnitude a reading can have, nT (1e12 nT = 1000 T): anything beyond is not a
 /// magnetometer reading, and its square would use up the arithmetic's headroom. Readers and the

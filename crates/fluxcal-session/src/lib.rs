@@ -36,13 +36,13 @@ pub use load::{
     LoadReport, load_session, load_session_from_spec, load_session_with_progress,
     load_session_with_report, read_spec,
 };
-pub use paired::{PairedColumns, PairedTable, read_paired};
+pub use paired::{PairedColumns, PairedTable, read_paired, read_paired_in};
 pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns};
 pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
 pub use sink::{ROW_GROUP_ROWS, TableWriter};
 pub use spec::{
-    PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, SpikeSpec, TimingSpec,
-    VectorSource,
+    PlateauSpec, SampleMode, ScalarSource, SensorClass, SensorSpec, SessionSpec, SpikeSpec,
+    TimingSpec, VectorSource,
 };
 pub use write::{write_csv, write_parquet, write_parquet_with_row_groups};
 // These modules choose their own public items.

@@ -64,7 +64,12 @@ pub fn load_session_from_spec(
         progress(done, total)
     })?;
     let vector_skipped = vector.skipped.clone();
-    let vector = vector_stream(&spec, vector);
+    let mut vector = vector_stream(&spec, vector);
+    // Units are converted once, here: everything downstream is nT (or counts, left as they are).
+    let factor = spec.vector.units.unwrap_or_default().factor_to_nt();
+    for v in vector.probes.iter_mut().flat_map(|p| p.field_nt.iter_mut()) {
+        *v = v.map(|x| x * factor);
+    }
 
     let mut reference_skipped = SkipReport::default();
     let reference = match (&spec.scalar, &scalar_path) {
@@ -78,9 +83,15 @@ pub fn load_session_from_spec(
             })?;
             reference_skipped = std::mem::take(&mut table.skipped);
             let mut columns = table.columns.into_iter();
+            let factor = scalar.units.unwrap_or_default().factor_to_nt();
             Some(ReferenceStream {
                 time_s: columns.next().unwrap_or_default(),
-                field_nt: columns.next().unwrap_or_default(),
+                field_nt: columns
+                    .next()
+                    .unwrap_or_default()
+                    .into_iter()
+                    .map(|f| f * factor)
+                    .collect(),
             })
         }
         _ => None,

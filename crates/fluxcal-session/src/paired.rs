@@ -3,6 +3,8 @@
 
 use std::path::Path;
 
+use fluxcal_model::Units;
+
 use crate::error::{Result, SessionError};
 use crate::read::{ColumnPlan, ColumnRole, SkipReport, read_table};
 
@@ -48,6 +50,17 @@ pub struct PairedTable {
 /// counted in [`PairedTable::skipped`]. Rows with a missing-value marker (XYZ `*`, Parquet null)
 /// are always dropped and counted.
 pub fn read_paired(path: &Path, cols: &PairedColumns, skip_invalid: bool) -> Result<PairedTable> {
+    read_paired_in(path, cols, skip_invalid, Units::NanoTesla)
+}
+
+/// [`read_paired`] for a file whose vector and total-field columns are in `units`: the values are
+/// converted to nT as they are read (counts stay counts).
+pub fn read_paired_in(
+    path: &Path,
+    cols: &PairedColumns,
+    skip_invalid: bool,
+    units: Units,
+) -> Result<PairedTable> {
     let mut roles: Vec<(&str, &str)> = vec![("x", &cols.x), ("y", &cols.y), ("z", &cols.z)];
     if let Some(reference) = &cols.reference {
         roles.push(("reference", reference));
@@ -77,15 +90,18 @@ pub fn read_paired(path: &Path, cols: &PairedColumns, skip_invalid: bool) -> Res
         columns.next().unwrap_or_default(),
         columns.next().unwrap_or_default(),
     );
+    let f = units.factor_to_nt();
     let vector_nt = x
         .iter()
         .zip(&y)
         .zip(&z)
-        .map(|((&x, &y), &z)| [x, y, z])
+        .map(|((&x, &y), &z)| [f * x, f * y, f * z])
         .collect();
     Ok(PairedTable {
         vector_nt,
-        reference_nt: columns.next(),
+        reference_nt: columns
+            .next()
+            .map(|r| r.into_iter().map(|v| f * v).collect()),
         skipped: table.skipped,
     })
 }

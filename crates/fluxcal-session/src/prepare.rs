@@ -486,12 +486,14 @@ mod tests {
             vector: VectorSource {
                 path: String::new(),
                 time: String::new(),
+                units: None,
             },
             scalar: None,
             sensors: vec![],
             timing: TimingSpec::default(),
             plateaus: PlateauSpec::default(),
             reference_sensor: None,
+            sensor: None,
         };
         Session {
             spec,

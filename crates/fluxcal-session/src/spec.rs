@@ -3,6 +3,7 @@
 //! Paths inside are relative to the RON file's own directory. Every field beyond the minimal form
 //! has a default, documented in `docs/formats.md`.
 
+use fluxcal_model::Units;
 use serde::{Deserialize, Serialize};
 
 /// A synchronous multi-sensor session: one vector stream (all probes, one time column), an optional
@@ -26,6 +27,20 @@ pub struct SessionSpec {
     /// The probe whose frame is the common frame of the gradiometer (default: the first).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_sensor: Option<String>,
+    /// The class of the probes (sets the plausibility limits; default fluxgate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorClass>,
+}
+
+/// The class of sensor a session's probes are (docs/solver.md, "Sensor profiles").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SensorClass {
+    /// Laboratory or survey fluxgates (the default).
+    #[serde(rename = "fluxgate")]
+    Fluxgate,
+    /// MEMS or IMU magnetometers: large offsets, percent-level noise.
+    #[serde(rename = "mems")]
+    Mems,
 }
 
 /// The vector stream: one file, one time column shared by all probes.
@@ -36,6 +51,10 @@ pub struct VectorSource {
     pub path: String,
     /// Name of the time column: seconds (float) or ISO-8601 date-times.
     pub time: String,
+    /// Units of the component columns (`nT`, `uT`, `G` or `counts`; default nT): converted to nT
+    /// where the file is read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<Units>,
 }
 
 /// The scalar reference stream.
@@ -48,6 +67,10 @@ pub struct ScalarSource {
     pub time: String,
     /// Name of the total-field column, nT.
     pub field: String,
+    /// Units of the total-field column (`nT`, `uT`, `G` or `counts`; default nT): converted to nT
+    /// where the file is read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<Units>,
 }
 
 /// One probe: its three component columns (nT) and its position on the bar (m).

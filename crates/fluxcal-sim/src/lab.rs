@@ -675,11 +675,13 @@ fn session_spec(config: &LabConfig) -> SessionSpec {
         vector: VectorSource {
             path: VECTOR_FILE.into(),
             time: "t".into(),
+            units: None,
         },
         scalar: Some(ScalarSource {
             path: SCALAR_FILE.into(),
             time: "t".into(),
             field: "F".into(),
+            units: None,
         }),
         sensors: config
             .probes
@@ -703,6 +705,7 @@ fn session_spec(config: &LabConfig) -> SessionSpec {
         },
         plateaus: PlateauSpec::default(),
         reference_sensor: None,
+        sensor: None,
     }
 }
 

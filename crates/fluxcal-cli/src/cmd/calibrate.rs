@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
-use fluxcal_session::{SampleMode, Session, load_session_with_progress};
+use fluxcal_model::{PLAUSIBLE_FIELD_NT, Units};
+use fluxcal_session::{SampleMode, SensorClass, Session, load_session_with_progress};
+use fluxcal_solve::SensorProfile;
 
 use crate::output::{self, SolverArgs};
 
@@ -55,8 +57,13 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         crate::report::check_destination(dir, args.force)?;
     }
     let session = load_with_bar(&args.session)?;
+    check_units(&args.session, &session)?;
+    let declared = match session.spec.sensor {
+        Some(SensorClass::Mems) => SensorProfile::Mems,
+        Some(SensorClass::Fluxgate) | None => SensorProfile::Fluxgate,
+    };
     let mut options = CalibrateOptions {
-        fit: args.solver.options()?,
+        fit: args.solver.options_for(declared)?,
         no_align: args.no_align,
         ..Default::default()
     };
@@ -74,8 +81,13 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         timing.estimate_clock_offset = true;
         options.timing = Some(timing);
     }
-    let result = calibrate_session(&session, &options)
+    let mut result = calibrate_session(&session, &options)
         .with_context(|| args.session.display().to_string())?;
+    let counts = session.spec.vector.units == Some(Units::Counts);
+    for entry in &mut result.file.sensors {
+        entry.sensor = args.solver.checked_profile(declared);
+        entry.units = counts.then_some(Units::Counts);
+    }
     print_summary(&result);
     if let Some(dir) = &args.report {
         crate::report::write(dir, &session, &result, args.force)?;
@@ -83,6 +95,28 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     result.file.save(&args.out, args.force)?;
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// Stops a session whose reference units are not declared and whose median field lies outside
+/// 1 000–100 000 nT, naming the unit it looks like (values are converted where they are read).
+fn check_units(path: &Path, session: &Session) -> Result<()> {
+    let (Some(scalar), Some(reference)) = (&session.spec.scalar, &session.reference) else {
+        return Ok(());
+    };
+    if scalar.units.is_some() || reference.field_nt.is_empty() {
+        return Ok(());
+    }
+    let mut sorted = reference.field_nt.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let Some(guess) = Units::guess(median) else {
+        return Ok(());
+    };
+    let (lo, hi) = PLAUSIBLE_FIELD_NT;
+    anyhow::bail!(
+        "{}: the reference's median field is {median}, outside {lo}–{hi} nT (Earth's field is 22 000–67 000 nT); it looks like {guess}: declare it in the session description (scalar: (…, units: {guess})), and the vector file's units likewise",
+        path.display()
+    )
 }
 
 /// Loads a session, with a progress bar on a terminal only (never in piped output or CI logs).

@@ -3,12 +3,41 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use fluxcal_calfile::{CalibrationFile, SensorCalibration};
-use fluxcal_session::{PairedColumns, read_paired};
-use fluxcal_solve::{FitOptions, Reference, Samples, fit};
+use fluxcal_model::{PLAUSIBLE_FIELD_NT, Units};
+use fluxcal_session::{PairedColumns, read_paired_in};
+use fluxcal_solve::{FitOptions, Reference, Samples, SensorProfile, fit};
 
 use crate::output;
+
+/// The unit of the file's field values.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum UnitsArg {
+    /// Nanotesla.
+    #[value(name = "nT")]
+    NanoTesla,
+    /// Microtesla (× 1000 to nT).
+    #[value(name = "uT")]
+    MicroTesla,
+    /// Gauss (× 100 000 to nT).
+    #[value(name = "G")]
+    Gauss,
+    /// Raw ADC counts: fitted as they are; the calibration file says `counts`.
+    #[value(name = "counts")]
+    Counts,
+}
+
+impl From<UnitsArg> for Units {
+    fn from(u: UnitsArg) -> Self {
+        match u {
+            UnitsArg::NanoTesla => Units::NanoTesla,
+            UnitsArg::MicroTesla => Units::MicroTesla,
+            UnitsArg::Gauss => Units::Gauss,
+            UnitsArg::Counts => Units::Counts,
+        }
+    }
+}
 
 /// Arguments of `fluxcal fit`.
 #[derive(Args, Debug)]
@@ -18,21 +47,25 @@ pub struct FitArgs {
     /// Where to write the calibration (.json or .ron).
     #[arg(long)]
     pub out: PathBuf,
-    /// Column of the x component, nT.
+    /// Column of the x component.
     #[arg(long, default_value = "x")]
     pub x: String,
-    /// Column of the y component, nT.
+    /// Column of the y component.
     #[arg(long, default_value = "y")]
     pub y: String,
-    /// Column of the z component, nT.
+    /// Column of the z component.
     #[arg(long, default_value = "z")]
     pub z: String,
-    /// Column of the scalar reference (total field), nT.
+    /// Column of the scalar reference (total field).
     #[arg(long, default_value = "F", conflicts_with = "field")]
     pub reference: String,
-    /// Known constant total field, nT, instead of a reference column.
-    #[arg(long, value_name = "NT")]
+    /// Known constant total field instead of a reference column, in the file's units (--units).
+    #[arg(long, value_name = "FIELD")]
     pub field: Option<f64>,
+    /// Units of the file's columns and of --field (default nT); converted to nT as they are read.
+    /// Without it, a field outside 1 000–100 000 nT stops the run, naming the unit it looks like.
+    #[arg(long, value_enum, ignore_case = true)]
+    pub units: Option<UnitsArg>,
     /// Name of the sensor in the calibration file (default: the file stem).
     #[arg(long)]
     pub name: Option<String>,
@@ -65,22 +98,43 @@ pub fn run(args: &FitArgs) -> Result<()> {
             "--name: give the sensor a non-empty name (it identifies the sensor in the calibration file)"
         );
     }
+    let units = args.units.map(Units::from);
     let columns = PairedColumns {
         x: args.x.clone(),
         y: args.y.clone(),
         z: args.z.clone(),
         reference: args.field.is_none().then(|| args.reference.clone()),
     };
-    let table = read_paired(&args.file, &columns, args.skip_invalid)?;
+    let table = read_paired_in(
+        &args.file,
+        &columns,
+        args.skip_invalid,
+        units.unwrap_or_default(),
+    )?;
     output::report_skipped(&table.skipped);
+    let factor = units.unwrap_or_default().factor_to_nt();
     let reference = match (&table.reference_nt, args.field) {
-        (_, Some(f)) => Reference::Constant(f),
-        (Some(r), None) => Reference::PerSample(r),
+        (_, Some(f)) => Reference::Constant(f * factor),
+        (Some(r), None) => match constant_value(r) {
+            // A constant column is one known field, and is fitted as such (docs/mems.md).
+            Some(c) => {
+                println!(
+                    "reference column {} is constant ({c} {}): fitting with one known field magnitude",
+                    args.reference,
+                    units.unwrap_or_default()
+                );
+                Reference::Constant(c)
+            }
+            None => Reference::PerSample(r),
+        },
         (None, None) => bail!(
-            "{}: no reference column; give --reference NAME or --field NT",
+            "{}: no reference column; give --reference NAME or --field VALUE",
             args.file.display()
         ),
     };
+    if units.is_none() {
+        check_units(&args.file, &reference, args.field.is_some())?;
+    }
     let samples = Samples {
         vector_nt: &table.vector_nt,
         reference,
@@ -89,14 +143,60 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let options: FitOptions = args.solver.options()?;
     let result = fit(&samples, &options).with_context(|| format!("{}", args.file.display()))?;
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
+    if units == Some(Units::Counts) {
+        println!("values in counts (--units counts), not nT");
+    }
     output::print_fit(&name, &result);
+    let mut entry = SensorCalibration::from_fit(name, &result);
+    entry.sensor = args.solver.checked_profile(SensorProfile::Fluxgate);
+    entry.units = (units == Some(Units::Counts)).then_some(Units::Counts);
     let file = CalibrationFile {
-        sensors: vec![SensorCalibration::from_fit(name, &result)],
+        sensors: vec![entry],
         reference_sensor: None,
     };
     file.save(&args.out, args.force)?;
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// The value of a reference column whose every entry is the same, if it is one.
+fn constant_value(reference: &[f64]) -> Option<f64> {
+    let first = *reference.first()?;
+    reference
+        .iter()
+        .all(|&r| r.to_bits() == first.to_bits())
+        .then_some(first)
+}
+
+/// Stops a run whose undeclared units are not nT: the reference field (its median, or the
+/// `--field` value) outside 1 000–100 000 nT names the unit it looks like.
+fn check_units(file: &Path, reference: &Reference, from_flag: bool) -> Result<()> {
+    let (value, what) = match reference {
+        Reference::Constant(c) if from_flag => (*c, "--field".to_string()),
+        Reference::Constant(c) => (*c, "the reference column".to_string()),
+        Reference::PerSample([]) => return Ok(()),
+        Reference::PerSample(r) => {
+            let mut sorted = r.to_vec();
+            sorted.sort_by(f64::total_cmp);
+            (
+                sorted[sorted.len() / 2],
+                "the reference column's median".to_string(),
+            )
+        }
+    };
+    let Some(guess) = Units::guess(value) else {
+        return Ok(());
+    };
+    let (lo, hi) = PLAUSIBLE_FIELD_NT;
+    let looks = match guess {
+        Units::MicroTesla => "µT".to_string(),
+        Units::Gauss => "gauss".to_string(),
+        _ => "raw counts (or another unit)".to_string(),
+    };
+    bail!(
+        "{}: {what} is {value}, outside {lo}–{hi} nT (Earth's field is 22 000–67 000 nT); it looks like {looks}: add --units {guess} (or --units nT if it really is nT)",
+        file.display()
+    )
 }
 
 fn stem(path: &Path) -> String {

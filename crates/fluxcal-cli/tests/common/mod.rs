@@ -140,5 +140,7 @@ pub fn identity_sensor(name: &str) -> SensorCalibration {
         alignment: None,
         alignment_sigma_rad: None,
         downweighted_fraction: None,
+        sensor: None,
+        units: None,
     }
 }

@@ -217,12 +217,14 @@ pub fn simulate(config: &LabConfig) -> LabSession {
         vector: VectorSource {
             path: "sim.csv".into(),
             time: "t".into(),
+            units: None,
         },
         scalar: None,
         sensors,
         timing: TimingSpec::default(),
         plateaus: PlateauSpec::default(),
         reference_sensor: None,
+        sensor: None,
     };
     let session = Session {
         spec,
