@@ -2,7 +2,9 @@
 
 use std::path::Path;
 
-use fluxcal_model::{Correction, ErrorModel, Mat3, ModelError, ParameterSigma, Rotation, Vec3};
+use fluxcal_model::{
+    Correction, ErrorModel, Mat3, ModelError, ParameterSigma, Rotation, Units, Vec3,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CalfileError, Result};
@@ -59,6 +61,14 @@ pub struct SensorCalibration {
     /// Fraction of samples down-weighted by the robust fit (robust fits only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub downweighted_fraction: Option<f64>,
+    /// The sensor profile whose plausibility limits the fit passed (`fluxgate` or `mems`; absent
+    /// in files written before profiles existed, and when the check was switched off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<String>,
+    /// `counts` when the readings were raw counts: then offsets, σ and residuals are in counts,
+    /// not nT. Absent means nT.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<Units>,
 }
 
 /// RMS and maximum of a total-field error, nT.
@@ -131,6 +141,8 @@ impl SensorCalibration {
             alignment: None,
             alignment_sigma_rad: None,
             downweighted_fraction: None,
+            sensor: None,
+            units: None,
         }
     }
 

@@ -34,8 +34,8 @@ pub use prepare::{
 };
 pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
 pub use spec::{
-    PlateauSpec, SampleMode, ScalarSource, SensorSpec, SessionSpec, SpikeSpec, TimingSpec,
-    VectorSource,
+    PlateauSpec, SampleMode, ScalarSource, SensorClass, SensorSpec, SessionSpec, SpikeSpec,
+    TimingSpec, VectorSource,
 };
 pub use timing::{
     Aligned, ClockOffsetError, ClockOffsetEstimate, SampleAlignment, TimeAlignError,

@@ -704,11 +704,13 @@ fn session_spec(config: &LabConfig) -> SessionSpec {
         vector: VectorSource {
             path: VECTOR_FILE.into(),
             time: "t".into(),
+            units: None,
         },
         scalar: Some(ScalarSource {
             path: SCALAR_FILE.into(),
             time: "t".into(),
             field: "F".into(),
+            units: None,
         }),
         sensors: config
             .probes
@@ -732,6 +734,7 @@ fn session_spec(config: &LabConfig) -> SessionSpec {
         },
         plateaus: PlateauSpec::default(),
         reference_sensor: None,
+        sensor: None,
     }
 }
 
