@@ -97,9 +97,9 @@ mod tests {
 
     #[test]
     fn factors_turn_earths_field_into_nt() {
-        assert_eq!(Units::MicroTesla.factor_to_nt() * 48.5, 48_500.0);
-        assert_eq!(Units::Gauss.factor_to_nt() * 0.485, 48_500.0);
-        assert_eq!(Units::Counts.factor_to_nt(), 1.0);
+        assert!((Units::MicroTesla.factor_to_nt() * 48.5 - 48_500.0).abs() < 1e-9);
+        assert!((Units::Gauss.factor_to_nt() * 0.485 - 48_500.0).abs() < 1e-9);
+        assert!((Units::Counts.factor_to_nt() - 1.0).abs() < 1e-15);
     }
 
     #[test]
