@@ -134,7 +134,7 @@ impl SurveyCorrection {
         &self.names
     }
 
-    /// The columns of [`CorrectedChunk::columns`] after the time column `t`, as `fluxcal apply`
+    /// The columns of [`ChunkBuffers::columns`] after the time column `t`, as `fluxcal apply`
     /// names them: per probe `NAME_x, NAME_y, NAME_z` (nT, common frame) and `NAME_f` (total
     /// field, nT), then per consecutive pair `grad_A_B_x, _y, _z` (nT/m).
     pub fn column_names(&self) -> Vec<String> {
