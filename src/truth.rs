@@ -3,7 +3,6 @@
 //! from the true one. This is what `fluxcal demo` prints.
 
 use fluxcal_model::PARAMETER_NAMES;
-use fluxcal_model::linalg::{mat_mul, transpose};
 use fluxcal_sim::LabTruth;
 
 use crate::pipeline::SessionCalibration;
@@ -66,19 +65,17 @@ pub fn compare_with_truth(result: &SessionCalibration, truth: &LabTruth) -> Trut
         });
     }
     let alignment = result.alignment.as_ref().map(|a| {
-        let q_ref = truth.probes[a.reference].mounting_rotation;
+        let wanted = truth.true_rotations(a.reference);
         truth
             .probes
             .iter()
+            .zip(&wanted)
             .enumerate()
-            .map(|(i, probe)| {
-                let want = mat_mul(&transpose(&q_ref), &probe.mounting_rotation);
-                AlignmentVsTruth {
-                    name: probe.name.clone(),
-                    true_angle_rad: fluxcal_align::rotation_angle(&want),
-                    error_rad: fluxcal_align::angle_between(&a.rotations[i], &want),
-                    sigma_rad: a.sigma_rad[i],
-                }
+            .map(|(i, (probe, want))| AlignmentVsTruth {
+                name: probe.name.clone(),
+                true_angle_rad: fluxcal_align::rotation_angle(want),
+                error_rad: fluxcal_align::angle_between(&a.rotations[i], want),
+                sigma_rad: a.sigma_rad[i],
             })
             .collect()
     });

@@ -13,19 +13,10 @@ fn simulate(config: &LabConfig) -> LabSimulation {
     simulate_lab(config).expect("a valid lab configuration")
 }
 
-/// `R_true = Q_refᵀ Q_i` per probe.
-fn true_rotations(truth: &LabTruth, reference: usize) -> Vec<Mat3> {
-    let q_ref = transpose(&truth.probes[reference].mounting_rotation);
-    truth
-        .probes
-        .iter()
-        .map(|p| mat_mul(&q_ref, &p.mounting_rotation))
-        .collect()
-}
-
 /// The error `δ = rotation_vector(R̂ R_trueᵀ)` of every probe, common frame (the aligner's convention).
 fn rotation_errors(alignment: &Alignment, truth: &LabTruth) -> Vec<Vec3> {
-    true_rotations(truth, alignment.reference)
+    truth
+        .true_rotations(alignment.reference)
         .iter()
         .zip(&alignment.rotations)
         .map(|(want, got)| rotation_vector(&mat_mul(got, &transpose(want))))
@@ -42,7 +33,7 @@ fn rotations_are_recovered_within_their_sigma() {
         let sim = simulate(&LabConfig::default_gradiometer().with_seed(seed));
         let result = calibrate(&sim, &CalibrateOptions::default());
         let a = result.alignment.as_ref().expect("four probes are aligned");
-        let want = true_rotations(&sim.truth, a.reference);
+        let want = sim.truth.true_rotations(a.reference);
         for (i, want) in want.iter().enumerate() {
             if i == a.reference {
                 continue;

@@ -7,7 +7,7 @@
 
 use fluxcal::align::rotation_vector;
 use fluxcal::model::linalg::{mat_mul, transpose};
-use fluxcal::model::{Mat3, PARAMETER_NAMES, Vec3};
+use fluxcal::model::{PARAMETER_NAMES, Vec3};
 use fluxcal::pipeline::{BootstrapMethod, CalibrateOptions, SessionCalibration, calibrate_session};
 use fluxcal::prep::{AUTO_MIN_PLATEAUS, SampleMode};
 use fluxcal::sim::{LabConfig, LabSimulation, LabTruth, simulate_lab};
@@ -16,20 +16,11 @@ fn simulate(config: &LabConfig) -> LabSimulation {
     simulate_lab(config).expect("a valid lab configuration")
 }
 
-/// `R_true = Q_refᵀ Q_i` per probe.
-fn true_rotations(truth: &LabTruth, reference: usize) -> Vec<Mat3> {
-    let q_ref = transpose(&truth.probes[reference].mounting_rotation);
-    truth
-        .probes
-        .iter()
-        .map(|p| mat_mul(&q_ref, &p.mounting_rotation))
-        .collect()
-}
-
 /// `δ = rotation_vector(R̂ R_trueᵀ)` per probe, common frame.
 fn rotation_errors(result: &SessionCalibration, truth: &LabTruth) -> Vec<Vec3> {
     let a = result.alignment.as_ref().expect("aligned");
-    true_rotations(truth, a.reference)
+    truth
+        .true_rotations(a.reference)
         .iter()
         .zip(&a.rotations)
         .map(|(want, got)| rotation_vector(&mat_mul(got, &transpose(want))))

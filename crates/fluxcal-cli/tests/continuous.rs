@@ -8,7 +8,6 @@ mod common;
 use common::{fluxcal, stderr, stdout, tmp};
 use fluxcal::align::angle_between;
 use fluxcal::calfile::CalibrationFile;
-use fluxcal::model::linalg::{mat_mul, transpose};
 use fluxcal::sim::{LabConfig, VectorFormat, simulate_lab, write_lab_session};
 
 #[test]
@@ -31,8 +30,8 @@ fn a_continuous_session_calibrates_and_aligns_by_default() {
     let cal = CalibrationFile::load(&dir.join("cal.json")).unwrap();
     assert_eq!(cal.sensors.len(), 4);
     assert_eq!(cal.reference_sensor.as_deref(), Some("p1"));
-    let q_ref = transpose(&sim.truth.probes[0].mounting_rotation);
-    for (entry, truth) in cal.sensors.iter().zip(&sim.truth.probes) {
+    let wanted = sim.truth.true_rotations(0);
+    for ((entry, truth), true_rotation) in cal.sensors.iter().zip(&sim.truth.probes).zip(&wanted) {
         let s = &entry.std_error;
         let got = [entry.scale, entry.theta, entry.offset].concat();
         let sigma = [s.scale, s.theta, s.offset].concat();
@@ -42,7 +41,7 @@ fn a_continuous_session_calibrates_and_aligns_by_default() {
             assert!(z.abs() < 4.5, "{} parameter {j}: z = {z}", entry.name);
         }
         let rotation = entry.alignment.expect("every probe is aligned");
-        let error = angle_between(&rotation, &mat_mul(&q_ref, &truth.mounting_rotation));
+        let error = angle_between(&rotation, true_rotation);
         let sigma = entry.alignment_sigma_rad.expect("with its σ");
         assert!(error < 2e-5, "{}: {error:e} rad", entry.name);
         if entry.name != "p1" {

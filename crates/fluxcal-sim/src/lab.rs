@@ -9,7 +9,7 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use fluxcal_model::linalg::{mat_t_vec, transpose};
+use fluxcal_model::linalg::{mat_mul, mat_t_vec, transpose};
 use fluxcal_model::{ErrorModel, Mat3, Vec3};
 use fluxcal_prep::{
     PlateauSpec, ProbeStream, ReferenceStream, ScalarSource, SensorSpec, Session, SessionSpec,
@@ -257,6 +257,16 @@ impl AmbientConfig {
 }
 
 impl LabTruth {
+    /// The rotations the aligner should find, per probe: `R_i = Q_refᵀ Q_i` takes probe `i`'s
+    /// calibrated frame into the frame of probe `reference` (identity for that probe).
+    pub fn true_rotations(&self, reference: usize) -> Vec<Mat3> {
+        let q_ref = transpose(&self.probes[reference].mounting_rotation);
+        self.probes
+            .iter()
+            .map(|p| mat_mul(&q_ref, &p.mounting_rotation))
+            .collect()
+    }
+
     /// The ambient field in the lab frame at vector time `t_s`, nT.
     pub fn field_lab_nt(&self, t_s: f64) -> Vec3 {
         let f = self.ambient.magnitude_nt(t_s);
