@@ -55,10 +55,51 @@ pub enum ApplyError {
     /// The corrected series do not fit the gradient buffers.
     #[error(transparent)]
     Gradient(AlignError),
+    /// The survey's vector units are not declared and its corrected field lies outside
+    /// 1 000–100 000 nT: the readings are in another unit (declare it: `units:` of the vector
+    /// source, or `units: nT` when the field really is that).
+    #[error(
+        "probe {probe}'s corrected field has median {median_total_nt:.4e} nT, outside 1 000–100 000 nT: the vector file is not in nT{}; declare its units (vector: (…, units: …))",
+        looks_like.map(|u| format!(" (its readings look like {u})")).unwrap_or_default()
+    )]
+    Units {
+        /// The probe whose field is implausible.
+        probe: String,
+        /// The median corrected total field of the first chunk, in the calibration's units.
+        median_total_nt: f64,
+        /// The unit the raw readings look like, when one puts them in 1 000–100 000 nT.
+        looks_like: Option<fluxcal_model::Units>,
+    },
     /// The session's vector file could not be read.
     #[cfg(feature = "session")]
     #[error(transparent)]
     Read(#[from] fluxcal_read::SessionError),
+}
+
+/// The first probe whose median corrected total field lies outside 1 000–100 000 nT, as an
+/// error naming the unit its raw readings look like (docs/formats.md, "Units"). Corrected, not
+/// raw, magnitudes are judged: a sensor's offsets can rival the field.
+#[cfg_attr(not(feature = "session"), allow(dead_code))]
+fn units_error(
+    names: &[String],
+    raw_nt: &[Vec<Vec3>],
+    buffers: &ChunkBuffers,
+) -> Option<ApplyError> {
+    (0..names.len()).find_map(|probe| {
+        let median_total_nt = fluxcal_model::median(&mut buffers.total_nt(probe).to_vec());
+        fluxcal_model::Units::guess(median_total_nt)?;
+        let mut raw: Vec<f64> = raw_nt
+            .get(probe)?
+            .iter()
+            .map(fluxcal_model::linalg::norm)
+            .collect();
+        Some(ApplyError::Units {
+            probe: names[probe].clone(),
+            median_total_nt,
+            looks_like: fluxcal_model::Units::guess(fluxcal_model::median(&mut raw))
+                .filter(|u| *u != fluxcal_model::Units::Counts),
+        })
+    })
 }
 
 /// A calibration bound to the probes of a survey: one correction (error model, then alignment
@@ -69,6 +110,8 @@ pub struct SurveyCorrection {
     names: Vec<String>,
     correctors: Vec<Correction>,
     baselines: Option<Baselines>,
+    /// Whether any probe's calibration is in raw counts (then no field in nT is expected).
+    in_counts: bool,
 }
 
 impl SurveyCorrection {
@@ -103,10 +146,16 @@ impl SurveyCorrection {
         } else {
             None
         };
+        let in_counts = names.iter().any(|name| {
+            calibration
+                .sensor(name)
+                .is_some_and(|e| e.units == Some(fluxcal_model::Units::Counts))
+        });
         Ok(SurveyCorrection {
             names: names.iter().map(|n| n.to_string()).collect(),
             correctors,
             baselines,
+            in_counts,
         })
     }
 
@@ -301,6 +350,8 @@ mod session {
     pub struct CorrectedChunks {
         correction: SurveyCorrection,
         chunks: VectorChunks,
+        /// Whether the first chunk still has to show a field in nT (units not declared).
+        check_units: bool,
     }
 
     /// Applies `calibration` (read from `calibration_path`) to the session described by the RON
@@ -342,6 +393,7 @@ mod session {
         ) -> Result<CorrectedChunks, ApplyError> {
             Ok(CorrectedChunks {
                 chunks: vector_chunks(spec, base_dir, chunk_rows)?,
+                check_units: spec.vector.units.is_none() && !self.in_counts,
                 correction: self,
             })
         }
@@ -370,7 +422,18 @@ mod session {
             chunk.first_sample = raw.first_sample;
             chunk.skipped = raw.skipped;
             chunk.time_s = raw.time_s;
-            Some(self.correction.apply_into(&raw.field_nt, &mut chunk.data))
+            if let Err(e) = self.correction.apply_into(&raw.field_nt, &mut chunk.data) {
+                return Some(Err(e));
+            }
+            if self.check_units && chunk.data.rows() > 0 {
+                self.check_units = false;
+                if let Some(e) =
+                    super::units_error(&self.correction.names, &raw.field_nt, &chunk.data)
+                {
+                    return Some(Err(e));
+                }
+            }
+            Some(Ok(()))
         }
 
         /// Calibrates every chunk into one reused buffer and hands each to `sink`; stops at the

@@ -9,6 +9,7 @@
 
 use fluxcal_align::{AlignError, Baselines, rotate_into};
 use fluxcal_model::linalg::norm;
+use fluxcal_model::median;
 use fluxcal_prep::{SampleMode, Session};
 
 use crate::pipeline::SessionCalibration;
@@ -247,16 +248,6 @@ fn white_noise_nt(values: &[f64]) -> Option<f64> {
     let mut deviations: Vec<f64> = d2.iter().map(|d| (d - centre).abs()).collect();
     let sigma = 1.4826 * median(&mut deviations) / 6.0_f64.sqrt();
     (sigma > 0.0).then_some(sigma)
-}
-
-fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    let n = values.len();
-    if n % 2 == 1 {
-        values[n / 2]
-    } else {
-        0.5 * (values[n / 2 - 1] + values[n / 2])
-    }
 }
 
 fn rms(values: &[f64]) -> f64 {

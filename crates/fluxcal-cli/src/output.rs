@@ -195,7 +195,9 @@ fn check_output_named(path: &Path, force: bool, endings: &str) -> Result<()> {
 }
 
 /// One probe's table: each parameter ± σ, the total-field error before and after, iterations.
-pub fn print_fit(name: &str, fit: &Fit) {
+/// `field_unit` is what the offsets and field errors are in: nT, or `counts` for a sensor fitted
+/// in raw counts (`--units counts`).
+pub fn print_fit(name: &str, fit: &Fit, field_unit: &str) {
     println!(
         "sensor {name}: {} samples, model {:?}",
         fit.n_samples, fit.model_kind
@@ -208,15 +210,16 @@ pub fn print_fit(name: &str, fit: &Fit) {
             PARAMETER_NAMES[i],
             value[i],
             fit.std_error.to_array()[i],
-            PARAMETER_UNITS[i]
+            PARAMETER_UNITS[i].replace("nT", field_unit)
         );
     }
+    let u = field_unit;
     println!(
-        "  total-field error  before: rms {:.3} nT, max {:.3} nT   after: rms {:.4} nT, max {:.4} nT",
+        "  total-field error  before: rms {:.3} {u}, max {:.3} {u}   after: rms {:.4} {u}, max {:.4} {u}",
         fit.before.rms_nt, fit.before.max_nt, fit.after.rms_nt, fit.after.max_nt
     );
     println!(
-        "  residual σ {:.4} nT; {} Gauss-Newton iterations ({:?})",
+        "  residual σ {:.4} {u}; {} Gauss-Newton iterations ({:?})",
         fit.sigma_nt, fit.convergence.iterations, fit.convergence.stop
     );
     if let Some(r) = &fit.robust {

@@ -200,6 +200,13 @@ fn demo_runs_in_a_fresh_directory_and_reruns_with_force() {
     for name in ["calibration.json", "session.ron", "report/index.html"] {
         assert!(dir.join("fluxcal-demo").join(name).is_file(), "{name}");
     }
+    let cal = fluxcal::CalibrationFile::load(&dir.join("fluxcal-demo/calibration.json")).unwrap();
+    assert!(
+        cal.sensors
+            .iter()
+            .all(|s| s.sensor.as_deref() == Some("fluxgate")),
+        "the demo's calibration names the profile whose limits it passed"
+    );
     let again = fluxcal(&["demo"], &dir);
     assert_eq!(again.status.code(), Some(2), "{}", stderr(&again));
     let forced = fluxcal(&["demo", "--force"], &dir);

@@ -26,6 +26,7 @@ mod model;
 mod quadric;
 pub mod rotation;
 mod sigma;
+mod stats;
 mod units;
 
 pub use correction::Correction;
@@ -35,6 +36,7 @@ pub use model::{ErrorModel, PARAMETER_NAMES, PARAMETER_UNITS};
 pub use quadric::Quadric;
 pub use rotation::Rotation;
 pub use sigma::ParameterSigma;
+pub use stats::median;
 pub use units::{PLAUSIBLE_FIELD_NT, Units};
 
 /// The largest magnitude a reading can have, nT (1e12 nT = 1000 T): anything beyond is not a

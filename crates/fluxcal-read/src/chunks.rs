@@ -28,6 +28,8 @@ pub struct VectorChunks {
     acc: Accumulator,
     chunk_rows: usize,
     probes: usize,
+    /// The vector source's declared units, to nT.
+    factor_to_nt: f64,
     samples_done: u64,
     finished: bool,
 }
@@ -59,6 +61,7 @@ pub fn vector_chunks(
         acc: Accumulator::new(&path, plan, false),
         chunk_rows: chunk_rows.max(1),
         probes: spec.sensors.len(),
+        factor_to_nt: spec.vector.units.unwrap_or_default().factor_to_nt(),
         samples_done: 0,
         finished: false,
     })
@@ -95,8 +98,16 @@ impl VectorChunks {
             return Ok((tail.skipped.total() > 0).then_some(tail));
         }
         let columns = self.acc.take_columns();
+        // Units are converted here, as `load_session` does: a survey in µT applies in nT.
+        let factor = self.factor_to_nt;
         let field_nt = (0..self.probes)
-            .map(|p| probe_triples(&columns, p))
+            .map(|p| {
+                let mut triples = probe_triples(&columns, p);
+                if factor != 1.0 {
+                    triples.iter_mut().for_each(|v| *v = v.map(|x| x * factor));
+                }
+                triples
+            })
             .collect();
         let time_s = columns.into_iter().next().unwrap_or_default();
         let chunk = VectorChunk {

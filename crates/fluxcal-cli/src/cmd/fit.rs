@@ -144,10 +144,12 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let result =
         fit_checked(&samples, &options).with_context(|| format!("{}", args.file.display()))?;
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
-    if units == Some(Units::Counts) {
-        println!("values in counts (--units counts), not nT");
-    }
-    output::print_fit(&name, &result);
+    let field_unit = if units == Some(Units::Counts) {
+        "counts"
+    } else {
+        "nT"
+    };
+    output::print_fit(&name, &result, field_unit);
     let mut entry = fluxcal::calibration_entry(name, &result);
     entry.sensor = args
         .solver
