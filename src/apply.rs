@@ -55,20 +55,18 @@ pub enum ApplyError {
     /// The corrected series do not fit the gradient buffers.
     #[error(transparent)]
     Gradient(AlignError),
-    /// The survey's vector units are not declared and its corrected field lies outside
-    /// 1 000–100 000 nT: the readings are in another unit (declare it: `units:` of the vector
-    /// source, or `units: nT` when the field really is that).
-    #[error(
-        "probe {probe}'s corrected field has median {median_total_nt:.4e} nT, outside 1 000–100 000 nT: the vector file is not in nT{}; declare its units (vector: (…, units: …))",
-        looks_like.map(|u| format!(" (its readings look like {u})")).unwrap_or_default()
-    )]
+    /// The survey's vector units are not declared and a probe's corrected field lies outside
+    /// 1 000–100 000 nT: the readings are in another unit, or the calibration is not this
+    /// survey's (declare `units:` of the vector source, `units: nT` when the field really is
+    /// outside the range).
+    #[error("{}", units_message(probe, *median_total_nt, *median_reading))]
     Units {
         /// The probe whose field is implausible.
         probe: String,
-        /// The median corrected total field of the first chunk, in the calibration's units.
+        /// The median corrected total field of the first chunk, nT.
         median_total_nt: f64,
-        /// The unit the raw readings look like, when one puts them in 1 000–100 000 nT.
-        looks_like: Option<fluxcal_model::Units>,
+        /// The median magnitude of the same readings as read, in the file's (undeclared) units.
+        median_reading: f64,
     },
     /// The session's vector file could not be read.
     #[cfg(feature = "session")]
@@ -76,8 +74,25 @@ pub enum ApplyError {
     Read(#[from] fluxcal_read::SessionError),
 }
 
+fn units_message(probe: &str, median_total_nt: f64, median_reading: f64) -> String {
+    let first = format!(
+        "probe {probe}'s corrected field has median {median_total_nt:.4e} nT, outside 1 000–100 000 nT"
+    );
+    match fluxcal_model::Units::guess(median_reading) {
+        None => format!(
+            "{first} while its readings' median is {median_reading:.0}: the calibration does not fit this survey; check the calibration file and the sensor names"
+        ),
+        Some(fluxcal_model::Units::Counts) => format!(
+            "{first}: the vector file is not in nT; declare its units (vector: (…, units: …))"
+        ),
+        Some(u) => {
+            format!("{first}: the vector file looks like {u}; declare it (vector: (…, units: {u}))")
+        }
+    }
+}
+
 /// The first probe whose median corrected total field lies outside 1 000–100 000 nT, as an
-/// error naming the unit its raw readings look like (docs/formats.md, "Units"). Corrected, not
+/// error naming the unit its raw readings look like, or the calibration when they look like nT (docs/formats.md, "Units"). Corrected, not
 /// raw, magnitudes are judged: a sensor's offsets can rival the field.
 #[cfg_attr(not(feature = "session"), allow(dead_code))]
 fn units_error(
@@ -96,8 +111,7 @@ fn units_error(
         Some(ApplyError::Units {
             probe: names[probe].clone(),
             median_total_nt,
-            looks_like: fluxcal_model::Units::guess(fluxcal_model::median(&mut raw))
-                .filter(|u| *u != fluxcal_model::Units::Counts),
+            median_reading: fluxcal_model::median(&mut raw),
         })
     })
 }

@@ -1075,6 +1075,24 @@ fn calibration_file_with_generous_but_possible_values_is_applied() {
         c.sensors[0].theta = [1.5, -1.5, 0.0];
         c.reference_sensor = Some("a".into());
     });
+    // Such a calibration takes the field far outside Earth's: refused, naming the calibration,
+    // unless the survey's units are declared.
+    refused(
+        &[
+            "apply",
+            "c.ron",
+            "--session",
+            "session.ron",
+            "--out",
+            "o.csv",
+        ],
+        &dir,
+        &["probe a", "does not fit this survey"],
+    );
+    let spec = std::fs::read_to_string(dir.join("session.ron")).unwrap();
+    let declared = spec.replacen("time: \"t\"", "time: \"t\", units: nT", 1);
+    assert_ne!(spec, declared);
+    std::fs::write(dir.join("session.ron"), declared).unwrap();
     let o = fluxcal(
         &[
             "apply",

@@ -116,7 +116,7 @@ fn apply_to_an_undeclared_microtesla_survey_stops_naming_the_unit() {
             "out.csv",
         ],
         dir,
-        &["p1", "not in nT", "look like uT", "units:"],
+        &["p1", "looks like uT", "units: uT"],
     );
     assert!(!message.contains("::"), "{message}");
 
