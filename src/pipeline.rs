@@ -5,8 +5,10 @@
 //! The aligner's own σ sees only the scatter of the plateau means about the fitted rotation. Each
 //! probe's calibration errors (θ errors tilt the calibrated frame, from the probe's own noise and
 //! from the reference noise shared by all probes) move the rotation without showing in that
-//! scatter, so the pipeline replaces it by a plateau bootstrap of fit and alignment together
-//! ([`CalibrateOptions::bootstrap_replicates`], method in `docs/alignment.md`).
+//! scatter, so the pipeline replaces it: in `Plateaus` mode by every probe's calibration
+//! covariance propagated through the alignment ([`alignment_sigma`]), otherwise by a bootstrap of
+//! fit and alignment together ([`CalibrateOptions::bootstrap_replicates`], method in
+//! `docs/alignment.md`).
 //!
 //! A session with too few plateaus (rotated continuously) is fitted sample by sample when its mode
 //! is `auto` (the default); the probes are then aligned on their synchronous calibrated samples and
@@ -25,6 +27,7 @@ use fluxcal_prep::{
 use fluxcal_solve::{CheckedFitOptions, Fit, FitOptions, Reference, Samples, fit_checked};
 use rayon::prelude::*;
 
+pub mod alignment_sigma;
 mod synchronous;
 pub use synchronous::SampleBootstrap;
 
@@ -108,10 +111,13 @@ pub struct CalibrateOptions {
     /// Replaces the session's `plateaus`.
     pub plateaus: Option<PlateauSpec>,
     /// Bootstrap replicates for the alignment σ (default [`DEFAULT_BOOTSTRAP_REPLICATES`]); 0 keeps
-    /// the aligner's noise-only σ, which is too small (see [`AlignmentUncertainty`]).
+    /// the aligner's noise-only σ, which is too small (see [`AlignmentUncertainty`]). In
+    /// `Plateaus` mode the σ is propagated, not resampled: any count above 0 asks for it and the
+    /// count itself is not used.
     pub bootstrap_replicates: usize,
     /// Seed of the bootstrap (default 0). Replicate `b` draws from a generator seeded by
-    /// `(bootstrap_seed, b)` alone, so results do not depend on the number of threads.
+    /// `(bootstrap_seed, b)` alone, so results do not depend on the number of threads. Not used in
+    /// `Plateaus` mode (nothing is drawn).
     pub bootstrap_seed: u64,
 }
 
@@ -159,29 +165,31 @@ impl Default for CalibrateOptions {
 
 /// How the alignment σ was obtained.
 ///
-/// In `All` mode ([`BootstrapMethod::TimeBlocks`]) the bootstrap draws blocks of consecutive rows
-/// and refits every probe on them ([`SampleBootstrap`], docs/alignment.md). Otherwise it resamples
-/// the plateaus with replacement, refits every probe's calibration on the
+/// In `Plateaus` mode ([`BootstrapMethod::Propagated`]) nothing is resampled: every probe's
+/// calibration covariance, their correlation through the shared reference noise, and the aligner's
+/// own scatter are propagated through the linearised alignment ([`alignment_sigma`]; a plateau
+/// bootstrap refits nine parameters on ~63 % distinct plateaus and is ~4.5× too large at 20
+/// plateaus). In `All` mode ([`BootstrapMethod::TimeBlocks`]) the bootstrap draws blocks of
+/// consecutive rows and refits every probe on them ([`SampleBootstrap`], docs/alignment.md). In
+/// `StaticSamples` mode it resamples the plateaus with replacement, refits every probe's calibration on the
 /// resampled plateau-mean rows (the `Plateaus`-mode rows, whatever the session's mode), realigns
 /// on the resampled plateaus, and takes the spread of each replicate rotation about the centre:
 /// `δ_b = rotation_vector(R_b R̂ᵀ)` (common frame, the aligner's convention),
 /// `cov = Σ_b δ_b δ_bᵀ / B`, `σ = √tr cov`. Resampling whole plateaus keeps every source of error
 /// together: each probe's vector noise, the reference noise shared by all probes' fits, and the
-/// aligner's own residual scatter. No small-sample factor: the Monte Carlo in
-/// `tests/alignment.rs` finds the plain bootstrap σ honest (slightly conservative) at 40–50
-/// plateaus.
+/// aligner's own residual scatter.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AlignmentUncertainty {
-    /// What was resampled: plateaus, or blocks of every-sample rows (`All` mode).
+    /// How the σ was obtained: propagated, or what was resampled.
     pub method: BootstrapMethod,
-    /// Replicates asked for.
+    /// Replicates drawn (0 when propagated).
     pub replicates: usize,
     /// Replicates whose fit or alignment failed (left out of the spread).
     pub replicates_failed: usize,
-    /// The bootstrap σ per probe, rad (0 for the reference probe): also in
+    /// The σ per probe, rad (0 for the reference probe): also in
     /// `SessionCalibration::alignment.sigma_rad` and the calibration file.
     pub sigma_rad: Vec<f64>,
-    /// The bootstrap covariance of the rotation vector per probe, rad², common frame.
+    /// The covariance of the rotation vector per probe, rad², common frame.
     pub covariance: Vec<Mat3>,
     /// The aligner's own σ (residual scatter only), rad: a lower bound.
     pub noise_only_sigma_rad: Vec<f64>,
@@ -189,10 +197,13 @@ pub struct AlignmentUncertainty {
     pub noise_only_covariance: Vec<Mat3>,
 }
 
-/// What an alignment bootstrap resamples.
+/// How the alignment σ was obtained: propagated, or what a bootstrap resampled.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BootstrapMethod {
-    /// Whole plateaus (`Plateaus` and `StaticSamples` modes).
+    /// Not resampled: every probe's calibration covariance propagated through the linearised
+    /// alignment, plus the aligner's own scatter (`Plateaus` mode, [`alignment_sigma`]).
+    Propagated,
+    /// Whole plateaus drawn with replacement (`StaticSamples` mode).
     Plateaus,
     /// Blocks of consecutive rows in time, this many (`All` mode, see [`SampleBootstrap`]).
     TimeBlocks(usize),
@@ -309,6 +320,17 @@ pub fn calibrate_session_checked(
                 a.rotation_covariance.clone_from(&u.covariance);
                 u
             })
+        }
+        Some(a)
+            if options.bootstrap_replicates > 0 && samples.report.mode == SampleMode::Plateaus =>
+        {
+            // A design too poor to propagate through cannot have been fitted; the bootstrap stays
+            // as the fallback all the same.
+            let u = alignment_sigma::propagated_uncertainty(&samples, &fits, a)
+                .unwrap_or_else(|| bootstrap_alignment(&samples, a, reference_index, checked));
+            a.sigma_rad.clone_from(&u.sigma_rad);
+            a.rotation_covariance.clone_from(&u.covariance);
+            Some(u)
         }
         Some(a) if options.bootstrap_replicates > 0 => {
             let u = bootstrap_alignment(&samples, a, reference_index, checked);

@@ -1,12 +1,13 @@
 //! End-to-end alignment of simulated 4-probe gradiometer sessions (in memory, fixed seeds): the
 //! mounting rotations of 0.3–1.2° are recovered within 2e-5 rad and within 4 of the pipeline's σ,
-//! the probe differences drop from hundreds of nT to the noise, and the σ is honest (Monte Carlo,
-//! `--ignored`, release: `cargo test --release -p fluxcal --test alignment -- --ignored --nocapture`).
+//! the probe differences drop from hundreds of nT to the noise, the σ is the same for any thread
+//! count, and the σ is honest (Monte Carlo of the candidates, `--ignored`:
+//! `cargo test --workspace --test alignment -- --ignored --nocapture`; a short one runs by default).
 
 use fluxcal::align::{Alignment, angle_between, rotation_angle, rotation_vector};
 use fluxcal::model::linalg::{mat_mul, transpose};
 use fluxcal::model::{Mat3, Vec3};
-use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
+use fluxcal::pipeline::{BootstrapMethod, CalibrateOptions, SessionCalibration, calibrate_session};
 use fluxcal::sim::{LabConfig, LabSimulation, LabTruth, simulate_lab};
 
 fn simulate(config: &LabConfig) -> LabSimulation {
@@ -87,167 +88,215 @@ fn differences_drop_from_hundreds_of_nt_to_the_noise() {
     }
 }
 
+/// The rotation σ is bit-identical for every thread count: the propagated one (`Plateaus` mode)
+/// and the plateau bootstrap (`StaticSamples` mode), whose replicates run in parallel.
 #[test]
-fn bootstrap_is_deterministic_whatever_the_thread_count() {
+fn rotation_sigma_is_deterministic_whatever_the_thread_count() {
     let sim = simulate(
         &LabConfig::default_gradiometer()
             .with_attitude_count(40)
             .with_samples_per_probe(12_000)
             .with_seed(5),
     );
-    let options = CalibrateOptions {
-        bootstrap_replicates: 40,
-        ..CalibrateOptions::default()
+    let static_samples = fluxcal::prep::PlateauSpec {
+        mode: fluxcal::prep::SampleMode::StaticSamples,
+        ..sim.session.spec.plateaus.clone()
     };
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("a thread pool");
-        pool.install(|| calibrate(&sim, &options))
-    };
-    let (one, three) = (run(1), run(3));
-    let bits = |r: &SessionCalibration| -> Vec<u64> {
-        let a = r.alignment.as_ref().unwrap();
-        a.sigma_rad
-            .iter()
-            .chain(a.rotation_covariance.iter().flatten().flatten())
-            .map(|x| x.to_bits())
-            .collect()
-    };
-    assert_eq!(bits(&one), bits(&three));
-    let u = one.alignment_uncertainty.as_ref().unwrap();
-    assert_eq!(u.replicates, 40);
-    assert_eq!(u.replicates_failed, 0);
-    for (i, (&s, &noise)) in u.sigma_rad.iter().zip(&u.noise_only_sigma_rad).enumerate() {
-        if i != one.alignment.as_ref().unwrap().reference {
-            assert!(
-                s > noise,
-                "probe {i}: bootstrap σ {s:e} ≤ noise-only σ {noise:e}"
-            );
+    for (plateaus, method) in [
+        (None, BootstrapMethod::Propagated),
+        (Some(static_samples), BootstrapMethod::Plateaus),
+    ] {
+        let options = CalibrateOptions {
+            bootstrap_replicates: 40,
+            plateaus,
+            ..CalibrateOptions::default()
+        };
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a thread pool");
+            pool.install(|| calibrate(&sim, &options))
+        };
+        let (one, three) = (run(1), run(3));
+        let bits = |r: &SessionCalibration| -> Vec<u64> {
+            let a = r.alignment.as_ref().unwrap();
+            a.sigma_rad
+                .iter()
+                .chain(a.rotation_covariance.iter().flatten().flatten())
+                .map(|x| x.to_bits())
+                .collect()
+        };
+        assert_eq!(bits(&one), bits(&three), "{method:?}");
+        let u = one.alignment_uncertainty.as_ref().unwrap();
+        assert_eq!(u.method, method);
+        let drawn = if method == BootstrapMethod::Propagated {
+            0
+        } else {
+            40
+        };
+        assert_eq!(u.replicates, drawn);
+        assert_eq!(u.replicates_failed, 0);
+        for (i, (&s, &noise)) in u.sigma_rad.iter().zip(&u.noise_only_sigma_rad).enumerate() {
+            if i != one.alignment.as_ref().unwrap().reference {
+                assert!(
+                    s > noise,
+                    "{method:?} probe {i}: σ {s:e} ≤ noise-only σ {noise:e}"
+                );
+            }
         }
     }
 }
 
-/// Summary of one Monte Carlo: empirical RMS of `|δ|` over the mean σ², and the mean `δᵀ cov⁻¹ δ`.
+/// Per rotation component, pooled over probes and sessions: `Σ δ²` and `Σ σ²` (spread / σ is
+/// their ratio's root) and how often `|δ_c| ≤ 1.96 σ_c`.
 #[derive(Default)]
-struct Tally {
+struct Components {
     sum_err2: f64,
-    sum_sigma2: f64,
-    sum_mahalanobis: f64,
-    within_2sigma: usize,
+    sum_var: f64,
+    covered: usize,
     n: usize,
 }
 
-impl Tally {
-    fn add(&mut self, d: &Vec3, sigma: f64, cov: &Mat3) {
-        let e2 = d.iter().map(|x| x * x).sum::<f64>();
-        self.sum_err2 += e2;
-        self.sum_sigma2 += sigma * sigma;
-        self.sum_mahalanobis += mahalanobis(d, cov);
-        self.within_2sigma += usize::from(e2.sqrt() < 2.0 * sigma);
-        self.n += 1;
-    }
-
-    fn ratio(&self) -> f64 {
-        (self.sum_err2 / self.sum_sigma2).sqrt()
-    }
-
-    fn line(&self, name: &str) -> String {
-        format!(
-            "{name}: RMS|δ| / RMS σ = {:.3}, mean δᵀcov⁻¹δ = {:.2} (expect 3), |δ| < 2σ in {:.1} %",
-            self.ratio(),
-            self.sum_mahalanobis / self.n as f64,
-            100.0 * self.within_2sigma as f64 / self.n as f64
-        )
-    }
-}
-
-fn mahalanobis(d: &Vec3, cov: &Mat3) -> f64 {
-    let m = cov;
-    let c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1];
-    let c01 = m[1][2] * m[2][0] - m[1][0] * m[2][2];
-    let c02 = m[1][0] * m[2][1] - m[1][1] * m[2][0];
-    let det = m[0][0] * c00 + m[0][1] * c01 + m[0][2] * c02;
-    let inv = [
-        [
-            c00,
-            m[0][2] * m[2][1] - m[0][1] * m[2][2],
-            m[0][1] * m[1][2] - m[0][2] * m[1][1],
-        ],
-        [
-            c01,
-            m[0][0] * m[2][2] - m[0][2] * m[2][0],
-            m[0][2] * m[1][0] - m[0][0] * m[1][2],
-        ],
-        [
-            c02,
-            m[0][1] * m[2][0] - m[0][0] * m[2][1],
-            m[0][0] * m[1][1] - m[0][1] * m[1][0],
-        ],
-    ];
-    let mut q = 0.0;
-    for a in 0..3 {
-        for b in 0..3 {
-            q += d[a] * inv[a][b] * d[b];
+impl Components {
+    fn add(&mut self, d: &Vec3, cov: &Mat3) {
+        for c in 0..3 {
+            self.sum_err2 += d[c] * d[c];
+            self.sum_var += cov[c][c];
+            self.covered += usize::from(d[c].abs() <= 1.96 * cov[c][c].max(0.0).sqrt());
+            self.n += 1;
         }
     }
-    q / det
+
+    fn spread_over_sigma(&self) -> f64 {
+        (self.sum_err2 / self.sum_var).sqrt()
+    }
+
+    fn coverage(&self) -> f64 {
+        self.covered as f64 / self.n as f64
+    }
 }
 
-/// Monte Carlo over simulation seeds: the aligner's noise-only σ against the pipeline's bootstrap
-/// σ. Release only (about a minute): see the crate docs at the top.
+/// The candidates for the σ of the rotations in `Plateaus` mode on the same sessions: the
+/// aligner's own, the propagated σ (what the pipeline reports), the delete-one-plateau jackknife,
+/// and (with `FLUXCAL_MC_REPLICATES` > 0) the plateau bootstrap. Sessions of
+/// `FLUXCAL_MC_ATTITUDES` (default 20 and 50: `Spiral(count: 20)` and the default 5 × 10 grid, the
+/// default 12 s dwell) with seeds 20 000 + trial, `FLUXCAL_MC_TRIALS` (default 100) each.
 #[test]
-#[ignore = "Monte Carlo, run in release with --ignored --nocapture"]
-fn alignment_sigma_monte_carlo() {
-    let trials: u64 = std::env::var("FLUXCAL_MC_TRIALS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(100);
-    let attitudes: usize = std::env::var("FLUXCAL_MC_ATTITUDES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(50);
-    let replicates: usize = std::env::var("FLUXCAL_MC_REPLICATES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(fluxcal::pipeline::DEFAULT_BOOTSTRAP_REPLICATES);
-    let options = CalibrateOptions {
-        bootstrap_replicates: replicates,
-        ..CalibrateOptions::default()
+#[ignore = "Monte Carlo of docs/alignment.md: run with --ignored --nocapture"]
+fn rotation_sigma_candidates_monte_carlo() {
+    let env = |name: &str| {
+        std::env::var(name)
+            .ok()
+            .and_then(|s| s.parse::<usize>().ok())
     };
-    let mut noise_only = Tally::default();
-    let mut bootstrap = Tally::default();
+    let trials = env("FLUXCAL_MC_TRIALS").unwrap_or(100) as u64;
+    let replicates = env("FLUXCAL_MC_REPLICATES").unwrap_or(0);
+    let counts = env("FLUXCAL_MC_ATTITUDES").map_or(vec![20, 50], |n| vec![n]);
+    for attitudes in counts {
+        let summary = candidates(attitudes, trials, replicates);
+        let propagated = &summary[1].1;
+        assert!(
+            (0.85..=1.15).contains(&propagated.spread_over_sigma()),
+            "{attitudes} attitudes: propagated spread / σ {}",
+            propagated.spread_over_sigma()
+        );
+        assert!(
+            (0.92..=0.975).contains(&propagated.coverage()),
+            "{attitudes} attitudes: propagated coverage {}",
+            propagated.coverage()
+        );
+    }
+}
+
+/// The CI-sized version: 6 sessions of 20 attitudes, wide bounds; the aligner's own σ must be
+/// clearly too small and the propagated one must not be.
+#[test]
+fn rotation_sigma_candidates_short_monte_carlo() {
+    let summary = candidates(20, 6, 0);
+    let (noise, propagated) = (&summary[0].1, &summary[1].1);
+    assert!(
+        noise.spread_over_sigma() > 1.5,
+        "noise-only {}",
+        noise.spread_over_sigma()
+    );
+    assert!(
+        (0.6..=1.5).contains(&propagated.spread_over_sigma()),
+        "propagated {}",
+        propagated.spread_over_sigma()
+    );
+}
+
+fn candidates(attitudes: usize, trials: u64, replicates: usize) -> Vec<(&'static str, Components)> {
+    use fluxcal::pipeline::alignment_sigma::{
+        bootstrap_rotation_sigma, jackknife_rotation_sigma, propagated_rotation_sigma,
+    };
     let base = if attitudes == 50 {
         LabConfig::default_gradiometer()
     } else {
-        LabConfig::default_gradiometer()
-            .with_attitude_count(attitudes)
-            .with_samples_per_probe(19_900)
+        LabConfig::default_gradiometer().with_attitude_count(attitudes)
     };
+    let options = CalibrateOptions {
+        bootstrap_replicates: 0,
+        ..CalibrateOptions::default()
+    };
+    let checked = CalibrateOptions {
+        bootstrap_replicates: replicates,
+        ..CalibrateOptions::default()
+    }
+    .check()
+    .expect("default options");
+    let mut out: Vec<(&'static str, Components)> = ["aligner's own", "propagated", "jackknife"]
+        .into_iter()
+        .chain((replicates > 0).then_some("plateau bootstrap"))
+        .map(|name| (name, Components::default()))
+        .collect();
+    let mut sigma_sum = vec![0.0; out.len()];
+    let mut probes = 0usize;
     for trial in 0..trials {
-        let sim = simulate(&base.clone().with_seed(10_000 + trial));
-        let result = calibrate(&sim, &options);
-        let a = result.alignment.as_ref().unwrap();
-        let u = result.alignment_uncertainty.as_ref().unwrap();
+        let sim = simulate(&base.clone().with_seed(20_000 + trial));
+        let cal = calibrate(&sim, &options);
+        let a = cal.alignment.as_ref().expect("aligned");
+        let mut covs = vec![a.rotation_covariance.clone()];
+        covs.push(
+            propagated_rotation_sigma(&cal)
+                .expect("propagated")
+                .covariance,
+        );
+        covs.push(
+            jackknife_rotation_sigma(&cal, &checked.get().fit.check().expect("options"))
+                .expect("jackknife")
+                .covariance,
+        );
+        if replicates > 0 {
+            covs.push(
+                bootstrap_rotation_sigma(&cal, &checked)
+                    .expect("bootstrap")
+                    .covariance,
+            );
+        }
         for (i, d) in rotation_errors(a, &sim.truth).iter().enumerate() {
             if i == a.reference {
                 continue;
             }
-            noise_only.add(d, u.noise_only_sigma_rad[i], &u.noise_only_covariance[i]);
-            bootstrap.add(d, u.sigma_rad[i], &u.covariance[i]);
+            probes += 1;
+            for (k, cov) in covs.iter().enumerate() {
+                out[k].1.add(d, &cov[i]);
+                sigma_sum[k] += (cov[i][0][0] + cov[i][1][1] + cov[i][2][2]).sqrt();
+            }
         }
     }
     println!(
-        "{trials} sessions × 3 probes, {attitudes} attitudes, {replicates} replicates\n{}\n{}",
-        noise_only.line("noise-only σ (aligner)"),
-        bootstrap.line("bootstrap σ (pipeline)")
+        "{trials} sessions × 3 probes, {attitudes} attitudes (seeds 20000–{}), per component pooled:",
+        20_000 + trials - 1
     );
-    // Measured (300 sessions, 50 attitudes): noise-only 2.25, bootstrap 0.93.
-    assert!(noise_only.ratio() > 1.5, "{}", noise_only.ratio());
-    assert!(
-        (0.8..=1.15).contains(&bootstrap.ratio()),
-        "{}",
-        bootstrap.ratio()
-    );
+    for (k, (name, c)) in out.iter().enumerate() {
+        println!(
+            "  {name:<18} spread / σ {:.3}, ±1.96 σ coverage {:.1} %, mean σ {:.3e} rad",
+            c.spread_over_sigma(),
+            100.0 * c.coverage(),
+            sigma_sum[k] / probes as f64
+        );
+    }
+    out
 }

@@ -416,3 +416,208 @@ fn a_continuation_lowers_the_worst_sigma_of_the_calibration_made() {
     let err = fluxcal::plan::plan_continuation(&recorded, &far, 6, &options).unwrap_err();
     assert!(err.to_string().contains("\"p3\""), "{err}");
 }
+
+/// Σ of squared residuals of a straight line through `(t, y)`.
+fn detrended_ss(t: &[f64], y: &[f64]) -> f64 {
+    let n = t.len() as f64;
+    let (tm, ym) = (t.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let stt: f64 = t.iter().map(|x| (x - tm).powi(2)).sum();
+    let sty: f64 = t.iter().zip(y).map(|(x, v)| (x - tm) * (v - ym)).sum();
+    let slope = if stt > 0.0 { sty / stt } else { 0.0 };
+    t.iter()
+        .zip(y)
+        .map(|(x, v)| (v - ym - slope * (x - tm)).powi(2))
+        .sum()
+}
+
+/// Each fitted row's noise variance measured inside the plateaus (nT², per probe and row): the raw
+/// reference samples' and every probe's vector samples' scatter about a straight line per
+/// plateau, pooled over the plateaus, averaged as the row averages them
+/// (`σ_ref² / m_k + σ_v² |Lᵀû|² / n_k`).
+fn within_plateau_row_variances(sim: &LabSimulation, cal: &SessionCalibration) -> Vec<Vec<f64>> {
+    let session = &sim.session;
+    let reference = session.reference.as_ref().expect("a reference");
+    let offset = session.spec.timing.clock_offset_s;
+    let t = &session.vector.time_s;
+    let probes = session.vector.probes.len();
+    let (mut ss_ref, mut dof_ref) = (0.0, 0usize);
+    let (mut ss_vec, mut dof_vec) = (vec![0.0; probes], 0usize);
+    let epochs = |p: &fluxcal::prep::Plateau| {
+        let first = reference
+            .time_s
+            .partition_point(|&x| x - offset < p.start_s);
+        let last = reference.time_s.partition_point(|&x| x - offset <= p.end_s);
+        first..last
+    };
+    for m in &cal.samples.plateau_means {
+        let p = &m.plateau;
+        let e = epochs(p);
+        if e.len() >= 3 {
+            ss_ref += detrended_ss(&reference.time_s[e.clone()], &reference.field_nt[e.clone()]);
+            dof_ref += e.len() - 2;
+        }
+        for (i, probe) in session.vector.probes.iter().enumerate() {
+            for c in 0..3 {
+                let y: Vec<f64> = (p.start..p.end).map(|k| probe.field_nt[k][c]).collect();
+                ss_vec[i] += detrended_ss(&t[p.start..p.end], &y);
+            }
+        }
+        dof_vec += 3 * (p.len() - 2);
+    }
+    let var_ref = ss_ref / dof_ref as f64;
+    cal.fits
+        .iter()
+        .enumerate()
+        .map(|(i, fit)| {
+            let var_vec = ss_vec[i] / dof_vec as f64;
+            let l = fit.model.correction_matrix();
+            cal.samples
+                .plateau_means
+                .iter()
+                .filter_map(|m| {
+                    let r = m.reference?;
+                    let p = &m.plateau;
+                    let half = (r.time_s - p.start_s).min(p.end_s - r.time_s);
+                    let matched = (p.start..p.end)
+                        .filter(|&k| (t[k] - r.time_s).abs() <= half)
+                        .count()
+                        .max(1);
+                    let c = fit.model.correct(&m.matched_vector_nt[i]);
+                    let size = fluxcal::model::linalg::norm(&c);
+                    let u = c.map(|v| v / size);
+                    let ltu = fluxcal::model::linalg::mat_t_vec(&l, &u);
+                    let ltu2: f64 = ltu.iter().map(|v| v * v).sum();
+                    Some(var_ref / r.count as f64 + var_vec * ltu2 / matched as f64)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// A fit's σ from the within-plateau noise: the sandwich `P (Σ σ_k² x_k x_kᵀ) P` with the rows'
+/// measured variances, unless the residuals fail the χ² check against them (`Σ r_k² / σ_k²` above
+/// the 95 % point of χ²(n − 9)), when the residual σ̂ stays. Returns the nine σ and whether the
+/// check failed.
+fn within_plateau_sigma(
+    cal: &SessionCalibration,
+    probe: usize,
+    row_variance: &[f64],
+) -> ([f64; 9], bool) {
+    let fit = &cal.fits[probe];
+    let mut meat = [[0.0; 9]; 9];
+    let mut chi2 = 0.0;
+    let mut n = 0usize;
+    for m in &cal.samples.plateau_means {
+        let Some(r) = m.reference else { continue };
+        let (c, g) = fit.model.correct_with_jacobian(&m.matched_vector_nt[probe]);
+        let size = fluxcal::model::linalg::norm(&c);
+        let x: [f64; 9] = std::array::from_fn(|j| (0..3).map(|a| c[a] / size * g[a][j]).sum());
+        let v = row_variance[n];
+        for a in 0..9 {
+            for b in 0..9 {
+                meat[a][b] += v * x[a] * x[b];
+            }
+        }
+        chi2 += (size - r.field_nt).powi(2) / v;
+        n += 1;
+    }
+    let dof = (n - 9) as f64;
+    // Wilson–Hilferty: the 95 % point of χ²(ν) to 0.1 % for ν ≥ 5.
+    let h = 2.0 / (9.0 * dof);
+    let limit = dof * (1.0 - h + 1.644_854 * h.sqrt()).powi(3);
+    if chi2 > limit {
+        return (fit.std_error.to_array(), true);
+    }
+    let s2 = fit.sigma_nt * fit.sigma_nt;
+    let p = fit.covariance.map(|row| row.map(|x| x / s2));
+    let sigma = std::array::from_fn(|j| {
+        let mut sum = 0.0;
+        for a in 0..9 {
+            for b in 0..9 {
+                sum += p[j][a] * meat[a][b] * p[b][j];
+            }
+        }
+        sum.max(0.0).sqrt()
+    });
+    (sigma, false)
+}
+
+/// Item 2 of the planner's follow-up (docs/planning.md, "A single fit's σ"): on the planned
+/// 20-attitude sessions (seeds 1000 + s), the fit's σ as reported (σ̂ from 20 residuals) against
+/// the σ from the noise measured inside the plateaus with its χ² check: the spread of the
+/// estimates over the RMS reported σ and the ±1.96 σ coverage per parameter, and the share of
+/// single (fit, parameter) σ within 0.8–1.25 of the prediction.
+#[test]
+#[ignore = "Monte Carlo of docs/planning.md: run with --ignored --nocapture"]
+fn within_plateau_noise_sigma_monte_carlo() {
+    let config = LabConfig::default_gradiometer();
+    let planned = plan(&config, 20, &PlanOptions::default()).expect("a plan");
+    let planned_config = planned_config(&config, &planned.prediction.attitudes);
+    let prediction = &planned.prediction;
+    let sessions = seeds(200);
+    let truth: Vec<[f64; 9]> = config.probes.iter().map(|p| p.model.to_params()).collect();
+    let probes = truth.len();
+    // [residual σ̂, within-plateau σ]: Σ err², Σ σ², covered, in band; per probe and parameter.
+    let mut err2 = vec![[0.0; 9]; probes];
+    let mut var = vec![[[0.0; 9]; 2]; probes];
+    let mut covered = [0usize; 2];
+    let mut band = [0usize; 2];
+    let mut failed = 0usize;
+    let mut count = 0usize;
+    for s in 0..sessions {
+        let (sim, cal) = run(&planned_config, 1000 + s, 0);
+        let rows = within_plateau_row_variances(&sim, &cal);
+        for i in 0..probes {
+            let est = cal.fits[i].model.to_params();
+            let (within, rejected) = within_plateau_sigma(&cal, i, &rows[i]);
+            failed += usize::from(rejected);
+            for (k, sigma) in [cal.fits[i].std_error.to_array(), within]
+                .iter()
+                .enumerate()
+            {
+                for j in 0..9 {
+                    let d = est[j] - truth[i][j];
+                    if k == 0 {
+                        err2[i][j] += d * d;
+                    }
+                    var[i][k][j] += sigma[j] * sigma[j];
+                    covered[k] += usize::from(d.abs() <= 1.96 * sigma[j]);
+                    band[k] += usize::from(
+                        (0.8..=1.25).contains(&(sigma[j] / prediction.probes[i].std_error[j])),
+                    );
+                }
+            }
+            count += 9;
+        }
+    }
+    println!(
+        "{sessions} planned sessions of 20 attitudes (seeds 1000–{}), {} fits:",
+        999 + sessions,
+        sessions as usize * probes
+    );
+    for (k, name) in ["residual σ̂ (reported)", "within-plateau σ"]
+        .iter()
+        .enumerate()
+    {
+        let ratios: Vec<f64> = (0..probes)
+            .flat_map(|i| (0..9).map(move |j| (i, j)))
+            .map(|(i, j)| (err2[i][j] / var[i][k][j]).sqrt())
+            .collect();
+        let (lo, hi) = ratios
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
+        println!(
+            "  {name:<24} spread / σ {lo:.3}–{hi:.3}; ±1.96 σ coverage {:.1} %; σ within 0.8–1.25 \
+             of the prediction {:.1} %",
+            100.0 * covered[k] as f64 / count as f64,
+            100.0 * band[k] as f64 / count as f64
+        );
+        if k == 1 {
+            assert!(lo >= 0.85 && hi <= 1.15, "{name}: {lo}–{hi}");
+        }
+    }
+    println!(
+        "  χ² check failed (σ̂ kept) in {failed} of {} fits",
+        sessions as usize * probes
+    );
+}

@@ -8,6 +8,7 @@ use clap::Args;
 use fluxcal::calfile::{CalibrationFile, persist, temp_file_beside};
 use fluxcal::model::{PARAMETER_NAMES, PARAMETER_UNITS};
 use fluxcal::plan::{Plan, PlanError, PlanOptions, Prediction, plan, plan_continuation};
+use fluxcal::prep::AUTO_MIN_PLATEAUS;
 use fluxcal::sim::LabConfig;
 
 use crate::output;
@@ -117,8 +118,9 @@ fn explain(error: PlanError, args: &PlanArgs) -> anyhow::Error {
     let config = args.config.display();
     match error {
         PlanError::TooFewAttitudes { asked, needed } if args.from.is_none() => anyhow::anyhow!(
-            "--attitudes {asked}: the nine-parameter calibration needs at least {needed} attitudes \
-             (one plateau each, more plateaus than parameters); ask for {needed} or more"
+            "--attitudes {asked}: a plateau fit of nine parameters needs at least {needed} attitudes \
+             (one plateau each, more plateaus than parameters); ask for {needed} or more (with fewer, \
+             `fluxcal calibrate` fits every sample, moves included, which the planner does not predict)"
         ),
         PlanError::TooManyAttitudes { .. } => {
             anyhow::anyhow!("--attitudes {}: {error}", args.attitudes)
@@ -171,6 +173,12 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
                 );
             }
         }
+    }
+    if n < AUTO_MIN_PLATEAUS {
+        println!(
+            "note: with fewer than {AUTO_MIN_PLATEAUS} plateaus `fluxcal calibrate` fits every sample \
+             (mode auto); the prediction is for one row per plateau: calibrate with --mode plateaus"
+        );
     }
     let mut columns: Vec<(&str, &Prediction)> = Vec::new();
     if let Some(recorded) = &planned.recorded {
