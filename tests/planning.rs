@@ -13,6 +13,7 @@ use fluxcal::plan::{
     Experiment, PLATEAU_WINDOW_S, PlanOptions, Prediction, default_attitudes, field_scale, plan,
     planned_config, predict,
 };
+use fluxcal::prep::{PlateauSpec, SampleMode};
 use fluxcal::sim::{Attitude, LabConfig, LabSimulation, simulate_lab};
 
 fn seeds(default: u64) -> u64 {
@@ -28,9 +29,23 @@ fn run(
     seed: u64,
     bootstrap_replicates: usize,
 ) -> (LabSimulation, SessionCalibration) {
+    run_in_mode(config, seed, bootstrap_replicates, None)
+}
+
+/// [`run`] with `--mode` given (`None`: the session's, `auto`).
+fn run_in_mode(
+    config: &LabConfig,
+    seed: u64,
+    bootstrap_replicates: usize,
+    mode: Option<SampleMode>,
+) -> (LabSimulation, SessionCalibration) {
     let sim = simulate_lab(&config.clone().with_seed(seed)).expect("a valid configuration");
     let options = CalibrateOptions {
         bootstrap_replicates,
+        plateaus: mode.map(|mode| PlateauSpec {
+            mode,
+            ..sim.session.spec.plateaus.clone()
+        }),
         ..CalibrateOptions::default()
     };
     let cal = calibrate_session(&sim.session, &options).expect("the planned session calibrates");
@@ -114,36 +129,41 @@ fn planned_sessions_calibrate_as_predicted() {
     assert!((0.3..=2.0).contains(&mean_z2), "{mean_z2}");
 }
 
+/// `fluxcal calibrate`'s rotation σ (propagated from the calibrations) against the planner's, at
+/// 20 and 50 attitudes (seed 5). One session's σ̂ scatters ±21 % at 20 plateaus, hence the wide band;
+/// the Monte Carlo is `the_prediction_is_honest_over_many_sessions`.
 #[test]
-fn the_rotation_prediction_matches_the_bootstrap() {
+fn the_rotation_prediction_matches_the_pipeline() {
     let config = LabConfig::default_gradiometer();
-    let attitudes = default_attitudes(&config, 50).0;
     let experiment = Experiment::from_config(&config).expect("a valid configuration");
-    let prediction = predict(&experiment, &attitudes).expect("a prediction");
-    let (_, cal) = run(&config, 5, 100);
-    let a = cal.alignment.as_ref().expect("aligned");
-    for i in 1..4 {
-        let predicted = prediction.probes[i]
-            .rotation_sigma_rad
-            .expect("a gradiometer");
-        let ratio = a.sigma_rad[i] / predicted;
-        let noise_only = cal
-            .alignment_uncertainty
-            .as_ref()
-            .expect("bootstrapped")
-            .noise_only_sigma_rad[i];
-        println!(
-            "probe {i}: bootstrap σ {:.3e} rad, predicted {predicted:.3e} rad ({ratio:.2}); \
-             the aligner's noise-only σ {noise_only:.3e} rad",
-            a.sigma_rad[i]
-        );
-        assert!((0.6..=1.6).contains(&ratio), "probe {i}: {ratio}");
+    for n in [20, 50] {
+        let attitudes = default_attitudes(&config, n).0;
+        let prediction = predict(&experiment, &attitudes).expect("a prediction");
+        let (_, cal) = run(&planned_config(&config, &attitudes), 5, 100);
+        let a = cal.alignment.as_ref().expect("aligned");
+        let u = cal.alignment_uncertainty.as_ref().expect("propagated");
+        assert_eq!(u.method, fluxcal::pipeline::BootstrapMethod::Propagated);
+        for i in 1..4 {
+            let predicted = prediction.probes[i]
+                .rotation_sigma_rad
+                .expect("a gradiometer");
+            let ratio = a.sigma_rad[i] / predicted;
+            let noise_only = u.noise_only_sigma_rad[i];
+            println!(
+                "{n} attitudes, probe {i}: reported σ {:.3e} rad, predicted {predicted:.3e} rad \
+                 ({ratio:.2}); the aligner's noise-only σ {noise_only:.3e} rad",
+                a.sigma_rad[i]
+            );
+            assert!((0.6..=1.6).contains(&ratio), "{n} probe {i}: {ratio}");
+            assert!(noise_only < 0.7 * a.sigma_rad[i], "{n} probe {i}");
+        }
+        assert!(prediction.probes[0].rotation_sigma_rad == Some(0.0));
     }
-    assert!(prediction.probes[0].rotation_sigma_rad == Some(0.0));
 }
 
 /// Per parameter and probe: the spread of the estimates over the seeds and the mean reported σ,
-/// both over the predicted σ; per rotation: RMS |δ| and the mean reported σ over the predicted.
+/// both over the predicted σ; per rotation: RMS |δ| and the mean reported σ over the predicted
+/// (NaN without a prediction).
 struct Honesty {
     spread: Vec<[f64; 9]>,
     reported: Vec<[f64; 9]>,
@@ -151,19 +171,24 @@ struct Honesty {
     rotation_reported: Vec<f64>,
     /// Per session and probe: reported σ / predicted (one number per fit: σ̂ / σ_row).
     session_ratios: Vec<f64>,
-    /// Worst empirical spread, nT at the field.
+    /// Worst empirical spread, nT at the field, and its parameter (probe, index).
     worst_spread_nt: f64,
-    /// Worst empirical rotation spread, rad.
+    worst_parameter: (usize, usize),
+    /// The mean reported σ of that parameter over its spread.
+    worst_reported_over_spread: f64,
+    /// Worst empirical rotation spread, rad (RMS |δ|), and that probe's mean reported σ over it.
     worst_rotation_rad: f64,
+    worst_rotation_reported_over_spread: f64,
 }
 
 fn monte_carlo(
     config: &LabConfig,
-    prediction: &Prediction,
+    prediction: Option<&Prediction>,
     sessions: u64,
     replicates: usize,
+    mode: Option<SampleMode>,
 ) -> Honesty {
-    let probes = prediction.probes.len();
+    let probes = config.probes.len();
     let mut sum = vec![[0.0; 9]; probes];
     let mut sum2 = vec![[0.0; 9]; probes];
     let mut reported = vec![[0.0; 9]; probes];
@@ -176,7 +201,7 @@ fn monte_carlo(
         .map(|p| p.model.to_params())
         .collect::<Vec<_>>();
     for seed in 0..sessions {
-        let (sim, cal) = run(config, 1000 + seed, replicates);
+        let (sim, cal) = run_in_mode(config, 1000 + seed, replicates, mode);
         for (i, fit) in cal.fits.iter().enumerate() {
             let est = fit.model.to_params();
             for j in 0..9 {
@@ -185,7 +210,9 @@ fn monte_carlo(
                 sum2[i][j] += d * d;
                 reported[i][j] += fit.std_error.to_array()[j];
             }
-            session_ratios.push(fit.sigma_nt / prediction.row_sigma_nt[i]);
+            if let Some(p) = prediction {
+                session_ratios.push(fit.sigma_nt / p.row_sigma_nt[i]);
+            }
         }
         if probes > 1 {
             let errors = rotation_errors(&sim, &cal);
@@ -197,41 +224,55 @@ fn monte_carlo(
         }
     }
     let n = sessions as f64;
-    let scale = field_scale(prediction.field_nt);
-    let mut worst_spread_nt: f64 = 0.0;
-    let spread = (0..probes)
+    let scale = field_scale(config.ambient.field_nt);
+    let predicted = |i: usize, j: usize| prediction.map_or(f64::NAN, |p| p.probes[i].std_error[j]);
+    let sd: Vec<[f64; 9]> = (0..probes)
         .map(|i| {
             std::array::from_fn(|j| {
                 let mean = sum[i][j] / n;
-                let sd = ((sum2[i][j] / n - mean * mean) * n / (n - 1.0))
+                ((sum2[i][j] / n - mean * mean) * n / (n - 1.0))
                     .max(0.0)
-                    .sqrt();
-                worst_spread_nt = worst_spread_nt.max(sd * scale[j]);
-                sd / prediction.probes[i].std_error[j]
+                    .sqrt()
             })
         })
         .collect();
-    let reported = (0..probes)
-        .map(|i| std::array::from_fn(|j| reported[i][j] / n / prediction.probes[i].std_error[j]))
+    let mut worst = (0.0f64, (0, 0));
+    for i in 0..probes {
+        for j in 0..9 {
+            if sd[i][j] * scale[j] > worst.0 {
+                worst = (sd[i][j] * scale[j], (i, j));
+            }
+        }
+    }
+    let (wi, wj) = worst.1;
+    let spread = (0..probes)
+        .map(|i| std::array::from_fn(|j| sd[i][j] / predicted(i, j)))
         .collect();
-    let predicted_rot = |i: usize| prediction.probes[i].rotation_sigma_rad.unwrap_or(0.0);
+    let reported_ratio = (0..probes)
+        .map(|i| std::array::from_fn(|j| reported[i][j] / n / predicted(i, j)))
+        .collect();
+    let predicted_rot =
+        |i: usize| prediction.map_or(f64::NAN, |p| p.probes[i].rotation_sigma_rad.unwrap_or(0.0));
     let rotation_spread = (0..probes)
         .map(|i| (rot2[i] / n).sqrt() / predicted_rot(i))
         .collect();
     let rotation_reported = (0..probes)
         .map(|i| rot_reported[i] / n / predicted_rot(i))
         .collect();
-    let worst_rotation_rad = (0..probes)
-        .map(|i| (rot2[i] / n).sqrt())
-        .fold(0.0, f64::max);
+    let worst_rotation = (0..probes)
+        .map(|i| ((rot2[i] / n).sqrt(), i))
+        .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
     Honesty {
         spread,
-        reported,
+        reported: reported_ratio,
         rotation_spread,
         rotation_reported,
         session_ratios,
-        worst_spread_nt,
-        worst_rotation_rad,
+        worst_spread_nt: worst.0,
+        worst_parameter: worst.1,
+        worst_reported_over_spread: reported[wi][wj] / n / sd[wi][wj],
+        worst_rotation_rad: worst_rotation.0,
+        worst_rotation_reported_over_spread: rot_reported[worst_rotation.1] / n / worst_rotation.0,
     }
 }
 
@@ -244,7 +285,13 @@ fn the_prediction_is_honest_over_many_sessions() {
     let planned = plan(&config, 20, &PlanOptions::default()).expect("a plan");
     let planned_config = planned_config(&config, &planned.prediction.attitudes);
     let sessions = seeds(400);
-    let h = monte_carlo(&planned_config, &planned.prediction, sessions, 200);
+    let h = monte_carlo(
+        &planned_config,
+        Some(&planned.prediction),
+        sessions,
+        200,
+        None,
+    );
     println!(
         "{sessions} planned sessions of 20 attitudes (spread and mean reported σ over the predicted σ):"
     );
@@ -254,7 +301,7 @@ fn the_prediction_is_honest_over_many_sessions() {
         println!("  {:<4} spread   {:.3?}", p.name, h.spread[i]);
         println!("  {:<4} reported {:.3?}", p.name, h.reported[i]);
         println!(
-            "  {:<4} rotation: RMS |δ| / predicted {:.3}, mean bootstrap σ / predicted {:.3}",
+            "  {:<4} rotation: RMS |δ| / predicted {:.3}, mean reported σ / predicted {:.3}",
             p.name, h.rotation_spread[i], h.rotation_reported[i]
         );
         for j in 0..9 {
@@ -307,50 +354,95 @@ fn the_prediction_is_honest_over_many_sessions() {
             "rotation {i}: {}",
             h.rotation_spread[i]
         );
-        // The pipeline's plateau bootstrap is conservative with few plateaus (docs/planning.md):
-        // it must not be below the prediction; how far above it is, is printed.
+        // The pipeline propagates the calibrations' covariances as the planner does.
         assert!(
-            h.rotation_reported[i] >= 0.8,
+            (0.8..=1.25).contains(&h.rotation_reported[i]),
             "rotation {i}: {}",
             h.rotation_reported[i]
         );
     }
 }
 
-/// The table of docs/planning.md.
+/// The table of docs/planning.md. Below `AUTO_MIN_PLATEAUS` (20) `fluxcal calibrate` fits every
+/// sample unless given `--mode plateaus`; the plan's prediction is for plateau rows, so the
+/// planned rows are calibrated with `--mode plateaus` there, and the default (`auto`) is shown too.
 #[test]
-#[ignore = "the table of docs/planning.md: run in release with --ignored --nocapture"]
+#[ignore = "the table of docs/planning.md: run with --ignored --nocapture"]
 fn planning_table() {
     let config = LabConfig::default_gradiometer();
     let experiment = Experiment::from_config(&config).expect("a valid configuration");
     let sessions = seeds(100);
     println!(
-        "| N | session s | schedule | predicted worst σ (nT) | Monte Carlo worst σ (nT) | predicted worst rotation σ (µrad) | Monte Carlo worst rotation (µrad) |"
+        "| N | session | schedule | calibrate | predicted worst σ | Monte Carlo worst σ (mean reported ÷ spread) | predicted worst rotation σ | Monte Carlo worst rotation (mean reported ÷ RMS) |"
     );
-    println!("|---|---|---|---|---|---|---|");
-    for n in [8usize, 12, 20, 50] {
+    println!("|---|---|---|---|---|---|---|---|");
+    let row = |n: usize,
+               name: &str,
+               mode: Option<SampleMode>,
+               p: Option<&Prediction>,
+               attitudes: &[Attitude]| {
         let duration = n as f64 * 12.0 + (n as f64 - 1.0) * 4.0;
+        // Every-sample fits (auto below 20 plateaus) would refit thousands of rows per bootstrap
+        // replicate: their rotation σ is not measured here (docs/alignment.md has its own run).
+        let every_sample = mode.is_none() && n < fluxcal::prep::AUTO_MIN_PLATEAUS;
+        let replicates = if every_sample { 0 } else { 200 };
+        let h = monte_carlo(
+            &planned_config(&config, attitudes),
+            p,
+            sessions,
+            replicates,
+            mode,
+        );
+        let (wi, wj) = h.worst_parameter;
+        let calibrate = match mode {
+            Some(SampleMode::Plateaus) => "--mode plateaus",
+            _ if n < fluxcal::prep::AUTO_MIN_PLATEAUS => "default (auto → all)",
+            _ => "default (auto → plateaus)",
+        };
+        let predicted = p.map_or("— (refused)".to_string(), |p| {
+            format!(
+                "{:.4} nT ({} of {})",
+                p.worst().sigma_nt,
+                PARAMETER_NAMES[p.worst().parameter],
+                p.probes[p.worst().probe].name
+            )
+        });
+        let rotation = p.map_or("—".to_string(), |p| {
+            format!("{:.3} µrad", 1e6 * p.worst_rotation_rad())
+        });
+        let reported_rotation = if every_sample {
+            "not run".to_string()
+        } else {
+            format!("{:.2}", h.worst_rotation_reported_over_spread)
+        };
+        println!(
+            "| {n} | {duration} s | {name} | {calibrate} | {predicted} | {:.4} nT ({} of {}; {:.2}) | {rotation} | {:.3} µrad ({reported_rotation}) |",
+            h.worst_spread_nt,
+            PARAMETER_NAMES[wj],
+            config.probes[wi].name,
+            h.worst_reported_over_spread,
+            1e6 * h.worst_rotation_rad,
+        );
+    };
+    for n in [8usize, 12, 20, 50] {
         let planned = match plan(&config, n, &PlanOptions::default()) {
             Ok(p) => p,
             Err(e) => {
-                println!("| {n} | {duration} | — | refused: {e} | | | |");
+                println!("plan refused N = {n}: {e}");
+                let spiral = default_attitudes(&config, n).0;
+                row(n, &format!("Spiral(count: {n})"), None, None, &spiral);
                 continue;
             }
         };
+        let mode = (n < fluxcal::prep::AUTO_MIN_PLATEAUS).then_some(SampleMode::Plateaus);
         for (name, p) in [
             ("planned", &planned.prediction),
             (planned.baseline_name.as_str(), &planned.baseline),
         ] {
-            let h = monte_carlo(&planned_config(&config, &p.attitudes), p, sessions, 0);
-            println!(
-                "| {n} | {duration} | {name} | {:.4} ({} of {}) | {:.4} | {:.3} | {:.3} |",
-                p.worst().sigma_nt,
-                PARAMETER_NAMES[p.worst().parameter],
-                p.probes[p.worst().probe].name,
-                h.worst_spread_nt,
-                1e6 * p.worst_rotation_rad(),
-                1e6 * h.worst_rotation_rad
-            );
+            row(n, name, mode, Some(p), &p.attitudes);
+        }
+        if mode.is_some() {
+            row(n, "planned", None, None, &planned.prediction.attitudes);
         }
     }
     let grid = predict(&experiment, &config.turntable.attitudes.attitudes()).expect("a prediction");

@@ -100,6 +100,78 @@ fn a_planned_session_simulates_and_calibrates_as_predicted() {
     assert_eq!(attitudes[..20], planned.turntable.attitudes.attitudes()[..]);
 }
 
+/// The done-when run of issue #14, as a user types it (the configuration's seed, 2024): every
+/// estimate within 4.5 σ of the simulator's truth, every reported σ — the nine parameters' and the
+/// rotations' — within 0.8–1.25 of the prediction.
+#[test]
+fn the_issue_14_run_lands_within_its_predicted_sigma() {
+    let (_guard, dir) = tmp();
+    lab_config(&dir);
+    for command in [
+        "plan lab.ron --attitudes 20 --out planned.ron --prediction pred.json",
+        "simulate lab --config planned.ron --out-dir session",
+        "calibrate session/session.ron --out cal.json",
+    ] {
+        let args: Vec<&str> = command.split(' ').collect();
+        let o = fluxcal(&args, &dir);
+        assert!(o.status.success(), "{command}: {}", stderr(&o));
+    }
+    // The simulation is deterministic: the same configuration gives the truth of session/.
+    let planned = fluxcal::sim::LabConfig::from_ron_file(&dir.join("planned.ron")).unwrap();
+    let truth = fluxcal::sim::simulate_lab(&planned).unwrap().truth;
+    let wanted = truth.true_rotations(0);
+    let cal = fluxcal::calfile::CalibrationFile::load(&dir.join("cal.json")).unwrap();
+    let pred = prediction(&dir.join("pred.json"));
+    let sensors = pred["sensors"].as_array().unwrap();
+    for (((entry, probe), p), want) in cal
+        .sensors
+        .iter()
+        .zip(&truth.probes)
+        .zip(sensors)
+        .zip(&wanted)
+    {
+        let s = &entry.std_error;
+        let got = [entry.scale, entry.theta, entry.offset].concat();
+        let sigma = [s.scale, s.theta, s.offset].concat();
+        let predicted: Vec<f64> = ["scale", "theta", "offset"]
+            .iter()
+            .flat_map(|k| {
+                p["std_error"][k]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+            })
+            .collect();
+        let truth = probe.model.to_params();
+        for j in 0..9 {
+            let z = (got[j] - truth[j]) / sigma[j];
+            assert!(z.abs() <= 4.5, "{} parameter {j}: z = {z}", entry.name);
+            let ratio = sigma[j] / predicted[j];
+            assert!(
+                (0.8..=1.25).contains(&ratio),
+                "{} parameter {j}: reported / predicted {ratio}",
+                entry.name
+            );
+        }
+        if entry.name != "p1" {
+            let error = fluxcal::align::angle_between(&entry.alignment.unwrap(), want);
+            let sigma = entry.alignment_sigma_rad.unwrap();
+            let ratio = sigma / p["alignment_sigma_rad"].as_f64().unwrap();
+            assert!(
+                error <= 4.5 * sigma,
+                "{}: {error:e} rad, σ {sigma:e}",
+                entry.name
+            );
+            assert!(
+                (0.8..=1.25).contains(&ratio),
+                "{}: rotation σ reported / predicted {ratio}",
+                entry.name
+            );
+        }
+    }
+}
+
 #[test]
 fn bad_requests_are_refused_and_write_nothing() {
     let (_guard, dir) = tmp();

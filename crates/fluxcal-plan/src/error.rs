@@ -22,8 +22,9 @@ pub enum PlanError {
     },
     /// Fewer attitudes asked for than the nine-parameter fit needs.
     #[error(
-        "{asked} attitudes in all: the nine-parameter calibration needs at least {needed} \
-         (one plateau per attitude, more plateaus than parameters); ask for more attitudes"
+        "{asked} attitudes in all: a plateau fit of nine parameters needs at least {needed} (one \
+         plateau per attitude, more plateaus than parameters); ask for more attitudes (with fewer, \
+         `fluxcal calibrate` fits every sample, moves included, which is not predicted)"
     )]
     TooFewAttitudes {
         /// Attitudes the session would have.
