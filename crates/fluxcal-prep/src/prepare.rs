@@ -41,9 +41,8 @@ pub const CLUSTER_INTERVALS: u32 = 5;
 
 /// Static plateaus with a reference that [`SampleMode::Auto`] needs to fit one row per plateau;
 /// with fewer it fits every sample (`All`). Twenty plateau rows leave a nine-parameter fit 11
-/// residual degrees of freedom, and the plateau bootstrap of the alignment σ is validated at 40–50
-/// plateaus (docs/alignment.md); a session with fewer dwells than that was not recorded as
-/// stop-and-go, and every sample (with its cluster-robust σ) is the better estimate.
+/// residual degrees of freedom (docs/plateaus.md); a session with fewer dwells than that was not
+/// recorded as stop-and-go, and every sample (with its cluster-robust σ) is the better estimate.
 pub const AUTO_MIN_PLATEAUS: usize = 20;
 
 /// What [`SampleMode::Auto`] chose, and why.
