@@ -171,9 +171,9 @@ impl Default for CalibrateOptions {
 /// bootstrap refits nine parameters on ~63 % distinct plateaus and is ~4.5× too large at 20
 /// plateaus). In `All` mode ([`BootstrapMethod::TimeBlocks`]) the bootstrap draws blocks of
 /// consecutive rows and refits every probe on them ([`SampleBootstrap`], docs/alignment.md). In
-/// `StaticSamples` mode it resamples the plateaus with replacement, refits every probe's calibration on the
-/// resampled plateau-mean rows (the `Plateaus`-mode rows, whatever the session's mode), realigns
-/// on the resampled plateaus, and takes the spread of each replicate rotation about the centre:
+/// `StaticSamples` mode it resamples the plateaus with replacement, refits every probe's
+/// calibration on the resampled plateau-mean rows (the `Plateaus`-mode rows), realigns on the
+/// resampled plateaus, and takes the spread of each replicate rotation about the centre:
 /// `δ_b = rotation_vector(R_b R̂ᵀ)` (common frame, the aligner's convention),
 /// `cov = Σ_b δ_b δ_bᵀ / B`, `σ = √tr cov`. Resampling whole plateaus keeps every source of error
 /// together: each probe's vector noise, the reference noise shared by all probes' fits, and the

@@ -399,7 +399,12 @@ fn planning_table() {
             _ if n < fluxcal::prep::AUTO_MIN_PLATEAUS => "default (auto → all)",
             _ => "default (auto → plateaus)",
         };
-        let predicted = p.map_or("— (refused)".to_string(), |p| {
+        let unpredicted = if n < fluxcal::plan::MIN_ATTITUDES {
+            "— (plan refused)"
+        } else {
+            "— (not predicted)"
+        };
+        let predicted = p.map_or(unpredicted.to_string(), |p| {
             format!(
                 "{:.4} nT ({} of {})",
                 p.worst().sigma_nt,
