@@ -237,10 +237,10 @@ fn monte_carlo(
         })
         .collect();
     let mut worst = (0.0f64, (0, 0));
-    for i in 0..probes {
-        for j in 0..9 {
-            if sd[i][j] * scale[j] > worst.0 {
-                worst = (sd[i][j] * scale[j], (i, j));
+    for (i, row) in sd.iter().enumerate() {
+        for (j, (v, f)) in row.iter().zip(&scale).enumerate() {
+            if v * f > worst.0 {
+                worst = (v * f, (i, j));
             }
         }
     }

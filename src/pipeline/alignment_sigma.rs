@@ -215,6 +215,8 @@ fn fitted_rows(samples: &FitSamples, fit: &Fit, probe: usize) -> Option<FittedRo
 }
 
 /// Inverse of a small symmetric positive-definite matrix by Cholesky; `None` when it is not.
+// Index loops mirror the triangular solves' equations.
+#[allow(clippy::needless_range_loop)]
 fn spd_inverse(m: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>> {
     let n = m.len();
     let mut l = vec![vec![0.0; n]; n];
@@ -222,7 +224,7 @@ fn spd_inverse(m: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>> {
         for j in 0..=i {
             let s = m[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
             if i == j {
-                if !(s > 1e-300) || !s.is_finite() {
+                if !s.is_finite() || s <= 1e-300 {
                     return None;
                 }
                 l[i][i] = s.sqrt();
@@ -402,6 +404,7 @@ mod tests {
     use fluxcal_sim::{LabConfig, simulate_lab};
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn small_inverse_is_an_inverse() {
         let m = vec![
             vec![4.0, 1.0, 0.5],
