@@ -55,6 +55,20 @@ pub enum ApplyError {
     /// The corrected series do not fit the gradient buffers.
     #[error(transparent)]
     Gradient(AlignError),
+    /// Gradients were asked of a calibration whose probes were not aligned
+    /// ([`SurveyCorrection::require_aligned`]).
+    #[error(
+        "{}: {} not aligned, so the gradients would be wrong; calibrate without --no-align, or \
+         pass --allow-unaligned",
+        calibration.display(),
+        probes_are(probes)
+    )]
+    Unaligned {
+        /// The calibration file.
+        calibration: PathBuf,
+        /// The probes without an alignment.
+        probes: Vec<String>,
+    },
     /// The session's vector file could not be read.
     #[cfg(feature = "session")]
     #[error(transparent)]
@@ -69,6 +83,7 @@ pub struct SurveyCorrection {
     names: Vec<String>,
     correctors: Vec<Correction>,
     baselines: Option<Baselines>,
+    unaligned: Vec<String>,
 }
 
 impl SurveyCorrection {
@@ -103,10 +118,22 @@ impl SurveyCorrection {
         } else {
             None
         };
+        // Without an alignment each probe stays in its own frame, and a gradient of two frames
+        // is off by about |B| × their relative mounting angle / baseline.
+        let unaligned = if names.len() > 1 {
+            names
+                .iter()
+                .filter(|n| calibration.sensor(n).is_some_and(|s| s.alignment.is_none()))
+                .map(|n| n.to_string())
+                .collect()
+        } else {
+            Vec::new()
+        };
         Ok(SurveyCorrection {
             names: names.iter().map(|n| n.to_string()).collect(),
             correctors,
             baselines,
+            unaligned,
         })
     }
 
@@ -132,6 +159,25 @@ impl SurveyCorrection {
     /// The probes, in order along the bar.
     pub fn names(&self) -> &[String] {
         &self.names
+    }
+
+    /// The probes whose calibration has no alignment (`calibrate --no-align`), when there are
+    /// gradients (two probes or more): their gradients mix frames.
+    pub fn unaligned_probes(&self) -> &[String] {
+        &self.unaligned
+    }
+
+    /// Refuses gradients from probes without an alignment ([`SurveyCorrection::unaligned_probes`]);
+    /// `calibration_path` names the file in the error.
+    pub fn require_aligned(&self, calibration_path: &Path) -> Result<(), ApplyError> {
+        if self.unaligned.is_empty() {
+            Ok(())
+        } else {
+            Err(ApplyError::Unaligned {
+                calibration: calibration_path.to_path_buf(),
+                probes: self.unaligned.clone(),
+            })
+        }
     }
 
     /// The columns of [`ChunkBuffers::columns`] after the time column `t`, as `fluxcal apply`
@@ -169,6 +215,20 @@ impl SurveyCorrection {
         buffers: &mut ChunkBuffers,
     ) -> Result<(), ApplyError> {
         buffers.fill(field_nt, &self.correctors, self.baselines.as_ref())
+    }
+}
+
+/// "probe p2 is", "probes p1, p2 are" or, for a long list, "probes p1, p2, p3 and 13 more are".
+fn probes_are(names: &[String]) -> String {
+    const LISTED: usize = 4;
+    match names {
+        [one] => format!("probe {one} is"),
+        few if few.len() <= LISTED => format!("probes {} are", few.join(", ")),
+        many => format!(
+            "probes {} and {} more are",
+            many[..LISTED - 1].join(", "),
+            many.len() - (LISTED - 1)
+        ),
     }
 }
 

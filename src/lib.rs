@@ -44,12 +44,14 @@
 
 pub mod apply;
 mod calibration;
+pub mod clock_check;
 mod columns;
 pub mod pipeline;
 #[cfg(feature = "report")]
 pub mod report_data;
 pub mod report_input;
 pub mod truth;
+pub mod wiring;
 
 pub use apply::{ApplyError, ChunkBuffers, SurveyCorrection};
 #[cfg(feature = "session")]

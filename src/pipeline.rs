@@ -50,6 +50,12 @@ pub enum PipelineError {
     /// The probes could not be aligned.
     #[error("alignment: {0}")]
     Align(#[from] fluxcal_align::AlignError),
+    /// The declared clock offset is contradicted by the data (`crate::clock_check`).
+    #[error(transparent)]
+    ClockOffsetMismatch(#[from] crate::clock_check::ClockOffsetMismatch),
+    /// A probe looks wired with its axes swapped or inverted (`crate::wiring`).
+    #[error(transparent)]
+    Wiring(#[from] crate::wiring::WiringFault),
     /// Too few static plateaus (with a reference) for the model: the turntable's dwells were not
     /// found with these plateau settings, or the session has too few attitudes.
     #[error(
@@ -220,6 +226,8 @@ pub struct SessionCalibration {
     pub alignment_uncertainty: Option<AlignmentUncertainty>,
     /// In `All` mode, the block bootstrap over time of fit and alignment, when it ran.
     pub sample_bootstrap: Option<SampleBootstrap>,
+    /// Doubts about the result that did not refuse it (one line each, without a `warning:` prefix).
+    pub warnings: Vec<String>,
 }
 
 /// Calibrates every probe of `session` in parallel, estimates the clock offset if the session
@@ -253,6 +261,7 @@ pub fn calibrate_session_checked(
     let mut fits =
         fit_all(&samples, fit_options).map_err(|e| explain_fit_error(e, &samples, &plateaus))?;
     let mut clock_offset = None;
+    let mut warnings = Vec::new();
     if timing.estimate_clock_offset {
         let estimate = estimate_offset(
             session,
@@ -267,6 +276,17 @@ pub fn calibrate_session_checked(
             .map_err(|e| explain_fit_error(e, &samples, &plateaus))?;
         clock_offset = Some(estimate);
     }
+    if timing.check_clock_offset {
+        let estimated = clock_offset.is_some();
+        warnings.extend(crate::clock_check::check_clock_offset(
+            session,
+            &samples,
+            &timing,
+            &plateaus,
+            reference_index,
+            estimated,
+        )?);
+    }
 
     // Without plateaus (`All` mode) the probes are compared sample by sample.
     let every_sample = samples.report.mode == SampleMode::All;
@@ -279,6 +299,12 @@ pub fn calibrate_session_checked(
         calibrated_plateau_means(&samples, &fits)
     };
     let mut alignment = if session.vector.probes.len() > 1 && !options.no_align {
+        crate::wiring::check_wiring(
+            &session.spec.sensors,
+            &fits,
+            &calibrated_plateau_means,
+            reference_index,
+        )?;
         let slices: Vec<&[[f64; 3]]> = calibrated_plateau_means.iter().map(Vec::as_slice).collect();
         Some(align(&slices, reference_index, &AlignOptions::default())?)
     } else {
@@ -336,6 +362,7 @@ pub fn calibrate_session_checked(
         calibrated_plateau_means,
         alignment_uncertainty,
         sample_bootstrap,
+        warnings,
     })
 }
 
@@ -536,12 +563,10 @@ fn estimate_offset(
         .collect();
     let time_s: Vec<f64> = clean.iter().map(|&i| session.vector.time_s[i]).collect();
     let modulus: Vec<f64> = clean.iter().map(|&i| modulus[i]).collect();
-    // Search a window of ± 5 reference periods around the declared offset.
+    // Search `timing.clock_offset_search_s` (default ± 5 reference periods) around the declared offset.
     let period = median_step(&reference.time_s).max(1e-3);
-    let search = (
-        timing.clock_offset_s - 5.0 * period,
-        timing.clock_offset_s + 5.0 * period,
-    );
+    let half = timing.clock_offset_search_s.unwrap_or(5.0 * period);
+    let search = (timing.clock_offset_s - half, timing.clock_offset_s + half);
     Ok(estimate_clock_offset(
         &time_s, &modulus, &reference, search,
     )?)

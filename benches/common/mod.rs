@@ -192,6 +192,7 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
         plateaus: Default::default(),
         reference_sensor: None,
         sensor: None,
+        skip_invalid: false,
     };
     let path = dir.join("survey.ron");
     let text = ron::ser::to_string_pretty(&spec, ron::ser::PrettyConfig::default())

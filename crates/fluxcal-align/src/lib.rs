@@ -50,6 +50,7 @@ mod gradient;
 mod procrustes;
 mod rotation;
 mod uncertainty;
+mod wiring;
 
 pub use alignment::{AlignOptions, Alignment, DifferenceStats, MIN_EPOCHS, align};
 pub use bootstrap::{
@@ -65,3 +66,4 @@ pub use rotation::{
     orthogonality_error, rotate_in_place, rotate_into, rotation_angle, rotation_from_small_angles,
     rotation_vector,
 };
+pub use wiring::{AXES, SignedPermutation, WiringDiagnosis, diagnose_wiring};

@@ -103,15 +103,18 @@ pub fn write_atomically(path: &Path, bytes: &[u8], overwrite: bool) -> Result<()
     persist(tmp, path, overwrite)
 }
 
-/// A temporary file in the directory of `path` (readable like a normally created file), to be
-/// filled and then [`persist`]ed; dropped unpersisted, it is removed.
+/// A temporary file in the directory of `path` (readable like a normally created file), named
+/// `.fluxcal-<pid>-<random>.tmp`, to be filled and then [`persist`]ed; dropped unpersisted, it is
+/// removed.
 pub fn temp_file_beside(path: &Path) -> Result<tempfile::NamedTempFile> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
+    // The owner's pid in the name lets a later run recognise the leftovers of a killed one.
+    let prefix = format!(".fluxcal-{}-", std::process::id());
     let mut builder = tempfile::Builder::new();
-    builder.prefix(".fluxcal-").suffix(".tmp");
+    builder.prefix(&prefix).suffix(".tmp");
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;

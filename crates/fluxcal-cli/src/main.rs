@@ -7,6 +7,7 @@ mod interrupt;
 mod output;
 mod report;
 mod staging;
+mod stale;
 
 use std::process::ExitCode;
 

@@ -1,6 +1,6 @@
 //! What the subcommands share: solver options, output checks and the terminal tables.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Result, anyhow, bail};
 use clap::{Args, ValueEnum};
@@ -194,6 +194,77 @@ fn check_output_named(path: &Path, force: bool, endings: &str) -> Result<()> {
     Ok(())
 }
 
+/// Checks, before any work, that a file can be created beside `path` (by creating and removing a
+/// temporary there), and removes the temporaries a killed run left in that directory.
+pub fn check_writable(flag: &str, path: &Path) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    check_writable_dir(flag, path, dir)
+}
+
+/// [`check_writable`] for the directory `dir` that will receive `output`.
+pub fn check_writable_dir(flag: &str, output: &Path, dir: &Path) -> Result<()> {
+    crate::stale::remove_stale(dir);
+    let probe = dir.join("probe");
+    if let Err(e) = fluxcal::calfile::temp_file_beside(&probe) {
+        let cause = match &e {
+            fluxcal::calfile::CalfileError::Io { source, .. } => source.to_string(),
+            other => other.to_string(),
+        };
+        bail!(
+            "{flag} {}: cannot write in {} ({cause}); name a writable directory",
+            output.display(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// Refuses an output (`flag PATH`) that is one of the run's inputs (the same file, also through a
+/// link), which writing would destroy. A path that does not exist yet is no input.
+pub fn refuse_input(flag: &str, output: &Path, inputs: &[PathBuf]) -> Result<()> {
+    let Ok(target) = std::fs::metadata(output) else {
+        return Ok(());
+    };
+    let canonical = output.canonicalize().ok();
+    for input in inputs {
+        let Ok(meta) = std::fs::metadata(input) else {
+            continue;
+        };
+        if same_file(&target, &meta)
+            || (canonical.is_some() && input.canonicalize().ok() == canonical)
+        {
+            bail!(
+                "{flag} {} is an input of this run ({}); name another output",
+                output.display(),
+                input.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+#[cfg(unix)]
+fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
+    false
+}
+
+/// The files a session description brings into a run: itself and its data files.
+pub fn session_inputs(session: &Path, spec: &fluxcal::prep::SessionSpec) -> Vec<PathBuf> {
+    let base_dir = session.parent().map(PathBuf::from).unwrap_or_default();
+    let mut inputs = vec![session.to_path_buf(), base_dir.join(&spec.vector.path)];
+    inputs.extend(spec.scalar.iter().map(|s| base_dir.join(&s.path)));
+    inputs
+}
+
 /// One probe's table: each parameter ± σ, the total-field error before and after, iterations.
 pub fn print_fit(name: &str, fit: &Fit) {
     println!(
@@ -227,9 +298,28 @@ pub fn print_fit(name: &str, fit: &Fit) {
     }
 }
 
-/// Says how many malformed rows `--skip-invalid` dropped, and why.
+/// Says how many rows were dropped (missing values; malformed ones with `--skip-invalid`), and why.
 pub fn report_skipped(skipped: &fluxcal::read::SkipReport) {
     if skipped.total() > 0 {
-        eprintln!("skipped {} invalid rows: {skipped}", skipped.total());
+        eprintln!("skipped {}: {skipped}", rows(skipped.total()));
+    }
+}
+
+/// [`report_skipped`] for one file of a session.
+pub fn report_skipped_in(file: &Path, skipped: &fluxcal::read::SkipReport) {
+    if skipped.total() > 0 {
+        eprintln!(
+            "skipped {} of {}: {skipped}",
+            rows(skipped.total()),
+            file.display()
+        );
+    }
+}
+
+fn rows(n: u64) -> String {
+    if n == 1 {
+        "1 row".to_owned()
+    } else {
+        format!("{n} rows")
     }
 }

@@ -11,21 +11,19 @@ use fluxcal::report_data::report_input;
 
 use crate::staging::Staging;
 
-/// Writes the report of `result` into `dir` (through a staging directory). `session_file` is the
-/// session description as the user will find it, named in the report's notes.
-pub fn write(
+/// Writes the report of `result` into a staging directory for `dir`, to be committed by the caller.
+/// `session_file` is the session description as the user will find it, named in the report's notes.
+pub fn stage(
     dir: &Path,
     session_file: &Path,
     session: &Session,
     result: &SessionCalibration,
     force: bool,
-) -> Result<()> {
+) -> Result<Staging> {
     let input = report_input(session_file, session, result);
     let staging = Staging::new(dir, force)?;
     write_report(staging.path(), &input)?;
-    let files = staging.commit()?;
-    println!("wrote report: {} files in {}", files.len(), dir.display());
-    Ok(())
+    Ok(staging)
 }
 
 /// Writes the report of `result` straight into `dir` (itself part of a staging directory).

@@ -21,8 +21,9 @@ impl Staging {
     pub fn new(destination: &Path, force: bool) -> Result<Staging> {
         let parent = check_destination(destination)?;
         let graceful = crate::interrupt::Graceful::new();
+        crate::stale::remove_stale(&parent);
         let dir = tempfile::Builder::new()
-            .prefix(".fluxcal-staging-")
+            .prefix(&crate::stale::staging_prefix())
             .tempdir_in(&parent)
             .with_context(|| {
                 format!("cannot create a staging directory in {}", parent.display())

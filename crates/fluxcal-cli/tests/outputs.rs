@@ -38,8 +38,13 @@ fn survey(dir: &Path, rows: usize) {
          (name: \"b\", x: \"b_x\", y: \"b_y\", z: \"b_z\", position: (0.5, 0.0, 0.0)),\n    ],\n)\n",
     )
     .unwrap();
+    // Aligned (identity rotations): `apply` refuses gradients from unaligned probes.
+    let aligned = |name: &str| fluxcal::SensorCalibration {
+        alignment: Some([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        ..identity_sensor(name)
+    };
     CalibrationFile {
-        sensors: vec![identity_sensor("a"), identity_sensor("b")],
+        sensors: vec![aligned("a"), aligned("b")],
         reference_sensor: Some("a".into()),
     }
     .save(&dir.join("c.json"), true)

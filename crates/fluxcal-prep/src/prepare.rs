@@ -557,6 +557,7 @@ mod tests {
             plateaus: PlateauSpec::default(),
             reference_sensor: None,
             sensor: None,
+            skip_invalid: false,
         };
         Session {
             spec,

@@ -30,6 +30,10 @@ pub struct SessionSpec {
     /// The class of the probes (sets the plausibility limits; default fluxgate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensor: Option<SensorClass>,
+    /// Drop malformed rows of the data files (counted by reason) instead of stopping at the first;
+    /// `--skip-invalid` sets it too.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub skip_invalid: bool,
 }
 
 /// The class of sensor a session's probes are (docs/solver.md, "Sensor profiles").
@@ -73,7 +77,8 @@ pub struct ScalarSource {
     pub units: Option<Units>,
 }
 
-/// One probe: its three component columns (nT) and its position on the bar (m).
+/// One probe: its three component columns (nT) and its position on the bar (m). A column written
+/// `-name` is read negated (an axis wired inverted).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorSpec {
@@ -102,6 +107,13 @@ pub struct TimingSpec {
     pub estimate_clock_offset: bool,
     /// Vector samples across a reference gap longer than this are dropped, s.
     pub max_reference_gap_s: f64,
+    /// The estimate searches `clock_offset_s ± clock_offset_search_s`, s; `None`: five reference
+    /// sample periods either side.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clock_offset_search_s: Option<f64>,
+    /// Check a declared `clock_offset_s` against the data (refused when another offset fits clearly
+    /// better).
+    pub check_clock_offset: bool,
 }
 
 impl Default for TimingSpec {
@@ -110,6 +122,8 @@ impl Default for TimingSpec {
             clock_offset_s: 0.0,
             estimate_clock_offset: false,
             max_reference_gap_s: 10.0,
+            clock_offset_search_s: None,
+            check_clock_offset: true,
         }
     }
 }

@@ -6,7 +6,9 @@ use std::path::Path;
 use fluxcal_prep::SessionSpec;
 
 use crate::error::Result;
-use crate::load::{check_spec, probe_triples, read_spec, spec_dir, vector_plan};
+use crate::load::{
+    check_spec, negate, negated_columns, probe_triples, read_spec, spec_dir, vector_plan,
+};
 use crate::read::{Accumulator, RowSource, SkipReport, open_source};
 
 /// Consecutive vector samples of every probe.
@@ -28,6 +30,8 @@ pub struct VectorChunks {
     acc: Accumulator,
     chunk_rows: usize,
     probes: usize,
+    /// Columns written `-name` in the description.
+    negated: Vec<usize>,
     samples_done: u64,
     finished: bool,
 }
@@ -56,9 +60,10 @@ pub fn vector_chunks(
     let source = open_source(&path, &plan)?;
     Ok(VectorChunks {
         source,
-        acc: Accumulator::new(&path, plan, false),
+        acc: Accumulator::new(&path, plan, spec.skip_invalid),
         chunk_rows: chunk_rows.max(1),
         probes: spec.sensors.len(),
+        negated: negated_columns(spec),
         samples_done: 0,
         finished: false,
     })
@@ -94,7 +99,8 @@ impl VectorChunks {
             };
             return Ok((tail.skipped.total() > 0).then_some(tail));
         }
-        let columns = self.acc.take_columns();
+        let mut columns = self.acc.take_columns();
+        negate(&mut columns, &self.negated);
         let field_nt = (0..self.probes)
             .map(|p| probe_triples(&columns, p))
             .collect();

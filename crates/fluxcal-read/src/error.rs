@@ -170,7 +170,7 @@ pub enum SessionError {
         found: usize,
     },
     /// A field is not a number (or, in a time column, not a date-time either).
-    #[error("{}: {at}, column '{column}': '{text}' is not {expected}; fix or remove the row", file.display())]
+    #[error("{}: {at}, column '{column}': '{text}' is not {expected}; fix or remove the row, or pass --skip-invalid", file.display())]
     Unparsable {
         /// The path.
         file: PathBuf,
@@ -184,7 +184,7 @@ pub enum SessionError {
         expected: &'static str,
     },
     /// A field is `NaN`, infinite or overflows an `f64`.
-    #[error("{}: {at}, column '{column}': '{text}' is not a finite number; fix or remove the row", file.display())]
+    #[error("{}: {at}, column '{column}': '{text}' is not a finite number; fix or remove the row, or pass --skip-invalid", file.display())]
     NonFinite {
         /// The path.
         file: PathBuf,
@@ -197,7 +197,7 @@ pub enum SessionError {
     },
     /// A field value is finite but beyond ±[`MAX_READING_NT`](fluxcal_model::MAX_READING_NT).
     #[error(
-        "{}: {at}, column '{column}': {} nT is not a magnetometer reading (beyond ±1e12 nT); fix or remove the row",
+        "{}: {at}, column '{column}': {} nT is not a magnetometer reading (beyond ±1e12 nT); fix or remove the row, or pass --skip-invalid",
         file.display(), short(*value)
     )]
     OutOfRange {

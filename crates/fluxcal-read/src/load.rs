@@ -11,7 +11,8 @@ use crate::read::{ColumnPlan, ColumnRole, SkipReport, Table, read_table};
 /// A session description larger than this is not one (a data file named by mistake).
 const MAX_SPEC_BYTES: u64 = 4 << 20;
 
-/// What loading dropped: rows with missing-value markers (XYZ `*`, Parquet null).
+/// What loading dropped: rows with missing-value markers (XYZ `*`, Parquet null), and malformed
+/// rows when the description says `skip_invalid: true`.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct LoadReport {
     /// Rows dropped from the vector file.
@@ -60,9 +61,11 @@ pub fn load_session_from_spec(
     let vector_size = size(&vector_path);
     let total = vector_size + scalar_path.as_deref().map_or(0, size);
 
-    let vector = read_table(&vector_path, vector_plan(&spec), false, &mut |done, _| {
+    let skip = spec.skip_invalid;
+    let mut vector = read_table(&vector_path, vector_plan(&spec), skip, &mut |done, _| {
         progress(done, total)
     })?;
+    negate(&mut vector.columns, &negated_columns(&spec));
     let vector_skipped = vector.skipped.clone();
     let mut vector = vector_stream(&spec, vector);
     // Units are converted once, here: everything downstream is nT (or counts, left as they are).
@@ -78,7 +81,7 @@ pub fn load_session_from_spec(
                 names: vec![scalar.time.clone(), scalar.field.clone()],
                 roles: vec![ColumnRole::Time, ColumnRole::Positive],
             };
-            let mut table = read_table(path, plan, false, &mut |done, _| {
+            let mut table = read_table(path, plan, skip, &mut |done, _| {
                 progress(vector_size + done, total)
             })?;
             reference_skipped = std::mem::take(&mut table.skipped);
@@ -125,10 +128,39 @@ pub(crate) fn vector_plan(spec: &SessionSpec) -> ColumnPlan {
     let mut names = vec![spec.vector.time.clone()];
     let mut roles = vec![ColumnRole::Time];
     for sensor in &spec.sensors {
-        names.extend([sensor.x.clone(), sensor.y.clone(), sensor.z.clone()]);
+        names.extend([&sensor.x, &sensor.y, &sensor.z].map(|c| column_name(c).0.to_owned()));
         roles.extend([ColumnRole::Reading; 3]);
     }
     ColumnPlan { names, roles }
+}
+
+/// A sensor column written `-name` is the column `name` negated: an axis wired inverted is fixed
+/// in the session description, not in the data.
+pub(crate) fn column_name(spec_column: &str) -> (&str, bool) {
+    match spec_column.strip_prefix('-') {
+        Some(name) if !name.is_empty() => (name, true),
+        _ => (spec_column, false),
+    }
+}
+
+/// Indices, in the [`vector_plan`] layout, of the columns to negate.
+pub(crate) fn negated_columns(spec: &SessionSpec) -> Vec<usize> {
+    spec.sensors
+        .iter()
+        .flat_map(|s| [&s.x, &s.y, &s.z])
+        .enumerate()
+        .filter(|(_, c)| column_name(c).1)
+        .map(|(i, _)| 1 + i)
+        .collect()
+}
+
+/// Negates the columns `which` (from [`negated_columns`]).
+pub(crate) fn negate(columns: &mut [Vec<f64>], which: &[usize]) {
+    for &i in which {
+        if let Some(column) = columns.get_mut(i) {
+            column.iter_mut().for_each(|v| *v = -*v);
+        }
+    }
 }
 
 /// Columns laid out as by [`vector_plan`] into per-probe triples.
@@ -275,7 +307,10 @@ pub(crate) fn check_spec(spec: &SessionSpec, origin: &Path) -> Result<()> {
             )));
         }
         for (axis, column) in [("x", &sensor.x), ("y", &sensor.y), ("z", &sensor.z)] {
-            roles.push((column.as_str(), format!("sensor {} {axis}", sensor.name)));
+            roles.push((
+                column_name(column).0,
+                format!("sensor {} {axis}", sensor.name),
+            ));
         }
     }
     if let Some(scalar) = &spec.scalar {

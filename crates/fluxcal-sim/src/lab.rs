@@ -745,6 +745,7 @@ fn session_spec(config: &LabConfig) -> SessionSpec {
         plateaus: PlateauSpec::default(),
         reference_sensor: None,
         sensor: None,
+        skip_invalid: false,
     }
 }
 

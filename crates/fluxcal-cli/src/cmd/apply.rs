@@ -3,16 +3,16 @@
 //! Streams in chunks, so a survey larger than memory works.
 
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
 use fluxcal::CalibrationFile;
 use fluxcal::apply::{CorrectedChunk, SurveyCorrection};
 use fluxcal::calfile::{persist, temp_file_beside};
-use fluxcal::read::{TableWriter, read_spec};
+use fluxcal::read::{SkipReport, TableWriter, read_spec};
 
-use crate::output::check_table_output;
+use crate::output::{self, check_table_output};
 
 /// Arguments of `fluxcal apply`.
 #[derive(Args, Debug)]
@@ -28,6 +28,14 @@ pub struct ApplyArgs {
     /// Samples per chunk (memory is bounded by this).
     #[arg(long, default_value_t = 65_536)]
     pub chunk_rows: usize,
+    /// Drop malformed rows of the vector file (counted by reason) instead of stopping at the first
+    /// (also `skip_invalid: true` in the session description).
+    #[arg(long)]
+    pub skip_invalid: bool,
+    /// Write gradients even from a calibration without alignment (`calibrate --no-align`): each
+    /// is then off by about |B| × the probes' relative mounting angle / baseline.
+    #[arg(long)]
+    pub allow_unaligned: bool,
     /// Overwrite an existing output file.
     #[arg(long)]
     pub force: bool,
@@ -41,14 +49,22 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
         bail!("--chunk-rows 0: give at least 1");
     }
     let calibration = CalibrationFile::load(&args.calibration)?;
-    let spec = read_spec(&args.session)?;
+    let mut spec = read_spec(&args.session)?;
+    spec.skip_invalid |= args.skip_invalid;
     let base_dir = args.session.parent().map(PathBuf::from).unwrap_or_default();
-    let mut inputs = vec![args.calibration.clone(), args.session.clone()];
-    inputs.push(base_dir.join(&spec.vector.path));
-    inputs.extend(spec.scalar.iter().map(|s| base_dir.join(&s.path)));
-    refuse_overwriting_an_input(&args.out, &inputs)?;
+    let mut inputs = vec![args.calibration.clone()];
+    inputs.extend(output::session_inputs(&args.session, &spec));
+    output::refuse_input("--out", &args.out, &inputs)?;
+    output::check_writable("--out", &args.out)?;
     let correction =
         SurveyCorrection::for_session(&calibration, &args.calibration, &spec, &args.session)?;
+    let (unaligned, probes) = (
+        correction.unaligned_probes().len(),
+        correction.names().len(),
+    );
+    if !args.allow_unaligned {
+        correction.require_aligned(&args.calibration)?;
+    }
     let mut columns = vec!["t".to_string()];
     columns.extend(correction.column_names());
 
@@ -64,14 +80,14 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     };
 
     let mut chunk = CorrectedChunk::default();
-    let mut skipped = 0;
+    let mut skipped = SkipReport::default();
     loop {
         crate::interrupt::check()?;
         let Some(filled) = chunks.next_into(&mut chunk) else {
             break;
         };
         filled?;
-        skipped += chunk.skipped.total();
+        skipped.merge(&chunk.skipped);
         let mut cols: Vec<&[f64]> = vec![&chunk.time_s];
         cols.extend(chunk.data.columns());
         writer.write_chunk(&cols)?;
@@ -81,33 +97,19 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     let rows = writer.finish()?;
     crate::interrupt::check()?;
     persist(tmp, &args.out, args.force)?;
-    if skipped > 0 {
-        eprintln!("skipped {skipped} rows with missing values");
-    }
+    output::report_skipped_in(&base_dir.join(&spec.vector.path), &skipped);
+    let note = if unaligned == 0 {
+        String::new()
+    } else {
+        format!(
+            "; gradients UNALIGNED (--allow-unaligned: {unaligned} of {probes} probes not aligned)"
+        )
+    };
     println!(
-        "wrote {} samples × {} columns to {}",
+        "wrote {} samples × {} columns to {}{note}",
         rows,
         columns.len(),
         args.out.display()
     );
-    Ok(())
-}
-
-/// `--out --force` naming one of the run's own inputs would destroy it: refused (a path that does
-/// not exist yet cannot be an input).
-fn refuse_overwriting_an_input(out: &Path, inputs: &[PathBuf]) -> Result<()> {
-    let Ok(target) = out.canonicalize() else {
-        return Ok(());
-    };
-    if let Some(input) = inputs
-        .iter()
-        .find(|i| i.canonicalize().is_ok_and(|c| c == target))
-    {
-        bail!(
-            "--out {} is an input of this run ({}); name another output file",
-            out.display(),
-            input.display()
-        );
-    }
     Ok(())
 }

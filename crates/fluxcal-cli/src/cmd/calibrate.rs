@@ -1,14 +1,15 @@
 //! `fluxcal calibrate SESSION.ron --out CAL.json`: every probe of a session, in parallel, aligned.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
+use fluxcal::calfile::{persist, temp_file_beside};
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
-use fluxcal::prep::{SampleMode, SensorClass, Session};
-use fluxcal::read::load_session_with_progress;
+use fluxcal::prep::{SampleMode, SensorClass, Session, SessionSpec};
+use fluxcal::read::{LoadReport, load_session_from_spec, read_spec};
 use fluxcal::solve::SensorProfile;
 
 use crate::output::{self, SolverArgs};
@@ -49,6 +50,10 @@ pub struct CalibrateArgs {
     pub estimate_clock_offset: bool,
     #[command(flatten)]
     pub solver: SolverArgs,
+    /// Drop malformed rows of the data files (counted by reason) instead of stopping at the first
+    /// (also `skip_invalid: true` in the session description).
+    #[arg(long)]
+    pub skip_invalid: bool,
     /// Overwrite existing output files.
     #[arg(long)]
     pub force: bool,
@@ -56,11 +61,32 @@ pub struct CalibrateArgs {
 
 /// Runs `fluxcal calibrate`.
 pub fn run(args: &CalibrateArgs) -> Result<()> {
+    // Every output is checked before any work: not there (or --force), writable, not an input.
     output::check_calibration_output(&args.out, args.force)?;
     if let Some(dir) = &args.report {
         crate::report::check_destination(dir, args.force)?;
     }
-    let session = load_with_bar(&args.session)?;
+    let mut spec = read_spec(&args.session)?;
+    spec.skip_invalid |= args.skip_invalid;
+    let inputs = output::session_inputs(&args.session, &spec);
+    output::refuse_input("--out", &args.out, &inputs)?;
+    output::check_writable("--out", &args.out)?;
+    if let Some(dir) = &args.report {
+        output::refuse_input("--report", dir, &inputs)?;
+        let parent = crate::staging::check_destination(dir)?;
+        output::check_writable_dir("--report", dir, &parent)?;
+        if dir.is_dir() {
+            output::check_writable_dir("--report", dir, dir)?;
+        }
+    }
+    let base_dir = args.session.parent().map(PathBuf::from).unwrap_or_default();
+    let vector_file = base_dir.join(&spec.vector.path);
+    let scalar_file = spec.scalar.as_ref().map(|s| base_dir.join(&s.path));
+    let (session, skipped) = load_spec_with_bar(spec, &base_dir)?;
+    output::report_skipped_in(&vector_file, &skipped.vector_skipped);
+    if let Some(file) = &scalar_file {
+        output::report_skipped_in(file, &skipped.reference_skipped);
+    }
     check_units(&args.session, &session)?;
     let declared = match session.spec.sensor {
         Some(SensorClass::Mems) => SensorProfile::Mems,
@@ -97,11 +123,43 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         entry.units = counts.then_some(Units::Counts);
     }
     print_summary(&result);
-    if let Some(dir) = &args.report {
-        let session_file = std::path::absolute(&args.session).unwrap_or(args.session.clone());
-        crate::report::write(dir, &session_file, &session, &result, args.force)?;
+    commit(args, &session, &result)
+}
+
+/// Writes the calibration and the report together: the calibration into a temporary file beside
+/// `--out` and the report into a staging directory first; the report is moved into place only
+/// when the calibration is complete, and removed again if the calibration cannot take its name.
+fn commit(args: &CalibrateArgs, session: &Session, result: &SessionCalibration) -> Result<()> {
+    let format = fluxcal::calfile::Format::from_path(&args.out)?;
+    let text = result.file.to_text(format)?;
+    let mut tmp = temp_file_beside(&args.out)?;
+    tmp.write_all(text.as_bytes())
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    let report = match &args.report {
+        Some(dir) => {
+            let session_file = std::path::absolute(&args.session).unwrap_or(args.session.clone());
+            let staging = crate::report::stage(dir, &session_file, session, result, args.force)?;
+            Some((dir, staging))
+        }
+        None => None,
+    };
+    let committed = match report {
+        Some((dir, staging)) => Some((dir, staging.commit()?)),
+        None => None,
+    };
+    if let Err(e) = persist(tmp, &args.out, args.force) {
+        if let Some((_, files)) = &committed {
+            for f in files {
+                let _ = std::fs::remove_file(f);
+            }
+        }
+        return Err(
+            anyhow::Error::new(e).context("the report was not kept without its calibration")
+        );
     }
-    result.file.save(&args.out, args.force)?;
+    if let Some((dir, files)) = committed {
+        println!("wrote report: {} files in {}", files.len(), dir.display());
+    }
     println!("wrote {}", args.out.display());
     Ok(())
 }
@@ -130,6 +188,14 @@ fn check_units(path: &Path, session: &Session) -> Result<()> {
 
 /// Loads a session, with a progress bar on a terminal only (never in piped output or CI logs).
 pub fn load_with_bar(path: &Path) -> Result<Session> {
+    let spec = read_spec(path)?;
+    let base_dir = path.parent().map(PathBuf::from).unwrap_or_default();
+    Ok(load_spec_with_bar(spec, &base_dir)?.0)
+}
+
+/// [`load_with_bar`] of a description already read (paths relative to `base_dir`), with what
+/// loading dropped.
+pub fn load_spec_with_bar(spec: SessionSpec, base_dir: &Path) -> Result<(Session, LoadReport)> {
     let show = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
     let bar = if show {
         indicatif::ProgressBar::new(0)
@@ -140,16 +206,19 @@ pub fn load_with_bar(path: &Path) -> Result<Session> {
         indicatif::ProgressStyle::with_template("loading {bar:40} {percent:>3}% {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let session = load_session_with_progress(path, &mut |done, total| {
+    let loaded = load_session_from_spec(spec, base_dir, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
     });
     bar.finish_and_clear();
-    Ok(session?)
+    Ok(loaded?)
 }
 
 /// One row per probe.
 pub fn print_summary(result: &SessionCalibration) {
+    for warning in &result.warnings {
+        eprintln!("warning: {warning}");
+    }
     let r = &result.prepare;
     println!(
         "samples read {}, dropped: {} outside the reference, {} in reference gaps, {} moving, \

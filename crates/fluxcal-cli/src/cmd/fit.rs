@@ -82,6 +82,8 @@ pub struct FitArgs {
 /// Runs `fluxcal fit`.
 pub fn run(args: &FitArgs) -> Result<()> {
     output::check_calibration_output(&args.out, args.force)?;
+    output::refuse_input("--out", &args.out, std::slice::from_ref(&args.file))?;
+    output::check_writable("--out", &args.out)?;
     if args.file.is_dir() {
         bail!(
             "{} is a directory; give a CSV, Parquet or XYZ file of paired samples",

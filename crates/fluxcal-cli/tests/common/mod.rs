@@ -97,11 +97,19 @@ pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
         !msg.contains("panicked") && !msg.contains("RUST_BACKTRACE"),
         "{args:?}: {msg}"
     );
-    let lines = msg.lines().count();
-    assert!((1..=2).contains(&lines), "{args:?}: {lines} lines: {msg}");
-    // `--skip-invalid` may first say what it dropped; the error is the last line.
-    let last = msg.lines().last().unwrap_or_default();
-    assert!(last.starts_with("error: "), "{args:?}: {msg}");
+    let lines: Vec<&str> = msg.lines().collect();
+    assert!((1..=3).contains(&lines.len()), "{args:?}: {lines:?}");
+    // `--skip-invalid` may first say what it dropped; then the error, then at most one indented
+    // line of details (numbers).
+    let errors: Vec<usize> = (0..lines.len())
+        .filter(|&i| lines[i].starts_with("error: "))
+        .collect();
+    assert_eq!(errors.len(), 1, "{args:?}: {msg}");
+    let details = &lines[errors[0] + 1..];
+    assert!(
+        details.len() <= 1 && details.iter().all(|l| l.starts_with("  ")),
+        "{args:?}: {msg}"
+    );
     for needle in needles {
         assert!(msg.contains(needle), "{args:?}: no {needle:?} in: {msg}");
     }

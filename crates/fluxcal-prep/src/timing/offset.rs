@@ -75,7 +75,10 @@ pub enum ClockOffsetError {
     #[error(transparent)]
     Input(#[from] TimeAlignError),
     /// The search interval is empty or not finite.
-    #[error("clock-offset search interval ({min_s} s, {max_s} s) must be finite with min < max")]
+    #[error(
+        "clock-offset search interval ({min_s} s, {max_s} s) must be finite with min < max; set \
+         timing.clock_offset_search_s to a positive number of seconds"
+    )]
     InvalidSearch {
         /// Lower end, s.
         min_s: f64,
@@ -85,7 +88,7 @@ pub enum ClockOffsetError {
     /// Too few reference epochs lie inside the vector stream for every offset of the search.
     #[error(
         "only {found} reference epochs overlap the vector stream for every offset searched \
-         (need {needed}); narrow the search interval or record longer"
+         (need {needed}); narrow timing.clock_offset_search_s or record longer"
     )]
     TooFewEpochs {
         /// Epochs usable.
@@ -106,7 +109,10 @@ pub enum ClockOffsetError {
         rms_residual_nt: f64,
     },
     /// The best match is at an end of the search interval.
-    #[error("the best clock offset, {offset_s} s, is at an end of the search interval; widen it")]
+    #[error(
+        "the best clock offset, {offset_s} s, is at an end of the search interval; widen it with \
+         timing.clock_offset_search_s (s either side of timing.clock_offset_s)"
+    )]
     AtSearchBoundary {
         /// The best offset on the grid, s.
         offset_s: f64,
