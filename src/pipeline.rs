@@ -53,9 +53,10 @@ pub enum PipelineError {
     /// The declared clock offset is contradicted by the data (`crate::clock_check`).
     #[error(transparent)]
     ClockOffsetMismatch(#[from] crate::clock_check::ClockOffsetMismatch),
-    /// A probe looks wired with its axes swapped or inverted (`crate::wiring`).
+    /// A probe looks wired with its axes swapped or inverted, or does not align at all
+    /// (`crate::wiring`; boxed: it carries the numbers of the message).
     #[error(transparent)]
-    Wiring(#[from] crate::wiring::WiringFault),
+    Wiring(Box<crate::wiring::WiringFault>),
     /// Too few static plateaus (with a reference) for the model: the turntable's dwells were not
     /// found with these plateau settings, or the session has too few attitudes.
     #[error(
@@ -304,7 +305,8 @@ pub fn calibrate_session_checked(
             &fits,
             &calibrated_plateau_means,
             reference_index,
-        )?;
+        )
+        .map_err(PipelineError::Wiring)?;
         let slices: Vec<&[[f64; 3]]> = calibrated_plateau_means.iter().map(Vec::as_slice).collect();
         Some(align(&slices, reference_index, &AlignOptions::default())?)
     } else {

@@ -2,17 +2,71 @@
 //! were connected swapped or inverted calibrates cleanly (|B| does not see it) but is a reflection
 //! of the reference probe, which no rotation aligns. Such a probe is refused with the column mapping
 //! of the session description that fixes it (numerics in `fluxcal_align::diagnose_wiring`).
+//!
+//! Every threshold is in units of the probes' noise, taken from the fits: a probe `i` compared
+//! with the reference probe `r` has the noise unit `√(σ_i² + σ_r²)` (each fit's residual σ, nT),
+//! which bounds the per-axis scatter of their difference on the aligner's input (plateau means or,
+//! in `All` mode, synchronous samples: the fits' σ also carry the reference's noise, which the
+//! difference does not). A probe wired right aligns to about one noise unit; a reflection leaves
+//! about ⅔ |B| per axis — some 10⁴ units for a fluxgate of 0.1–1 nT, still about 10 units for a
+//! MEMS probe with the profile's largest σ (5 % of the field).
 
 use fluxcal_align::{AXES, SignedPermutation, WiringDiagnosis, diagnose_wiring};
 use fluxcal_model::Vec3;
 use fluxcal_prep::SensorSpec;
 use fluxcal_solve::Fit;
 
-/// A residual this many times the probes' noise is no misalignment but a fault.
-pub const NOISE_FACTOR: f64 = 20.0;
-/// Below this fraction of the field (rms |B|) a residual is never called a fault: noise-free or
-/// very quiet data would otherwise flag rounding.
-pub const FIELD_FRACTION: f64 = 1e-4;
+/// A probe whose residual as wired exceeds this many noise units, and which a signed permutation
+/// brings down by [`FIX_GAIN`], is miswired.
+pub const FAULT_NOISE_FACTOR: f64 = 5.0;
+/// ... by at least this factor (residual as wired over residual so mapped).
+pub const FIX_GAIN: f64 = 3.0;
+/// A residual above this many noise units that no permutation explains refuses the probe as not
+/// aligning: beyond any noise, it is a fault of the columns, the sampling or the field.
+pub const MISALIGNED_NOISE_FACTOR: f64 = 20.0;
+/// The noise unit is at least this fraction of the field (rms |B|): noise-free data would otherwise
+/// make rounding look like a fault (10⁻⁶ of 50 000 nT is 0.05 nT, below any fluxgate's noise).
+pub const RESOLUTION_FRACTION: f64 = 1e-6;
+
+/// What the check found for one probe against the reference probe.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProbeWiring {
+    /// The probe (session order).
+    pub probe: usize,
+    /// The probe it was compared with.
+    pub against: usize,
+    /// The noise unit `√(σ_probe² + σ_against²)` of the fits, nT (at least
+    /// [`RESOLUTION_FRACTION`] of the field).
+    pub noise_nt: f64,
+    /// The 48 signed permutations compared.
+    pub diagnosis: WiringDiagnosis,
+}
+
+impl ProbeWiring {
+    /// The residual as wired after the best rotation, in noise units.
+    pub fn residual_in_noise(&self) -> f64 {
+        self.diagnosis.residual_nt / self.noise_nt
+    }
+
+    /// How much the best rewiring reduces the residual (as wired over so mapped).
+    pub fn fix_gain(&self) -> f64 {
+        let fixed = self.diagnosis.fixed_residual_nt.max(1e-3 * self.noise_nt);
+        self.diagnosis.residual_nt / fixed
+    }
+
+    /// A swap or inversion explains the residual.
+    pub fn miswired(&self) -> bool {
+        self.diagnosis.improper
+            && !self.diagnosis.fix.is_identity()
+            && self.residual_in_noise() > FAULT_NOISE_FACTOR
+            && self.fix_gain() > FIX_GAIN
+    }
+
+    /// Refused: miswired, or far above its noise anyway.
+    pub fn refused(&self) -> bool {
+        self.miswired() || self.residual_in_noise() > MISALIGNED_NOISE_FACTOR
+    }
+}
 
 /// A probe the aligner cannot take as it is wired.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -22,7 +76,8 @@ pub enum WiringFault {
     #[error(
         "probe {probe} looks wired with {fault}: map {mapping} in the session description\n  \
          (|{probe} − {reference}| after alignment: {residual_nt:.1} nT rms per axis as wired, \
-         {fixed_residual_nt:.3} nT so mapped)"
+         {noise_units:.0}× the noise of {noise_nt:.3} nT; {fixed_residual_nt:.3} nT so mapped{two})",
+        two = if *two_probes { "; with two probes the fault may be the other's" } else { "" }
     )]
     Miswired {
         /// The probe.
@@ -35,14 +90,22 @@ pub enum WiringFault {
         mapping: String,
         /// Residual as wired, nT per axis.
         residual_nt: f64,
+        /// The same in noise units.
+        noise_units: f64,
+        /// The noise unit, nT.
+        noise_nt: f64,
         /// Residual with the mapping, nT per axis.
         fixed_residual_nt: f64,
+        /// Only two probes: either may be the miswired one.
+        two_probes: bool,
     },
     /// No swap or inversion explains the residual.
     #[error(
         "probe {probe} does not align with {reference}: {residual_nt:.1} nT rms per axis after \
-         alignment, {ratio:.0}× the noise; check the columns, that the probes are sampled together \
-         and the field is uniform, or pass --no-align"
+         alignment, {noise_units:.0}× its noise; check its columns and that the field is uniform, \
+         or pass --no-align\n  (noise √(σ_{probe}² + σ_{reference}²) = {noise_nt:.3} nT from \
+         the fits; refused above {limit}×)",
+        limit = MISALIGNED_NOISE_FACTOR
     )]
     NotARotation {
         /// The probe.
@@ -51,89 +114,97 @@ pub enum WiringFault {
         reference: String,
         /// Residual, nT per axis.
         residual_nt: f64,
-        /// Residual over the tolerance's noise.
-        ratio: f64,
+        /// The same in noise units.
+        noise_units: f64,
+        /// The noise unit, nT.
+        noise_nt: f64,
     },
 }
 
-/// Checks every probe against the reference probe on the calibrated plateau means (`means[probe]`,
-/// the aligner's input). When every other probe of three or more looks miswired the same way, the
-/// reference probe is the one named.
+/// Compares every probe with the reference probe on the calibrated means (`means[probe]`, the
+/// aligner's input: plateau means, or synchronous samples in `All` mode). Probes that cannot be
+/// compared (too few epochs) are left out.
+pub fn wiring_statistics(fits: &[Fit], means: &[Vec<Vec3>], reference: usize) -> Vec<ProbeWiring> {
+    if reference >= means.len() {
+        return Vec::new();
+    }
+    (0..means.len())
+        .filter(|&i| i != reference)
+        .filter_map(|i| compare(fits, means, i, reference))
+        .collect()
+}
+
+fn compare(fits: &[Fit], means: &[Vec<Vec3>], probe: usize, against: usize) -> Option<ProbeWiring> {
+    let (a, b) = (means.get(probe)?, means.get(against)?);
+    let field_rms = (b
+        .iter()
+        .map(|v| v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        .sum::<f64>()
+        / b.len().max(1) as f64)
+        .sqrt();
+    let sigma = fits.get(probe)?.sigma_nt.hypot(fits.get(against)?.sigma_nt);
+    let noise_nt = if sigma.is_finite() { sigma } else { 0.0 }.max(RESOLUTION_FRACTION * field_rms);
+    (noise_nt > 0.0).then_some(())?;
+    let diagnosis = diagnose_wiring(a, b, FAULT_NOISE_FACTOR * noise_nt)?;
+    Some(ProbeWiring {
+        probe,
+        against,
+        noise_nt,
+        diagnosis,
+    })
+}
+
+/// Checks every probe against the reference probe ([`wiring_statistics`]). When every other probe
+/// of three or more is refused and the reference itself is miswired against the first of them,
+/// the reference probe is the one named. (The fault is boxed: it carries the message's numbers.)
 pub fn check_wiring(
     sensors: &[SensorSpec],
     fits: &[Fit],
     means: &[Vec<Vec3>],
     reference: usize,
-) -> Result<(), WiringFault> {
-    let Some(ref_means) = means.get(reference) else {
+) -> Result<(), Box<WiringFault>> {
+    let stats = wiring_statistics(fits, means, reference);
+    let refused: Vec<&ProbeWiring> = stats.iter().filter(|s| s.refused()).collect();
+    let Some(first) = refused.first() else {
         return Ok(());
     };
-    let field_rms = (ref_means
-        .iter()
-        .map(|b| b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
-        .sum::<f64>()
-        / ref_means.len().max(1) as f64)
-        .sqrt();
-    let tolerance = |i: usize| {
-        let noise = fits[i].sigma_nt.hypot(fits[reference].sigma_nt);
-        (NOISE_FACTOR * noise).max(FIELD_FRACTION * field_rms)
-    };
-    let mut faults = Vec::new();
-    for (i, probe) in means.iter().enumerate() {
-        if i == reference {
-            continue;
-        }
-        let tol = tolerance(i);
-        let Some(d) = diagnose_wiring(probe, ref_means, tol) else {
-            continue;
-        };
-        if d.residual_nt > tol {
-            faults.push((i, d, tol));
-        }
-    }
     let others = means.len().saturating_sub(1);
     if others >= 2
-        && faults.len() == others
-        && let Some(&(first, _, tol)) = faults.first()
-        && let Some(d) = diagnose_wiring(ref_means, &means[first], tol)
-        && !d.fix.is_identity()
-        && d.fixed_residual_nt <= tol
+        && refused.len() == others
+        && let Some(own) = compare(fits, means, reference, first.probe)
+        && own.miswired()
     {
-        return Err(fault(sensors, reference, first, &d, tol));
+        return Err(Box::new(fault(sensors, &own, false)));
     }
-    match faults.first() {
-        Some(&(i, d, tol)) => Err(fault(sensors, i, reference, &d, tol)),
-        None => Ok(()),
-    }
+    Err(Box::new(fault(sensors, first, others == 1)))
 }
 
-fn fault(
-    sensors: &[SensorSpec],
-    probe: usize,
-    against: usize,
-    d: &WiringDiagnosis,
-    tolerance_nt: f64,
-) -> WiringFault {
+fn fault(sensors: &[SensorSpec], w: &ProbeWiring, two_probes: bool) -> WiringFault {
     let name = |i: usize| sensors.get(i).map_or(String::new(), |s| s.name.clone());
-    if d.fix.is_identity() || d.fixed_residual_nt > tolerance_nt {
+    let d = &w.diagnosis;
+    if !w.miswired() {
         return WiringFault::NotARotation {
-            probe: name(probe),
-            reference: name(against),
+            probe: name(w.probe),
+            reference: name(w.against),
             residual_nt: d.residual_nt,
-            ratio: d.residual_nt / (tolerance_nt / NOISE_FACTOR),
+            noise_units: w.residual_in_noise(),
+            noise_nt: w.noise_nt,
         };
     }
     let columns = sensors
-        .get(probe)
+        .get(w.probe)
         .map(|s| [s.x.clone(), s.y.clone(), s.z.clone()])
         .unwrap_or_default();
     WiringFault::Miswired {
-        probe: name(probe),
-        reference: name(against),
+        probe: name(w.probe),
+        reference: name(w.against),
         fault: d.fix.fault(),
         mapping: mapping(&columns, &d.fix),
         residual_nt: d.residual_nt,
+        noise_units: w.residual_in_noise(),
+        noise_nt: w.noise_nt,
         fixed_residual_nt: d.fixed_residual_nt,
+        two_probes,
     }
 }
 

@@ -105,10 +105,12 @@ pub struct WiringDiagnosis {
 /// Compares `probe` (calibrated vectors, its own frame, nT) with `reference` (the reference probe's
 /// at the same epochs) under each of the 48 signed permutations of the probe's axes.
 ///
-/// A permutation is acceptable when its residual is at most `tolerance_nt` (per component); among
-/// the acceptable ones the one needing the smallest rotation wins, so a probe wired right keeps the
-/// identity. With none acceptable, the one with the smallest residual is returned. `None` when the
-/// input cannot be compared (fewer than 2 epochs, lengths differ, or an SVD fails).
+/// A permutation is acceptable when its residual is at most `tolerance_nt` (per component) or
+/// equal to the smallest one (the 24 permutations that differ by a proper one, a rotation, fit
+/// alike); among the acceptable ones the one needing the smallest rotation wins, so a probe wired
+/// right keeps the identity and a miswired one gets the rewiring, not a rewiring plus a quarter
+/// turn. `None` when the input cannot be compared (fewer than 2 epochs, lengths differ, or an SVD
+/// fails).
 pub fn diagnose_wiring(
     probe: &[Vec3],
     reference: &[Vec3],
@@ -144,11 +146,13 @@ pub fn diagnose_wiring(
         .map(|p| fit(&p).map(|(res, angle)| (p, res, angle)))
         .collect::<Option<_>>()?;
     let (_, residual_nt, _) = candidates[0];
-    let acceptable = candidates
+    let smallest = candidates.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
+    // Equal up to rounding: a rotation absorbs the proper part exactly.
+    let accept = tolerance_nt.max(smallest * (1.0 + 1e-9));
+    let best = candidates
         .iter()
-        .filter(|c| c.1 <= tolerance_nt)
-        .min_by(|a, b| a.2.total_cmp(&b.2));
-    let best = acceptable.or_else(|| candidates.iter().min_by(|a, b| a.1.total_cmp(&b.1)))?;
+        .filter(|c| c.1 <= accept)
+        .min_by(|a, b| a.2.total_cmp(&b.2))?;
     let (u, _, v) = svd3(&h.map(|row| row.map(|x| x / scale(&h))))?;
     Some(WiringDiagnosis {
         residual_nt,
@@ -221,6 +225,34 @@ mod tests {
                 assert!(d.residual_nt > 1e3, "{wiring:?}: {d:?}");
             }
         }
+    }
+
+    #[test]
+    fn with_noise_and_no_tolerance_the_fix_is_the_rewiring_not_a_rewiring_and_a_quarter_turn() {
+        let reference = directions(60);
+        let mut seed = 7_u64;
+        let mut noise = || {
+            // A uniform deviate of zero mean, 1 nT rms: enough to break every tie of rounding.
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 12f64.sqrt()
+        };
+        let swap = SignedPermutation {
+            source: [1, 0, 2],
+            negated: [false; 3],
+        };
+        let probe: Vec<Vec3> = reference
+            .iter()
+            .map(|b| {
+                let w = mat_vec(&swap.matrix(), b);
+                [w[0] + noise(), w[1] + noise(), w[2] + noise()]
+            })
+            .collect();
+        let d = diagnose_wiring(&probe, &reference, 0.0).unwrap();
+        assert_eq!(d.fix, swap, "{d:?}");
+        assert!(d.fixed_angle_rad < 1e-3, "{d:?}");
+        assert!(d.fixed_residual_nt < 1.5 && d.residual_nt > 1e4, "{d:?}");
     }
 
     #[test]

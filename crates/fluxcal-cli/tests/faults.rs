@@ -565,16 +565,41 @@ fn an_output_that_is_an_input_is_refused_before_any_work() {
     let (_g, dir) = tmp();
     let lab = lab(&dir);
     let before = std::fs::read(lab.join("session.ron")).unwrap();
-    for out in ["session.ron"] {
-        let o = fluxcal(&["calibrate", "session.ron", "--out", out, "--force"], &lab);
+    let before_vector = std::fs::read(lab.join("fluxgates.csv")).unwrap();
+    identity_calibration(&lab, "aligned.json", true);
+    let calibrate = [
+        "calibrate",
+        "session.ron",
+        "--out",
+        "session.ron",
+        "--force",
+    ];
+    let apply = [
+        "apply",
+        "aligned.json",
+        "--session",
+        "session.ron",
+        "--out",
+        "fluxgates.csv",
+        "--force",
+    ];
+    for (args, out) in [
+        (&calibrate[..], "session.ron"),
+        (&apply[..], "fluxgates.csv"),
+    ] {
+        let o = fluxcal(args, &lab);
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
         assert!(
-            stderr(&o).contains("--out session.ron is an input of this run"),
+            stderr(&o).contains(&format!("--out {out} is an input of this run")),
             "{}",
             stderr(&o)
         );
         assert!(stdout(&o).is_empty(), "work was done: {}", stdout(&o));
     }
+    assert_eq!(
+        std::fs::read(lab.join("fluxgates.csv")).unwrap(),
+        before_vector
+    );
     // Also through another name (a hard link).
     std::fs::hard_link(lab.join("session.ron"), lab.join("link.ron")).unwrap();
     let o = fluxcal(
