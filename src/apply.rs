@@ -568,6 +568,42 @@ mod tests {
     }
 
     #[test]
+    fn gradients_of_unaligned_probes_are_refused_naming_them_and_the_flag() {
+        let model = ErrorModel {
+            scale: [1.0; 3],
+            theta: [0.0; 3],
+            offset: [0.0; 3],
+        };
+        let mut calibration = CalibrationFile {
+            sensors: vec![
+                entry("p1", &model, &Rotation::IDENTITY),
+                entry("p2", &model, &Rotation::IDENTITY),
+            ],
+            reference_sensor: Some("p1".into()),
+        };
+        let (cal, session) = (Path::new("cal.json"), Path::new("s.ron"));
+        let positions = [[0.0; 3], [1.0, 0.0, 0.0]];
+        let aligned =
+            SurveyCorrection::new(&calibration, cal, &["p1", "p2"], &positions, session).unwrap();
+        assert!(aligned.unaligned_probes().is_empty());
+        assert!(aligned.require_aligned(cal).is_ok());
+        calibration.sensors[1].alignment = None;
+        let unaligned =
+            SurveyCorrection::new(&calibration, cal, &["p1", "p2"], &positions, session).unwrap();
+        assert_eq!(unaligned.unaligned_probes(), ["p2"]);
+        let message = unaligned.require_aligned(cal).unwrap_err().to_string();
+        assert!(
+            message.starts_with("cal.json: probe p2 is not aligned")
+                && message.contains("--allow-unaligned"),
+            "{message}"
+        );
+        // One probe has no gradient: nothing to refuse.
+        let single =
+            SurveyCorrection::new(&calibration, cal, &["p2"], &positions[..1], session).unwrap();
+        assert!(single.require_aligned(cal).is_ok());
+    }
+
+    #[test]
     fn wrong_shapes_and_names_are_refused() {
         let model = ErrorModel {
             scale: [1.0; 3],
