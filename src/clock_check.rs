@@ -30,7 +30,7 @@ const MAX_GRID_POINTS: usize = 2_000;
     "{} does not fit the data, {better_s:.1} s fits clearly better: set timing.clock_offset_s = \
      {better_s:.1} in the session description{}\n  (plateau fit residual σ {better_sigma_nt:.3} nT \
      at {better_s:.1} s against {declared_sigma_nt:.3} nT at {} s, {declared_plateaus} of \
-     {plateaus} plateaus inside the reference there)",
+     {plateaus} plateaus inside the reference there; --estimate-clock-offset then refines it)",
     self.what(),
     if self.estimated { " and estimate again" } else { "" },
     seconds(self.declared_s)
