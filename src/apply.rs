@@ -68,6 +68,20 @@ pub enum ApplyError {
         /// The median magnitude of the same readings as read, in the file's (undeclared) units.
         median_reading: f64,
     },
+    /// Gradients were asked of a calibration whose probes were not aligned
+    /// ([`SurveyCorrection::require_aligned`]).
+    #[error(
+        "{}: {} not aligned, so the gradients would be wrong; calibrate without --no-align, or \
+         pass --allow-unaligned",
+        calibration.display(),
+        probes_are(probes)
+    )]
+    Unaligned {
+        /// The calibration file.
+        calibration: PathBuf,
+        /// The probes without an alignment.
+        probes: Vec<String>,
+    },
     /// The session's vector file could not be read.
     #[cfg(feature = "session")]
     #[error(transparent)]
@@ -126,6 +140,7 @@ pub struct SurveyCorrection {
     baselines: Option<Baselines>,
     /// Whether any probe's calibration is in raw counts (then no field in nT is expected).
     in_counts: bool,
+    unaligned: Vec<String>,
 }
 
 impl SurveyCorrection {
@@ -165,11 +180,23 @@ impl SurveyCorrection {
                 .sensor(name)
                 .is_some_and(|e| e.units == Some(fluxcal_model::Units::Counts))
         });
+        // Without an alignment each probe stays in its own frame, and a gradient of two frames
+        // is off by about |B| × their relative mounting angle / baseline.
+        let unaligned = if names.len() > 1 {
+            names
+                .iter()
+                .filter(|n| calibration.sensor(n).is_some_and(|s| s.alignment.is_none()))
+                .map(|n| n.to_string())
+                .collect()
+        } else {
+            Vec::new()
+        };
         Ok(SurveyCorrection {
             names: names.iter().map(|n| n.to_string()).collect(),
             correctors,
             baselines,
             in_counts,
+            unaligned,
         })
     }
 
@@ -195,6 +222,25 @@ impl SurveyCorrection {
     /// The probes, in order along the bar.
     pub fn names(&self) -> &[String] {
         &self.names
+    }
+
+    /// The probes whose calibration has no alignment (`calibrate --no-align`), when there are
+    /// gradients (two probes or more): their gradients mix frames.
+    pub fn unaligned_probes(&self) -> &[String] {
+        &self.unaligned
+    }
+
+    /// Refuses gradients from probes without an alignment ([`SurveyCorrection::unaligned_probes`]);
+    /// `calibration_path` names the file in the error.
+    pub fn require_aligned(&self, calibration_path: &Path) -> Result<(), ApplyError> {
+        if self.unaligned.is_empty() {
+            Ok(())
+        } else {
+            Err(ApplyError::Unaligned {
+                calibration: calibration_path.to_path_buf(),
+                probes: self.unaligned.clone(),
+            })
+        }
     }
 
     /// The columns of [`ChunkBuffers::columns`] after the time column `t`, as `fluxcal apply`
@@ -232,6 +278,20 @@ impl SurveyCorrection {
         buffers: &mut ChunkBuffers,
     ) -> Result<(), ApplyError> {
         buffers.fill(field_nt, &self.correctors, self.baselines.as_ref())
+    }
+}
+
+/// "probe p2 is", "probes p1, p2 are" or, for a long list, "probes p1, p2, p3 and 13 more are".
+fn probes_are(names: &[String]) -> String {
+    const LISTED: usize = 4;
+    match names {
+        [one] => format!("probe {one} is"),
+        few if few.len() <= LISTED => format!("probes {} are", few.join(", ")),
+        many => format!(
+            "probes {} and {} more are",
+            many[..LISTED - 1].join(", "),
+            many.len() - (LISTED - 1)
+        ),
     }
 }
 
@@ -582,6 +642,42 @@ mod tests {
         assert_eq!(survey.column_names().len(), out.columns().count());
         assert_eq!(survey.column_names()[8], "grad_p1_p2_x");
         assert!(out.gradient_nt_per_m(1).is_empty() && out.total_nt(2).is_empty());
+    }
+
+    #[test]
+    fn gradients_of_unaligned_probes_are_refused_naming_them_and_the_flag() {
+        let model = ErrorModel {
+            scale: [1.0; 3],
+            theta: [0.0; 3],
+            offset: [0.0; 3],
+        };
+        let mut calibration = CalibrationFile {
+            sensors: vec![
+                entry("p1", &model, &Rotation::IDENTITY),
+                entry("p2", &model, &Rotation::IDENTITY),
+            ],
+            reference_sensor: Some("p1".into()),
+        };
+        let (cal, session) = (Path::new("cal.json"), Path::new("s.ron"));
+        let positions = [[0.0; 3], [1.0, 0.0, 0.0]];
+        let aligned =
+            SurveyCorrection::new(&calibration, cal, &["p1", "p2"], &positions, session).unwrap();
+        assert!(aligned.unaligned_probes().is_empty());
+        assert!(aligned.require_aligned(cal).is_ok());
+        calibration.sensors[1].alignment = None;
+        let unaligned =
+            SurveyCorrection::new(&calibration, cal, &["p1", "p2"], &positions, session).unwrap();
+        assert_eq!(unaligned.unaligned_probes(), ["p2"]);
+        let message = unaligned.require_aligned(cal).unwrap_err().to_string();
+        assert!(
+            message.starts_with("cal.json: probe p2 is not aligned")
+                && message.contains("--allow-unaligned"),
+            "{message}"
+        );
+        // One probe has no gradient: nothing to refuse.
+        let single =
+            SurveyCorrection::new(&calibration, cal, &["p2"], &positions[..1], session).unwrap();
+        assert!(single.require_aligned(cal).is_ok());
     }
 
     #[test]

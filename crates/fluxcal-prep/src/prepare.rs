@@ -556,6 +556,7 @@ mod tests {
             plateaus: PlateauSpec::default(),
             reference_sensor: None,
             sensor: None,
+            skip_invalid: false,
         };
         Session {
             spec,
