@@ -49,7 +49,7 @@ pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
         && huber_threshold.is_none()
         && let Some(e) = at_solution
     {
-        let a_inv = spd_inverse(&e.jtj).ok_or_else(singular)?;
+        let a_inv = spd_inverse(&e.jtj).ok_or_else(|| singular(n, P))?;
         let sigma2 = e.cost / dof;
         return Ok(Uncertainty {
             covariance: a_inv.map(|row| row.map(|x| x * sigma2)),
@@ -105,7 +105,7 @@ pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
     });
     symmetrize(&mut a);
     let sigma2 = sum_psi2 / dof;
-    let a_inv = spd_inverse(&a).ok_or_else(singular)?;
+    let a_inv = spd_inverse(&a).ok_or_else(|| singular(n, P))?;
     let factor = if clusters.is_some() {
         let groups = scores.len();
         if groups < 2 {
@@ -148,11 +148,22 @@ pub(crate) fn uncertainty<K: Kernel<P>, const P: usize>(
     })
 }
 
-fn singular() -> SolveError {
+/// The normal matrix at the solution is singular: not every parameter is determined.
+fn singular(n: usize, p: usize) -> SolveError {
     SolveError::Unidentifiable {
         reason: Degeneracy::IllConditioned,
-        measured: "the normal matrix JᵀJ at the solution is singular".into(),
-        advice: "the attitudes do not determine every parameter: add attitudes, or fit the offsets-only model".into(),
+        model: if p == 3 {
+            crate::ModelKind::OffsetsOnly
+        } else {
+            crate::ModelKind::Full
+        },
+        n_samples: n,
+        direction_eigenvalues: [f64::NAN; 3],
+        spread_eigenvalues: [f64::NAN; 3],
+        raw_direction_eigenvalues: [f64::NAN; 3],
+        condition_number: f64::NAN,
+        offsets_condition_number: f64::NAN,
+        design_ratio: f64::NAN,
     }
 }
 

@@ -103,10 +103,29 @@ pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError
             found: c.len(),
         });
     }
+    if let Some((axis, value_nt)) = dead_channel(samples.vector_nt) {
+        return Err(SolveError::DeadChannel { axis, value_nt });
+    }
     Ok(Data {
         bm: samples.vector_nt,
         b0,
         cluster: samples.cluster,
+    })
+}
+
+/// The first axis whose reading is the same at every one of at least three samples: no real
+/// sensor turned through attitudes reads a bit-identical component, a dead channel does.
+fn dead_channel(vectors: &[[f64; 3]]) -> Option<(usize, f64)> {
+    let first = vectors.first()?;
+    if vectors.len() < 3 {
+        return None;
+    }
+    (0..3).find_map(|axis| {
+        let value = first[axis];
+        vectors
+            .iter()
+            .all(|v| v[axis].to_bits() == value.to_bits())
+            .then_some((axis, value))
     })
 }
 

@@ -198,7 +198,7 @@ fn finish_full(
         solve::<FullKernel, 9>(data, start.to_params(), options, options.refine, at_start)?;
     let model = ErrorModel::from_params(&solved.params);
     check(data, &model, ModelKind::Full, &solved, options)?;
-    let before = raw.before;
+    let before = (raw.before, plausibility::robust_scale(data, &model));
     let covariance = solved.covariance;
     Ok(assemble(
         model,
@@ -224,7 +224,7 @@ fn finish_offsets(
         ..ErrorModel::IDEAL
     };
     check(data, &model, ModelKind::OffsetsOnly, &solved, options)?;
-    let before = raw.before;
+    let before = (raw.before, plausibility::robust_scale(data, &model));
     // K and θ are held fixed: their rows and columns stay zero.
     let mut covariance = [[0.0; 9]; 9];
     for i in 0..3 {
@@ -357,7 +357,7 @@ fn assemble<const P: usize>(
     solved: Solved<P>,
     identifiability: Identifiability,
     model_kind: ModelKind,
-    before: ResidualStats,
+    (before, residual_scale_nt): (ResidualStats, f64),
 ) -> Fit {
     let (std_error, correlation) = std_and_correlation(&covariance);
     Fit {
@@ -367,6 +367,7 @@ fn assemble<const P: usize>(
         covariance,
         correlation,
         sigma_nt: solved.sigma_nt,
+        residual_scale_nt,
         before,
         after: solved.after,
         n_samples: identifiability.n_samples,

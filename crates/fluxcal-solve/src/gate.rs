@@ -90,66 +90,20 @@ pub struct Identifiability {
 impl Identifiability {
     /// The error the gate raises for `kind`, if it refuses.
     pub fn refusal(&self, kind: ModelKind) -> Option<SolveError> {
-        let [l1, l2, l3] = self.direction_eigenvalues;
-        let [s1, s2, s3] = self.spread_eigenvalues;
-        let [r1, r2, r3] = self.raw_direction_eigenvalues;
-        let eig = format!(
-            "offset-corrected direction-covariance eigenvalues {l1:.2e}, {l2:.2e}, {l3:.2e} (reading spread {s1:.2e}, {s2:.2e}, {s3:.2e}; raw directions {r1:.2e}, {r2:.2e}, {r3:.2e})"
-        );
-        let (reason, measured, advice) = match kind {
-            ModelKind::Full => {
-                let reason = self.verdict?;
-                match reason {
-                    Degeneracy::TooFewSamples => (
-                        reason,
-                        format!("{} samples, at least {MIN_SAMPLES} needed", self.n_samples),
-                        "record more attitudes (a few dozen, spread over the sphere)".to_string(),
-                    ),
-                    Degeneracy::OneDirection => (
-                        reason,
-                        format!("{eig}; the second (of either) is below {ONE_DIRECTION_EIGENVALUE:.0e}"),
-                        "scale factors and angles cannot be separated from the offsets; the data support only the offsets-only model (--model offsets), or fly/rotate through more headings and tilts".to_string(),
-                    ),
-                    Degeneracy::SingleCone => (
-                        reason,
-                        format!("{eig}; the smallest (of either) is below {CONE_EIGENVALUE:.0e}"),
-                        "tilt the turntable axis and add attitudes about a second axis".to_string(),
-                    ),
-                    Degeneracy::IllConditioned => (
-                        reason,
-                        format!(
-                            "condition number {:.3e} ({:?}, limit {MAX_CONDITION:.0e}), design σ9/σ1 {:.3e} (limit {MIN_DESIGN_RATIO:.0e}); {eig}",
-                            self.condition_number,
-                            self.condition_source,
-                            self.design_ratio()
-                        ),
-                        "add attitudes that spread the field over the sphere, or fit the offsets-only model (--model offsets)".to_string(),
-                    ),
-                }
-            }
-            ModelKind::OffsetsOnly => {
-                let reason = self.offsets_verdict?;
-                match reason {
-                    Degeneracy::TooFewSamples => (
-                        reason,
-                        format!("{} samples, at least {MIN_SAMPLES_OFFSETS} needed", self.n_samples),
-                        "record more samples".to_string(),
-                    ),
-                    _ => (
-                        reason,
-                        format!(
-                            "offsets-only condition number {:.3e} (limit {MAX_CONDITION:.0e}); {eig}",
-                            self.offsets_condition_number
-                        ),
-                        "the field directions do not vary enough to fix even the three offsets: record samples at other headings".to_string(),
-                    ),
-                }
-            }
+        let reason = match kind {
+            ModelKind::Full => self.verdict?,
+            ModelKind::OffsetsOnly => self.offsets_verdict?,
         };
         Some(SolveError::Unidentifiable {
             reason,
-            measured,
-            advice,
+            model: kind,
+            n_samples: self.n_samples,
+            direction_eigenvalues: self.direction_eigenvalues,
+            spread_eigenvalues: self.spread_eigenvalues,
+            raw_direction_eigenvalues: self.raw_direction_eigenvalues,
+            condition_number: self.condition_number,
+            offsets_condition_number: self.offsets_condition_number,
+            design_ratio: self.design_ratio(),
         })
     }
 

@@ -49,7 +49,7 @@ mod robust;
 mod types;
 
 pub use checked::{CheckedFitOptions, FitOption};
-pub use error::{Degeneracy, SolveError};
+pub use error::{Degeneracy, Result, SolveError};
 pub use fit::{assess, field_error, fit, fit_checked, linear_fit, refine, refine_checked};
 pub use gate::{
     CONE_EIGENVALUE, ConditionSource, Identifiability, MAX_CONDITION, MIN_DESIGN_RATIO,

@@ -129,12 +129,16 @@ impl Design {
         let ratio = self.ratio();
         if !(ratio >= MIN_DESIGN_RATIO) {
             return Err(SolveError::Unidentifiable {
-            reason: Degeneracy::IllConditioned,
-            measured: format!(
-                "singular values σ9/σ1 = {ratio:.3e} of the scaled quadric design (limit {MIN_DESIGN_RATIO:.0e})"
-            ),
-            advice: "the attitudes do not determine the quadric: add attitudes that tilt the sensor about at least two axes".into(),
-        });
+                reason: Degeneracy::IllConditioned,
+                model: crate::ModelKind::Full,
+                n_samples: n,
+                direction_eigenvalues: [f64::NAN; 3],
+                spread_eigenvalues: [f64::NAN; 3],
+                raw_direction_eigenvalues: [f64::NAN; 3],
+                condition_number: f64::NAN,
+                offsets_condition_number: f64::NAN,
+                design_ratio: ratio,
+            });
         }
 
         // The truncated solution over the nine strong directions, in scaled-column coordinates.

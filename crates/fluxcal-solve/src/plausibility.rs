@@ -51,14 +51,14 @@ pub(crate) fn check(
         let other = p.plausibility();
         other != *limits && check_limits(data, outcome, &other).is_ok()
     });
-    if let Some(p) = accepting
-        && let SolveError::Implausible { advice, .. } | SolveError::PoorFit { advice, .. } =
-            &mut err
+    if let SolveError::Implausible {
+        accepting_profile, ..
+    }
+    | SolveError::PoorFit {
+        accepting_profile, ..
+    } = &mut err
     {
-        let name = p.name();
-        *advice = format!(
-            "the {name} profile accepts this fit: if the sensor is one, add --sensor {name}; {advice}"
-        );
+        *accepting_profile = accepting;
     }
     Err(err)
 }
@@ -75,110 +75,83 @@ fn check_limits(data: &Data, outcome: &Outcome, limits: &Plausibility) -> Result
     }
     let field = spaced_median(&data.b0);
     let model = outcome.model;
-    let causes = causes(data, outcome, field);
+    let median_magnitude_nt = centred_median(data, model);
 
     let max_sigma = limits.max_residual_over_field * field;
     if !(outcome.sigma_nt <= max_sigma) {
-        let advice = if !outcome.robust && heavy_tailed(data, model, outcome.sigma_nt) {
-            format!(
-                "the residuals are heavy-tailed (σ̂ is more than {HEAVY_TAIL_RATIO} times their robust scale 1.4826·MAD): a few outliers dominate; try --robust huber, or remove them; {causes}"
-            )
-        } else {
-            causes.clone()
-        };
+        let scale = robust_scale(data, model);
+        let robust_scale_nt =
+            heavy_tailed(outcome.sigma_nt, scale, outcome.robust).then_some(scale);
         return Err(SolveError::PoorFit {
             sigma_nt: outcome.sigma_nt,
             limit_nt: max_sigma,
             percent: 100.0 * limits.max_residual_over_field,
             field_nt: field,
-            advice,
+            median_magnitude_nt,
+            robust_scale_nt,
+            accepting_profile: None,
         });
     }
+    let implausible = |parameter: &str, value: f64, lower: f64, upper: f64, common: bool| {
+        SolveError::Implausible {
+            parameter: parameter.into(),
+            value,
+            lower,
+            upper,
+            common_scale: if common { common_scale(model) } else { None },
+            median_magnitude_nt,
+            field_nt: field,
+            accepting_profile: None,
+        }
+    };
     if outcome.kind == ModelKind::Full {
         let [lo, hi] = limits.scale_range;
         for (i, &k) in model.scale.iter().enumerate() {
             if !(k >= lo && k <= hi) {
-                return Err(SolveError::Implausible {
-                    parameter: ["kx", "ky", "kz"][i].into(),
-                    value: k,
-                    accepted: format!("[{lo}, {hi}]"),
-                    advice: format!("{}{causes}", common_scale(model)),
-                });
+                return Err(implausible(["kx", "ky", "kz"][i], k, lo, hi, true));
             }
         }
         for (i, &t) in model.theta.iter().enumerate() {
             if !(t.abs() <= limits.max_abs_theta_rad) {
-                return Err(SolveError::Implausible {
-                    parameter: ["θx", "θy", "θz"][i].into(),
-                    value: t,
-                    accepted: format!("|θ| ≤ {} rad", limits.max_abs_theta_rad),
-                    advice: causes,
-                });
+                let max = limits.max_abs_theta_rad;
+                return Err(implausible(["θx", "θy", "θz"][i], t, -max, max, false));
             }
         }
     }
     let b = norm(&model.offset);
     let max_b = limits.max_offset_over_field * field;
     if !(b <= max_b) {
-        let [bx, by, bz] = model.offset;
-        return Err(SolveError::Implausible {
-            parameter: "|b|".into(),
-            value: b,
-            accepted: format!(
-                "|b| ≤ {max_b:.6e} nT ({} × the median reference field)",
-                limits.max_offset_over_field
-            ),
-            advice: format!("b = ({bx:.1}, {by:.1}, {bz:.1}) nT; {causes}"),
-        });
+        return Err(implausible("|b|", b, 0.0, max_b, false));
     }
     Ok(())
 }
 
-/// The likely causes, in the order of how often they happen.
-fn causes(data: &Data, outcome: &Outcome, field: f64) -> String {
-    let magnitude = centred_median(data, outcome.model);
-    let ratio = magnitude / field;
-    let units = if (0.5..=2.0).contains(&ratio) {
-        "a wrong --field or units".to_string()
-    } else {
-        format!(
-            "the readings' median magnitude about their fitted centre is {magnitude:.4e} nT but the reference's is {field:.4e} nT (ratio {ratio:.3e}): probably a wrong --field or the vectors and reference in different units (--units)"
-        )
-    };
-    let huber = if outcome.robust {
-        ""
-    } else {
-        ", outliers (try --robust huber)"
-    };
-    format!(
-        "likely causes: {units}, vectors and reference that do not belong together or do not follow the model{huber}; --no-plausibility-check accepts it for an unusual sensor"
-    )
-}
-
-/// A remark when all three scale factors share one factor (a units or `--field` mistake).
-fn common_scale(model: &ErrorModel) -> String {
+/// The scale factor all three axes share, when they agree within [`COMMON_SCALE_SPREAD`] (a
+/// units or wrong-field mistake).
+fn common_scale(model: &ErrorModel) -> Option<f64> {
     let k = model.scale;
     let (lo, hi) = (
         k.iter().copied().fold(f64::INFINITY, f64::min),
         k.iter().copied().fold(0.0, f64::max),
     );
-    if lo > 0.0 && hi / lo <= COMMON_SCALE_SPREAD {
-        let g = (k[0] * k[1] * k[2]).cbrt();
-        format!(
-            "all three scale factors are about {g:.4}: the reference field is {:.4} times what the readings say; ",
-            1.0 / g
-        )
-    } else {
-        String::new()
-    }
+    (lo > 0.0 && hi / lo <= COMMON_SCALE_SPREAD).then(|| (k[0] * k[1] * k[2]).cbrt())
 }
 
-/// Whether σ̂ is well above the robust scale of the residuals `|L Bm − b| − B0`.
-fn heavy_tailed(data: &Data, model: &ErrorModel, sigma: f64) -> bool {
+/// Whether the residuals of a fit are heavy-tailed: σ̂ more than [`HEAVY_TAIL_RATIO`] times the
+/// robust scale `robust_scale_nt` (1.4826·MAD). A robust fit's σ̂ is bounded, so it never is.
+pub(crate) fn heavy_tailed(sigma_nt: f64, robust_scale_nt: f64, robust: bool) -> bool {
+    !robust && sigma_nt > HEAVY_TAIL_RATIO * robust_scale_nt
+}
+
+/// The robust scale 1.4826·MAD (nT) of the residuals `|L Bm − b| − B0`, over at most
+/// [`MEDIAN_SAMPLES`] evenly spaced samples (the scale, not its last digit, is what is compared).
+pub(crate) fn robust_scale(data: &Data, model: &ErrorModel) -> f64 {
     let l = model.correction_matrix();
     let b = model.offset;
+    let step = data.len().div_ceil(MEDIAN_SAMPLES).max(1);
     let residuals: Vec<f64> = map_chunks(data.len(), |range| {
         range
+            .filter(|i| i % step == 0)
             .map(|i| {
                 let w = mat_vec(&l, &data.bm[i]);
                 norm(&[w[0] - b[0], w[1] - b[1], w[2] - b[2]]) - data.b0[i]
@@ -191,8 +164,7 @@ fn heavy_tailed(data: &Data, model: &ErrorModel, sigma: f64) -> bool {
     for (w, r) in work.iter_mut().zip(&residuals) {
         *w = (r - centre).abs();
     }
-    let scale = 1.4826 * median(&mut work);
-    sigma > HEAVY_TAIL_RATIO * scale
+    1.4826 * median(&mut work)
 }
 
 /// The median of `|Bm − c|` over spaced samples, `c` the fitted model's centre in the measured

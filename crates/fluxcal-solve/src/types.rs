@@ -217,6 +217,19 @@ pub struct LinearFit {
     pub residual_rms_nt2: f64,
 }
 
+impl Fit {
+    /// Whether a few outliers dominate the residuals: σ̂ more than twice their robust scale
+    /// ([`Fit::residual_scale_nt`]; Gaussian residuals give a ratio near 1) in a fit that was not
+    /// robust. A robust (Huber) fit would then describe the bulk of the samples better.
+    pub fn heavy_tailed(&self) -> bool {
+        crate::plausibility::heavy_tailed(
+            self.sigma_nt,
+            self.residual_scale_nt,
+            self.robust.is_some(),
+        )
+    }
+}
+
 /// Why the Gauss-Newton iteration stopped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum StopReason {
@@ -228,6 +241,17 @@ pub enum StopReason {
     MaxIterations,
     /// No iteration was asked for (`refine = false`): the linear estimate is the result.
     LinearOnly,
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            StopReason::StepTolerance => "converged (step below the tolerance)",
+            StopReason::CostTolerance => "converged (cost change below the tolerance)",
+            StopReason::MaxIterations => "stopped at the iteration limit without converging",
+            StopReason::LinearOnly => "linear estimate only (no iteration asked for)",
+        })
+    }
 }
 
 /// How the Gauss-Newton iteration went.
@@ -271,6 +295,10 @@ pub struct Fit {
     pub correlation: [[f64; 9]; 9],
     /// Residual standard deviation σ̂ (nT): `sqrt(Σ r²/(N − p))`, with Huber's ψ(r) for robust fits.
     pub sigma_nt: f64,
+    /// The robust scale 1.4826·MAD (nT) of the residuals `|L Bm − b| − B0` at the estimate
+    /// (over at most 8191 evenly spaced samples). Far below `sigma_nt`, the residuals are
+    /// heavy-tailed ([`Fit::heavy_tailed`]).
+    pub residual_scale_nt: f64,
     /// `| |Bm| − B0 |` of the raw readings.
     pub before: ResidualStats,
     /// `| |L Bm − b| − B0 |` after correction with `model`.

@@ -99,7 +99,7 @@ fn one_direction_is_refused() {
     let (reason, message) = refusal(&bm);
     println!("{message}");
     assert_eq!(reason, Degeneracy::OneDirection);
-    assert!(message.contains("--model offsets"), "{message}");
+    assert!(message.contains("offsets-only model"), "{message}");
 }
 
 /// Directions of nearly single-axis survey data: an arc of ±0.42 rad (heading changes) with a

@@ -134,7 +134,7 @@ fn one_direction_is_refused_with_and_without_offsets() {
         let (reason, message) = refusal(&readings(&sensor(factor), &dirs, 1.0, 4));
         println!("{factor}×: {message}");
         assert_eq!(reason, Degeneracy::OneDirection, "{message}");
-        assert!(message.contains("--model offsets"), "{message}");
+        assert!(message.contains("offsets-only model"), "{message}");
     }
 }
 
@@ -235,5 +235,5 @@ fn airborne_pattern_on_one_heading_is_refused_and_offered_the_offsets_model() {
     let (reason, message) = refusal(&bm);
     println!("one leg ±3°: {message}");
     assert_eq!(reason, Degeneracy::OneDirection, "{message}");
-    assert!(message.contains("--model offsets"), "{message}");
+    assert!(message.contains("offsets-only model"), "{message}");
 }

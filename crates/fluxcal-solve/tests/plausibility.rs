@@ -57,7 +57,8 @@ fn random_vectors_against_a_constant_field_are_refused() {
             ),
             "{n}: {msg}"
         );
-        assert!(msg.contains("--no-plausibility-check"), "{msg}");
+        // Library words only: the command line maps the cause to its flags.
+        assert!(!msg.contains("--"), "{msg}");
         // Without the check the old answer comes back (nonsense, but asked for).
         if let Ok(f) = fit(&samples, &unchecked()) {
             let k = f.model.scale;
@@ -94,8 +95,12 @@ fn an_outlier_in_the_paper_data_is_refused_and_huber_recovers() {
         other => panic!("{other}"),
     }
     assert!(
-        msg.contains("heavy-tailed") && msg.contains("--robust huber"),
+        msg.contains("heavy-tailed") && msg.contains("fit robustly"),
         "{msg}"
+    );
+    assert!(
+        matches!(err, SolveError::PoorFit { sigma_nt, robust_scale_nt: Some(s), .. } if s < sigma_nt / 2.0),
+        "{err:?}"
     );
     let old = fit(&samples, &unchecked()).unwrap();
     assert!(old.sigma_nt > 400.0, "{}", old.sigma_nt);
@@ -144,7 +149,7 @@ fn a_wrong_field_or_unit_is_refused_with_the_common_factor() {
         "{msg}"
     );
     assert!(
-        msg.contains("[0.5, 2]") && msg.contains("about 0.1") && msg.contains("--field"),
+        msg.contains("[0.5, 2]") && msg.contains("about 0.1") && msg.contains("wrong field"),
         "{msg}"
     );
     assert!((fit(&samples, &unchecked()).unwrap().model.scale[0] - 0.1).abs() < 1e-3);
@@ -156,13 +161,14 @@ fn a_wrong_field_or_unit_is_refused_with_the_common_factor() {
         reference: Reference::Constant(5000.0),
         cluster: None,
     };
-    let msg = fit(&samples, &FitOptions::default())
-        .unwrap_err()
-        .to_string();
+    let err = fit(&samples, &FitOptions::default()).unwrap_err();
+    let msg = err.to_string();
     assert!(
-        msg.contains("kx = 1.00") && msg.contains("e3") && msg.contains("units"),
-        "{msg}"
+        matches!(&err, SolveError::Implausible { parameter, value, common_scale: Some(g), .. }
+            if parameter == "kx" && (value - 1000.0).abs() < 10.0 && (g - 1000.0).abs() < 10.0),
+        "{err:?}"
     );
+    assert!(msg.contains("kx = 100") && msg.contains("units"), "{msg}");
 }
 
 #[test]
@@ -193,7 +199,7 @@ fn a_fit_that_stops_at_max_iterations_is_refused() {
         matches!(err, SolveError::NotConverged { iterations: 2, .. }),
         "{msg}"
     );
-    assert!(msg.contains("--max-iterations"), "{msg}");
+    assert!(msg.contains("allow more iterations"), "{msg}");
     // The convergence requirement alone can be switched off.
     let lax = FitOptions {
         plausibility: Some(Plausibility {
