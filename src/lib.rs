@@ -45,11 +45,14 @@
 pub mod apply;
 mod calibration;
 mod columns;
+mod error;
 pub mod pipeline;
 #[cfg(feature = "report")]
 pub mod report_data;
 pub mod report_input;
 pub mod truth;
+
+pub use error::{Error, Result};
 
 pub use apply::{ApplyError, ChunkBuffers, SurveyCorrection};
 #[cfg(feature = "session")]

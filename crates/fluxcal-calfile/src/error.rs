@@ -19,7 +19,7 @@ pub enum CalfileError {
         source: std::io::Error,
     },
     /// The output exists and overwriting was not asked for.
-    #[error("{path} exists; pass --force to overwrite it")]
+    #[error("{path} exists and overwriting it was not asked for")]
     Exists {
         /// The file.
         path: PathBuf,

@@ -2,6 +2,7 @@
 //! arguments, calls the facade, prints and handles files (staging, overwrite checks, signals);
 //! every computation lives in the library, so the CLI must not know any numerics.
 
+mod advice;
 mod cmd;
 mod interrupt;
 mod output;
@@ -16,6 +17,9 @@ use clap::{Parser, Subcommand};
 #[derive(Parser)]
 #[command(name = "fluxcal", version, about, long_about = None)]
 struct Cli {
+    /// Print the numbers behind a refusal (eigenvalues, condition numbers, costs) after its first line.
+    #[arg(long, global = true)]
+    verbose: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -40,18 +44,27 @@ fn main() -> ExitCode {
     restore_default_sigpipe();
     interrupt::install();
     let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Fit(args) => cmd::fit::run(&args),
-        Command::Calibrate(args) => cmd::calibrate::run(&args),
-        Command::Apply(args) => cmd::apply::run(&args),
-        Command::Simulate(args) => cmd::simulate::run(&args),
-        Command::Demo(args) => cmd::demo::run(&args),
-        Command::Plan(args) => cmd::plan::run(&args),
+    let result = match &cli.command {
+        Command::Fit(args) => cmd::fit::run(args),
+        Command::Calibrate(args) => cmd::calibrate::run(args),
+        Command::Apply(args) => cmd::apply::run(args),
+        Command::Simulate(args) => cmd::simulate::run(args),
+        Command::Demo(args) => cmd::demo::run(args),
+        Command::Plan(args) => cmd::plan::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("{}", one_line(&err));
+            let advice = advice::for_error(&err);
+            eprintln!("{}", advice.replace.unwrap_or_else(|| one_line(&err)));
+            for hint in &advice.hints {
+                eprintln!("hint: {hint}");
+            }
+            if cli.verbose {
+                for detail in &advice.details {
+                    eprintln!("  {detail}");
+                }
+            }
             match interrupt::signal() {
                 // 130 for SIGINT, 143 for SIGTERM, as a shell reports a process the signal ended.
                 Some(signal) => ExitCode::from(u8::try_from(128 + signal).unwrap_or(2)),

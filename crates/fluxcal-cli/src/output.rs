@@ -197,8 +197,9 @@ fn check_output_named(path: &Path, force: bool, endings: &str) -> Result<()> {
 /// One probe's table: each parameter ± σ, the total-field error before and after, iterations.
 pub fn print_fit(name: &str, fit: &Fit) {
     println!(
-        "sensor {name}: {} samples, model {:?}",
-        fit.n_samples, fit.model_kind
+        "sensor {name}: {} samples, --model {}",
+        fit.n_samples,
+        crate::advice::model_name(fit.model_kind)
     );
     println!("  {:<4} {:>16} {:>12}  unit", "", "estimate", "± σ");
     let value = fit.model.to_params();
@@ -216,7 +217,7 @@ pub fn print_fit(name: &str, fit: &Fit) {
         fit.before.rms_nt, fit.before.max_nt, fit.after.rms_nt, fit.after.max_nt
     );
     println!(
-        "  residual σ {:.4} nT; {} Gauss-Newton iterations ({:?})",
+        "  residual σ {:.4} nT; {} Gauss-Newton iterations ({})",
         fit.sigma_nt, fit.convergence.iterations, fit.convergence.stop
     );
     if let Some(r) = &fit.robust {
@@ -224,6 +225,9 @@ pub fn print_fit(name: &str, fit: &Fit) {
             "  robust: {:.2} % of samples down-weighted",
             100.0 * r.downweighted_fraction
         );
+    }
+    for warning in crate::advice::fit_warnings(name, fit) {
+        eprintln!("{warning}");
     }
 }
 

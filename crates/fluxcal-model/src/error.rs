@@ -73,3 +73,6 @@ impl fmt::Display for ModelError {
 }
 
 impl std::error::Error for ModelError {}
+
+/// `std::result::Result` with [`ModelError`].
+pub type Result<T> = std::result::Result<T, ModelError>;

@@ -29,7 +29,7 @@ mod sigma;
 mod units;
 
 pub use correction::Correction;
-pub use error::ModelError;
+pub use error::{ModelError, Result};
 pub use mat3::{Mat3, Vec3};
 pub use model::{ErrorModel, PARAMETER_NAMES, PARAMETER_UNITS};
 pub use quadric::Quadric;

@@ -41,3 +41,6 @@ pub use timing::{
     Aligned, ClockOffsetError, ClockOffsetEstimate, SampleAlignment, TimeAlignError,
     align_reference, estimate_clock_offset, reference_times_on_vector_clock,
 };
+
+/// `std::result::Result` with the crate's error, [`PrepareError`].
+pub type Result<T> = std::result::Result<T, PrepareError>;

@@ -28,7 +28,7 @@ use crate::numbers::short_number as short;
 use crate::plateau::{Plateau, PlateauError, detect_plateaus_excluding};
 use crate::session::{ReferenceStream, Session, VectorStream};
 use crate::spec::{PlateauSpec, SampleMode, TimingSpec};
-use crate::timing::{Aligned, SampleAlignment, TimeAlignError, align_reference};
+use crate::timing::{Aligned, ClockOffsetError, SampleAlignment, TimeAlignError, align_reference};
 
 /// Consecutive reference intervals per cluster id.
 ///
@@ -93,7 +93,9 @@ fn resolve_mode(requested: SampleMode, means: &[PlateauMean]) -> (SampleMode, Op
     (chosen, Some(choice))
 }
 
-/// Why the fit samples cannot be prepared.
+/// The crate's error: why a session could not be prepared. Every step's own cause
+/// ([`TimeAlignError`], [`PlateauError`], [`SpikeError`], [`ClockOffsetError`]) nests in it, so a
+/// program matches one enum, down to the numbers each cause carries.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum PrepareError {
@@ -109,6 +111,9 @@ pub enum PrepareError {
     /// Spike rejection failed.
     #[error(transparent)]
     Spike(#[from] SpikeError),
+    /// The clock offset could not be estimated.
+    #[error(transparent)]
+    ClockOffset(#[from] ClockOffsetError),
     /// No vector sample falls inside the reference's time span.
     #[error(
         "the reference {scalar_file} (t = {} … {} s on the vector clock, after clock_offset_s) does \

@@ -12,6 +12,41 @@ use crate::read::SkipReport;
 /// `std::result::Result` with [`SessionError`].
 pub type Result<T> = std::result::Result<T, SessionError>;
 
+impl SessionError {
+    /// A write failure, said plainly when the disk is full (the cause's text is all that survives
+    /// polars' Parquet writer, so it is what is looked at).
+    pub(crate) fn write(file: &std::path::Path, message: String) -> SessionError {
+        if is_disk_full(&message) {
+            SessionError::DiskFull {
+                file: file.to_path_buf(),
+            }
+        } else {
+            SessionError::Write {
+                file: file.to_path_buf(),
+                message,
+            }
+        }
+    }
+}
+
+/// Whether an error's text is the operating system's "no space left" (ENOSPC) or a quota's.
+pub(crate) fn is_disk_full(message: &str) -> bool {
+    message.contains("No space left on device")
+        || message.contains("os error 28")
+        || message.contains("Disk quota exceeded")
+        || message.contains("os error 122")
+}
+
+/// A separator named in words.
+fn separator_name(separator: char) -> &'static str {
+    match separator {
+        ';' => "semicolons (;)",
+        '\t' => "tabs",
+        '|' => "vertical bars (|)",
+        _ => "another character",
+    }
+}
+
 /// Where in a data file a problem is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Place {
@@ -55,6 +90,12 @@ pub enum SessionError {
     /// The path names a directory.
     #[error("{}: is a directory; name a .csv, .parquet or .xyz file", file.display())]
     IsDirectory {
+        /// The path.
+        file: PathBuf,
+    },
+    /// The path names a pipe (FIFO), socket or device, not a file.
+    #[error("{}: not a regular file (a pipe or device); save the data to a file and name that", file.display())]
+    NotRegularFile {
         /// The path.
         file: PathBuf,
     },
@@ -108,6 +149,18 @@ pub enum SessionError {
         /// The longest line accepted, bytes.
         limit: usize,
     },
+    /// The header is split by another separator than the comma (a `;`- or tab-separated file).
+    #[error(
+        "{}: the columns are separated by {}, not commas; save the file with commas as separators",
+        file.display(),
+        separator_name(*separator)
+    )]
+    Separator {
+        /// The path.
+        file: PathBuf,
+        /// The separator found (`;`, a tab or `|`).
+        separator: char,
+    },
     /// A column the session or the command names is not in the file.
     #[error("{}: no column '{column}'; the file has: {}", file.display(), list_names(available))]
     MissingColumn {
@@ -156,7 +209,7 @@ pub enum SessionError {
     },
     /// A row with more or fewer fields than the header.
     #[error(
-        "{}: {at}: {found} fields, but the header has {expected}; fix the row or pass skip_invalid (--skip-invalid) to drop such rows",
+        "{}: {at}: {found} fields, but the header has {expected}; fix the row, or skip invalid rows to drop such rows",
         file.display()
     )]
     FieldCount {
@@ -340,6 +393,12 @@ pub enum SessionError {
         at: Place,
         /// What the CSV reader said.
         message: String,
+    },
+    /// The disk (or quota) is full: nothing is wrong with the data.
+    #[error("disk full writing {}: free space and run again", file.display())]
+    DiskFull {
+        /// The file being written.
+        file: PathBuf,
     },
     /// Writing a file failed.
     #[error("{}: cannot write: {message}", file.display())]

@@ -48,10 +48,7 @@ impl TableWriter {
     /// renamed once complete); `path` names the destination, whose extension chooses CSV or
     /// Parquet, and is used in errors.
     pub fn new(file: File, path: &Path, names: &[String]) -> Result<TableWriter> {
-        let failed = |message: String| SessionError::Write {
-            file: path.to_path_buf(),
-            message,
-        };
+        let failed = |message: String| SessionError::write(path, message);
         if names.is_empty() {
             return Err(failed("no columns to write".into()));
         }
@@ -88,10 +85,7 @@ impl TableWriter {
 
     /// Appends one chunk: one slice per column, all of the same length.
     pub fn write_chunk(&mut self, columns: &[&[f64]]) -> Result<()> {
-        let failed = |message: String| SessionError::Write {
-            file: self.path.clone(),
-            message,
-        };
+        let failed = |message: String| SessionError::write(&self.path, message);
         if columns.len() != self.names.len() {
             return Err(failed(format!(
                 "{} columns given, {} expected",
@@ -154,10 +148,7 @@ impl TableWriter {
 
     /// Completes the file (Parquet footer, flushed buffers); returns the rows written.
     pub fn finish(self) -> Result<u64> {
-        let failed = |message: String| SessionError::Write {
-            file: self.path.clone(),
-            message,
-        };
+        let failed = |message: String| SessionError::write(&self.path, message);
         match self.sink {
             Sink::Csv(mut out) => {
                 out.flush().map_err(|e| failed(e.to_string()))?;

@@ -16,10 +16,7 @@ use crate::read::parquet_guarded;
 /// the same `f64` bit for bit; names are quoted when they need it.
 pub fn write_csv(path: &Path, columns: &[(&str, &[f64])]) -> Result<()> {
     let rows = check_columns(columns)?;
-    let failed = |e: &dyn std::fmt::Display| SessionError::Write {
-        file: path.to_path_buf(),
-        message: e.to_string(),
-    };
+    let failed = |e: &dyn std::fmt::Display| SessionError::write(path, e.to_string());
     let file = File::create(path).map_err(|e| failed(&e))?;
     let mut writer = csv::Writer::from_writer(BufWriter::with_capacity(1 << 16, file));
     writer
@@ -55,10 +52,7 @@ pub fn write_parquet_with_row_groups(
     rows_per_group: Option<usize>,
 ) -> Result<()> {
     let rows = check_columns(columns)?;
-    let failed = |e: &dyn std::fmt::Display| SessionError::Write {
-        file: path.to_path_buf(),
-        message: e.to_string(),
-    };
+    let failed = |e: &dyn std::fmt::Display| SessionError::write(path, e.to_string());
     let series: Vec<Column> = columns
         .iter()
         .map(|(name, values)| Series::new((*name).into(), *values).into_column())

@@ -222,6 +222,11 @@ pub fn print_summary(result: &SessionCalibration) {
             align
         );
     }
+    for (entry, fit) in result.file.sensors.iter().zip(&result.fits) {
+        for warning in crate::advice::fit_warnings(&entry.name, fit) {
+            eprintln!("{warning}");
+        }
+    }
     if let Some(a) = &result.alignment {
         for (i, entry) in result.file.sensors.iter().enumerate() {
             if i != a.reference {

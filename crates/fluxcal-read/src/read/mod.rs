@@ -230,6 +230,10 @@ pub(crate) fn regular_file_metadata(path: &Path) -> Result<std::fs::Metadata> {
     if metadata.is_dir() {
         return Err(SessionError::IsDirectory { file });
     }
+    if !metadata.is_file() {
+        // A pipe, socket or device has no length to read and cannot be read twice.
+        return Err(SessionError::NotRegularFile { file });
+    }
     Ok(metadata)
 }
 
@@ -242,6 +246,15 @@ pub(crate) fn open_data_file(path: &Path) -> Result<(File, u64)> {
     }
     let handle = File::open(path).map_err(|source| SessionError::Unreadable { file, source })?;
     Ok((handle, metadata.len()))
+}
+
+/// The separator a header of one field is really split by, when splitting it there yields `name`:
+/// a `;`- or tab-separated file read as comma-separated.
+fn other_separator(header: &[String], name: &str) -> Option<char> {
+    let [only] = header else { return None };
+    [';', '\t', '|']
+        .into_iter()
+        .find(|&sep| only.split(sep).any(|field| field.trim().trim_matches('"') == name))
 }
 
 /// Index of each wanted name in `header`, or the error naming the missing or repeated one.
@@ -257,6 +270,12 @@ pub(crate) fn find_columns(
             let first = hits.next().map(|(i, _)| i);
             let repeats = hits.count();
             match first {
+                None if let Some(separator) = other_separator(header, name) => {
+                    Err(SessionError::Separator {
+                        file: file.to_path_buf(),
+                        separator,
+                    })
+                }
                 None => Err(SessionError::MissingColumn {
                     file: file.to_path_buf(),
                     column: name.clone(),

@@ -220,6 +220,12 @@ pub(crate) fn guarded<T>(
 }
 
 fn polars_error(file: &Path, error: &PolarsError) -> SessionError {
+    let message = error.to_string();
+    if crate::error::is_disk_full(&message) {
+        return SessionError::DiskFull {
+            file: file.to_path_buf(),
+        };
+    }
     SessionError::Parquet {
         file: file.to_path_buf(),
         message: error.to_string(),

@@ -1,0 +1,123 @@
+//! From the library's typed causes to the command line's words: which flag fixes what.
+//!
+//! The library says what is wrong in its own terms (the offsets-only model, a robust fit, the
+//! plausibility check); this module adds the flag that does it (`--model offsets`,
+//! `--robust huber`, `--no-plausibility-check`, …), and warns about doubtful answers that were not
+//! refused. Numbers behind a refusal go to the lines after the first, under `--verbose`.
+
+use fluxcal::Error;
+use fluxcal::pipeline::PipelineError;
+use fluxcal::read::SessionError;
+use fluxcal::solve::{Degeneracy, Fit, ModelKind, SolveError};
+
+/// What the command line adds to an error: hints (flags), and details for `--verbose`.
+#[derive(Default)]
+pub struct Advice {
+    /// `hint:` lines, each naming a flag that addresses the cause.
+    pub hints: Vec<String>,
+    /// Numbers and details behind the verdict (printed under `--verbose`).
+    pub details: Vec<String>,
+    /// A whole first line that replaces the error chain (a full disk said plainly).
+    pub replace: Option<String>,
+}
+
+/// The advice for an error and its chain.
+pub fn for_error(err: &anyhow::Error) -> Advice {
+    let mut advice = Advice::default();
+    for cause in err.chain() {
+        if let Some(e) = cause.downcast_ref::<SolveError>() {
+            solve(e, &mut advice);
+        } else if let Some(e) = cause.downcast_ref::<PipelineError>() {
+            if let PipelineError::Fit { error, .. } | PipelineError::Options(error) = e {
+                solve(error, &mut advice);
+            }
+        } else if let Some(e) = cause.downcast_ref::<SessionError>() {
+            session(e, &mut advice);
+        } else if let Some(e) = cause.downcast_ref::<fluxcal::calfile::CalfileError>() {
+            if let fluxcal::calfile::CalfileError::Exists { .. } = e {
+                advice.hints.push("pass --force to overwrite it".into());
+            }
+        } else if let Some(e) = cause.downcast_ref::<Error>() {
+            if let Error::Solve(e) = e {
+                solve(e, &mut advice);
+            }
+        } else if let Some(io) = cause.downcast_ref::<std::io::Error>()
+            && io.kind() == std::io::ErrorKind::StorageFull
+            && advice.replace.is_none()
+        {
+            advice.replace = Some("error: disk full: free space and run again".into());
+        }
+    }
+    advice.hints.dedup();
+    advice
+}
+
+fn solve(e: &SolveError, advice: &mut Advice) {
+    if let Some(details) = e.details() {
+        advice.details.push(details);
+    }
+    match e {
+        SolveError::Unidentifiable {
+            reason: Degeneracy::OneDirection | Degeneracy::IllConditioned,
+            model: ModelKind::Full,
+            ..
+        } => advice
+            .hints
+            .push("--model offsets fits the offsets-only model".into()),
+        SolveError::PoorFit {
+            robust_scale_nt: Some(_),
+            ..
+        } => {
+            advice
+                .hints
+                .push("--robust huber down-weights the outliers".into());
+            plausibility_off(advice);
+        }
+        SolveError::PoorFit { .. } | SolveError::Implausible { .. } => {
+            advice
+                .hints
+                .push("check --field (or --reference) and the units of the columns".into());
+            plausibility_off(advice);
+        }
+        SolveError::NotConverged { .. } => advice
+            .hints
+            .push("raise --max-iterations, or --no-plausibility-check to accept it".into()),
+        _ => {}
+    }
+}
+
+fn plausibility_off(advice: &mut Advice) {
+    advice
+        .hints
+        .push("--no-plausibility-check accepts it for an unusual sensor".into());
+}
+
+fn session(e: &SessionError, advice: &mut Advice) {
+    match e {
+        SessionError::FieldCount { .. } => advice
+            .hints
+            .push("--skip-invalid drops such rows and counts them".into()),
+        SessionError::DiskFull { .. } => {}
+        _ => {}
+    }
+}
+
+/// `warning:` lines for a fit that was accepted but looks doubtful.
+pub fn fit_warnings(name: &str, fit: &Fit) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if fit.heavy_tailed() {
+        warnings.push(format!(
+            "warning: sensor {name}: heavy-tailed residuals (σ̂ {:.3} nT, robust scale {:.3} nT): a few outliers dominate the fit; try --robust huber",
+            fit.sigma_nt, fit.residual_scale_nt
+        ));
+    }
+    warnings
+}
+
+/// The model as the flag spells it.
+pub fn model_name(kind: ModelKind) -> &'static str {
+    match kind {
+        ModelKind::Full => "full",
+        ModelKind::OffsetsOnly => "offsets",
+    }
+}
