@@ -161,7 +161,7 @@ fn unidentifiable_line(
             "{}, at least {MIN_SAMPLES_OFFSETS} needed for the offsets-only model: record more samples",
             plural(n_samples, "sample")
         ),
-        (ModelKind::Full, Degeneracy::OneDirection) => "all samples point near one direction, so scale factors and angles cannot be separated from the offsets: record more headings and tilts, or fit the offsets-only model".into(),
+        (ModelKind::Full, Degeneracy::OneDirection) => "all samples point near one direction, so scale and angles cannot be fitted: record more headings and tilts, or fit the offsets-only model".into(),
         (ModelKind::Full, Degeneracy::SingleCone) => "the attitudes span one cone or plane (rotation about a single axis): tilt the turntable axis and add attitudes about a second axis".into(),
         (ModelKind::Full, Degeneracy::IllConditioned) => {
             let measured = if condition_number.is_finite() {

@@ -97,11 +97,14 @@ pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
         !msg.contains("panicked") && !msg.contains("RUST_BACKTRACE"),
         "{args:?}: {msg}"
     );
-    let lines = msg.lines().count();
+    // `hint:` lines (flags that address the cause) follow the error.
+    let plain: Vec<&str> = msg.lines().filter(|l| !l.starts_with("hint: ")).collect();
+    let lines = plain.len();
     assert!((1..=2).contains(&lines), "{args:?}: {lines} lines: {msg}");
     // `--skip-invalid` may first say what it dropped; the error is the last line.
-    let last = msg.lines().last().unwrap_or_default();
+    let last = plain.last().copied().unwrap_or_default();
     assert!(last.starts_with("error: "), "{args:?}: {msg}");
+    assert_user_words(&msg);
     for needle in needles {
         assert!(msg.contains(needle), "{args:?}: no {needle:?} in: {msg}");
     }
@@ -109,6 +112,21 @@ pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
     let new: Vec<_> = after.difference(&before).collect();
     assert!(new.is_empty(), "{args:?} left {new:?} behind");
     msg
+}
+
+/// What every message must be: a first line of at most 160 characters, and no Rust in it (no
+/// paths `a::b`, no type names such as `ModelKind` or `OffsetsOnly`).
+pub fn assert_user_words(msg: &str) {
+    let first = msg.lines().find(|l| !l.starts_with("warning: ")).unwrap_or_default();
+    assert!(first.chars().count() <= 160, "first line over 160 characters: {first}");
+    assert!(!msg.contains("::"), "a Rust path in: {msg}");
+    for word in msg.split(|c: char| !c.is_alphanumeric() && c != '_') {
+        let camel = word.len() > 2
+            && word.starts_with(|c: char| c.is_ascii_uppercase())
+            && word.chars().skip(1).any(|c| c.is_ascii_uppercase())
+            && word.chars().any(|c| c.is_ascii_lowercase());
+        assert!(!camel, "a type name {word:?} in: {msg}");
+    }
 }
 
 /// A calibration entry for an ideal sensor (identity model, zero σ).
