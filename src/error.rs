@@ -53,12 +53,18 @@ mod tests {
         let solve = fluxcal_solve::SolveError::TooFewSamples { n: 1, needed: 10 };
         let text = solve.to_string();
         let e: Error = solve.into();
-        assert!(matches!(e, Error::Solve(fluxcal_solve::SolveError::TooFewSamples { n: 1, .. })));
+        assert!(matches!(
+            e,
+            Error::Solve(fluxcal_solve::SolveError::TooFewSamples { n: 1, .. })
+        ));
         assert_eq!(e.to_string(), text);
         assert!(text.starts_with("1 sample,"), "{text}");
         let e: Error = fluxcal_model::ModelError::NotOrthonormal.into();
         assert!(matches!(e, Error::Model(_)));
         let e: Error = fluxcal_prep::PrepareError::NoReference.into();
-        assert!(matches!(e, Error::Prepare(fluxcal_prep::PrepareError::NoReference)));
+        assert!(matches!(
+            e,
+            Error::Prepare(fluxcal_prep::PrepareError::NoReference)
+        ));
     }
 }

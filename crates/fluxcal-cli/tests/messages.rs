@@ -45,7 +45,9 @@ fn a_dead_channel_is_named() {
 #[test]
 fn one_direction_suggests_the_offsets_flag_and_verbose_gives_numbers() {
     let (_t, dir) = tmp();
-    let attitudes: Vec<(f64, f64)> = (0..40).map(|k| (10.0 + 0.01 * k as f64, 0.02 * k as f64)).collect();
+    let attitudes: Vec<(f64, f64)> = (0..40)
+        .map(|k| (10.0 + 0.01 * k as f64, 0.02 * k as f64))
+        .collect();
     paired_csv(&dir.join("o.csv"), &attitudes, 50_000.0);
     let msg = refused(
         &["fit", "o.csv", "--out", "c.json"],
@@ -76,7 +78,11 @@ fn a_fifo_is_not_called_empty() {
     if !status.is_ok_and(|s| s.success()) {
         return; // no mkfifo on this system
     }
-    let msg = refused(&["fit", "f.csv", "--out", "c.json"], &dir, &["not a regular file"]);
+    let msg = refused(
+        &["fit", "f.csv", "--out", "c.json"],
+        &dir,
+        &["not a regular file"],
+    );
     assert!(!msg.contains("empty"), "{msg}");
 }
 
@@ -96,22 +102,33 @@ fn heavy_tailed_residuals_warn_with_the_huber_flag() {
     for (n, line) in lines.iter_mut().enumerate().skip(1) {
         let mut f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
         for x in f.iter_mut().take(3) {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             *x += ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1.0;
         }
         if n % 50 == 0 {
             f[3] += 300.0 + (n % 500) as f64;
         }
-        *line = f.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(",");
+        *line = f
+            .iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(",");
     }
     std::fs::write(dir.join("h.csv"), lines.join("\n") + "\n").unwrap();
     let o = fluxcal(&["fit", "h.csv", "--out", "c.json"], &dir);
     let msg = stderr(&o);
     assert!(
-        msg.lines().any(|l| l.starts_with("warning: ") && l.contains("heavy-tailed") && l.contains("--robust huber")),
+        msg.lines().any(|l| l.starts_with("warning: ")
+            && l.contains("heavy-tailed")
+            && l.contains("--robust huber")),
         "{msg}"
     );
     assert_user_words(&msg);
-    let o = fluxcal(&["fit", "h.csv", "--out", "d.json", "--robust", "huber"], &dir);
+    let o = fluxcal(
+        &["fit", "h.csv", "--out", "d.json", "--robust", "huber"],
+        &dir,
+    );
     assert!(!stderr(&o).contains("heavy-tailed"), "{}", stderr(&o));
 }

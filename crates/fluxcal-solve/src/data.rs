@@ -113,11 +113,12 @@ pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError
     })
 }
 
-/// The first axis whose reading is the same at every one of at least three samples: no real
+/// The first axis whose reading is the same at every one of at least ten samples (fewer are
+/// refused as too few anyway): no real
 /// sensor turned through attitudes reads a bit-identical component, a dead channel does.
 fn dead_channel(vectors: &[[f64; 3]]) -> Option<(usize, f64)> {
     let first = vectors.first()?;
-    if vectors.len() < 3 {
+    if vectors.len() < crate::gate::MIN_SAMPLES {
         return None;
     }
     (0..3).find_map(|axis| {
@@ -126,6 +127,24 @@ fn dead_channel(vectors: &[[f64; 3]]) -> Option<(usize, f64)> {
             .iter()
             .all(|v| v[axis].to_bits() == value.to_bits())
             .then_some((axis, value))
+            // A ring about this axis (noise-free, coplanar) also holds it constant, but keeps the
+            // other two on a circle; a dead channel's partners move over the sphere.
+            .filter(|_| {
+                let radius = |v: &[f64; 3]| {
+                    (0..3)
+                        .filter(|&c| c != axis)
+                        .map(|c| v[c] * v[c])
+                        .sum::<f64>()
+                        .sqrt()
+                };
+                let (lo, hi) = vectors
+                    .iter()
+                    .map(radius)
+                    .fold((f64::INFINITY, 0.0_f64), |(lo, hi), r| {
+                        (lo.min(r), hi.max(r))
+                    });
+                hi - lo > 0.01 * hi
+            })
     })
 }
 

@@ -100,7 +100,8 @@ fn implausible_cause(
     } else if units_disagree(median_magnitude_nt, field_nt) {
         magnitudes(median_magnitude_nt, field_nt)
     } else {
-        "check that the vectors and the reference belong together, are in nT and follow the model".into()
+        "check that the vectors and the reference belong together, are in nT and follow the model"
+            .into()
     }
 }
 
@@ -137,7 +138,8 @@ fn poor_fit_cause(
     } else if units_disagree(median_magnitude_nt, field_nt) {
         magnitudes(median_magnitude_nt, field_nt)
     } else {
-        "check that the vectors and the reference belong together, are in nT and follow the model".into()
+        "check that the vectors and the reference belong together, are in nT and follow the model"
+            .into()
     }
 }
 
@@ -190,7 +192,6 @@ pub(crate) fn plural(n: usize, noun: &str) -> String {
         format!("{n} {noun}s")
     }
 }
-
 
 /// The errors of [`crate::fit`], [`crate::linear_fit`], [`crate::refine`] and [`crate::assess`].
 #[derive(Clone, Debug, PartialEq, thiserror::Error, Serialize, Deserialize)]

@@ -252,9 +252,10 @@ pub(crate) fn open_data_file(path: &Path) -> Result<(File, u64)> {
 /// a `;`- or tab-separated file read as comma-separated.
 fn other_separator(header: &[String], name: &str) -> Option<char> {
     let [only] = header else { return None };
-    [';', '\t', '|']
-        .into_iter()
-        .find(|&sep| only.split(sep).any(|field| field.trim().trim_matches('"') == name))
+    [';', '\t', '|'].into_iter().find(|&sep| {
+        only.split(sep)
+            .any(|field| field.trim().trim_matches('"') == name)
+    })
 }
 
 /// Index of each wanted name in `header`, or the error naming the missing or repeated one.
