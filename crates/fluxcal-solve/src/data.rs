@@ -143,7 +143,7 @@ fn dead_channel(vectors: &[[f64; 3]]) -> Option<(usize, f64)> {
                     .fold((f64::INFINITY, 0.0_f64), |(lo, hi), r| {
                         (lo.min(r), hi.max(r))
                     });
-                hi - lo > 0.01 * hi
+                hi - lo > 0.2 * hi
             })
     })
 }
