@@ -67,7 +67,7 @@ fn random_vectors_are_refused() {
         let msg = refused(
             &["fit", "r.csv", "--out", "c.json"],
             &dir,
-            &["likely causes", "--no-plausibility-check"],
+            &["belong together", "hint: --no-plausibility-check"],
         );
         assert!(
             msg.contains("implausible fit: k") && msg.contains("[0.5, 2]")
@@ -120,7 +120,12 @@ fn a_wrong_field_is_refused() {
     refused(
         &["fit", "p/paper.csv", "--field", "50000", "--out", "c.json"],
         &dir,
-        &["kx = 1.0057e-1", "[0.5, 2]", "about 0.1003", "--field"],
+        &[
+            "kx = 0.1006",
+            "[0.5, 2]",
+            "about 0.1003",
+            "hint: check --field",
+        ],
     );
     let o = fluxcal(
         &[
@@ -147,8 +152,8 @@ fn too_few_iterations_are_refused() {
         &dir,
         &[
             "did not converge",
-            "2 Gauss-Newton iterations",
-            "--max-iterations",
+            "in 2 iterations",
+            "hint: raise --max-iterations",
         ],
     );
 }
