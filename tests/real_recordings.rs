@@ -125,7 +125,25 @@ fn the_fluxgate_profile_refuses_them_and_names_the_mems_profile() {
             Err(e) => {
                 let message = e.to_string();
                 println!("{}: {message}", r.file);
-                assert!(message.contains("--sensor mems"), "{}: {message}", r.file);
+                assert!(
+                    matches!(
+                        e,
+                        SolveError::PoorFit {
+                            accepting_profile: Some(SensorProfile::Mems),
+                            ..
+                        } | SolveError::Implausible {
+                            accepting_profile: Some(SensorProfile::Mems),
+                            ..
+                        }
+                    ),
+                    "{}: {e:?}",
+                    r.file
+                );
+                assert!(
+                    message.contains("mems sensor profile"),
+                    "{}: {message}",
+                    r.file
+                );
             }
         }
     }

@@ -56,6 +56,20 @@ fn solve(e: &SolveError, advice: &mut Advice) {
     if let Some(details) = e.details() {
         advice.details.push(details);
     }
+    if let SolveError::PoorFit {
+        accepting_profile: Some(profile),
+        ..
+    }
+    | SolveError::Implausible {
+        accepting_profile: Some(profile),
+        ..
+    } = e
+    {
+        advice.hints.push(format!(
+            "--sensor {} accepts this fit, if the sensor is one",
+            profile.name()
+        ));
+    }
     match e {
         SolveError::Unidentifiable {
             reason: Degeneracy::OneDirection | Degeneracy::IllConditioned,

@@ -197,8 +197,8 @@ fn check_output_named(path: &Path, force: bool, endings: &str) -> Result<()> {
 /// One probe's table: each parameter ± σ, the total-field error before and after, iterations.
 pub fn print_fit(name: &str, fit: &Fit) {
     println!(
-        "sensor {name}: {} samples, --model {}",
-        fit.n_samples,
+        "sensor {name}: {}, --model {}",
+        plural(fit.n_samples, "sample"),
         crate::advice::model_name(fit.model_kind)
     );
     println!("  {:<4} {:>16} {:>12}  unit", "", "estimate", "± σ");
@@ -217,8 +217,10 @@ pub fn print_fit(name: &str, fit: &Fit) {
         fit.before.rms_nt, fit.before.max_nt, fit.after.rms_nt, fit.after.max_nt
     );
     println!(
-        "  residual σ {:.4} nT; {} Gauss-Newton iterations ({})",
-        fit.sigma_nt, fit.convergence.iterations, fit.convergence.stop
+        "  residual σ {:.4} nT; {}: {}",
+        fit.sigma_nt,
+        plural(fit.convergence.iterations, "Gauss-Newton iteration"),
+        fit.convergence.stop
     );
     if let Some(r) = &fit.robust {
         println!(
@@ -234,6 +236,18 @@ pub fn print_fit(name: &str, fit: &Fit) {
 /// Says how many malformed rows `--skip-invalid` dropped, and why.
 pub fn report_skipped(skipped: &fluxcal::read::SkipReport) {
     if skipped.total() > 0 {
-        eprintln!("skipped {} invalid rows: {skipped}", skipped.total());
+        eprintln!(
+            "skipped {}: {skipped}",
+            plural(skipped.total(), "invalid row")
+        );
+    }
+}
+
+/// `"1 sample"`, `"2 samples"`: a count with its noun, singular for one.
+pub fn plural<N: Copy + std::fmt::Display + TryInto<u8>>(n: N, noun: &str) -> String {
+    if n.try_into().is_ok_and(|one: u8| one == 1) {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
     }
 }

@@ -379,7 +379,9 @@ pub enum SolveError {
 impl SolveError {
     /// The numbers behind the verdict, for a verbose report (`None` when the first line says all).
     pub fn details(&self) -> Option<String> {
-        use crate::gate::{CONE_EIGENVALUE, MAX_CONDITION, MIN_DESIGN_RATIO, ONE_DIRECTION_EIGENVALUE};
+        use crate::gate::{
+            CONE_EIGENVALUE, MAX_CONDITION, MIN_DESIGN_RATIO, ONE_DIRECTION_EIGENVALUE,
+        };
         match self {
             SolveError::Unidentifiable {
                 direction_eigenvalues: [l1, l2, l3],
@@ -401,10 +403,24 @@ impl SolveError {
             } => Some(format!(
                 "the last step {last_step:.2e} of the parameter vector (tolerance {tolerance:.0e}), the last cost change {last_cost_change_nt2:.3e} nT² of {final_cost_nt2:.3e} nT²"
             )),
-            SolveError::PoorFit { sigma_nt, limit_nt, field_nt, median_magnitude_nt, .. } => Some(format!(
+            SolveError::PoorFit {
+                sigma_nt,
+                limit_nt,
+                field_nt,
+                median_magnitude_nt,
+                ..
+            } => Some(format!(
                 "σ̂ {sigma_nt:.4e} nT, limit {limit_nt:.4e} nT, median reference field {field_nt:.6e} nT, median |Bm − centre| {median_magnitude_nt:.6e} nT"
             )),
-            SolveError::Implausible { parameter, value, lower, upper, field_nt, median_magnitude_nt, .. } => Some(format!(
+            SolveError::Implausible {
+                parameter,
+                value,
+                lower,
+                upper,
+                field_nt,
+                median_magnitude_nt,
+                ..
+            } => Some(format!(
                 "{parameter} = {value:.6e}, accepted [{lower:e}, {upper:e}]; median reference field {field_nt:.6e} nT, median |Bm − centre| {median_magnitude_nt:.6e} nT"
             )),
             _ => None,

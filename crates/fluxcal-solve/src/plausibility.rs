@@ -15,6 +15,10 @@ use crate::types::{ModelKind, Plausibility, SensorProfile, StopReason};
 /// A robust residual scale (1.4826·MAD) below `σ̂ / HEAVY_TAIL_RATIO` marks the residuals as
 /// heavy-tailed: for Gaussian residuals the two agree (ratio ≈ 1).
 const HEAVY_TAIL_RATIO: f64 = 2.0;
+/// Below this σ̂ (nT) the residuals are rounding, not noise, and their tails mean nothing: it is
+/// a femtotesla, 10⁴ below the quietest fluxgate's noise (a few pT) and 10⁴ above the rounding of
+/// a 10⁵ nT field in `f64` (about 2·10⁻¹¹ nT).
+const ROUNDING_SIGMA_NT: f64 = 1e-6;
 /// When the three scale factors agree within this ratio, a common factor far from 1 is a units
 /// or `--field` mistake, not three broken axes.
 const COMMON_SCALE_SPREAD: f64 = 1.2;
@@ -138,9 +142,10 @@ fn common_scale(model: &ErrorModel) -> Option<f64> {
 }
 
 /// Whether the residuals of a fit are heavy-tailed: σ̂ more than [`HEAVY_TAIL_RATIO`] times the
-/// robust scale `robust_scale_nt` (1.4826·MAD). A robust fit's σ̂ is bounded, so it never is.
+/// robust scale `robust_scale_nt` (1.4826·MAD). A robust fit's σ̂ is bounded, so it never is;
+/// nor is a noise-free fit's (σ̂ below [`ROUNDING_SIGMA_NT`]).
 pub(crate) fn heavy_tailed(sigma_nt: f64, robust_scale_nt: f64, robust: bool) -> bool {
-    !robust && sigma_nt > HEAVY_TAIL_RATIO * robust_scale_nt
+    !robust && sigma_nt > ROUNDING_SIGMA_NT && sigma_nt > HEAVY_TAIL_RATIO * robust_scale_nt
 }
 
 /// The robust scale 1.4826·MAD (nT) of the residuals `|L Bm − b| − B0`, over at most
