@@ -22,17 +22,24 @@ pub enum Error {
     #[error(transparent)]
     Read(#[from] fluxcal_read::SessionError),
     /// A simulation could not be run or written ([`fluxcal_sim::SimError`]).
-    #[cfg(feature = "session")]
     #[error(transparent)]
     Sim(#[from] fluxcal_sim::SimError),
     /// The probes could not be aligned ([`fluxcal_align::AlignError`]).
-    #[cfg(feature = "session")]
     #[error(transparent)]
     Align(#[from] fluxcal_align::AlignError),
     /// A session calibration stopped ([`crate::pipeline::PipelineError`]).
-    #[cfg(feature = "session")]
     #[error(transparent)]
     Pipeline(#[from] crate::pipeline::PipelineError),
+    /// A calibration could not be applied ([`crate::apply::ApplyError`]).
+    #[error(transparent)]
+    Apply(#[from] crate::apply::ApplyError),
+    /// No plan could be made ([`fluxcal_plan::PlanError`]).
+    #[error(transparent)]
+    Plan(#[from] fluxcal_plan::PlanError),
+    /// A report could not be written ([`fluxcal_report::ReportError`]).
+    #[cfg(feature = "report")]
+    #[error(transparent)]
+    Report(#[from] fluxcal_report::ReportError),
 }
 
 /// `std::result::Result` with [`Error`].

@@ -19,7 +19,7 @@ use fluxcal_model::Mat3;
 use fluxcal_model::linalg::norm;
 use fluxcal_prep::{
     ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, SampleMode, Session, TimingSpec,
-    estimate_clock_offset, median_step, prepare_fit_samples, series_spikes, vector_spikes,
+    estimate_clock_offset, median_step, plural, prepare_fit_samples, series_spikes, vector_spikes,
     without_reference_spikes,
 };
 use fluxcal_solve::{CheckedFitOptions, Fit, FitOptions, Reference, Samples, fit_checked};
@@ -52,11 +52,11 @@ pub enum PipelineError {
     Align(#[from] fluxcal_align::AlignError),
     /// Too few static plateaus (with a reference) for the model: the turntable's dwells were not
     /// found with these plateau settings, or the session has too few attitudes.
+    /// The settings are in [`Self::details`].
     #[error(
-        "{plateaus_found} static plateaus found ({with_reference} with a reference), the model needs \
-         at least {needed}: check plateaus.window_s = {window_s} s, max_std_nt = {max_std_nt} nT and \
-         min_duration_s = {min_duration_s} s against the dwells (docs/plateaus.md), record more attitudes, \
-         or fit every sample with --mode all"
+        "{} ({with_reference} with a reference), at least {needed} needed: check the plateaus \
+         settings (docs/plateaus.md) or record more attitudes",
+        plural(*plateaus_found, "static plateau")
     )]
     TooFewPlateaus {
         /// Plateaus detected.
@@ -74,8 +74,8 @@ pub enum PipelineError {
     },
     /// A fit failed after the default mode (`auto`) chose every sample for want of plateaus.
     #[error(
-        "sensor {probe:?}: {error} (every sample was fitted because {plateaus_with_reference} static \
-         plateaus with a reference were found, fewer than {minimum}; --mode plateaus forces plateau rows)"
+        "sensor {probe:?}: {error} (every sample was fitted: {} with a reference, fewer than {minimum})",
+        plural(*plateaus_with_reference, "static plateau")
     )]
     FitOfEverySample {
         /// The probe's name.
@@ -93,6 +93,27 @@ pub enum PipelineError {
     /// A solver option is out of range ([`FitOptions::check`]).
     #[error("solver options: {0}")]
     Options(fluxcal_solve::SolveError),
+}
+
+impl PipelineError {
+    /// The numbers behind the verdict, for a verbose report (`None` when the first line says all).
+    pub fn details(&self) -> Option<String> {
+        match self {
+            PipelineError::Prepare(e) => e.details(),
+            PipelineError::Fit { error, .. } | PipelineError::FitOfEverySample { error, .. } => {
+                error.details()
+            }
+            PipelineError::TooFewPlateaus {
+                window_s,
+                max_std_nt,
+                min_duration_s,
+                ..
+            } => Some(format!(
+                "plateaus.window_s = {window_s} s, max_std_nt = {max_std_nt} nT, min_duration_s = {min_duration_s} s"
+            )),
+            _ => None,
+        }
+    }
 }
 
 /// Options of [`calibrate_session`]; the session's own `timing` and `plateaus` are used unless

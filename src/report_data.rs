@@ -154,8 +154,11 @@ pub fn report_input(
             r.reference_spikes
         ),
         format!(
-            "{} static plateaus found; {} samples fitted per probe (mode {:?}); clock offset {:.3} s",
-            r.plateaus_found, r.samples_fitted, r.mode, r.clock_offset_s
+            "{} static plateaus found; {} samples fitted per probe (mode {}); clock offset {:.3} s",
+            r.plateaus_found,
+            r.samples_fitted,
+            r.mode.name(),
+            r.clock_offset_s
         ),
     ]);
     notes.extend(r.mode_choice.map(|c| c.reason()));

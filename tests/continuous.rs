@@ -8,7 +8,9 @@
 use fluxcal::align::rotation_vector;
 use fluxcal::model::linalg::{mat_mul, transpose};
 use fluxcal::model::{PARAMETER_NAMES, Vec3};
-use fluxcal::pipeline::{BootstrapMethod, CalibrateOptions, SessionCalibration, calibrate_session};
+use fluxcal::pipeline::{
+    BootstrapMethod, CalibrateOptions, PipelineError, SessionCalibration, calibrate_session,
+};
 use fluxcal::prep::{AUTO_MIN_PLATEAUS, SampleMode};
 use fluxcal::sim::{LabConfig, LabSimulation, LabTruth, simulate_lab};
 
@@ -114,7 +116,17 @@ fn an_airborne_pattern_is_refused_with_the_reason_or_its_sigma_cover_the_truth()
                 let msg = e.to_string();
                 println!("seed {seed}: refused: {msg}");
                 assert!(
-                    msg.contains("every sample was fitted because 0 static plateaus"),
+                    matches!(
+                        e,
+                        PipelineError::FitOfEverySample {
+                            plateaus_with_reference: 0,
+                            ..
+                        }
+                    ),
+                    "{e:?}"
+                );
+                assert!(
+                    msg.contains("every sample was fitted: 0 static plateaus"),
                     "{msg}"
                 );
                 assert!(msg.starts_with("sensor \"p"), "{msg}");

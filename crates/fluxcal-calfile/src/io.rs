@@ -4,7 +4,20 @@ use std::io::Write;
 use std::path::Path;
 
 use crate::error::{CalfileError, Result};
+use crate::parse_words::{ron_error_words, serde_words};
 use crate::schema::CalibrationFile;
+
+/// The schema's types by their place in the file, for parser messages.
+const CALFILE_SECTIONS: &[(&str, &str)] = &[
+    ("CalibrationFile", "the calibration file"),
+    ("SensorCalibration", "a sensor entry"),
+    ("ParameterSigma", "std_error"),
+    ("ErrorStats", "residual or before"),
+    ("ConvergenceEntry", "convergence"),
+    ("ModelName", "model"),
+    ("AlignmentEntry", "alignment"),
+    ("Units", "units"),
+];
 
 /// A calibration file's serialisation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -53,12 +66,19 @@ impl CalibrationFile {
         let parsed: CalibrationFile = match format {
             Format::Json => serde_json::from_str(text).map_err(|e| CalfileError::Parse {
                 path: path.to_path_buf(),
-                reason: e.to_string(),
+                reason: serde_words(&e.to_string(), CALFILE_SECTIONS),
             })?,
-            Format::Ron => ron::from_str(text).map_err(|e| CalfileError::Parse {
-                path: path.to_path_buf(),
-                reason: e.to_string(),
-            })?,
+            Format::Ron => {
+                ron::from_str(text).map_err(|e: ron::error::SpannedError| CalfileError::Parse {
+                    path: path.to_path_buf(),
+                    reason: format!(
+                        "line {}, column {}: {}",
+                        e.span.start.line,
+                        e.span.start.col,
+                        ron_error_words(&e.code, CALFILE_SECTIONS)
+                    ),
+                })?
+            }
         };
         parsed.validate(path)?;
         Ok(parsed)

@@ -14,6 +14,7 @@
 
 mod error;
 mod io;
+pub mod parse_words;
 mod schema;
 
 pub use error::{CalfileError, Result};

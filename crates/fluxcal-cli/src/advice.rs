@@ -6,7 +6,9 @@
 //! refused. Numbers behind a refusal go to the lines after the first, under `--verbose`.
 
 use fluxcal::Error;
+use fluxcal::calfile::CalfileError;
 use fluxcal::pipeline::PipelineError;
+use fluxcal::prep::PrepareError;
 use fluxcal::read::SessionError;
 use fluxcal::solve::{Degeneracy, Fit, ModelKind, SolveError};
 
@@ -28,28 +30,63 @@ pub fn for_error(err: &anyhow::Error) -> Advice {
         if let Some(e) = cause.downcast_ref::<SolveError>() {
             solve(e, &mut advice);
         } else if let Some(e) = cause.downcast_ref::<PipelineError>() {
-            if let PipelineError::Fit { error, .. } | PipelineError::Options(error) = e {
-                solve(error, &mut advice);
-            }
+            pipeline(e, &mut advice);
+        } else if let Some(e) = cause.downcast_ref::<PrepareError>() {
+            advice.details.extend(e.details());
         } else if let Some(e) = cause.downcast_ref::<SessionError>() {
             session(e, &mut advice);
-        } else if let Some(e) = cause.downcast_ref::<fluxcal::calfile::CalfileError>() {
-            if let fluxcal::calfile::CalfileError::Exists { .. } = e {
-                advice.hints.push("pass --force to overwrite it".into());
-            }
+        } else if let Some(e) = cause.downcast_ref::<CalfileError>() {
+            calfile(e, &mut advice);
         } else if let Some(e) = cause.downcast_ref::<Error>() {
-            if let Error::Solve(e) = e {
-                solve(e, &mut advice);
-            }
+            umbrella(e, &mut advice);
         } else if let Some(io) = cause.downcast_ref::<std::io::Error>()
             && io.kind() == std::io::ErrorKind::StorageFull
             && advice.replace.is_none()
         {
-            advice.replace = Some("error: disk full: free space and run again".into());
+            advice.replace = Some("error: the disk is full: free space and run again".into());
         }
     }
     advice.hints.dedup();
     advice
+}
+
+/// Through the umbrella error to the crate's own.
+fn umbrella(e: &Error, advice: &mut Advice) {
+    match e {
+        Error::Solve(e) => solve(e, advice),
+        Error::Pipeline(e) => pipeline(e, advice),
+        Error::Prepare(e) => advice.details.extend(e.details()),
+        Error::Read(e) => session(e, advice),
+        Error::Apply(fluxcal::ApplyError::Calibration(e)) => calfile(e, advice),
+        Error::Calfile(e) => calfile(e, advice),
+        _ => {}
+    }
+}
+
+fn pipeline(e: &PipelineError, advice: &mut Advice) {
+    match e {
+        PipelineError::Fit { error, .. } | PipelineError::Options(error) => solve(error, advice),
+        PipelineError::FitOfEverySample { error, .. } => {
+            solve(error, advice);
+            advice
+                .hints
+                .push("--mode plateaus fits one row per static plateau instead".into());
+        }
+        PipelineError::TooFewPlateaus { .. } => {
+            advice.details.extend(e.details());
+            advice
+                .hints
+                .push("--mode all fits every sample instead of plateau rows".into());
+        }
+        PipelineError::Prepare(e) => advice.details.extend(e.details()),
+        _ => {}
+    }
+}
+
+fn calfile(e: &CalfileError, advice: &mut Advice) {
+    if let CalfileError::Exists { .. } = e {
+        advice.hints.push("pass --force to overwrite it".into());
+    }
 }
 
 fn solve(e: &SolveError, advice: &mut Advice) {

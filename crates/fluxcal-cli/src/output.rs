@@ -5,6 +5,7 @@ use std::path::Path;
 use anyhow::{Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use fluxcal::model::{PARAMETER_NAMES, PARAMETER_UNITS};
+use fluxcal::prep::plural;
 use fluxcal::solve::{
     CheckedFitOptions, Fit, FitOption, FitOptions, GnSolver, ModelKind, Robust, SensorProfile,
     SolveError,
@@ -238,16 +239,10 @@ pub fn report_skipped(skipped: &fluxcal::read::SkipReport) {
     if skipped.total() > 0 {
         eprintln!(
             "skipped {}: {skipped}",
-            plural(skipped.total(), "invalid row")
+            plural(
+                usize::try_from(skipped.total()).unwrap_or(usize::MAX),
+                "invalid row"
+            )
         );
-    }
-}
-
-/// `"1 sample"`, `"2 samples"`: a count with its noun, singular for one.
-pub fn plural<N: Copy + std::fmt::Display + TryInto<u8>>(n: N, noun: &str) -> String {
-    if n.try_into().is_ok_and(|one: u8| one == 1) {
-        format!("1 {noun}")
-    } else {
-        format!("{n} {noun}s")
     }
 }

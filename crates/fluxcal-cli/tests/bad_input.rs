@@ -715,6 +715,7 @@ fn session_fewer_samples_than_parameters() {
             "cal.json",
             "--mode",
             "plateaus",
+            "--verbose",
         ],
         &dir,
         &[
@@ -734,10 +735,15 @@ fn session_fewer_samples_than_parameters() {
         1,
     );
     std::fs::write(dir.join("session.ron"), strict).unwrap();
+    // The settings are behind --verbose; the first line names the flag's alternative.
     refused(
-        &["calibrate", "session.ron", "--out", "cal.json"],
+        &["calibrate", "session.ron", "--out", "cal.json", "--verbose"],
         &dir,
-        &["0 static plateaus", "min_duration_s = 1000000000 s"],
+        &[
+            "0 static plateaus",
+            "min_duration_s = 1000000000 s",
+            "hint: --mode all",
+        ],
     );
 }
 
@@ -753,7 +759,7 @@ fn an_absurd_clock_offset_gives_a_short_error() {
     );
     std::fs::write(dir.join("session.ron"), shifted).unwrap();
     let msg = refused(
-        &["calibrate", "session.ron", "--out", "cal.json"],
+        &["calibrate", "session.ron", "--out", "cal.json", "--verbose"],
         &dir,
         &["does not overlap", "1e300", "clock_offset_s"],
     );
@@ -951,7 +957,7 @@ fn calibration_file_that_does_not_parse() {
     apply_refused(
         "c.ron",
         b"(sensors: [(name: \"a\" scale: (1, 1, 1))])",
-        &["c.ron", "1:"],
+        &["c.ron", "line 1, column"],
     );
     apply_refused("c.json", &garbage(), &["c.json", "UTF-8"]);
     apply_refused("c.json", b"{\"sensors\": []}", &["c.json", "no sensors"]);

@@ -71,7 +71,7 @@ fn random_vectors_are_refused() {
         );
         assert!(
             msg.contains("implausible fit: k") && msg.contains("[0.5, 2]")
-                || msg.contains("the model does not describe these data: residual σ̂"),
+                || msg.contains("the model does not describe the data (σ̂"),
             "{n}: {msg}"
         );
         assert!(dir.join("old.json").exists());

@@ -23,7 +23,7 @@ mod timing;
 pub use despike::{
     SpikeError, reference_spikes, series_spikes, vector_spikes, without_reference_spikes,
 };
-pub use numbers::{median_step, short_number};
+pub use numbers::{median_step, plural, short_number};
 pub use plateau::{
     Plateau, PlateauError, detect_plateaus, detect_plateaus_excluding, static_mask,
     static_mask_excluding,

@@ -23,9 +23,25 @@ pub fn short_number(value: f64) -> String {
     }
 }
 
+/// A count with its noun for a message, singular for one: `"1 plateau"`, `"2 plateaus"`.
+pub fn plural(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_is_singular() {
+        assert_eq!(plural(1, "sample"), "1 sample");
+        assert_eq!(plural(0, "sample"), "0 samples");
+        assert_eq!(plural(2, "static plateau"), "2 static plateaus");
+    }
 
     #[test]
     fn median_step_of_an_irregular_stream() {

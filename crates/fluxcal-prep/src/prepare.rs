@@ -68,7 +68,7 @@ impl ModeChoice {
             _ => format!(
                 "mode all chosen: {n} static plateaus with a reference, fewer than the {min} a \
                  plateau fit needs (a continuously rotated session?), so every sample is fitted, \
-                 with σ from blocks of reference epochs; --mode plateaus forces plateau rows"
+                 with σ from blocks of reference epochs"
             ),
         }
     }
@@ -114,12 +114,10 @@ pub enum PrepareError {
     /// The clock offset could not be estimated.
     #[error(transparent)]
     ClockOffset(#[from] ClockOffsetError),
-    /// No vector sample falls inside the reference's time span.
+    /// No vector sample falls inside the reference's time span (the times: [`Self::details`]).
     #[error(
-        "the reference {scalar_file} (t = {} … {} s on the vector clock, after clock_offset_s) does \
-         not overlap the vector stream {vector_file} (t = {} … {} s); check both time columns and \
-         timing.clock_offset_s",
-        short(*reference_start_s), short(*reference_end_s), short(*vector_start_s), short(*vector_end_s)
+        "the reference {scalar_file} does not overlap the vector stream {vector_file} in time: \
+         check both time columns and timing.clock_offset_s"
     )]
     NoOverlap {
         /// The vector file, as named in the session description.
@@ -135,6 +133,28 @@ pub enum PrepareError {
         /// Last reference time on the vector clock, s.
         reference_end_s: f64,
     },
+}
+
+impl PrepareError {
+    /// The numbers behind the verdict, for a verbose report (`None` when the first line says all).
+    pub fn details(&self) -> Option<String> {
+        match self {
+            PrepareError::NoOverlap {
+                vector_start_s,
+                vector_end_s,
+                reference_start_s,
+                reference_end_s,
+                ..
+            } => Some(format!(
+                "reference t = {} … {} s on the vector clock (after clock_offset_s), vector t = {} … {} s",
+                short(*reference_start_s),
+                short(*reference_end_s),
+                short(*vector_start_s),
+                short(*vector_end_s)
+            )),
+            _ => None,
+        }
+    }
 }
 
 /// The samples of every probe, and how they were chosen.

@@ -188,3 +188,15 @@ pub enum SampleMode {
     /// Every vector sample that has a reference.
     All,
 }
+
+impl SampleMode {
+    /// The mode as the command line's `--mode` spells it (`auto`, `plateaus`, `static`, `all`).
+    pub fn name(self) -> &'static str {
+        match self {
+            SampleMode::Auto => "auto",
+            SampleMode::Plateaus => "plateaus",
+            SampleMode::StaticSamples => "static",
+            SampleMode::All => "all",
+        }
+    }
+}

@@ -3,10 +3,25 @@
 
 use std::path::{Path, PathBuf};
 
+use fluxcal_calfile::parse_words::{ron_error_words, section_words};
 use fluxcal_prep::{ProbeStream, ReferenceStream, Session, SessionSpec, VectorStream};
 
 use crate::error::{Result, SessionError};
 use crate::read::{ColumnPlan, ColumnRole, SkipReport, Table, read_table};
+
+/// The description's types by their place in the file, for parser messages.
+const SESSION_SECTIONS: &[(&str, &str)] = &[
+    ("SessionSpec", "the session description"),
+    ("VectorSource", "vector"),
+    ("ScalarSource", "scalar"),
+    ("SensorSpec", "a sensor entry"),
+    ("TimingSpec", "timing"),
+    ("PlateauSpec", "plateaus"),
+    ("SpikeSpec", "plateaus.spikes"),
+    ("SampleMode", "plateaus.mode"),
+    ("SensorClass", "sensor"),
+    ("Units", "units"),
+];
 
 /// A session description larger than this is not one (a data file named by mistake).
 const MAX_SPEC_BYTES: u64 = 4 << 20;
@@ -227,13 +242,13 @@ pub(crate) fn parse_spec(spec_path: &Path, bytes: &[u8]) -> Result<SessionSpec> 
                 line,
                 col,
                 field: field.to_owned(),
-                within: outer,
+                within: outer.map(|o| section_words(&o, SESSION_SECTIONS)),
             },
             code => SessionError::Ron {
                 file,
                 line,
                 col,
-                message: code.to_string(),
+                message: ron_error_words(&code, SESSION_SECTIONS),
             },
         }
     })

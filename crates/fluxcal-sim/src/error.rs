@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use fluxcal_calfile::parse_words::ron_error_words;
 use fluxcal_model::ModelError;
 
 /// The simulator's result type.
@@ -85,10 +86,30 @@ impl SimError {
             origin: origin.into(),
             line: err.span.start.line,
             col: err.span.start.col,
-            message: err.code.to_string(),
+            message: ron_error_words(&err.code, CONFIG_SECTIONS),
         }
     }
 }
+
+/// The configurations' types by their place in the file, for parser messages.
+const CONFIG_SECTIONS: &[(&str, &str)] = &[
+    ("LabConfig", "the lab configuration"),
+    ("PaperConfig", "the paper configuration"),
+    ("AmbientConfig", "ambient"),
+    ("DriftConfig", "ambient.drift"),
+    ("ProbeConfig", "a probe entry"),
+    ("MountingRotation", "mounting"),
+    ("ErrorModel", "model"),
+    ("FluxgateConfig", "fluxgate"),
+    ("ReferenceConfig", "reference"),
+    ("TurntableConfig", "turntable"),
+    ("AttitudeSchedule", "turntable.attitudes"),
+    ("Attitude", "an attitude"),
+    ("AttitudeGrid", "attitudes"),
+    ("Motion", "motion"),
+    ("TumbleConfig", "motion"),
+    ("AirborneConfig", "motion"),
+];
 
 /// Checks that `value` is finite.
 pub(crate) fn finite(parameter: &str, value: f64) -> Result<f64> {

@@ -93,15 +93,13 @@ fn implausible_cause(
         profile_accepts(profile)
     } else if let Some(g) = common_scale {
         format!(
-            "all three scale factors are about {}: the reference field is {} times what the readings say (wrong field or units)",
-            short(g),
-            short(1.0 / g)
+            "all three scale factors are about {}: a wrong field or units",
+            short(g)
         )
     } else if units_disagree(median_magnitude_nt, field_nt) {
         magnitudes(median_magnitude_nt, field_nt)
     } else {
-        "check that the vectors and the reference belong together, are in nT and follow the model"
-            .into()
+        "check that the vectors and the reference belong together and are in nT".into()
     }
 }
 
@@ -115,7 +113,7 @@ fn profile_accepts(profile: crate::SensorProfile) -> String {
 
 fn magnitudes(median_magnitude_nt: f64, field_nt: f64) -> String {
     format!(
-        "the readings' median magnitude (about their fitted centre) is {} nT but the reference's is {} nT: a wrong field or different units",
+        "the readings' size is {} nT, the reference's {} nT: a wrong field or units",
         short(median_magnitude_nt),
         short(field_nt)
     )
@@ -132,14 +130,13 @@ fn poor_fit_cause(
         profile_accepts(profile)
     } else if let Some(scale) = robust_scale_nt {
         format!(
-            "the residuals are heavy-tailed (robust scale {} nT): a few outliers dominate; fit robustly or remove them",
+            "heavy-tailed residuals (robust scale {} nT): fit robustly or drop outliers",
             short(scale)
         )
     } else if units_disagree(median_magnitude_nt, field_nt) {
         magnitudes(median_magnitude_nt, field_nt)
     } else {
-        "check that the vectors and the reference belong together, are in nT and follow the model"
-            .into()
+        "check that the vectors and the reference belong together and are in nT".into()
     }
 }
 
@@ -314,7 +311,7 @@ pub enum SolveError {
     },
     /// A fitted parameter is outside what a real fluxgate can have ([`crate::Plausibility`]).
     #[error(
-        "implausible fit: {parameter} = {}{}, outside the accepted {}; {}",
+        "implausible fit: {parameter} = {}{}, outside {}; {}",
         short(*value),
         unit_of(parameter),
         accepted_range(parameter, *lower, *upper),
@@ -340,9 +337,8 @@ pub enum SolveError {
     },
     /// The residual is too large for the model to describe the data ([`crate::Plausibility`]).
     #[error(
-        "the model does not describe these data: residual σ̂ {} nT is above {percent} % of the field ({} nT); {}",
+        "the model does not describe the data (σ̂ {} nT > {percent} % of field); {}",
         short(*sigma_nt),
-        short(*limit_nt),
         poor_fit_cause(*robust_scale_nt, *median_magnitude_nt, *field_nt, *accepting_profile)
     )]
     PoorFit {
@@ -419,9 +415,16 @@ impl SolveError {
                 upper,
                 field_nt,
                 median_magnitude_nt,
+                common_scale,
                 ..
             } => Some(format!(
-                "{parameter} = {value:.6e}, accepted [{lower:e}, {upper:e}]; median reference field {field_nt:.6e} nT, median |Bm − centre| {median_magnitude_nt:.6e} nT"
+                "{parameter} = {value:.6e}, accepted [{lower:e}, {upper:e}]; median reference field {field_nt:.6e} nT, median |Bm − centre| {median_magnitude_nt:.6e} nT{}",
+                common_scale
+                    .map(|g| format!(
+                        "; the reference field is {} times what the readings say",
+                        short(1.0 / g)
+                    ))
+                    .unwrap_or_default()
             )),
             _ => None,
         }

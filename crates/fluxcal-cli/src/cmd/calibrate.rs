@@ -154,7 +154,7 @@ pub fn print_summary(result: &SessionCalibration) {
     println!(
         "samples read {}, dropped: {} outside the reference, {} in reference gaps, {} moving, \
          {} spikes ({} reference spikes removed); {} plateaus found; {} samples fitted per probe \
-         ({:?}); clock offset {:.3} s",
+         (--mode {}); clock offset {:.3} s",
         r.samples_read,
         r.dropped_outside_reference,
         r.dropped_reference_gap,
@@ -163,11 +163,15 @@ pub fn print_summary(result: &SessionCalibration) {
         r.reference_spikes,
         r.plateaus_found,
         r.samples_fitted,
-        r.mode,
+        r.mode.name(),
         r.clock_offset_s
     );
     if let Some(choice) = &r.mode_choice {
-        println!("{}", choice.reason());
+        if choice.chosen == SampleMode::All {
+            println!("{}; --mode plateaus forces plateau rows", choice.reason());
+        } else {
+            println!("{}", choice.reason());
+        }
     }
     if let Some(c) = &result.clock_offset {
         println!(

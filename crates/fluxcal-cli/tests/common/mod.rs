@@ -86,8 +86,10 @@ pub fn listing(dir: &Path) -> BTreeSet<PathBuf> {
 }
 
 /// Runs the binary in `dir` and checks what every refusal must be: exit code 2, one or two plain
-/// lines on stderr containing each of `needles`, no panic text, and nothing new in `dir` (neither
-/// an output nor a temporary file). Returns stderr for further checks.
+/// lines on stderr containing each of `needles` (besides `hint:` lines and, under `--verbose`,
+/// indented details), the error's line at most 160 characters in the user's words
+/// ([`assert_user_words`]), no panic text, and nothing new in `dir` (neither an output nor a
+/// temporary file). Returns stderr for further checks.
 pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
     let before = listing(dir);
     let o = fluxcal(args, dir);
@@ -97,15 +99,17 @@ pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
         !msg.contains("panicked") && !msg.contains("RUST_BACKTRACE"),
         "{args:?}: {msg}"
     );
-    // `hint:` lines (flags that address the cause) follow the error.
-    let plain: Vec<&str> = msg.lines().filter(|l| !l.starts_with("hint: ")).collect();
+    // `hint:` lines (flags that address the cause) follow the error, and `--verbose` details.
+    let plain: Vec<&str> = msg
+        .lines()
+        .filter(|l| !l.starts_with("hint: ") && !l.starts_with("  "))
+        .collect();
     let lines = plain.len();
     assert!((1..=2).contains(&lines), "{args:?}: {lines} lines: {msg}");
     // `--skip-invalid` may first say what it dropped; the error is the last line.
     let last = plain.last().copied().unwrap_or_default();
     assert!(last.starts_with("error: "), "{args:?}: {msg}");
-    // No Rust paths in any refusal (the stricter `assert_user_words` — first line ≤ 160
-    // characters, no type names — still fails on RON parse errors and two long pipeline lines).
+    assert_user_words(last);
     assert!(!msg.contains("::"), "{args:?}: a Rust path in: {msg}");
     for needle in needles {
         assert!(msg.contains(needle), "{args:?}: no {needle:?} in: {msg}");
@@ -117,7 +121,8 @@ pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
 }
 
 /// What every message must be: a first line of at most 160 characters, and no Rust in it (no
-/// paths `a::b`, no type names such as `ModelKind` or `OffsetsOnly`).
+/// paths `a::b`, no type names such as `ModelKind` or `OffsetsOnly`). `StaticSamples`, a value
+/// the session file takes, is the user's word.
 pub fn assert_user_words(msg: &str) {
     let first = msg
         .lines()
@@ -131,6 +136,7 @@ pub fn assert_user_words(msg: &str) {
     for word in msg.split(|c: char| !c.is_alphanumeric() && c != '_') {
         let camel = word.len() > 2
             && word != "NaN"
+            && word != "StaticSamples"
             && word.starts_with(|c: char| c.is_ascii_uppercase())
             && word.chars().skip(1).any(|c| c.is_ascii_uppercase())
             && word.chars().any(|c| c.is_ascii_lowercase());
