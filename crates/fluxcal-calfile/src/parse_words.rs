@@ -18,7 +18,7 @@ pub fn ron_error_words(code: &ron::Error, sections: &[(&str, &str)]) -> String {
             found,
             outer,
         } => format!(
-            "unknown field '{found}'{}; the fields there are: {}",
+            "unknown field '{found}'{} (known: {})",
             section(outer),
             expected.join(", ")
         ),
@@ -33,7 +33,7 @@ pub fn ron_error_words(code: &ron::Error, sections: &[(&str, &str)]) -> String {
             found,
             outer,
         } => format!(
-            "unknown value '{found}'{}; write one of: {}",
+            "unknown value '{found}'{} (known: {})",
             section(outer),
             expected.join(", ")
         ),
@@ -153,7 +153,7 @@ mod tests {
         let text = ron_error_words(&e, SECTIONS);
         assert_eq!(
             text,
-            "unknown field 'sensrs' in the session; the fields there are: vector, sensors"
+            "unknown field 'sensrs' in the session (known: vector, sensors)"
         );
         let e = ron::Error::MissingStructField {
             field: "window_s",

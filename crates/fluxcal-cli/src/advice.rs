@@ -172,3 +172,21 @@ pub fn model_name(kind: ModelKind) -> &'static str {
         ModelKind::OffsetsOnly => "offsets",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_full_disk_replaces_the_error_chain() {
+        // ENOSPC, as the operating system reports it, under a context naming the file.
+        let err = anyhow::Error::new(std::io::Error::from_raw_os_error(28)).context("out.csv");
+        let advice = for_error(&err);
+        assert_eq!(
+            advice.replace.as_deref(),
+            Some("error: the disk is full: free space and run again")
+        );
+        let err = anyhow::Error::new(std::io::Error::from_raw_os_error(2)).context("out.csv");
+        assert!(for_error(&err).replace.is_none());
+    }
+}

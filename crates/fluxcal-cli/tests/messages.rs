@@ -132,3 +132,141 @@ fn heavy_tailed_residuals_warn_with_the_huber_flag() {
     );
     assert!(!stderr(&o).contains("heavy-tailed"), "{}", stderr(&o));
 }
+
+/// Parser errors of the files a user writes name the file, the line and column and the field,
+/// never the Rust type the file is read into (`refused` checks the words and the length).
+#[test]
+fn ron_errors_use_the_files_words() {
+    let (_t, dir) = tmp();
+    let o = fluxcal(&["simulate", "lab", "--out-dir", "lab"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let session = std::fs::read_to_string(dir.join("lab/session.ron")).unwrap();
+    std::fs::write(
+        dir.join("lab/typo.ron"),
+        session.replace("sensors:", "sensrs:"),
+    )
+    .unwrap();
+    let msg = refused(
+        &["calibrate", "lab/typo.ron", "--out", "c.json"],
+        &dir,
+        &["typo.ron:", "unknown field 'sensrs'", "sensors"],
+    );
+    assert!(!msg.contains("SessionSpec"), "{msg}");
+    let missing = session.replacen("time: \"t\",", "", 1);
+    std::fs::write(dir.join("lab/missing.ron"), missing).unwrap();
+    refused(
+        &["calibrate", "lab/missing.ron", "--out", "c.json"],
+        &dir,
+        &["missing.ron:", "missing field 'time' in vector"],
+    );
+    std::fs::write(dir.join("lab.ron"), "(foo: 1)").unwrap();
+    let msg = refused(
+        &["simulate", "lab", "--config", "lab.ron", "--out-dir", "s"],
+        &dir,
+        &[
+            "lab.ron:1:2",
+            "unknown field 'foo' in the lab configuration",
+            "probes",
+        ],
+    );
+    assert!(!msg.contains("LabConfig"), "{msg}");
+    std::fs::write(dir.join("c.ron"), "(sensors: [(name: \"a\")])").unwrap();
+    let msg = refused(
+        &[
+            "apply",
+            "c.ron",
+            "--session",
+            "lab/session.ron",
+            "--out",
+            "o.csv",
+        ],
+        &dir,
+        &[
+            "c.ron",
+            "line 1, column",
+            "missing field 'scale' in a sensor entry",
+        ],
+    );
+    assert!(!msg.contains("SensorCalibration"), "{msg}");
+}
+
+#[test]
+fn simulate_refuses_parameters_that_overflow() {
+    let (_t, dir) = tmp();
+    refused(
+        &[
+            "simulate",
+            "paper",
+            "--vector-noise-nt",
+            "1e308",
+            "--out-dir",
+            "p",
+        ],
+        &dir,
+        &["vector readings", "not a finite number", "lower the noise"],
+    );
+    refused(
+        &[
+            "simulate",
+            "paper",
+            "--reference-noise-nt",
+            "1e300",
+            "--out-dir",
+            "p",
+        ],
+        &dir,
+        &["reference", "1e12 nT"],
+    );
+}
+
+#[test]
+fn apply_help_lists_the_output_columns_with_units() {
+    let (_t, dir) = tmp();
+    let o = fluxcal(&["apply", "--help"], &dir);
+    let help = String::from_utf8_lossy(&o.stdout).into_owned();
+    for (column, unit) in [
+        ("t ", "s"),
+        ("NAME_x, NAME_y, NAME_z", "nT"),
+        ("NAME_f", "nT"),
+        ("grad_A_B_x", "nT/m"),
+    ] {
+        let line = help
+            .lines()
+            .find(|l| l.trim_start().starts_with(column))
+            .unwrap_or_else(|| panic!("no {column:?} in: {help}"));
+        assert!(line.contains(unit), "{line}");
+    }
+    // The same columns as docs/formats.md lists.
+    let docs = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/formats.md"),
+    )
+    .unwrap();
+    for column in ["`NAME_x`", "`NAME_f`", "`grad_A_B_x`", "nT/m"] {
+        assert!(docs.contains(column), "docs/formats.md: no {column}");
+    }
+}
+
+#[test]
+fn summaries_spell_options_as_the_flags_do() {
+    let (_t, dir) = tmp();
+    let o = fluxcal(&["simulate", "paper", "--out-dir", "p"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = fluxcal(
+        &[
+            "fit",
+            "p/paper.csv",
+            "--out",
+            "c.json",
+            "--model",
+            "offsets",
+        ],
+        &dir,
+    );
+    let out = String::from_utf8_lossy(&o.stdout).into_owned() + &stderr(&o);
+    assert!(out.contains("--model offsets"), "{out}");
+    assert!(
+        !out.contains("OffsetsOnly") && !out.contains("offsets_only"),
+        "{out}"
+    );
+    assert!(!out.contains(" 1 Gauss-Newton iterations"), "{out}");
+}

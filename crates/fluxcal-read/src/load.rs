@@ -11,7 +11,7 @@ use crate::read::{ColumnPlan, ColumnRole, SkipReport, Table, read_table};
 
 /// The description's types by their place in the file, for parser messages.
 const SESSION_SECTIONS: &[(&str, &str)] = &[
-    ("SessionSpec", "the session description"),
+    ("SessionSpec", "the session"),
     ("VectorSource", "vector"),
     ("ScalarSource", "scalar"),
     ("SensorSpec", "a sensor entry"),

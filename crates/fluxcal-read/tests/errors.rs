@@ -513,3 +513,20 @@ fn csv_lines_are_editor_lines() {
         "{e:?}"
     );
 }
+
+/// A full disk is said plainly, not as the operating system's error text: /dev/full answers every
+/// write with ENOSPC (Linux).
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_is_named_as_such() {
+    let full = Path::new("/dev/full");
+    if !full.exists() {
+        return;
+    }
+    let values = vec![1.0; 100_000];
+    let err = fluxcal_read::write_csv(full, &[("x", &values)]).unwrap_err();
+    assert!(matches!(err, SessionError::DiskFull { .. }), "{err:?}");
+    let text = err.to_string();
+    assert!(text.starts_with("disk full writing /dev/full"), "{text}");
+    assert!(!text.contains("os error"), "{text}");
+}

@@ -36,6 +36,22 @@ pub enum SimError {
         #[source]
         source: ModelError,
     },
+    /// The parameters make data no fit could take: a value that overflowed to ±∞ or NaN, or
+    /// that is beyond ±[`fluxcal_model::MAX_READING_NT`] (a noise level of 1e308 nT, say).
+    #[error(
+        "simulated {what}, sample {index}: {value:e} nT is not a finite number within \
+         ±{limit_nt:e} nT; lower the noise levels or the field"
+    )]
+    UnusableData {
+        /// Which values (`"vector readings"`, `"reference"`).
+        what: &'static str,
+        /// 0-based sample index.
+        index: usize,
+        /// The value (nT).
+        value: f64,
+        /// The largest magnitude accepted (nT).
+        limit_nt: f64,
+    },
     /// A RON configuration does not parse.
     #[error("{origin}:{line}:{col}: {message}")]
     Parse {
@@ -146,6 +162,29 @@ pub(crate) fn non_negative(parameter: &str, value: f64) -> Result<f64> {
             parameter,
             format!("is {value}; it must be zero or positive"),
         ))
+    }
+}
+
+/// Checks that simulated `values` (`per_sample` of them a sample) are finite and within
+/// ±[`fluxcal_model::MAX_READING_NT`] (the readers and the solver refuse anything else).
+pub(crate) fn usable_data(
+    what: &'static str,
+    per_sample: usize,
+    values: impl IntoIterator<Item = f64>,
+) -> Result<()> {
+    let limit_nt = fluxcal_model::MAX_READING_NT;
+    match values
+        .into_iter()
+        .enumerate()
+        .find(|(_, v)| !(v.abs() <= limit_nt))
+    {
+        Some((i, value)) => Err(SimError::UnusableData {
+            what,
+            index: i / per_sample.max(1),
+            value,
+            limit_nt,
+        }),
+        None => Ok(()),
     }
 }
 

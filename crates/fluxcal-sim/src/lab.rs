@@ -19,7 +19,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SimError, each_finite, finite, non_negative, positive};
+use crate::error::{Result, SimError, each_finite, finite, non_negative, positive, usable_data};
 use crate::noise::Gaussian;
 use crate::rotation::axis_angle;
 use crate::schedule::{Attitude, AttitudeSchedule, TurntableConfig};
@@ -632,9 +632,17 @@ pub fn simulate_lab(config: &LabConfig) -> Result<LabSimulation> {
             position_m: p.position_m,
             field_nt,
         })
-        .collect();
+        .collect::<Vec<ProbeStream>>();
 
     let reference = simulate_reference(config, &truth, schedule.duration_s(), &mut reference_rng);
+    for probe in &probes {
+        usable_data(
+            "vector readings",
+            3,
+            probe.field_nt.iter().flatten().copied(),
+        )?;
+    }
+    usable_data("reference", 1, reference.field_nt.iter().copied())?;
     let session = Session {
         spec: session_spec(config),
         base_dir: PathBuf::from("."),

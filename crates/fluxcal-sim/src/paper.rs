@@ -8,7 +8,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SimError, each_finite, non_negative, positive};
+use crate::error::{Result, SimError, each_finite, non_negative, positive, usable_data};
 use crate::noise::Gaussian;
 
 /// The text of `configs/paper-table1.ron`, embedded: the paper's Table 1 experiment.
@@ -187,6 +187,12 @@ pub fn simulate_paper(config: &PaperConfig) -> Result<PairedSimulation> {
         sim.reference_nt
             .push(config.field_nt + reference_noise.sample(&mut rng));
     }
+    usable_data(
+        "vector readings",
+        3,
+        sim.vector_nt.iter().flatten().copied(),
+    )?;
+    usable_data("reference", 1, sim.reference_nt.iter().copied())?;
     Ok(sim)
 }
 

@@ -14,8 +14,18 @@ use fluxcal::read::{TableWriter, read_spec};
 
 use crate::output::check_table_output;
 
+/// The output's columns and their units, for `--help` (docs/formats.md, "apply output").
+const OUTPUT_COLUMNS: &str = "\
+Output columns, one row per vector sample of the survey:
+  t                         time, s (the session's vector time column)
+  NAME_x, NAME_y, NAME_z    probe NAME's calibrated field in the common frame, nT
+  NAME_f                    its total field, nT
+  grad_A_B_x, _y, _z        field difference of consecutive probes A and B over their distance, nT/m
+Values are in counts (counts/m) instead when the calibration file says units: counts.";
+
 /// Arguments of `fluxcal apply`.
 #[derive(Args, Debug)]
+#[command(after_help = OUTPUT_COLUMNS)]
 pub struct ApplyArgs {
     /// The calibration file (.json or .ron).
     pub calibration: PathBuf,
