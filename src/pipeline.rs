@@ -41,8 +41,8 @@ pub enum PipelineError {
     Fit {
         /// The probe's name.
         probe: String,
-        /// Why.
-        error: fluxcal_solve::SolveError,
+        /// Why (boxed: the solver's error carries the gate's numbers).
+        error: Box<fluxcal_solve::SolveError>,
     },
     /// The clock offset was asked to be estimated but the data do not determine it.
     #[error("clock offset: {0}")]
@@ -80,8 +80,8 @@ pub enum PipelineError {
     FitOfEverySample {
         /// The probe's name.
         probe: String,
-        /// Why.
-        error: fluxcal_solve::SolveError,
+        /// Why (boxed: the solver's error carries the gate's numbers).
+        error: Box<fluxcal_solve::SolveError>,
         /// Plateaus with a reference found.
         plateaus_with_reference: usize,
         /// The fewest with which `auto` fits plateau rows.
@@ -92,7 +92,7 @@ pub enum PipelineError {
     UnknownReference(String),
     /// A solver option is out of range ([`FitOptions::check`]).
     #[error("solver options: {0}")]
-    Options(fluxcal_solve::SolveError),
+    Options(Box<fluxcal_solve::SolveError>),
 }
 
 impl PipelineError {
@@ -156,7 +156,10 @@ impl CalibrateOptions {
     /// checked where the session is read).
     pub fn check(&self) -> Result<CheckedCalibrateOptions, PipelineError> {
         Ok(CheckedCalibrateOptions {
-            fit: self.fit.check().map_err(PipelineError::Options)?,
+            fit: self
+                .fit
+                .check()
+                .map_err(|e| PipelineError::Options(Box::new(e)))?,
             options: self.clone(),
         })
     }
@@ -487,19 +490,23 @@ fn explain_fit_error(
             minimum: choice.minimum,
         };
     }
-    match error {
-        PipelineError::Fit {
-            error: fluxcal_solve::SolveError::TooFewSamples { needed, .. },
-            ..
-        } if samples.report.mode == SampleMode::Plateaus => PipelineError::TooFewPlateaus {
-            plateaus_found: samples.report.plateaus_found,
-            with_reference: samples.report.samples_fitted,
-            needed,
-            window_s: plateaus.window_s,
-            max_std_nt: plateaus.max_std_nt,
-            min_duration_s: plateaus.min_duration_s,
-        },
-        other => other,
+    match &error {
+        PipelineError::Fit { error: e, .. } if samples.report.mode == SampleMode::Plateaus => {
+            match **e {
+                fluxcal_solve::SolveError::TooFewSamples { needed, .. } => {
+                    PipelineError::TooFewPlateaus {
+                        plateaus_found: samples.report.plateaus_found,
+                        with_reference: samples.report.samples_fitted,
+                        needed,
+                        window_s: plateaus.window_s,
+                        max_std_nt: plateaus.max_std_nt,
+                        min_duration_s: plateaus.min_duration_s,
+                    }
+                }
+                _ => error,
+            }
+        }
+        _ => error,
     }
 }
 
@@ -517,7 +524,7 @@ fn fit_all(samples: &FitSamples, options: &CheckedFitOptions) -> Result<Vec<Fit>
             };
             fit_checked(&s, options).map_err(|error| PipelineError::Fit {
                 probe: p.name.clone(),
-                error,
+                error: Box::new(error),
             })
         })
         .collect()

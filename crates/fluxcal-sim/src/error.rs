@@ -176,7 +176,7 @@ pub(crate) fn usable_data(
     match values
         .into_iter()
         .enumerate()
-        .find(|(_, v)| !(v.abs() <= limit_nt))
+        .find(|(_, v)| !v.is_finite() || v.abs() > limit_nt)
     {
         Some((i, value)) => Err(SimError::UnusableData {
             what,
