@@ -239,10 +239,7 @@ pub fn report_skipped(skipped: &fluxcal::read::SkipReport) {
     if skipped.total() > 0 {
         eprintln!(
             "skipped {}: {skipped}",
-            plural(
-                usize::try_from(skipped.total()).unwrap_or(usize::MAX),
-                "invalid row"
-            )
+            plural(skipped.total(), "invalid row")
         );
     }
 }

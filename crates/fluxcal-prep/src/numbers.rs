@@ -24,8 +24,8 @@ pub fn short_number(value: f64) -> String {
 }
 
 /// A count with its noun for a message, singular for one: `"1 plateau"`, `"2 plateaus"`.
-pub fn plural(n: usize, noun: &str) -> String {
-    if n == 1 {
+pub fn plural<N: std::fmt::Display + PartialEq + From<u8>>(n: N, noun: &str) -> String {
+    if n == N::from(1) {
         format!("1 {noun}")
     } else {
         format!("{n} {noun}s")

@@ -209,8 +209,9 @@ pub enum SessionError {
     },
     /// A row with more or fewer fields than the header.
     #[error(
-        "{}: {at}: {found} fields, but the header has {expected}; fix the row, or skip invalid rows to drop such rows",
-        file.display()
+        "{}: {at}: {}, but the header has {expected}; fix the row, or skip invalid rows",
+        file.display(),
+        fluxcal_prep::plural(*found, "field")
     )]
     FieldCount {
         /// The path.

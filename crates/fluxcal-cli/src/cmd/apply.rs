@@ -12,6 +12,8 @@ use fluxcal::apply::{CorrectedChunk, SurveyCorrection};
 use fluxcal::calfile::{persist, temp_file_beside};
 use fluxcal::read::{TableWriter, read_spec};
 
+use fluxcal::prep::plural;
+
 use crate::output::check_table_output;
 
 /// The output's columns and their units, for `--help` (docs/formats.md, "apply output").
@@ -92,12 +94,12 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     crate::interrupt::check()?;
     persist(tmp, &args.out, args.force)?;
     if skipped > 0 {
-        eprintln!("skipped {skipped} rows with missing values");
+        eprintln!("skipped {} with missing values", plural(skipped, "row"));
     }
     println!(
-        "wrote {} samples × {} columns to {}",
-        rows,
-        columns.len(),
+        "wrote {} × {} to {}",
+        plural(rows, "sample"),
+        plural(columns.len(), "column"),
         args.out.display()
     );
     Ok(())
