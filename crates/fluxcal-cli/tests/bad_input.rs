@@ -632,7 +632,7 @@ fn session_xyz_missing_value_marker_drops_the_row() {
         &dir,
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("skipped 1 rows"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("skipped 1 row with"), "{}", stderr(&o));
     let t = fluxcal::read::read_columns(&dir.join("o.csv"), &["t"], &Default::default()).unwrap();
     assert_eq!(t.rows(), session_rows(12).0.len() - 1);
 }
