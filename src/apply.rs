@@ -71,8 +71,7 @@ pub enum ApplyError {
     /// Gradients were asked of a calibration whose probes were not aligned
     /// ([`SurveyCorrection::require_aligned`]).
     #[error(
-        "{}: {} not aligned, so the gradients would be wrong; calibrate without --no-align, or \
-         pass --allow-unaligned",
+        "{}: {} not aligned, so the gradients would be wrong; calibrate them with alignment",
         calibration.display(),
         probes_are(probes)
     )]

@@ -21,7 +21,7 @@ use fluxcal_model::Mat3;
 use fluxcal_model::linalg::norm;
 use fluxcal_prep::{
     ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, SampleMode, Session, TimingSpec,
-    estimate_clock_offset, median_step, prepare_fit_samples, series_spikes, vector_spikes,
+    estimate_clock_offset, median_step, plural, prepare_fit_samples, series_spikes, vector_spikes,
     without_reference_spikes,
 };
 use fluxcal_solve::{CheckedFitOptions, Fit, FitOptions, Reference, Samples, fit_checked};
@@ -44,8 +44,8 @@ pub enum PipelineError {
     Fit {
         /// The probe's name.
         probe: String,
-        /// Why.
-        error: fluxcal_solve::SolveError,
+        /// Why (boxed: the solver's error carries the gate's numbers).
+        error: Box<fluxcal_solve::SolveError>,
     },
     /// The clock offset was asked to be estimated but the data do not determine it.
     #[error("clock offset: {0}")]
@@ -62,11 +62,11 @@ pub enum PipelineError {
     Wiring(Box<crate::wiring::WiringFault>),
     /// Too few static plateaus (with a reference) for the model: the turntable's dwells were not
     /// found with these plateau settings, or the session has too few attitudes.
+    /// The settings are in [`Self::details`].
     #[error(
-        "{plateaus_found} static plateaus found ({with_reference} with a reference), the model needs \
-         at least {needed}: check plateaus.window_s = {window_s} s, max_std_nt = {max_std_nt} nT and \
-         min_duration_s = {min_duration_s} s against the dwells (docs/plateaus.md), record more attitudes, \
-         or fit every sample with --mode all"
+        "{} ({with_reference} with a reference), at least {needed} needed: check the plateaus \
+         settings (docs/plateaus.md) or record more attitudes",
+        plural(*plateaus_found, "static plateau")
     )]
     TooFewPlateaus {
         /// Plateaus detected.
@@ -84,14 +84,14 @@ pub enum PipelineError {
     },
     /// A fit failed after the default mode (`auto`) chose every sample for want of plateaus.
     #[error(
-        "sensor {probe:?}: {error} (every sample was fitted because {plateaus_with_reference} static \
-         plateaus with a reference were found, fewer than {minimum}; --mode plateaus forces plateau rows)"
+        "sensor {probe:?}: {error} (every sample was fitted: {} with a reference, fewer than {minimum})",
+        plural(*plateaus_with_reference, "static plateau")
     )]
     FitOfEverySample {
         /// The probe's name.
         probe: String,
-        /// Why.
-        error: fluxcal_solve::SolveError,
+        /// Why (boxed: the solver's error carries the gate's numbers).
+        error: Box<fluxcal_solve::SolveError>,
         /// Plateaus with a reference found.
         plateaus_with_reference: usize,
         /// The fewest with which `auto` fits plateau rows.
@@ -102,7 +102,28 @@ pub enum PipelineError {
     UnknownReference(String),
     /// A solver option is out of range ([`FitOptions::check`]).
     #[error("solver options: {0}")]
-    Options(fluxcal_solve::SolveError),
+    Options(Box<fluxcal_solve::SolveError>),
+}
+
+impl PipelineError {
+    /// The numbers behind the verdict, for a verbose report (`None` when the first line says all).
+    pub fn details(&self) -> Option<String> {
+        match self {
+            PipelineError::Prepare(e) => e.details(),
+            PipelineError::Fit { error, .. } | PipelineError::FitOfEverySample { error, .. } => {
+                error.details()
+            }
+            PipelineError::TooFewPlateaus {
+                window_s,
+                max_std_nt,
+                min_duration_s,
+                ..
+            } => Some(format!(
+                "plateaus.window_s = {window_s} s, max_std_nt = {max_std_nt} nT, min_duration_s = {min_duration_s} s"
+            )),
+            _ => None,
+        }
+    }
 }
 
 /// Options of [`calibrate_session`]; the session's own `timing` and `plateaus` are used unless
@@ -148,7 +169,10 @@ impl CalibrateOptions {
     /// checked where the session is read).
     pub fn check(&self) -> Result<CheckedCalibrateOptions, PipelineError> {
         Ok(CheckedCalibrateOptions {
-            fit: self.fit.check().map_err(PipelineError::Options)?,
+            fit: self
+                .fit
+                .check()
+                .map_err(|e| PipelineError::Options(Box::new(e)))?,
             options: self.clone(),
         })
     }
@@ -517,19 +541,23 @@ fn explain_fit_error(
             minimum: choice.minimum,
         };
     }
-    match error {
-        PipelineError::Fit {
-            error: fluxcal_solve::SolveError::TooFewSamples { needed, .. },
-            ..
-        } if samples.report.mode == SampleMode::Plateaus => PipelineError::TooFewPlateaus {
-            plateaus_found: samples.report.plateaus_found,
-            with_reference: samples.report.samples_fitted,
-            needed,
-            window_s: plateaus.window_s,
-            max_std_nt: plateaus.max_std_nt,
-            min_duration_s: plateaus.min_duration_s,
-        },
-        other => other,
+    match &error {
+        PipelineError::Fit { error: e, .. } if samples.report.mode == SampleMode::Plateaus => {
+            match **e {
+                fluxcal_solve::SolveError::TooFewSamples { needed, .. } => {
+                    PipelineError::TooFewPlateaus {
+                        plateaus_found: samples.report.plateaus_found,
+                        with_reference: samples.report.samples_fitted,
+                        needed,
+                        window_s: plateaus.window_s,
+                        max_std_nt: plateaus.max_std_nt,
+                        min_duration_s: plateaus.min_duration_s,
+                    }
+                }
+                _ => error,
+            }
+        }
+        _ => error,
     }
 }
 
@@ -547,7 +575,7 @@ fn fit_all(samples: &FitSamples, options: &CheckedFitOptions) -> Result<Vec<Fit>
             };
             fit_checked(&s, options).map_err(|error| PipelineError::Fit {
                 probe: p.name.clone(),
-                error,
+                error: Box::new(error),
             })
         })
         .collect()

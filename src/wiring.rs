@@ -102,8 +102,7 @@ pub enum WiringFault {
     /// No swap or inversion explains the residual.
     #[error(
         "probe {probe} does not align with {reference}: {residual_nt:.1} nT rms per axis after \
-         alignment, {noise_units:.0}× its noise; check its columns and that the field is uniform, \
-         or pass --no-align\n  (noise √(σ_{probe}² + σ_{reference}²) = {noise_nt:.3} nT from \
+         alignment, {noise_units:.0}× its noise; check its columns and that the field is uniform\n  (noise √(σ_{probe}² + σ_{reference}²) = {noise_nt:.3} nT from \
          the fits; refused above {limit}×)",
         limit = MISALIGNED_NOISE_FACTOR
     )]

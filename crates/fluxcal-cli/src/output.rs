@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use fluxcal::model::{PARAMETER_NAMES, PARAMETER_UNITS};
+use fluxcal::prep::plural;
 use fluxcal::solve::{
     CheckedFitOptions, Fit, FitOption, FitOptions, GnSolver, ModelKind, Robust, SensorProfile,
     SolveError,
@@ -270,8 +271,9 @@ pub fn session_inputs(session: &Path, spec: &fluxcal::prep::SessionSpec) -> Vec<
 /// in raw counts (`--units counts`).
 pub fn print_fit(name: &str, fit: &Fit, field_unit: &str) {
     println!(
-        "sensor {name}: {} samples, model {:?}",
-        fit.n_samples, fit.model_kind
+        "sensor {name}: {}, --model {}",
+        plural(fit.n_samples, "sample"),
+        crate::advice::model_name(fit.model_kind)
     );
     println!("  {:<4} {:>16} {:>12}  unit", "", "estimate", "± σ");
     let value = fit.model.to_params();
@@ -290,8 +292,10 @@ pub fn print_fit(name: &str, fit: &Fit, field_unit: &str) {
         fit.before.rms_nt, fit.before.max_nt, fit.after.rms_nt, fit.after.max_nt
     );
     println!(
-        "  residual σ {:.4} {u}; {} Gauss-Newton iterations ({:?})",
-        fit.sigma_nt, fit.convergence.iterations, fit.convergence.stop
+        "  residual σ {:.4} {u}; {}: {}",
+        fit.sigma_nt,
+        plural(fit.convergence.iterations, "Gauss-Newton iteration"),
+        fit.convergence.stop
     );
     if let Some(r) = &fit.robust {
         println!(
@@ -299,12 +303,18 @@ pub fn print_fit(name: &str, fit: &Fit, field_unit: &str) {
             100.0 * r.downweighted_fraction
         );
     }
+    for warning in crate::advice::fit_warnings(name, fit) {
+        eprintln!("{warning}");
+    }
 }
 
 /// Says how many rows were dropped (missing values; malformed ones with `--skip-invalid`), and why.
 pub fn report_skipped(skipped: &fluxcal::read::SkipReport) {
     if skipped.total() > 0 {
-        eprintln!("skipped {}: {skipped}", rows(skipped.total()));
+        eprintln!(
+            "skipped {}: {skipped}",
+            plural(skipped.total(), "invalid row")
+        );
     }
 }
 
@@ -313,16 +323,8 @@ pub fn report_skipped_in(file: &Path, skipped: &fluxcal::read::SkipReport) {
     if skipped.total() > 0 {
         eprintln!(
             "skipped {} of {}: {skipped}",
-            rows(skipped.total()),
+            plural(skipped.total(), "row"),
             file.display()
         );
-    }
-}
-
-fn rows(n: u64) -> String {
-    if n == 1 {
-        "1 row".to_owned()
-    } else {
-        format!("{n} rows")
     }
 }

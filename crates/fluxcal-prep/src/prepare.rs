@@ -28,7 +28,7 @@ use crate::numbers::short_number as short;
 use crate::plateau::{Plateau, PlateauError, detect_plateaus_excluding};
 use crate::session::{ReferenceStream, Session, VectorStream};
 use crate::spec::{PlateauSpec, SampleMode, TimingSpec};
-use crate::timing::{Aligned, SampleAlignment, TimeAlignError, align_reference};
+use crate::timing::{Aligned, ClockOffsetError, SampleAlignment, TimeAlignError, align_reference};
 
 /// Consecutive reference intervals per cluster id.
 ///
@@ -67,7 +67,7 @@ impl ModeChoice {
             _ => format!(
                 "mode all chosen: {n} static plateaus with a reference, fewer than the {min} a \
                  plateau fit needs (a continuously rotated session?), so every sample is fitted, \
-                 with σ from blocks of reference epochs; --mode plateaus forces plateau rows"
+                 with σ from blocks of reference epochs"
             ),
         }
     }
@@ -92,7 +92,9 @@ fn resolve_mode(requested: SampleMode, means: &[PlateauMean]) -> (SampleMode, Op
     (chosen, Some(choice))
 }
 
-/// Why the fit samples cannot be prepared.
+/// The crate's error: why a session could not be prepared. Every step's own cause
+/// ([`TimeAlignError`], [`PlateauError`], [`SpikeError`], [`ClockOffsetError`]) nests in it, so a
+/// program matches one enum, down to the numbers each cause carries.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum PrepareError {
@@ -108,12 +110,13 @@ pub enum PrepareError {
     /// Spike rejection failed.
     #[error(transparent)]
     Spike(#[from] SpikeError),
-    /// No vector sample falls inside the reference's time span.
+    /// The clock offset could not be estimated.
+    #[error(transparent)]
+    ClockOffset(#[from] ClockOffsetError),
+    /// No vector sample falls inside the reference's time span (the times: [`Self::details`]).
     #[error(
-        "the reference {scalar_file} (t = {} … {} s on the vector clock, after clock_offset_s) does \
-         not overlap the vector stream {vector_file} (t = {} … {} s); check both time columns and \
-         timing.clock_offset_s",
-        short(*reference_start_s), short(*reference_end_s), short(*vector_start_s), short(*vector_end_s)
+        "the reference {scalar_file} does not overlap the vector stream {vector_file} in time: \
+         check both time columns and timing.clock_offset_s"
     )]
     NoOverlap {
         /// The vector file, as named in the session description.
@@ -129,6 +132,28 @@ pub enum PrepareError {
         /// Last reference time on the vector clock, s.
         reference_end_s: f64,
     },
+}
+
+impl PrepareError {
+    /// The numbers behind the verdict, for a verbose report (`None` when the first line says all).
+    pub fn details(&self) -> Option<String> {
+        match self {
+            PrepareError::NoOverlap {
+                vector_start_s,
+                vector_end_s,
+                reference_start_s,
+                reference_end_s,
+                ..
+            } => Some(format!(
+                "reference t = {} … {} s on the vector clock (after clock_offset_s), vector t = {} … {} s",
+                short(*reference_start_s),
+                short(*reference_end_s),
+                short(*vector_start_s),
+                short(*vector_end_s)
+            )),
+            _ => None,
+        }
+    }
 }
 
 /// The samples of every probe, and how they were chosen.

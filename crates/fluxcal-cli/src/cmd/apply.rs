@@ -12,10 +12,22 @@ use fluxcal::apply::{CorrectedChunk, SurveyCorrection};
 use fluxcal::calfile::{persist, temp_file_beside};
 use fluxcal::read::{SkipReport, TableWriter, read_spec};
 
+use fluxcal::prep::plural;
+
 use crate::output::{self, check_table_output};
+
+/// The output's columns and their units, for `--help` (docs/formats.md, "apply output").
+const OUTPUT_COLUMNS: &str = "\
+Output columns, one row per vector sample of the survey:
+  t                         time, s (the session's vector time column)
+  NAME_x, NAME_y, NAME_z    probe NAME's calibrated field in the common frame, nT
+  NAME_f                    its total field, nT
+  grad_A_B_x, _y, _z        field difference of consecutive probes A and B over their distance, nT/m
+Values are in counts (counts/m) instead when the calibration file says units: counts.";
 
 /// Arguments of `fluxcal apply`.
 #[derive(Args, Debug)]
+#[command(after_help = OUTPUT_COLUMNS)]
 pub struct ApplyArgs {
     /// The calibration file (.json or .ron).
     pub calibration: PathBuf,
@@ -102,13 +114,14 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
         String::new()
     } else {
         format!(
-            "; gradients UNALIGNED (--allow-unaligned: {unaligned} of {probes} probes not aligned)"
+            "; gradients UNALIGNED (--allow-unaligned: {unaligned} of {probes} not aligned)",
+            probes = plural(probes, "probe")
         )
     };
     println!(
-        "wrote {} samples × {} columns to {}{note}",
-        rows,
-        columns.len(),
+        "wrote {} × {} to {}{note}",
+        plural(rows, "sample"),
+        plural(columns.len(), "column"),
         args.out.display()
     );
     Ok(())

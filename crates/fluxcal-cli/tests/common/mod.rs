@@ -86,8 +86,10 @@ pub fn listing(dir: &Path) -> BTreeSet<PathBuf> {
 }
 
 /// Runs the binary in `dir` and checks what every refusal must be: exit code 2, one or two plain
-/// lines on stderr containing each of `needles`, no panic text, and nothing new in `dir` (neither
-/// an output nor a temporary file). Returns stderr for further checks.
+/// lines on stderr containing each of `needles` (besides `hint:` lines and, under `--verbose`,
+/// indented details), the error's line at most 160 characters in the user's words
+/// ([`assert_user_words`]), no panic text, and nothing new in `dir` (neither an output nor a
+/// temporary file). Returns stderr for further checks.
 pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
     let before = listing(dir);
     let o = fluxcal(args, dir);
@@ -97,19 +99,18 @@ pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
         !msg.contains("panicked") && !msg.contains("RUST_BACKTRACE"),
         "{args:?}: {msg}"
     );
-    let lines: Vec<&str> = msg.lines().collect();
-    assert!((1..=3).contains(&lines.len()), "{args:?}: {lines:?}");
-    // `--skip-invalid` may first say what it dropped; then the error, then at most one indented
-    // line of details (numbers).
-    let errors: Vec<usize> = (0..lines.len())
-        .filter(|&i| lines[i].starts_with("error: "))
+    // `hint:` lines (flags that address the cause) follow the error, and `--verbose` details.
+    let plain: Vec<&str> = msg
+        .lines()
+        .filter(|l| !l.starts_with("hint: ") && !l.starts_with("  "))
         .collect();
-    assert_eq!(errors.len(), 1, "{args:?}: {msg}");
-    let details = &lines[errors[0] + 1..];
-    assert!(
-        details.len() <= 1 && details.iter().all(|l| l.starts_with("  ")),
-        "{args:?}: {msg}"
-    );
+    let lines = plain.len();
+    assert!((1..=2).contains(&lines), "{args:?}: {lines} lines: {msg}");
+    // `--skip-invalid` may first say what it dropped; the error is the last line.
+    let last = plain.last().copied().unwrap_or_default();
+    assert!(last.starts_with("error: "), "{args:?}: {msg}");
+    assert_user_words(last);
+    assert!(!msg.contains("::"), "{args:?}: a Rust path in: {msg}");
     for needle in needles {
         assert!(msg.contains(needle), "{args:?}: no {needle:?} in: {msg}");
     }
@@ -117,6 +118,30 @@ pub fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
     let new: Vec<_> = after.difference(&before).collect();
     assert!(new.is_empty(), "{args:?} left {new:?} behind");
     msg
+}
+
+/// What every message must be: a first line of at most 160 characters, and no Rust in it (no
+/// paths `a::b`, no type names such as `ModelKind` or `OffsetsOnly`). `StaticSamples`, a value
+/// the session file takes, is the user's word.
+pub fn assert_user_words(msg: &str) {
+    let first = msg
+        .lines()
+        .find(|l| !l.starts_with("warning: "))
+        .unwrap_or_default();
+    assert!(
+        first.chars().count() <= 160,
+        "first line over 160 characters: {first}"
+    );
+    assert!(!msg.contains("::"), "a Rust path in: {msg}");
+    for word in msg.split(|c: char| !c.is_alphanumeric() && c != '_') {
+        let camel = word.len() > 2
+            && word != "NaN"
+            && word != "StaticSamples"
+            && word.starts_with(|c: char| c.is_ascii_uppercase())
+            && word.chars().skip(1).any(|c| c.is_ascii_uppercase())
+            && word.chars().any(|c| c.is_ascii_lowercase());
+        assert!(!camel, "a type name {word:?} in: {msg}");
+    }
 }
 
 /// A calibration entry for an ideal sensor (identity model, zero σ).

@@ -1,0 +1,214 @@
+//! From the library's typed causes to the command line's words: which flag fixes what.
+//!
+//! The library says what is wrong in its own terms (the offsets-only model, a robust fit, the
+//! plausibility check); this module adds the flag that does it (`--model offsets`,
+//! `--robust huber`, `--no-plausibility-check`, …), and warns about doubtful answers that were not
+//! refused. Numbers behind a refusal go to the lines after the first, under `--verbose`.
+
+use fluxcal::calfile::CalfileError;
+use fluxcal::pipeline::PipelineError;
+use fluxcal::prep::PrepareError;
+use fluxcal::read::SessionError;
+use fluxcal::solve::{Degeneracy, Fit, ModelKind, SolveError};
+use fluxcal::wiring::WiringFault;
+use fluxcal::{ApplyError, Error};
+
+/// What the command line adds to an error: hints (flags), and details for `--verbose`.
+#[derive(Default)]
+pub struct Advice {
+    /// `hint:` lines, each naming a flag that addresses the cause.
+    pub hints: Vec<String>,
+    /// Numbers and details behind the verdict (printed under `--verbose`).
+    pub details: Vec<String>,
+    /// A whole first line that replaces the error chain (a full disk said plainly).
+    pub replace: Option<String>,
+}
+
+/// The advice for an error and its chain.
+pub fn for_error(err: &anyhow::Error) -> Advice {
+    let mut advice = Advice::default();
+    for cause in err.chain() {
+        if let Some(e) = cause.downcast_ref::<SolveError>() {
+            solve(e, &mut advice);
+        } else if let Some(e) = cause.downcast_ref::<PipelineError>() {
+            pipeline(e, &mut advice);
+        } else if let Some(e) = cause.downcast_ref::<PrepareError>() {
+            advice.details.extend(e.details());
+        } else if let Some(e) = cause.downcast_ref::<SessionError>() {
+            session(e, &mut advice);
+        } else if let Some(e) = cause.downcast_ref::<CalfileError>() {
+            calfile(e, &mut advice);
+        } else if let Some(e) = cause.downcast_ref::<ApplyError>() {
+            apply(e, &mut advice);
+        } else if let Some(e) = cause.downcast_ref::<Error>() {
+            umbrella(e, &mut advice);
+        } else if let Some(io) = cause.downcast_ref::<std::io::Error>()
+            && io.kind() == std::io::ErrorKind::StorageFull
+            && advice.replace.is_none()
+        {
+            advice.replace = Some("error: the disk is full: free space and run again".into());
+        }
+    }
+    advice.hints.dedup();
+    advice
+}
+
+/// Through the umbrella error to the crate's own.
+fn umbrella(e: &Error, advice: &mut Advice) {
+    match e {
+        Error::Solve(e) => solve(e, advice),
+        Error::Pipeline(e) => pipeline(e, advice),
+        Error::Prepare(e) => advice.details.extend(e.details()),
+        Error::Read(e) => session(e, advice),
+        Error::Apply(e) => apply(e, advice),
+        Error::Calfile(e) => calfile(e, advice),
+        _ => {}
+    }
+}
+
+fn pipeline(e: &PipelineError, advice: &mut Advice) {
+    match e {
+        PipelineError::Fit { error, .. } | PipelineError::Options(error) => solve(error, advice),
+        PipelineError::FitOfEverySample { error, .. } => {
+            solve(error, advice);
+            advice
+                .hints
+                .push("--mode plateaus fits one row per static plateau instead".into());
+        }
+        PipelineError::TooFewPlateaus { .. } => {
+            advice.details.extend(e.details());
+            advice
+                .hints
+                .push("--mode all fits every sample instead of plateau rows".into());
+        }
+        PipelineError::Prepare(e) => advice.details.extend(e.details()),
+        PipelineError::Wiring(fault) if matches!(**fault, WiringFault::NotARotation { .. }) => {
+            advice
+                .hints
+                .push("--no-align calibrates each probe without aligning them".into())
+        }
+        _ => {}
+    }
+}
+
+fn apply(e: &ApplyError, advice: &mut Advice) {
+    match e {
+        ApplyError::Calibration(e) => calfile(e, advice),
+        ApplyError::Unaligned { .. } => advice.hints.extend([
+            "calibrate without --no-align aligns the probes".to_string(),
+            "--allow-unaligned writes the gradients anyway, marked UNALIGNED".to_string(),
+        ]),
+        _ => {}
+    }
+}
+
+fn calfile(e: &CalfileError, advice: &mut Advice) {
+    if let CalfileError::Exists { .. } = e {
+        advice.hints.push("pass --force to overwrite it".into());
+    }
+}
+
+fn solve(e: &SolveError, advice: &mut Advice) {
+    if let Some(details) = e.details() {
+        advice.details.push(details);
+    }
+    if let SolveError::PoorFit {
+        accepting_profile: Some(profile),
+        ..
+    }
+    | SolveError::Implausible {
+        accepting_profile: Some(profile),
+        ..
+    } = e
+    {
+        advice.hints.push(format!(
+            "--sensor {} accepts this fit, if the sensor is one",
+            profile.name()
+        ));
+    }
+    match e {
+        SolveError::Unidentifiable {
+            reason: Degeneracy::OneDirection | Degeneracy::IllConditioned,
+            model: ModelKind::Full,
+            ..
+        } => advice
+            .hints
+            .push("--model offsets fits the offsets-only model".into()),
+        SolveError::PoorFit {
+            robust_scale_nt: Some(_),
+            ..
+        } => {
+            advice
+                .hints
+                .push("--robust huber down-weights the outliers".into());
+            plausibility_off(advice);
+        }
+        SolveError::PoorFit { .. } | SolveError::Implausible { .. } => {
+            advice
+                .hints
+                .push("check --field (or --reference) and the units of the columns".into());
+            plausibility_off(advice);
+        }
+        SolveError::NotConverged { .. } => advice
+            .hints
+            .push("raise --max-iterations, or --no-plausibility-check to accept it".into()),
+        _ => {}
+    }
+}
+
+fn plausibility_off(advice: &mut Advice) {
+    advice
+        .hints
+        .push("--no-plausibility-check accepts it for an unusual sensor".into());
+}
+
+fn session(e: &SessionError, advice: &mut Advice) {
+    match e {
+        SessionError::FieldCount { .. }
+        | SessionError::Unparsable { .. }
+        | SessionError::NonFinite { .. }
+        | SessionError::OutOfRange { .. } => advice
+            .hints
+            .push("--skip-invalid drops such rows and counts them".into()),
+        SessionError::DiskFull { .. } => {}
+        _ => {}
+    }
+}
+
+/// `warning:` lines for a fit that was accepted but looks doubtful.
+pub fn fit_warnings(name: &str, fit: &Fit) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if fit.heavy_tailed() {
+        warnings.push(format!(
+            "warning: sensor {name}: heavy-tailed residuals (σ̂ {:.3} nT, robust scale {:.3} nT): a few outliers dominate the fit; try --robust huber",
+            fit.sigma_nt, fit.residual_scale_nt
+        ));
+    }
+    warnings
+}
+
+/// The model as the flag spells it.
+pub fn model_name(kind: ModelKind) -> &'static str {
+    match kind {
+        ModelKind::Full => "full",
+        ModelKind::OffsetsOnly => "offsets",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_full_disk_replaces_the_error_chain() {
+        // ENOSPC, as the operating system reports it, under a context naming the file.
+        let err = anyhow::Error::new(std::io::Error::from_raw_os_error(28)).context("out.csv");
+        let advice = for_error(&err);
+        assert_eq!(
+            advice.replace.as_deref(),
+            Some("error: the disk is full: free space and run again")
+        );
+        let err = anyhow::Error::new(std::io::Error::from_raw_os_error(2)).context("out.csv");
+        assert!(for_error(&err).replace.is_none());
+    }
+}
