@@ -1,14 +1,22 @@
 #!/usr/bin/env python3
 """scipy's least_squares (method "lm") on the nine-parameter model, for docs/performance.md.
 
-    pip install numpy scipy      # optional; never part of the test command
+    pip install numpy scipy pyarrow     # optional; never part of the test command
     env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE \
-        python3 benches/scipy_compare.py target/perf/paired-1e6.csv
+        python3 benches/scipy_compare.py target/perf/paired-1e6.csv --jac analytic
+
+The whole-process peer (issue #12): the strongest numpy program a user would write reads the
+CSV with pyarrow's multithreaded reader and fits once from the ideal sensor; time the whole
+process from outside:
+
+    /usr/bin/time -v python3 benches/scipy_compare.py target/perf/paired-1e6.csv \
+        --reader pyarrow --jac analytic --repeat 1
 
 Fits Bm = A(theta) K (Bt + b) (docs/model.md) to the paired samples of a CSV with columns
 x, y, z, F (nT) by minimising sum (|L Bm - b| - F)^2, L = (A K)^-1: the residual fluxcal's
-Gauss-Newton minimises. Reading the CSV is excluded from the time; only the least_squares call
-is timed (best of --repeat; wall clock, and CPU time of the process over all threads).
+Gauss-Newton minimises. The read (--reader numpy: np.loadtxt; pyarrow: pyarrow.csv.read_csv)
+and the least_squares call are timed apart (the fit: best of --repeat; wall clock, and CPU
+time of the process over all threads).
 The start is the ideal sensor (K = I, theta = 0, b = 0).
 --jac 2-point (scipy's default: finite differences) or analytic (the exact Jacobian, scipy's
 best case). Prints the time, the parameters and, if `<csv stem>.truth.json` exists (written by
@@ -69,13 +77,21 @@ def main():
     parser.add_argument("csv", help="paired samples: header x,y,z,F")
     parser.add_argument("--jac", choices=["2-point", "analytic"], default="2-point")
     parser.add_argument("--repeat", type=int, default=3, help="timed runs; the best is reported")
+    parser.add_argument("--reader", choices=["numpy", "pyarrow"], default="numpy")
     args = parser.parse_args()
 
-    t0 = time.perf_counter()
-    data = np.loadtxt(args.csv, delimiter=",", skiprows=1)
-    read_s = time.perf_counter() - t0
-    bm = np.ascontiguousarray(data[:, 0:3])
-    f = np.ascontiguousarray(data[:, 3])
+    t0, c0 = time.perf_counter(), time.process_time()
+    if args.reader == "pyarrow":
+        import pyarrow.csv
+
+        table = pyarrow.csv.read_csv(args.csv)
+        bm = np.column_stack([table.column(c).to_numpy() for c in ("x", "y", "z")])
+        f = np.ascontiguousarray(table.column("F").to_numpy())
+    else:
+        data = np.loadtxt(args.csv, delimiter=",", skiprows=1)
+        bm = np.ascontiguousarray(data[:, 0:3])
+        f = np.ascontiguousarray(data[:, 3])
+    read_s, read_cpu = time.perf_counter() - t0, time.process_time() - c0
     start = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     jac = jacobian if args.jac == "analytic" else "2-point"
 
@@ -90,7 +106,7 @@ def main():
 
     n = bm.shape[0]
     print(f"numpy {np.__version__}, {os.environ.get('OPENBLAS_CORETYPE', 'OPENBLAS_CORETYPE unset')}")
-    print(f"read {n} rows in {read_s:.3f} s (not timed below)")
+    print(f"read {n} rows with {args.reader} in {read_s:.3f} s wall, {read_cpu:.3f} s CPU (not in the fit's time)")
     print(
         f"least_squares(method='lm', jac='{args.jac}'): best of {args.repeat}: {best:.3f} s wall, "
         f"{best_cpu:.3f} s CPU; "

@@ -13,6 +13,14 @@
 //! Two sample modes: `plateaus` (the default: one averaged row per plateau, 50 rows per fit)
 //! and `static_samples` (every static sample, about 75 % of N rows per fit, cluster-robust
 //! covariance). The throughput counts all vector samples of the four probes (4 N).
+//!
+//! `calibrate_session_16`: the scale target of issue #12, the 16-probe session of
+//! `configs/lab-gradiometer-16.ron` (250 Hz, 50 attitudes of 70 s dwell and 10 s moves,
+//! 997 500 samples per probe) in the default mode, alignment bootstrap included:
+//!
+//! ```sh
+//! cargo bench --profile release --bench session -- calibrate_session_16
+//! ```
 
 mod common;
 
@@ -95,9 +103,36 @@ fn bench_calibrate_session(c: &mut Criterion) {
     }
 }
 
+fn bench_gradiometer_16(c: &mut Criterion) {
+    let config = LabConfig::from_ron_str(include_str!("../configs/lab-gradiometer-16.ron"))
+        .expect("the 16-probe configuration parses");
+    let session = simulate_lab(&config)
+        .expect("a valid configuration")
+        .session;
+    let n = session.vector.time_s.len();
+    let probes = session.vector.probes.len();
+    let options = CalibrateOptions::default();
+    let first = calibrate_session(&session, &options).expect("the session calibrates");
+    eprintln!(
+        "calibrate_session_16: {probes} probes × {n} samples, {} plateaus, {} rows per fit",
+        first.prepare.plateaus_found, first.prepare.samples_fitted
+    );
+    let mut group = c.benchmark_group("calibrate_session_16");
+    group
+        .throughput(Throughput::Elements((n * probes) as u64))
+        .sample_size(10)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(10))
+        .sampling_mode(SamplingMode::Flat);
+    group.bench_function("plateaus/16x1e6", |b| {
+        b.iter(|| calibrate_session(black_box(&session), &options).expect("the session calibrates"))
+    });
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = common::criterion();
-    targets = bench_calibrate_session
+    targets = bench_calibrate_session, bench_gradiometer_16
 }
 criterion_main!(benches);

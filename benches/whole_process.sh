@@ -2,16 +2,18 @@
 # The whole-process measurements of docs/performance.md, in order. Run from the workspace root:
 #
 #     bash benches/whole_process.sh [DIR]          # DIR defaults to target/perf
+#     SCALE=1 bash benches/whole_process.sh [DIR]  # also the scale runs of issue #12 (≈ 5 GB of
+#                                                  # inputs: 16-probe sessions, a 10^7-epoch survey)
 #
 # Needs hyperfine (`apt-get install -y hyperfine`) and GNU time (/usr/bin/time); the scipy
 # comparison runs only if numpy and scipy import. Nothing here is part of the test command.
 set -euo pipefail
 
 DIR=${1:-target/perf}
-BIN=target/release/fluxcal
+BIN=${CARGO_TARGET_DIR:-target}/release/fluxcal
 mkdir -p "$DIR"
 
-cargo build --release --bin fluxcal
+cargo build --release --workspace --bin fluxcal
 # Inputs: the 10^6-row paired CSV (standard-library Python) and the lab/survey sessions.
 [ -f "$DIR/paired-1e6.csv" ] || python3 benches/gen_paired.py "$DIR/paired-1e6.csv" --rows 1000000
 [ -f "$DIR/paired-1e5.csv" ] || python3 benches/gen_paired.py "$DIR/paired-1e5.csv" --rows 100000
@@ -53,6 +55,48 @@ hyperfine -N --warmup 1 --runs 5 \
 /usr/bin/time -v "$BIN" apply "$DIR/survey/calibration.json" --session "$DIR/survey/survey.ron" \
     --out "$DIR/applied.parquet" --force 2>&1 >/dev/null |
     grep -E "Elapsed|Maximum resident|Percent of CPU|User time|System time"
+
+if python3 -c "import numpy, scipy, pyarrow" 2>/dev/null; then
+    echo "== the numpy peer, whole process: pyarrow CSV read + scipy least_squares (lm, analytic Jacobian)"
+    uptime
+    for run in 1 2 3; do
+        /usr/bin/time -f "peer: %e s wall, %U s user, %S s system, %M kB peak" env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE \
+            python3 benches/scipy_compare.py "$DIR/paired-1e6.csv" --reader pyarrow --jac analytic --repeat 1 |
+            grep -E "read|least_squares" || true
+        /usr/bin/time -f "fluxcal fit: %e s wall, %U s user, %S s system, %M kB peak" \
+            "$BIN" fit "$DIR/paired-1e6.csv" --out "$DIR/fit-1e6.json" --force >/dev/null
+    done
+    uptime
+fi
+
+if [ "${SCALE:-0}" = 1 ]; then
+    [ -f "$DIR/lab16/session.ron" ] || cargo bench --profile release --bench fixtures -- "$DIR" --scale
+    [ -f "$DIR/survey16/survey.parquet" ] || cargo bench --profile release --bench fixtures -- "$DIR" --survey16
+    echo "== fluxcal calibrate, 16 probes x 997 500 samples (Parquet, 367 MB), whole process"
+    uptime
+    for run in 1 2 3; do
+        /usr/bin/time -f "%e s wall, %U s user, %S s system, %P CPU, %M kB peak" \
+            "$BIN" calibrate "$DIR/lab16/session.ron" --out "$DIR/cal-lab16.json" --force >/dev/null
+    done
+    uptime
+    echo "== linearity: 4, 8, 16 probes x 10^5 and 10^6 samples"
+    for probes in 4 8 16; do
+        for n in 1e5 1e6; do
+            for run in 1 2 3; do
+                /usr/bin/time -f "lab$probes-$n: %e s wall, %U s user, %S s system, %M kB peak" \
+                    "$BIN" calibrate "$DIR/lab$probes-$n/session.ron" --out "$DIR/cal-lab$probes-$n.json" --force >/dev/null
+            done
+        done
+    done
+    uptime
+    echo "== fluxcal apply, 16-probe Parquet survey of 10^7 epochs"
+    uptime
+    /usr/bin/time -f "apply: %e s wall, %U s user, %S s system, %P CPU, %M kB peak" \
+        "$BIN" apply "$DIR/survey16/calibration.json" --session "$DIR/survey16/survey.ron" \
+        --out "$DIR/applied16.parquet" --force
+    rm -f "$DIR/applied16.parquet"
+    uptime
+fi
 
 if python3 -c "import numpy, scipy" 2>/dev/null; then
     echo "== scipy least_squares (lm), same 10^6 samples, reading excluded"

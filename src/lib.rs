@@ -68,8 +68,8 @@ pub use fluxcal_read::load_session;
 #[doc(no_inline)]
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
 pub use pipeline::{
-    CalibrateOptions, PipelineError, SessionCalibration, calibrate_session,
-    calibrate_session_checked,
+    CalibrateOptions, PipelineError, SessionCalibration, Step, calibrate_session,
+    calibrate_session_checked, calibrate_session_with_steps,
 };
 pub use truth::{TruthComparison, compare_with_truth};
 

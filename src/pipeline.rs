@@ -238,6 +238,45 @@ pub fn calibrate_session_checked(
     session: &Session,
     checked: &CheckedCalibrateOptions,
 ) -> Result<SessionCalibration, PipelineError> {
+    calibrate_session_with_steps(session, checked, &mut |_| {})
+}
+
+/// A step of a session calibration, reported as it starts (for a progress display).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Step {
+    /// Spike test, plateau detection, time alignment of vector and reference.
+    Preparing,
+    /// Every probe's fit.
+    Fitting,
+    /// The clock offset's search, then preparing and fitting again with it.
+    ClockOffset,
+    /// The alignment of the probes into the reference probe's frame.
+    Aligning,
+    /// The bootstrap of fit and alignment behind the alignment σ.
+    Bootstrap,
+}
+
+impl Step {
+    /// The step in a word or two, as a progress line shows it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Step::Preparing => "preparing",
+            Step::Fitting => "fitting",
+            Step::ClockOffset => "estimating the clock offset",
+            Step::Aligning => "aligning",
+            Step::Bootstrap => "bootstrap",
+        }
+    }
+}
+
+/// [`calibrate_session_checked`], calling `on_step` as each [`Step`] starts; the result is the
+/// same.
+pub fn calibrate_session_with_steps(
+    session: &Session,
+    checked: &CheckedCalibrateOptions,
+    on_step: &mut dyn FnMut(Step),
+) -> Result<SessionCalibration, PipelineError> {
     let (options, fit_options) = (checked.get(), &checked.fit);
     let mut timing = options
         .timing
@@ -249,11 +288,14 @@ pub fn calibrate_session_checked(
         .unwrap_or_else(|| session.spec.plateaus.clone());
     let reference_index = reference_index(session)?;
 
+    on_step(Step::Preparing);
     let mut samples = prepare_fit_samples(session, &timing, &plateaus)?;
+    on_step(Step::Fitting);
     let mut fits =
         fit_all(&samples, fit_options).map_err(|e| explain_fit_error(e, &samples, &plateaus))?;
     let mut clock_offset = None;
     if timing.estimate_clock_offset {
+        on_step(Step::ClockOffset);
         let estimate = estimate_offset(
             session,
             reference_index,
@@ -279,12 +321,16 @@ pub fn calibrate_session_checked(
         calibrated_plateau_means(&samples, &fits)
     };
     let mut alignment = if session.vector.probes.len() > 1 && !options.no_align {
+        on_step(Step::Aligning);
         let slices: Vec<&[[f64; 3]]> = calibrated_plateau_means.iter().map(Vec::as_slice).collect();
         Some(align(&slices, reference_index, &AlignOptions::default())?)
     } else {
         None
     };
     let mut sample_bootstrap = None;
+    if alignment.is_some() && options.bootstrap_replicates > 0 {
+        on_step(Step::Bootstrap);
+    }
     let alignment_uncertainty = match alignment.as_mut() {
         Some(a) if options.bootstrap_replicates > 0 && every_sample => {
             sample_bootstrap = synchronous::block_bootstrap(

@@ -121,8 +121,13 @@ pub fn survey(n: usize) -> Survey {
 /// The calibration of the four survey probes (each fitted on 10⁴ generated samples), with a
 /// small alignment rotation on the non-reference probes so the corrector's matrix is full.
 pub fn survey_calibration() -> fluxcal::CalibrationFile {
+    calibration_for(survey_models())
+}
+
+/// The calibration of `models` (each fitted on 10⁴ generated samples), as [`survey_calibration`].
+pub fn calibration_for(models: Vec<(String, ErrorModel, [f64; 3])>) -> fluxcal::CalibrationFile {
     use fluxcal::solve::{FitOptions, Reference, Samples};
-    let sensors = survey_models()
+    let sensors = models
         .into_iter()
         .enumerate()
         .map(|(i, (name, model, position))| {
@@ -198,6 +203,81 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
         .expect("the description serialises");
     std::fs::write(&path, text).expect("the description is written");
     path
+}
+
+/// The sixteen probes of `configs/lab-gradiometer-16.ron`: name, error model, position (m).
+pub fn lab16_models() -> Vec<(String, ErrorModel, [f64; 3])> {
+    fluxcal::sim::LabConfig::from_ron_str(include_str!("../../configs/lab-gradiometer-16.ron"))
+        .expect("the 16-probe configuration parses")
+        .probes
+        .into_iter()
+        .map(|p| (p.name, p.model, p.position_m))
+        .collect()
+}
+
+/// Writes a survey of `epochs` epochs at 100 Hz of `models` as `survey.parquet` (row groups of
+/// `fluxcal::read::ROW_GROUP_ROWS`), chunk by chunk so that it never is in memory whole, its
+/// description `survey.ron` and its calibration `calibration.json`; returns the description.
+/// Chunk k of probe i is drawn with seed `SEED + 1000 k + i`.
+pub fn write_survey_streamed(
+    dir: &std::path::Path,
+    epochs: usize,
+    models: &[(String, ErrorModel, [f64; 3])],
+) -> std::path::PathBuf {
+    use fluxcal::prep::{SensorSpec, SessionSpec, VectorSource};
+    use fluxcal::read::TableWriter;
+    const CHUNK: usize = 65_536;
+    std::fs::create_dir_all(dir).expect("a writable directory");
+    let mut names = vec!["t".to_string()];
+    for (name, _, _) in models {
+        names.extend(["x", "y", "z"].map(|a| format!("{name}_{a}")));
+    }
+    let path = dir.join("survey.parquet");
+    let file = std::fs::File::create(&path).expect("the survey file is created");
+    let mut writer = TableWriter::new(file, &path, &names).expect("a Parquet writer");
+    for (k, start) in (0..epochs).step_by(CHUNK).enumerate() {
+        let rows = CHUNK.min(epochs - start);
+        let mut values: Vec<Vec<f64>> =
+            vec![(start..start + rows).map(|i| i as f64 * 0.01).collect()];
+        for (i, (_, model, _)) in models.iter().enumerate() {
+            let seed = SEED + 1000 * k as u64 + i as u64;
+            let readings = paired_with(rows, model, NOISE_NT, seed).vector_nt;
+            values.extend((0..3).map(|c| readings.iter().map(|v| v[c]).collect()));
+        }
+        let columns: Vec<&[f64]> = values.iter().map(Vec::as_slice).collect();
+        writer.write_chunk(&columns).expect("a chunk is written");
+    }
+    writer.finish().expect("the survey is complete");
+    let spec = SessionSpec {
+        vector: VectorSource {
+            path: "survey.parquet".into(),
+            time: "t".into(),
+            units: None,
+        },
+        scalar: None,
+        sensors: models
+            .iter()
+            .map(|(name, _, position)| SensorSpec {
+                name: name.clone(),
+                x: format!("{name}_x"),
+                y: format!("{name}_y"),
+                z: format!("{name}_z"),
+                position: *position,
+            })
+            .collect(),
+        timing: Default::default(),
+        plateaus: Default::default(),
+        reference_sensor: None,
+        sensor: None,
+    };
+    let spec_path = dir.join("survey.ron");
+    let text = ron::ser::to_string_pretty(&spec, ron::ser::PrettyConfig::default())
+        .expect("the description serialises");
+    std::fs::write(&spec_path, text).expect("the description is written");
+    calibration_for(models.to_vec())
+        .save(&dir.join("calibration.json"), true)
+        .expect("the calibration is written");
+    spec_path
 }
 
 /// Criterion without its plots: the plotters backend needs system fonts and panics

@@ -5,6 +5,7 @@
 mod cmd;
 mod interrupt;
 mod output;
+mod progress;
 mod report;
 mod staging;
 

@@ -9,6 +9,8 @@
 //! Spikes ([`vector_spikes`]) are left out of the windows, not treated as motion: with 2 % of
 //! samples spiked, a 1 s window at 25 Hz holds one 40 % of the time, and dwells would fall apart.
 
+use rayon::prelude::*;
+
 use crate::despike::{SpikeError, vector_spikes};
 use crate::numbers::median_step;
 use crate::session::VectorStream;
@@ -192,64 +194,142 @@ pub fn static_mask_excluding(
     let max_variance = spec.max_std_nt * spec.max_std_nt;
     let half_s = 0.5 * spec.window_s;
 
-    let mut window = RunningWindow::new(vector, excluded);
-    let (mut lo, mut hi) = (0, 0);
-    let mut mask = Vec::with_capacity(n);
-    for (i, &t) in time.iter().enumerate() {
-        while hi < n && time[hi] <= t + half_s {
-            window.add(hi);
-            hi += 1;
-        }
-        while time[lo] < t - half_s {
-            window.remove(lo);
-            lo += 1;
-        }
-        if i % rebuild_every == 0 {
-            window.rebuild(lo, hi);
-        }
-        mask.push(window.is_static(max_variance));
-    }
+    // The windows, their sample counts and their non-finite samples are common to all probes;
+    // each probe's sums are its own, so the probes run in parallel and their verdicts are ANDed.
+    let usable: Vec<bool> = (0..n)
+        .map(|i| !excluded.get(i).copied().unwrap_or(false))
+        .collect();
+    let finite: Vec<bool> = (0..n)
+        .map(|i| {
+            vector
+                .probes
+                .iter()
+                .all(|p| p.field_nt[i].iter().all(|v| v.is_finite()))
+        })
+        .collect();
+    let windows = centred_windows(time, half_s);
+    let common = Common {
+        usable: &usable,
+        finite: &finite,
+        windows: &windows,
+        rebuild_every,
+    };
+    let mut mask = common.counts_allow();
+    let quiet = vector
+        .probes
+        .par_iter()
+        .map(|probe| common.probe_quiet(&probe.field_nt, max_variance))
+        .reduce(
+            || vec![true; n],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(x, y)| *x &= y);
+                a
+            },
+        );
+    mask.iter_mut().zip(quiet).for_each(|(m, q)| *m &= q);
     Ok(mask)
 }
 
-/// Running sums of the deviations from a per-series centre over the current window.
+/// Index range `lo..hi` of the samples within `half_s` of each sample (times increasing).
+fn centred_windows(time: &[f64], half_s: f64) -> Vec<(usize, usize)> {
+    let n = time.len();
+    let (mut lo, mut hi) = (0, 0);
+    time.iter()
+        .map(|&t| {
+            while hi < n && time[hi] <= t + half_s {
+                hi += 1;
+            }
+            while time[lo] < t - half_s {
+                lo += 1;
+            }
+            (lo, hi)
+        })
+        .collect()
+}
+
+/// What every probe's window shares: which samples count, which are finite in every probe,
+/// the windows, and how often the sums are rebuilt.
+struct Common<'a> {
+    usable: &'a [bool],
+    finite: &'a [bool],
+    windows: &'a [(usize, usize)],
+    rebuild_every: usize,
+}
+
+impl Common<'_> {
+    /// Per sample, whether its window holds enough usable samples and no non-finite one.
+    fn counts_allow(&self) -> Vec<bool> {
+        let prefix = |flag: &dyn Fn(usize) -> bool| {
+            let mut counts = Vec::with_capacity(self.usable.len() + 1);
+            counts.push(0usize);
+            for i in 0..self.usable.len() {
+                counts.push(counts[i] + flag(i) as usize);
+            }
+            counts
+        };
+        let usable = prefix(&|i| self.usable[i]);
+        let non_finite = prefix(&|i| self.usable[i] && !self.finite[i]);
+        self.windows
+            .iter()
+            .map(|&(lo, hi)| {
+                usable[hi] - usable[lo] >= MIN_WINDOW_SAMPLES && non_finite[hi] == non_finite[lo]
+            })
+            .collect()
+    }
+
+    /// Per sample, whether every component of this probe has a variance of at most
+    /// `max_variance` over the window (where `counts_allow` holds; anything elsewhere).
+    fn probe_quiet(&self, field_nt: &[[f64; 3]], max_variance: f64) -> Vec<bool> {
+        let mut window = RunningWindow::new(field_nt, self.usable, self.finite);
+        let (mut lo, mut hi) = (0, 0);
+        let mut quiet = Vec::with_capacity(self.windows.len());
+        for (i, &(a, b)) in self.windows.iter().enumerate() {
+            while hi < b {
+                window.add(hi);
+                hi += 1;
+            }
+            while lo < a {
+                window.remove(lo);
+                lo += 1;
+            }
+            if i % self.rebuild_every == 0 {
+                window.rebuild(lo, hi);
+            }
+            quiet.push(window.is_quiet(max_variance));
+        }
+        quiet
+    }
+}
+
+/// One probe's running sums of the deviations from a per-component centre over the window.
 ///
 /// Subtracting the centre (a recent reading) keeps the sums of squares near the noise level
 /// instead of 50 000² nT², so `Σd² − (Σd)²/n` does not cancel catastrophically.
 struct RunningWindow<'a> {
-    vector: &'a VectorStream,
-    excluded: &'a [bool],
-    /// Samples in the window that are not excluded.
+    field_nt: &'a [[f64; 3]],
+    usable: &'a [bool],
+    finite: &'a [bool],
+    /// Usable samples in the window.
     count: usize,
-    /// Per series (probe × component): centre, Σd, Σd².
-    centre: Vec<f64>,
-    sum: Vec<f64>,
-    sum_sq: Vec<f64>,
-    /// Samples in the window with a non-finite reading.
-    non_finite: usize,
+    /// Per component: centre, Σd, Σd².
+    centre: [f64; 3],
+    sum: [f64; 3],
+    sum_sq: [f64; 3],
 }
 
 impl<'a> RunningWindow<'a> {
-    fn new(vector: &'a VectorStream, excluded: &'a [bool]) -> Self {
-        let series = 3 * vector.probes.len();
+    fn new(field_nt: &'a [[f64; 3]], usable: &'a [bool], finite: &'a [bool]) -> Self {
         let mut window = RunningWindow {
-            vector,
-            excluded,
+            field_nt,
+            usable,
+            finite,
             count: 0,
-            centre: vec![0.0; series],
-            sum: vec![0.0; series],
-            sum_sq: vec![0.0; series],
-            non_finite: 0,
+            centre: [0.0; 3],
+            sum: [0.0; 3],
+            sum_sq: [0.0; 3],
         };
         window.recentre(0);
         window
-    }
-
-    fn reading(&self, index: usize) -> impl Iterator<Item = f64> + '_ {
-        self.vector
-            .probes
-            .iter()
-            .flat_map(move |p| p.field_nt[index])
     }
 
     fn add(&mut self, index: usize) {
@@ -260,13 +340,8 @@ impl<'a> RunningWindow<'a> {
         self.accumulate(index, -1.0);
     }
 
-    fn is_excluded(&self, index: usize) -> bool {
-        self.excluded.get(index).copied().unwrap_or(false)
-    }
-
     fn accumulate(&mut self, index: usize, sign: f64) {
-        let vector = self.vector;
-        if self.is_excluded(index) {
+        if !self.usable[index] {
             return;
         }
         if sign > 0.0 {
@@ -274,40 +349,25 @@ impl<'a> RunningWindow<'a> {
         } else {
             self.count -= 1;
         }
-        if !vector
-            .probes
-            .iter()
-            .all(|p| p.field_nt[index].iter().all(|v| v.is_finite()))
-        {
-            if sign > 0.0 {
-                self.non_finite += 1;
-            } else {
-                self.non_finite -= 1;
-            }
+        // A sample non-finite in any probe is counted (its windows are not static) but not summed.
+        if !self.finite[index] {
             return;
         }
-        for (s, v) in vector
-            .probes
-            .iter()
-            .flat_map(|p| p.field_nt[index])
-            .enumerate()
-        {
+        for (s, &v) in self.field_nt[index].iter().enumerate() {
             let d = v - self.centre[s];
             self.sum[s] += sign * d;
             self.sum_sq[s] += sign * d * d;
         }
     }
 
-    /// Recentres on the window's first finite reading and recomputes the sums over `lo..hi`.
+    /// Recentres on the window's first usable sample finite in every probe and recomputes the
+    /// sums over `lo..hi`.
     fn rebuild(&mut self, lo: usize, hi: usize) {
-        if let Some(first) =
-            (lo..hi).find(|&i| !self.is_excluded(i) && self.reading(i).all(f64::is_finite))
-        {
+        if let Some(first) = (lo..hi).find(|&i| self.usable[i] && self.finite[i]) {
             self.recentre(first);
         }
-        self.sum.iter_mut().for_each(|s| *s = 0.0);
-        self.sum_sq.iter_mut().for_each(|s| *s = 0.0);
-        self.non_finite = 0;
+        self.sum = [0.0; 3];
+        self.sum_sq = [0.0; 3];
         self.count = 0;
         for i in lo..hi {
             self.add(i);
@@ -315,17 +375,19 @@ impl<'a> RunningWindow<'a> {
     }
 
     fn recentre(&mut self, index: usize) {
-        let values: Vec<f64> = self.reading(index).collect();
-        for (c, v) in self.centre.iter_mut().zip(values) {
-            if v.is_finite() {
-                *c = v;
+        if let Some(values) = self.field_nt.get(index) {
+            for (c, &v) in self.centre.iter_mut().zip(values) {
+                if v.is_finite() {
+                    *c = v;
+                }
             }
         }
     }
 
-    fn is_static(&self, max_variance: f64) -> bool {
-        if self.count < MIN_WINDOW_SAMPLES || self.non_finite > 0 {
-            return false;
+    fn is_quiet(&self, max_variance: f64) -> bool {
+        if self.count < MIN_WINDOW_SAMPLES {
+            // The window is refused by its counts; this probe's verdict does not matter.
+            return true;
         }
         let n = self.count as f64;
         self.sum

@@ -23,6 +23,8 @@
 //! modulus, calls [`estimate_clock_offset`](crate::estimate_clock_offset) and prepares again with
 //! the estimate in `clock_offset_s`: this module only applies the offset it is given.
 
+use rayon::prelude::*;
+
 use crate::despike::{SpikeError, vector_spikes, without_reference_spikes};
 use crate::numbers::short_number as short;
 use crate::plateau::{Plateau, PlateauError, detect_plateaus_excluding};
@@ -271,8 +273,9 @@ pub fn prepare_fit_samples(
             reference_end_s,
         });
     }
+    // Plateaus are independent; collecting keeps their order.
     let plateau_means: Vec<PlateauMean> = detected
-        .iter()
+        .par_iter()
         .map(|p| plateau_mean(vector, reference, &aligned, &spikes, p))
         .collect();
 

@@ -147,20 +147,32 @@ pub(crate) fn probe_triples(columns: &[Vec<f64>], probe: usize) -> Vec<[f64; 3]>
 }
 
 fn vector_stream(spec: &SessionSpec, table: Table) -> VectorStream {
+    // Each probe's three columns are dropped as soon as its triples are built, so the columns
+    // and the triples are not held in full at the same time.
+    let mut columns = table.columns.into_iter();
+    let time_s = columns.next().unwrap_or_default();
     let probes = spec
         .sensors
         .iter()
-        .enumerate()
-        .map(|(p, sensor)| ProbeStream {
-            name: sensor.name.clone(),
-            position_m: sensor.position,
-            field_nt: probe_triples(&table.columns, p),
+        .map(|sensor| {
+            let (x, y, z) = (
+                columns.next().unwrap_or_default(),
+                columns.next().unwrap_or_default(),
+                columns.next().unwrap_or_default(),
+            );
+            ProbeStream {
+                name: sensor.name.clone(),
+                position_m: sensor.position,
+                field_nt: x
+                    .iter()
+                    .zip(&y)
+                    .zip(&z)
+                    .map(|((&x, &y), &z)| [x, y, z])
+                    .collect(),
+            }
         })
         .collect();
-    VectorStream {
-        time_s: table.columns.into_iter().next().unwrap_or_default(),
-        probes,
-    }
+    VectorStream { time_s, probes }
 }
 
 /// Parses and checks a session description (RON).

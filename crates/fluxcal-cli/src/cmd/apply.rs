@@ -2,7 +2,6 @@
 //! a survey, corrected into the common frame, with total fields and gradients along the bar.
 //! Streams in chunks, so a survey larger than memory works.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
@@ -56,12 +55,7 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     let tmp = temp_file_beside(&args.out)?;
     let mut writer = TableWriter::new(tmp.as_file().try_clone()?, &args.out, &columns)?;
     let mut chunks = correction.chunks(&spec, &base_dir, args.chunk_rows)?;
-    let show = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
-    let bar = if show {
-        indicatif::ProgressBar::new(0)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
+    let bar = crate::progress::Stage::new("applying", crate::progress::Unit::Rows);
 
     let mut chunk = CorrectedChunk::default();
     let mut skipped = 0;
@@ -77,7 +71,7 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
         writer.write_chunk(&cols)?;
         bar.inc(chunk.time_s.len() as u64);
     }
-    bar.finish_and_clear();
+    drop(bar);
     let rows = writer.finish()?;
     crate::interrupt::check()?;
     persist(tmp, &args.out, args.force)?;

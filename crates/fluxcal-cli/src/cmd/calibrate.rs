@@ -1,17 +1,17 @@
 //! `fluxcal calibrate SESSION.ron --out CAL.json`: every probe of a session, in parallel, aligned.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
-use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
+use fluxcal::pipeline::{CalibrateOptions, SessionCalibration};
 use fluxcal::prep::{SampleMode, SensorClass, Session};
 use fluxcal::read::load_session_with_progress;
 use fluxcal::solve::SensorProfile;
 
 use crate::output::{self, SolverArgs};
+use crate::progress::{self, Stage, Unit};
 
 /// Which samples the fit uses (overrides the session file's `plateaus.mode`).
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -86,7 +86,7 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         timing.estimate_clock_offset = true;
         options.timing = Some(timing);
     }
-    let mut result = calibrate_session(&session, &options)
+    let mut result = progress::calibrate(&session, &options)
         .with_context(|| args.session.display().to_string())?;
     let counts = session.spec.vector.units == Some(Units::Counts);
     for entry in &mut result.file.sensors {
@@ -130,21 +130,9 @@ fn check_units(path: &Path, session: &Session) -> Result<()> {
 
 /// Loads a session, with a progress bar on a terminal only (never in piped output or CI logs).
 pub fn load_with_bar(path: &Path) -> Result<Session> {
-    let show = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
-    let bar = if show {
-        indicatif::ProgressBar::new(0)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("loading {bar:40} {percent:>3}% {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let session = load_session_with_progress(path, &mut |done, total| {
-        bar.set_length(total);
-        bar.set_position(done);
-    });
-    bar.finish_and_clear();
+    let stage = Stage::new("reading", Unit::Bytes);
+    let session = load_session_with_progress(path, &mut |done, total| stage.set(done, total));
+    drop(stage);
     Ok(session?)
 }
 

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
+use fluxcal::pipeline::{CalibrateOptions, SessionCalibration};
 use fluxcal::sim::{
     LabConfig, LabTruth, SCALAR_FILE, SESSION_FILE, TRUTH_FILE, VECTOR_FILE, VectorFormat,
     simulate_lab, write_lab_session,
@@ -68,13 +68,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         config.samples_per_probe()?,
         args.out_dir.display()
     );
-    let simulation = simulate_lab(&config)?;
-    write_lab_session(staging.path(), &simulation, VectorFormat::Csv)?;
+    let simulation = crate::progress::spin("simulating", || simulate_lab(&config))?;
+    crate::progress::spin("writing", || {
+        write_lab_session(staging.path(), &simulation, VectorFormat::Csv)
+    })?;
     let truth = simulation.truth;
 
     let session_path = staging.path().join(SESSION_FILE);
     let session = load_with_bar(&session_path)?;
-    let result = calibrate_session(&session, &CalibrateOptions::default())
+    let result = crate::progress::calibrate(&session, &CalibrateOptions::default())
         .with_context(|| args.out_dir.join(SESSION_FILE).display().to_string())?;
     print_summary(&result);
     print_truth_comparison(&result, &truth);

@@ -105,12 +105,14 @@ pub fn run(args: &FitArgs) -> Result<()> {
         z: args.z.clone(),
         reference: args.field.is_none().then(|| args.reference.clone()),
     };
-    let table = read_paired_in(
-        &args.file,
-        &columns,
-        args.skip_invalid,
-        units.unwrap_or_default(),
-    )?;
+    let table = crate::progress::spin("reading", || {
+        read_paired_in(
+            &args.file,
+            &columns,
+            args.skip_invalid,
+            units.unwrap_or_default(),
+        )
+    })?;
     output::report_skipped(&table.skipped);
     let factor = units.unwrap_or_default().factor_to_nt();
     let reference = match (&table.reference_nt, args.field) {
@@ -141,8 +143,8 @@ pub fn run(args: &FitArgs) -> Result<()> {
         cluster: None,
     };
     let options = args.solver.options()?;
-    let result =
-        fit_checked(&samples, &options).with_context(|| format!("{}", args.file.display()))?;
+    let result = crate::progress::spin("fitting", || fit_checked(&samples, &options))
+        .with_context(|| format!("{}", args.file.display()))?;
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
     if units == Some(Units::Counts) {
         println!("values in counts (--units counts), not nT");

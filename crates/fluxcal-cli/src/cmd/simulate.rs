@@ -127,8 +127,10 @@ pub fn write_lab(
     out_dir: &std::path::Path,
     force: bool,
 ) -> Result<(Vec<PathBuf>, LabSimulation)> {
-    let sim = simulate_lab(cfg)?;
+    let sim = crate::progress::spin("simulating", || simulate_lab(cfg))?;
     let staging = Staging::new(out_dir, force)?;
-    write_lab_session(staging.path(), &sim, VectorFormat::Csv)?;
+    crate::progress::spin("writing", || {
+        write_lab_session(staging.path(), &sim, VectorFormat::Csv)
+    })?;
     Ok((staging.commit()?, sim))
 }

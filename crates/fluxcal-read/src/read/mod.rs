@@ -155,16 +155,25 @@ pub(crate) fn read_table(
 ) -> Result<Table> {
     // A whole CSV file is parsed in parallel when every row is plain; otherwise (a bad row, or
     // a row to skip) it is read again row by row, which names the line and column.
-    if Format::from_path(path)? == Format::Csv {
-        let (file, size) = open_data_file(path)?;
-        let source = csv::CsvSource::open(path, file, size, &plan.names)?;
-        if let Some(columns) = csv_bulk::read_plain(path, source, &plan, progress)? {
-            return Ok(Table {
-                names: plan.names,
-                columns,
-                skipped: SkipReport::default(),
-            });
+    // A Parquet file likewise is taken column by column, a row group at a time.
+    let plain = match Format::from_path(path)? {
+        Format::Csv => {
+            let (file, size) = open_data_file(path)?;
+            let source = csv::CsvSource::open(path, file, size, &plan.names)?;
+            csv_bulk::read_plain(path, source, &plan, progress)?
         }
+        Format::Parquet => {
+            let (file, size) = open_data_file(path)?;
+            parquet::ParquetSource::open(path, file, size, &plan)?.read_plain(progress)?
+        }
+        Format::Xyz => None,
+    };
+    if let Some(columns) = plain {
+        return Ok(Table {
+            names: plan.names,
+            columns,
+            skipped: SkipReport::default(),
+        });
     }
     read_row_by_row(path, plan, skip_invalid, progress)
 }

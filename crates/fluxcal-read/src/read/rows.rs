@@ -165,6 +165,29 @@ impl Accumulator {
         Ok(())
     }
 
+    /// The time of the last accepted row, if any.
+    pub fn last_time(&self) -> Option<f64> {
+        self.last_time.map(|(t, _)| t)
+    }
+
+    /// Appends rows already checked column-wise (every value valid for its role, times strictly
+    /// increasing and after [`Accumulator::last_time`]), one slice per planned column, all of one
+    /// length; `last_at` is the place of the last of them.
+    pub fn push_checked_columns(&mut self, columns: &[&[f64]], last_at: Place) {
+        let rows = columns.first().map_or(0, |c| c.len());
+        self.rows_seen += rows as u64;
+        for (column, values) in self.columns.iter_mut().zip(columns) {
+            column.extend_from_slice(values);
+        }
+        if let Some(&t) = self
+            .time_index
+            .and_then(|ti| columns.get(ti))
+            .and_then(|c| c.last())
+        {
+            self.last_time = Some((t, last_at));
+        }
+    }
+
     /// Offers a row that is bad as a whole (e.g. its field count).
     pub fn push_bad_row(&mut self, at: Place, problem: RowProblem) -> Result<()> {
         self.rows_seen += 1;
