@@ -47,7 +47,8 @@ pub fn fit_checked(samples: &Samples, options: &CheckedFitOptions) -> Result<Fit
                 });
             }
             let raw = raw_pass(&data);
-            let (ident, linear, at_start) = measure(&data, &raw);
+            // Only a start that Gauss-Newton refines may come from a subsample.
+            let (ident, linear, at_start) = measure(&data, &raw, options.refine);
             if let Some(err) = ident.refusal(ModelKind::Full) {
                 return Err(err);
             }
@@ -139,7 +140,7 @@ pub fn refine_checked(
 /// singular values, condition numbers and the verdicts the gate would give.
 pub fn assess(samples: &Samples) -> Result<Identifiability, SolveError> {
     let data = validate(samples)?;
-    Ok(measure(&data, &raw_pass(&data)).0)
+    Ok(measure(&data, &raw_pass(&data), false).0)
 }
 
 /// `| |L Bm − b| − B0 |` over the samples. NaN statistics for no samples or a per-sample reference

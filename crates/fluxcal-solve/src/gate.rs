@@ -448,25 +448,71 @@ pub(crate) type Measured = (
     Option<Evaluation<9>>,
 );
 
+/// Above this many samples, the linear step that starts Gauss-Newton may run on a subsample
+/// (see [`measure`]).
+pub const SUBSAMPLED_START_ABOVE: usize = 32_768;
+/// About how many evenly spaced samples that subsample keeps.
+pub const SUBSAMPLED_START_ROWS: usize = 8_192;
+/// How far the subsample's `σ9/σ1` must clear [`MIN_DESIGN_RATIO`] for it to be used: a design
+/// nearer the limit is decided on every sample.
+const SUBSAMPLED_START_MARGIN: f64 = 100.0;
+
 /// The gate's measurements on validated data; also returns the linear fit it computed.
-pub(crate) fn measure(data: &Data, raw: &RawPass) -> Measured {
+///
+/// With `subsampled_start` and more than [`SUBSAMPLED_START_ABOVE`] samples, the linear step
+/// (an N × 11 QR, the costliest pass of a fit) runs on every k-th sample, about
+/// [`SUBSAMPLED_START_ROWS`] of them, when that design clears the gate's limit by a wide margin;
+/// the linear estimate is then only Gauss-Newton's start, and Gauss-Newton on every sample
+/// decides the estimate and its covariance. The direction spread and the Jacobian's condition
+/// are measured on every sample either way; the design's singular values are the subsample's
+/// (unit-norm columns: they do not grow with N). A design near the limit, or one the subsample
+/// cannot solve, is factored whole, so every refusal is decided on all samples.
+pub(crate) fn measure(data: &Data, raw: &RawPass, subsampled_start: bool) -> Measured {
     let n = data.len();
-    let design = (n >= MIN_SAMPLES).then(|| Design::new(data, raw.median_magnitude));
-    let linear = match &design {
-        Some(Ok(d)) => Some(d.solve(data)),
-        Some(Err(e)) => Some(Err(e.clone())),
-        None => None,
+    let (linear, sv) = if n < MIN_SAMPLES {
+        (None, Vec::new())
+    } else {
+        let (linear, sv) = subsampled_start
+            .then(|| subsampled_linear(data, raw.median_magnitude))
+            .flatten()
+            .unwrap_or_else(|| match Design::new(data, raw.median_magnitude) {
+                Ok(d) => (d.solve(data), d.sv.to_vec()),
+                Err(e) => (Err(e), Vec::new()),
+            });
+        (Some(linear), sv)
     };
     let start = linear
         .as_ref()
         .and_then(|l| l.as_ref().ok())
         .map(|l| l.model);
-    let sv = match &design {
-        Some(Ok(d)) => d.sv.to_vec(),
-        _ => Vec::new(),
-    };
     let (ident, eval) = measure_with(data, start.as_ref(), sv, raw);
     (ident, linear, eval)
+}
+
+/// The linear step on every k-th sample and that design's singular values, when there are more
+/// than [`SUBSAMPLED_START_ABOVE`] samples and the design is far from the gate's limit.
+fn subsampled_linear(
+    data: &Data,
+    median_magnitude: f64,
+) -> Option<(Result<LinearFit, SolveError>, Vec<f64>)> {
+    let n = data.len();
+    if n <= SUBSAMPLED_START_ABOVE {
+        return None;
+    }
+    let step = n.div_ceil(SUBSAMPLED_START_ROWS);
+    let bm: Vec<[f64; 3]> = data.bm.iter().step_by(step).copied().collect();
+    let b0: Vec<f64> = data.b0.iter().step_by(step).copied().collect();
+    let sub = Data {
+        bm: &bm,
+        b0: std::borrow::Cow::Owned(b0),
+        cluster: None,
+    };
+    let design = Design::new(&sub, median_magnitude).ok()?;
+    if !(design.ratio() >= SUBSAMPLED_START_MARGIN * MIN_DESIGN_RATIO) {
+        return None;
+    }
+    let linear = design.solve(&sub).ok()?;
+    Some((Ok(linear), design.sv.to_vec()))
 }
 
 /// The measurements with the centre and Jacobian taken from `start` (when given); also returns

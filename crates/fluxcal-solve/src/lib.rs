@@ -53,7 +53,8 @@ pub use error::{Degeneracy, SolveError};
 pub use fit::{assess, field_error, fit, fit_checked, linear_fit, refine, refine_checked};
 pub use gate::{
     CONE_EIGENVALUE, ConditionSource, Identifiability, MAX_CONDITION, MIN_DESIGN_RATIO,
-    MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE,
+    MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE, SUBSAMPLED_START_ABOVE,
+    SUBSAMPLED_START_ROWS,
 };
 pub use types::{
     Convergence, Fit, FitOptions, GnSolver, LinearFit, ModelKind, Plausibility, Reference,

@@ -260,6 +260,8 @@ pub struct Fit {
     /// The estimate (refined, unless `refine = false`).
     pub model: ErrorModel,
     /// The linear step's estimate (for the offsets-only model: the ideal sensor it starts from).
+    /// Above `SUBSAMPLED_START_ABOVE` samples, when Gauss-Newton refines, it may be the linear
+    /// step on an evenly spaced subsample of about `SUBSAMPLED_START_ROWS` (docs/solver.md).
     pub linear: ErrorModel,
     /// One-σ standard errors of the parameters (units 1, rad, nT; `to_array()` gives them in the
     /// order of `fluxcal_model::PARAMETER_NAMES`). For the offsets-only model those of K and θ are
