@@ -6,6 +6,7 @@ mod advice;
 mod cmd;
 mod interrupt;
 mod output;
+mod progress;
 mod report;
 mod staging;
 mod stale;

@@ -1,18 +1,19 @@
 //! `fluxcal calibrate SESSION.ron --out CAL.json`: every probe of a session, in parallel, aligned.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use fluxcal::calfile::{persist, temp_file_beside};
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
-use fluxcal::pipeline::{CalibrateOptions, SessionCalibration, calibrate_session};
+use fluxcal::pipeline::{CalibrateOptions, SessionCalibration};
 use fluxcal::prep::{SampleMode, SensorClass, Session, SessionSpec};
 use fluxcal::read::{LoadReport, load_session_from_spec, read_spec};
 use fluxcal::solve::SensorProfile;
 
 use crate::output::{self, SolverArgs};
+use crate::progress::{self, Stage, Unit};
 
 /// Which samples the fit uses (overrides the session file's `plateaus.mode`).
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -112,7 +113,7 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         timing.estimate_clock_offset = true;
         options.timing = Some(timing);
     }
-    let mut result = calibrate_session(&session, &options)
+    let mut result = progress::calibrate(&session, &options)
         .with_context(|| args.session.display().to_string())?;
     let counts = session.spec.vector.units == Some(Units::Counts);
     for entry in &mut result.file.sensors {
@@ -196,21 +197,9 @@ pub fn load_with_bar(path: &Path) -> Result<Session> {
 /// [`load_with_bar`] of a description already read (paths relative to `base_dir`), with what
 /// loading dropped.
 pub fn load_spec_with_bar(spec: SessionSpec, base_dir: &Path) -> Result<(Session, LoadReport)> {
-    let show = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
-    let bar = if show {
-        indicatif::ProgressBar::new(0)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("loading {bar:40} {percent:>3}% {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let loaded = load_session_from_spec(spec, base_dir, &mut |done, total| {
-        bar.set_length(total);
-        bar.set_position(done);
-    });
-    bar.finish_and_clear();
+    let stage = Stage::new("reading", Unit::Bytes);
+    let loaded = load_session_from_spec(spec, base_dir, &mut |done, total| stage.set(done, total));
+    drop(stage);
     Ok(loaded?)
 }
 
