@@ -88,19 +88,16 @@ pub enum ApplyError {
 }
 
 fn units_message(probe: &str, median_total_nt: f64, median_reading: f64) -> String {
-    let first = format!(
-        "probe {probe}'s corrected field has median {median_total_nt:.4e} nT, outside 1 000–100 000 nT"
-    );
     match fluxcal_model::Units::guess(median_reading) {
         None => format!(
-            "{first} while its readings' median is {median_reading:.0}: the calibration does not fit this survey; check the calibration file and the sensor names"
+            "probe {probe}: the calibration takes the median field from {median_reading:.0} to {median_total_nt:.4e} nT (outside 1 000–100 000 nT); it does not fit this survey"
         ),
         Some(fluxcal_model::Units::Counts) => format!(
-            "{first}: the vector file is not in nT; declare its units (vector: (…, units: …))"
+            "probe {probe}'s corrected field has median {median_total_nt:.4e} nT, outside 1 000–100 000 nT: declare the vector file's units (vector: (…, units: …))"
         ),
-        Some(u) => {
-            format!("{first}: the vector file looks like {u}; declare it (vector: (…, units: {u}))")
-        }
+        Some(u) => format!(
+            "probe {probe}'s corrected field has median {median_total_nt:.4e} nT, outside 1 000–100 000 nT: the vector file looks like {u}; declare units: {u}"
+        ),
     }
 }
 
@@ -644,7 +641,7 @@ mod tests {
     }
 
     #[test]
-    fn gradients_of_unaligned_probes_are_refused_naming_them_and_the_flag() {
+    fn gradients_of_unaligned_probes_are_refused_naming_them() {
         let model = ErrorModel {
             scale: [1.0; 3],
             theta: [0.0; 3],
@@ -669,8 +666,14 @@ mod tests {
         assert_eq!(unaligned.unaligned_probes(), ["p2"]);
         let message = unaligned.require_aligned(cal).unwrap_err().to_string();
         assert!(
-            message.starts_with("cal.json: probe p2 is not aligned")
-                && message.contains("--allow-unaligned"),
+            message.starts_with("cal.json: probe p2 is not aligned") && !message.contains("--"),
+            "the library names the cause, the CLI the flag: {message}"
+        );
+        assert!(
+            matches!(
+                unaligned.require_aligned(cal),
+                Err(ApplyError::Unaligned { probes, .. }) if probes == ["p2"]
+            ),
             "{message}"
         );
         // One probe has no gradient: nothing to refuse.

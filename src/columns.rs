@@ -60,6 +60,16 @@ pub fn fit_columns(
     fit(&samples, options)
 }
 
+/// The value of a reference column whose every entry is the same (bit for bit), if it is one:
+/// such a column is one known field and is fitted as [`Reference::Constant`] (docs/mems.md).
+pub fn constant_column(reference: &[f64]) -> Option<f64> {
+    let first = *reference.first()?;
+    reference
+        .iter()
+        .all(|&r| r.to_bits() == first.to_bits())
+        .then_some(first)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -60,7 +60,7 @@ pub use apply::{ApplyError, ChunkBuffers, SurveyCorrection};
 #[cfg(feature = "session")]
 pub use apply::{CorrectedChunk, CorrectedChunks, apply_session};
 pub use calibration::calibration_entry;
-pub use columns::{fit_columns, vector_from_columns};
+pub use columns::{constant_column, fit_columns, vector_from_columns};
 #[doc(no_inline)]
 pub use fluxcal_calfile::{CalibrationFile, SensorCalibration};
 #[doc(no_inline)]

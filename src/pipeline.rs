@@ -297,8 +297,9 @@ pub enum Step {
     ClockOffset,
     /// The alignment of the probes into the reference probe's frame.
     Aligning,
-    /// The bootstrap of fit and alignment behind the alignment σ.
-    Bootstrap,
+    /// The alignment σ: propagated from the calibrations in `Plateaus` mode, a bootstrap of fit
+    /// and alignment otherwise.
+    AlignmentSigma,
 }
 
 impl Step {
@@ -309,7 +310,7 @@ impl Step {
             Step::Fitting => "fitting",
             Step::ClockOffset => "estimating the clock offset",
             Step::Aligning => "aligning",
-            Step::Bootstrap => "bootstrap",
+            Step::AlignmentSigma => "alignment σ",
         }
     }
 }
@@ -392,7 +393,7 @@ pub fn calibrate_session_with_steps(
     };
     let mut sample_bootstrap = None;
     if alignment.is_some() && options.bootstrap_replicates > 0 {
-        on_step(Step::Bootstrap);
+        on_step(Step::AlignmentSigma);
     }
     let alignment_uncertainty = match alignment.as_mut() {
         Some(a) if options.bootstrap_replicates > 0 && every_sample => {

@@ -184,8 +184,8 @@ fn parameter_row(entry: &SensorCalibration) -> ParameterRow {
             ModelName::OffsetsOnly => "offsets",
         }
         .into(),
-        // Sensor profiles (`fluxgate|mems`) are not in the calibration file yet.
-        profile: None,
+        // The profile whose limits the fit passed, as the calibration file records it.
+        profile: entry.sensor.clone(),
         scale: entry.scale,
         scale_sigma: entry.std_error.scale,
         theta_rad: entry.theta,

@@ -94,6 +94,7 @@ fn pipeline(e: &PipelineError, advice: &mut Advice) {
 fn apply(e: &ApplyError, advice: &mut Advice) {
     match e {
         ApplyError::Calibration(e) => calfile(e, advice),
+        ApplyError::Read(e) => session(e, advice),
         ApplyError::Unaligned { .. } => advice.hints.extend([
             "calibrate without --no-align aligns the probes".to_string(),
             "--allow-unaligned writes the gradients anyway, marked UNALIGNED".to_string(),

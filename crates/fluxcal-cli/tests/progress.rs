@@ -23,7 +23,7 @@ fn piped_stderr_gets_no_progress_bar() {
         "preparing",
         "fitting",
         "aligning",
-        "bootstrap",
+        "alignment σ",
         "simulating",
         "writing",
         "reading",

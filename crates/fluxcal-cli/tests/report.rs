@@ -77,10 +77,16 @@ fn demo_report_is_a_calibration_record() {
     assert_eq!(rows[0][2..], names[..], "a column per probe");
     assert_eq!(rows[1][0], "model");
     assert!(rows[1][2..].iter().all(|m| m == "full"));
+    assert_eq!(rows[2][0], "profile");
+    assert!(
+        rows[2][2..].iter().all(|p| p == "fluxgate"),
+        "{:?}",
+        rows[2]
+    );
     assert_eq!(
         rows.len(),
-        1 + 1 + 9,
-        "header, model, nine parameters (no profile given)"
+        1 + 2 + 9,
+        "header, model, profile, nine parameters"
     );
     for (j, sensor) in file.sensors.iter().enumerate() {
         let groups = [
@@ -90,7 +96,7 @@ fn demo_report_is_a_calibration_record() {
         ];
         for (g, (value, sigma, factor, unit)) in groups.iter().enumerate() {
             for axis in 0..3 {
-                let row = &rows[2 + 3 * g + axis];
+                let row = &rows[3 + 3 * g + axis];
                 assert_eq!(row[1], *unit, "{row:?}");
                 let cell = &row[2 + j];
                 shows(cell, value[axis] * factor);

@@ -72,6 +72,17 @@ impl Units {
             Some(Units::Counts)
         }
     }
+
+    /// The median of a series of total fields (finite values only) and the unit it looks like,
+    /// when that is not nT ([`Units::guess`]); `None` when it looks like nT or has no finite value.
+    pub fn guess_from_series(field: &[f64]) -> Option<(f64, Units)> {
+        let mut finite: Vec<f64> = field.iter().copied().filter(|v| v.is_finite()).collect();
+        if finite.is_empty() {
+            return None;
+        }
+        let median = crate::median(&mut finite);
+        Units::guess(median).map(|u| (median, u))
+    }
 }
 
 impl std::fmt::Display for Units {
@@ -110,6 +121,17 @@ mod tests {
         assert_eq!(Units::guess(172.55), Some(Units::Counts));
         assert_eq!(Units::guess(4.85e7), Some(Units::Counts));
         assert_eq!(Units::guess(f64::NAN), None);
+    }
+
+    #[test]
+    fn a_series_is_judged_by_its_median() {
+        assert_eq!(
+            Units::guess_from_series(&[48.0, 49.0, 1e9]),
+            Some((49.0, Units::MicroTesla))
+        );
+        assert_eq!(Units::guess_from_series(&[48_000.0, 49_000.0, 0.5]), None);
+        assert_eq!(Units::guess_from_series(&[f64::NAN]), None);
+        assert_eq!(Units::guess_from_series(&[]), None);
     }
 
     #[test]

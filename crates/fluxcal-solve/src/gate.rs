@@ -403,7 +403,7 @@ pub(crate) type Measured = (
 );
 
 /// Above this many samples, the linear step that starts Gauss-Newton may run on a subsample
-/// (see [`measure`]).
+/// (docs/solver.md, "Subsampled start").
 pub const SUBSAMPLED_START_ABOVE: usize = 32_768;
 /// About how many evenly spaced samples that subsample keeps.
 pub const SUBSAMPLED_START_ROWS: usize = 8_192;

@@ -171,18 +171,15 @@ fn check_units(path: &Path, session: &Session) -> Result<()> {
     let (Some(scalar), Some(reference)) = (&session.spec.scalar, &session.reference) else {
         return Ok(());
     };
-    if scalar.units.is_some() || reference.field_nt.is_empty() {
+    if scalar.units.is_some() {
         return Ok(());
     }
-    let mut sorted = reference.field_nt.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
-    let Some(guess) = Units::guess(median) else {
+    let Some((median, guess)) = Units::guess_from_series(&reference.field_nt) else {
         return Ok(());
     };
     let (lo, hi) = PLAUSIBLE_FIELD_NT;
     anyhow::bail!(
-        "{}: the reference's median field is {median}, outside {lo}–{hi} nT (Earth's field is 22 000–67 000 nT); it looks like {guess}: declare it in the session description (scalar: (…, units: {guess})), and the vector file's units likewise",
+        "{}: the reference's median field {median} is outside {lo}–{hi} nT; it looks like {guess}: declare units: {guess} for the scalar (and vector) source",
         path.display()
     )
 }

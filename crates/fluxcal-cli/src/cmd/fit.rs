@@ -119,7 +119,7 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let factor = units.unwrap_or_default().factor_to_nt();
     let reference = match (&table.reference_nt, args.field) {
         (_, Some(f)) => Reference::Constant(f * factor),
-        (Some(r), None) => match constant_value(r) {
+        (Some(r), None) => match fluxcal::constant_column(r) {
             // A constant column is one known field, and is fitted as such (docs/mems.md).
             Some(c) => {
                 println!(
@@ -169,32 +169,15 @@ pub fn run(args: &FitArgs) -> Result<()> {
     Ok(())
 }
 
-/// The value of a reference column whose every entry is the same, if it is one.
-fn constant_value(reference: &[f64]) -> Option<f64> {
-    let first = *reference.first()?;
-    reference
-        .iter()
-        .all(|&r| r.to_bits() == first.to_bits())
-        .then_some(first)
-}
-
 /// Stops a run whose undeclared units are not nT: the reference field (its median, or the
 /// `--field` value) outside 1 000–100 000 nT names the unit it looks like.
 fn check_units(file: &Path, reference: &Reference, from_flag: bool) -> Result<()> {
-    let (value, what) = match reference {
-        Reference::Constant(c) if from_flag => (*c, "--field".to_string()),
-        Reference::Constant(c) => (*c, "the reference column".to_string()),
-        Reference::PerSample([]) => return Ok(()),
-        Reference::PerSample(r) => {
-            let mut sorted = r.to_vec();
-            sorted.sort_by(f64::total_cmp);
-            (
-                sorted[sorted.len() / 2],
-                "the reference column's median".to_string(),
-            )
-        }
+    let (what, found) = match reference {
+        Reference::Constant(c) if from_flag => ("--field", Units::guess_from_series(&[*c])),
+        Reference::Constant(c) => ("the reference column", Units::guess_from_series(&[*c])),
+        Reference::PerSample(r) => ("the reference column's median", Units::guess_from_series(r)),
     };
-    let Some(guess) = Units::guess(value) else {
+    let Some((value, guess)) = found else {
         return Ok(());
     };
     let (lo, hi) = PLAUSIBLE_FIELD_NT;
@@ -204,7 +187,7 @@ fn check_units(file: &Path, reference: &Reference, from_flag: bool) -> Result<()
         _ => "raw counts (or another unit)".to_string(),
     };
     bail!(
-        "{}: {what} is {value}, outside {lo}–{hi} nT (Earth's field is 22 000–67 000 nT); it looks like {looks}: add --units {guess} (or --units nT if it really is nT)",
+        "{}: {what} {value} is outside {lo}–{hi} nT; it looks like {looks}: add --units {guess} (or --units nT if it is)",
         file.display()
     )
 }

@@ -111,7 +111,7 @@ pub enum ClockOffsetError {
     /// The best match is at an end of the search interval.
     #[error(
         "the best clock offset, {offset_s} s, is at an end of the search interval; widen it with \
-         timing.clock_offset_search_s (s either side of timing.clock_offset_s)"
+         timing.clock_offset_search_s"
     )]
     AtSearchBoundary {
         /// The best offset on the grid, s.
