@@ -179,7 +179,7 @@ fn check_units(path: &Path, session: &Session) -> Result<()> {
     };
     let (lo, hi) = PLAUSIBLE_FIELD_NT;
     anyhow::bail!(
-        "{}: the reference's median field {median} is outside {lo}–{hi} nT; it looks like {guess}: declare units: {guess} for the scalar (and vector) source",
+        "{}: the reference's median field {median:.4} is outside {lo}–{hi} nT; it looks like {guess}: declare units: {guess} for the scalar (and vector) source",
         path.display()
     )
 }

@@ -187,7 +187,7 @@ fn check_units(file: &Path, reference: &Reference, from_flag: bool) -> Result<()
         _ => "raw counts (or another unit)".to_string(),
     };
     bail!(
-        "{}: {what} {value} is outside {lo}–{hi} nT; it looks like {looks}: add --units {guess} (or --units nT if it is)",
+        "{}: {what} {value:.4} is outside {lo}–{hi} nT; it looks like {looks}: add --units {guess} (or --units nT if it is)",
         file.display()
     )
 }

@@ -76,8 +76,8 @@ pub enum ClockOffsetError {
     Input(#[from] TimeAlignError),
     /// The search interval is empty or not finite.
     #[error(
-        "clock-offset search interval ({min_s} s, {max_s} s) must be finite with min < max; set \
-         timing.clock_offset_search_s to a positive number of seconds"
+        "the search interval ({min_s} s, {max_s} s) is empty; set timing.clock_offset_search_s \
+         to a positive number of seconds"
     )]
     InvalidSearch {
         /// Lower end, s.
