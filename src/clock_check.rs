@@ -139,7 +139,7 @@ pub fn check_clock_offset(
     let Some(&(grid_tau, grid_sigma, _)) = best else {
         return Ok(None);
     };
-    let refined = golden_minimum(candidate, grid_tau - step, grid_tau + step);
+    let refined = fluxcal_prep::golden_minimum(candidate, grid_tau - step, grid_tau + step);
     let (better_s, better_sigma_nt) = if candidate(refined) <= grid_sigma {
         (refined, candidate(refined))
     } else {
@@ -230,30 +230,6 @@ fn reference_over(reference: &ReferenceStream, from_s: f64, to_s: f64) -> Option
     Some(reference.field_nt[k] + w * (reference.field_nt[k + 1] - reference.field_nt[k]))
 }
 
-/// Minimum of `f` on `[a, b]` by golden-section search (60 steps).
-fn golden_minimum(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
-    let ratio = 0.5 * (5f64.sqrt() - 1.0);
-    let mut c = b - ratio * (b - a);
-    let mut d = a + ratio * (b - a);
-    let (mut fc, mut fd) = (f(c), f(d));
-    for _ in 0..60 {
-        if fc < fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - ratio * (b - a);
-            fc = f(c);
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + ratio * (b - a);
-            fd = f(d);
-        }
-    }
-    0.5 * (a + b)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -268,11 +244,5 @@ mod tests {
         assert_eq!(reference_over(&r, 2.5, 3.5), Some(25.0));
         assert_eq!(reference_over(&r, -1.0, 3.0), None);
         assert_eq!(reference_over(&r, 5.0, 7.0), None);
-    }
-
-    #[test]
-    fn golden_section_finds_a_parabola_minimum() {
-        let x = golden_minimum(|t| (t - 0.4).powi(2), -2.0, 2.0);
-        assert!((x - 0.4).abs() < 1e-9);
     }
 }

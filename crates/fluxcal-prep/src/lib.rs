@@ -39,7 +39,7 @@ pub use spec::{
 };
 pub use timing::{
     Aligned, ClockOffsetError, ClockOffsetEstimate, SampleAlignment, TimeAlignError,
-    align_reference, estimate_clock_offset, reference_times_on_vector_clock,
+    align_reference, estimate_clock_offset, golden_minimum, reference_times_on_vector_clock,
 };
 
 /// `std::result::Result` with the crate's error, [`PrepareError`].

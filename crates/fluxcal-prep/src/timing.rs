@@ -7,7 +7,7 @@
 
 mod offset;
 
-pub use offset::{ClockOffsetError, ClockOffsetEstimate, estimate_clock_offset};
+pub use offset::{ClockOffsetError, ClockOffsetEstimate, estimate_clock_offset, golden_minimum};
 
 use crate::session::ReferenceStream;
 use crate::spec::TimingSpec;

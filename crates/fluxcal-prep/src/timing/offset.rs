@@ -411,8 +411,8 @@ fn interpolate_series(time_s: &[f64], values: &[f64], t: f64) -> f64 {
     values[k] + fraction * (values[k + 1] - values[k])
 }
 
-/// Minimum of `f` on `[a, b]` by golden-section search (to 1e-9 of the bracket).
-fn golden_minimum(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
+/// Minimum of a unimodal `f` on `[a, b]` by golden-section search (to 1e-9 of the bracket).
+pub fn golden_minimum(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
     let ratio = 0.5 * (5f64.sqrt() - 1.0);
     let tolerance = 1e-9 * (b - a).abs().max(1e-12);
     let mut c = b - ratio * (b - a);
@@ -474,6 +474,12 @@ fn check_inputs(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn golden_section_finds_a_parabola_minimum() {
+        let x = golden_minimum(|t| (t - 0.4).powi(2), -2.0, 2.0);
+        assert!((x - 0.4).abs() < 1e-8);
+    }
 
     /// A field with a 40 s and a 13 s oscillation, sampled on both clocks, noise-free.
     fn pair(offset_s: f64, amplitude_nt: f64) -> (Vec<f64>, Vec<f64>, ReferenceStream) {
