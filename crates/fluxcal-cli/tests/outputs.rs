@@ -51,6 +51,15 @@ fn survey(dir: &Path, rows: usize) {
     .unwrap();
 }
 
+/// The named columns of a table `fluxcal apply` wrote.
+fn read_columns(path: &Path, columns: &[&str]) -> Vec<Vec<f64>> {
+    let t = fluxcal::read::read_columns(path, columns, &Default::default()).unwrap();
+    columns
+        .iter()
+        .map(|c| t.column(c).unwrap().to_vec())
+        .collect()
+}
+
 fn apply(dir: &Path, out: &str, extra: &[&str]) {
     let mut args = vec!["apply", "c.json", "--session", "survey.ron", "--out", out];
     args.extend_from_slice(extra);
@@ -66,14 +75,7 @@ fn parquet_with_tiny_chunks_has_the_rows_and_about_the_size_of_the_default() {
     apply(&dir, "one.parquet", &["--chunk-rows", "1"]);
     apply(&dir, "odd.parquet", &["--chunk-rows", "777"]);
     let columns = ["t", "a_x", "a_f", "b_z", "grad_a_b_x", "grad_a_b_z"];
-    let read = |name: &str| {
-        let t =
-            fluxcal::read::read_columns(&dir.join(name), &columns, &Default::default()).unwrap();
-        columns
-            .iter()
-            .map(|c| t.column(c).unwrap().to_vec())
-            .collect::<Vec<_>>()
-    };
+    let read = |name: &str| read_columns(&dir.join(name), &columns);
     let want = read("default.parquet");
     assert_eq!(want[0].len(), 19_900);
     let size = |name: &str| std::fs::metadata(dir.join(name)).unwrap().len();
@@ -86,6 +88,36 @@ fn parquet_with_tiny_chunks_has_the_rows_and_about_the_size_of_the_default() {
             size("default.parquet")
         );
     }
+}
+
+#[test]
+fn every_compression_writes_the_same_values() {
+    let (_g, dir) = tmp();
+    survey(&dir, 70_000);
+    let columns = ["t", "a_y", "b_f", "grad_a_b_y"];
+    let read = |name: &str| read_columns(&dir.join(name), &columns);
+    apply(&dir, "default.parquet", &[]);
+    let want = read("default.parquet");
+    for codec in ["lz4", "snappy", "zstd", "none"] {
+        let name = format!("{codec}.parquet");
+        apply(&dir, &name, &["--compression", codec]);
+        assert!(read(&name) == want, "--compression {codec} changed values");
+    }
+    let o = fluxcal(
+        &[
+            "apply",
+            "c.json",
+            "--session",
+            "survey.ron",
+            "--out",
+            "x.parquet",
+            "--compression",
+            "gzip",
+        ],
+        &dir,
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("lz4"), "{}", stderr(&o));
 }
 
 /// `apply` on a large survey, stopped by `signal` once its temporary file exists: it exits with

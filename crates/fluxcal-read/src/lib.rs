@@ -32,5 +32,5 @@ pub use load::{
 };
 pub use paired::{PairedColumns, PairedTable, read_paired, read_paired_in};
 pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns};
-pub use sink::{ROW_GROUP_ROWS, TableWriter};
+pub use sink::{ParquetCodec, ROW_GROUP_ROWS, TableWriter};
 pub use write::{write_csv, write_parquet, write_parquet_with_row_groups};

@@ -85,8 +85,11 @@ pub fn load_session_from_spec(
     let mut vector = vector_stream(&spec, vector);
     // Units are converted once, here: everything downstream is nT (or counts, left as they are).
     let factor = spec.vector.units.unwrap_or_default().factor_to_nt();
-    for v in vector.probes.iter_mut().flat_map(|p| p.field_nt.iter_mut()) {
-        *v = v.map(|x| x * factor);
+    // × 1 changes no value, and the pass over every reading is not free at 10⁷ samples.
+    if factor != 1.0 {
+        for v in vector.probes.iter_mut().flat_map(|p| p.field_nt.iter_mut()) {
+            *v = v.map(|x| x * factor);
+        }
     }
 
     let mut reference_skipped = SkipReport::default();

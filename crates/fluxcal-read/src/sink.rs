@@ -4,9 +4,12 @@
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::thread::JoinHandle;
 
 use polars::prelude::{
-    BatchedWriter, Column, DataFrame, IntoColumn, NamedFrom, ParquetWriter, Series,
+    BatchedWriter, Column, DataFrame, IntoColumn, NamedFrom, ParquetCompression, ParquetWriter,
+    Series,
 };
 
 use crate::error::{Result, SessionError};
@@ -23,10 +26,94 @@ pub struct TableWriter {
 enum Sink {
     Csv(BufWriter<File>),
     Parquet {
-        writer: Box<BatchedWriter<BufWriter<File>>>,
+        /// Row groups on their way to the encoding thread.
+        groups: GroupSender,
         /// Rows not yet written, one vector per column: fewer than [`ROW_GROUP_ROWS`].
         pending: Vec<Vec<f64>>,
     },
+}
+
+/// How the columns of a Parquet output are compressed. Survey data (noisy `f64`s) compresses
+/// little: on the 16-probe lab session as a survey, `zstd` wrote 19 % fewer bytes than `none` and
+/// `lz4` 1 % fewer, for about 3× and 1.3× `none`'s encoding time (docs/performance.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ParquetCodec {
+    /// LZ4 (Parquet's `LZ4_RAW`): the fastest codec; read by pyarrow, polars, DuckDB and Spark.
+    #[default]
+    Lz4,
+    /// Snappy: what pyarrow and Spark write by default.
+    Snappy,
+    /// Zstandard, default level: the smallest files, the slowest to write.
+    Zstd,
+    /// No compression.
+    None,
+}
+
+impl ParquetCodec {
+    fn polars(self) -> ParquetCompression {
+        match self {
+            ParquetCodec::Lz4 => ParquetCompression::Lz4Raw,
+            ParquetCodec::Snappy => ParquetCompression::Snappy,
+            ParquetCodec::Zstd => ParquetCompression::Zstd(None),
+            ParquetCodec::None => ParquetCompression::Uncompressed,
+        }
+    }
+}
+
+/// Row groups queued for encoding: a thread of its own encodes, compresses and writes them while
+/// the caller reads and corrects the next chunk, so `fluxcal apply` keeps two cores busy.
+struct GroupSender {
+    queue: Option<SyncSender<DataFrame>>,
+    worker: Option<JoinHandle<Result<Box<ParquetFileWriter>>>>,
+}
+
+type ParquetFileWriter = BatchedWriter<BufWriter<File>>;
+
+/// Row groups in flight at most: each is [`ROW_GROUP_ROWS`] × the columns × 8 bytes.
+const GROUPS_IN_FLIGHT: usize = 2;
+
+impl GroupSender {
+    fn start(path: &Path, writer: ParquetFileWriter) -> GroupSender {
+        let (queue, groups) = sync_channel(GROUPS_IN_FLIGHT);
+        let path = path.to_path_buf();
+        let worker = std::thread::spawn(move || encode_groups(&path, Box::new(writer), &groups));
+        GroupSender {
+            queue: Some(queue),
+            worker: Some(worker),
+        }
+    }
+
+    /// Queues one row group; the first error of the encoding thread, if it has stopped.
+    fn send(&mut self, path: &Path, group: DataFrame) -> Result<()> {
+        let sent = self.queue.as_ref().is_some_and(|q| q.send(group).is_ok());
+        if sent {
+            return Ok(());
+        }
+        // The thread stopped early: only on an error, which it returns.
+        self.join(path).map(|_| ())
+    }
+
+    /// Waits for every queued group to be written; the writer, for its footer.
+    fn join(&mut self, path: &Path) -> Result<Box<ParquetFileWriter>> {
+        self.queue = None;
+        let stopped = || SessionError::write(path, "the Parquet writer stopped".into());
+        match self.worker.take().map(JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) | None => Err(stopped()),
+        }
+    }
+}
+
+/// The encoding thread: writes row groups until the queue closes or a write fails.
+fn encode_groups(
+    path: &Path,
+    mut writer: Box<ParquetFileWriter>,
+    groups: &Receiver<DataFrame>,
+) -> Result<Box<ParquetFileWriter>> {
+    for group in groups {
+        parquet_guarded(path, || writer.write_batch(&group))?;
+    }
+    Ok(writer)
 }
 
 /// Rows per Parquet row group, whatever the caller's chunk size: each row group carries its own
@@ -48,6 +135,16 @@ impl TableWriter {
     /// renamed once complete); `path` names the destination, whose extension chooses CSV or
     /// Parquet, and is used in errors.
     pub fn new(file: File, path: &Path, names: &[String]) -> Result<TableWriter> {
+        TableWriter::with_codec(file, path, names, ParquetCodec::default())
+    }
+
+    /// [`TableWriter::new`] with the Parquet columns compressed by `codec` (ignored for CSV).
+    pub fn with_codec(
+        file: File,
+        path: &Path,
+        names: &[String],
+        codec: ParquetCodec,
+    ) -> Result<TableWriter> {
         let failed = |message: String| SessionError::write(path, message);
         if names.is_empty() {
             return Err(failed("no columns to write".into()));
@@ -62,10 +159,12 @@ impl TableWriter {
             Format::Parquet => {
                 let empty = frame(path, names, &vec![&[][..]; names.len()])?;
                 let writer = parquet_guarded(path, || {
-                    ParquetWriter::new(BufWriter::new(file)).batched(empty.schema())
+                    ParquetWriter::new(BufWriter::new(file))
+                        .with_compression(codec.polars())
+                        .batched(empty.schema())
                 })?;
                 Sink::Parquet {
-                    writer: Box::new(writer),
+                    groups: GroupSender::start(path, writer),
                     pending: vec![Vec::new(); names.len()],
                 }
             }
@@ -119,7 +218,7 @@ impl TableWriter {
                     out.write_all(&line).map_err(|e| failed(e.to_string()))?;
                 }
             }
-            Sink::Parquet { writer, pending } => {
+            Sink::Parquet { groups, pending } => {
                 let mut start = 0;
                 while start < rows {
                     let buffered = pending.first().map_or(0, Vec::len);
@@ -127,7 +226,7 @@ impl TableWriter {
                         // A whole row group straight from the caller's chunk, without a copy.
                         let end = start + ROW_GROUP_ROWS;
                         let group: Vec<&[f64]> = columns.iter().map(|c| &c[start..end]).collect();
-                        write_group(&self.path, &self.names, writer, &group)?;
+                        groups.send(&self.path, frame(&self.path, &self.names, &group)?)?;
                         start = end;
                         continue;
                     }
@@ -137,7 +236,7 @@ impl TableWriter {
                     }
                     start = end;
                     if pending.first().map_or(0, Vec::len) >= ROW_GROUP_ROWS {
-                        flush_pending(&self.path, &self.names, writer, pending)?;
+                        flush_pending(&self.path, &self.names, groups, pending)?;
                     }
                 }
             }
@@ -157,10 +256,11 @@ impl TableWriter {
                     .map_err(|e| failed(e.to_string()))?;
             }
             Sink::Parquet {
-                mut writer,
+                mut groups,
                 mut pending,
             } => {
-                flush_pending(&self.path, &self.names, &mut writer, &mut pending)?;
+                flush_pending(&self.path, &self.names, &mut groups, &mut pending)?;
+                let writer = groups.join(&self.path)?;
                 parquet_guarded(&self.path, || writer.finish())?;
             }
         }
@@ -168,29 +268,18 @@ impl TableWriter {
     }
 }
 
-/// Writes `columns` as one row group.
-fn write_group(
-    path: &Path,
-    names: &[String],
-    writer: &mut BatchedWriter<BufWriter<File>>,
-    columns: &[&[f64]],
-) -> Result<()> {
-    let df = frame(path, names, columns)?;
-    parquet_guarded(path, || writer.write_batch(&df))
-}
-
-/// Writes the buffered rows, if any, as one row group and empties the buffer.
+/// Queues the buffered rows, if any, as one row group and empties the buffer.
 fn flush_pending(
     path: &Path,
     names: &[String],
-    writer: &mut BatchedWriter<BufWriter<File>>,
+    groups: &mut GroupSender,
     pending: &mut [Vec<f64>],
 ) -> Result<()> {
     if pending.first().is_none_or(Vec::is_empty) {
         return Ok(());
     }
     let group: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
-    write_group(path, names, writer, &group)?;
+    groups.send(path, frame(path, names, &group)?)?;
     for p in pending.iter_mut() {
         p.clear();
     }
@@ -239,6 +328,52 @@ mod tests {
                 &[1.5e-300, -2.0 / 3.0, 12345.678]
             );
         }
+    }
+
+    #[test]
+    fn every_codec_reads_back_the_same_values() {
+        let dir = tempfile::tempdir().unwrap();
+        let names: Vec<String> = ["t", "a"].iter().map(|s| s.to_string()).collect();
+        let n = 2 * ROW_GROUP_ROWS + 17;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * 0.004).collect();
+        let a: Vec<f64> = (0..n).map(|i| 5e4 * (i as f64 * 0.37).sin()).collect();
+        let mut sizes = Vec::new();
+        for codec in [
+            ParquetCodec::Lz4,
+            ParquetCodec::Snappy,
+            ParquetCodec::Zstd,
+            ParquetCodec::None,
+        ] {
+            let path = dir.path().join(format!("{codec:?}.parquet"));
+            let file = File::create(&path).unwrap();
+            let mut w = TableWriter::with_codec(file, &path, &names, codec).unwrap();
+            for part in t.chunks(10_000).zip(a.chunks(10_000)) {
+                w.write_chunk(&[part.0, part.1]).unwrap();
+            }
+            assert_eq!(w.finish().unwrap(), n as u64);
+            let table = read_columns(&path, &["t", "a"], &Default::default()).unwrap();
+            assert_eq!(table.column("t").unwrap(), &t[..], "{codec:?}");
+            assert_eq!(table.column("a").unwrap(), &a[..], "{codec:?}");
+            sizes.push(std::fs::metadata(&path).unwrap().len());
+        }
+        // The codecs differ: uncompressed is the largest of the four.
+        assert!(sizes.iter().take(3).all(|&s| s < sizes[3]), "{sizes:?}");
+    }
+
+    #[test]
+    fn a_failing_disk_is_reported_by_the_writer_not_lost_in_its_thread() {
+        let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+            return;
+        };
+        let names: Vec<String> = ["t"].iter().map(|s| s.to_string()).collect();
+        let path = Path::new("out.parquet");
+        let column: Vec<f64> = (0..3 * ROW_GROUP_ROWS).map(|i| i as f64).collect();
+        let mut w = TableWriter::new(full, path, &names).unwrap();
+        let written = column
+            .chunks(ROW_GROUP_ROWS)
+            .try_for_each(|c| w.write_chunk(&[c]));
+        let error = written.and_then(|()| w.finish().map(|_| ())).unwrap_err();
+        assert!(matches!(error, SessionError::DiskFull { .. }), "{error:?}");
     }
 
     #[test]

@@ -5,11 +5,11 @@
 use std::path::PathBuf;
 
 use anyhow::{Result, bail};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use fluxcal::CalibrationFile;
 use fluxcal::apply::{CorrectedChunk, SurveyCorrection};
 use fluxcal::calfile::{persist, temp_file_beside};
-use fluxcal::read::{SkipReport, TableWriter, read_spec};
+use fluxcal::read::{ParquetCodec, SkipReport, TableWriter, read_spec};
 
 use fluxcal::prep::plural;
 
@@ -23,6 +23,30 @@ Output columns, one row per vector sample of the survey:
   NAME_f                    its total field, nT
   grad_A_B_x, _y, _z        field difference of consecutive probes A and B over their distance, nT/m
 Values are in counts (counts/m) instead when the calibration file says units: counts.";
+
+/// `--compression`: how a Parquet output's columns are compressed.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum CompressionArg {
+    /// LZ4 (Parquet LZ4_RAW): the fastest to write.
+    Lz4,
+    /// Snappy: what pyarrow and Spark write by default.
+    Snappy,
+    /// Zstandard: about a fifth smaller on survey data, about three times slower to write.
+    Zstd,
+    /// None.
+    None,
+}
+
+impl From<CompressionArg> for ParquetCodec {
+    fn from(c: CompressionArg) -> Self {
+        match c {
+            CompressionArg::Lz4 => ParquetCodec::Lz4,
+            CompressionArg::Snappy => ParquetCodec::Snappy,
+            CompressionArg::Zstd => ParquetCodec::Zstd,
+            CompressionArg::None => ParquetCodec::None,
+        }
+    }
+}
 
 /// Arguments of `fluxcal apply`.
 #[derive(Args, Debug)]
@@ -47,6 +71,9 @@ pub struct ApplyArgs {
     /// is then off by about |B| × the probes' relative mounting angle / baseline.
     #[arg(long)]
     pub allow_unaligned: bool,
+    /// How a Parquet output's columns are compressed (ignored for CSV).
+    #[arg(long, value_enum, default_value_t = CompressionArg::Lz4)]
+    pub compression: CompressionArg,
     /// Overwrite an existing output file.
     #[arg(long)]
     pub force: bool,
@@ -81,7 +108,12 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
 
     let _graceful = crate::interrupt::Graceful::new();
     let tmp = temp_file_beside(&args.out)?;
-    let mut writer = TableWriter::new(tmp.as_file().try_clone()?, &args.out, &columns)?;
+    let mut writer = TableWriter::with_codec(
+        tmp.as_file().try_clone()?,
+        &args.out,
+        &columns,
+        args.compression.into(),
+    )?;
     let mut chunks = correction.chunks(&spec, &base_dir, args.chunk_rows)?;
     let bar = crate::progress::Stage::new("applying", crate::progress::Unit::Rows);
 

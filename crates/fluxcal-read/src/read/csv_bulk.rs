@@ -69,28 +69,34 @@ pub(crate) fn read_plain(
     let mut columns: Vec<Vec<f64>> = vec![Vec::new(); layout.width];
     let mut done = start;
     let mut spare = Vec::new();
+    // Each piece's values, kept from block to block: fresh buffers of this size come from the
+    // system each time and cost a page fault per 4 KiB, as much as the parsing itself.
+    let mut parsed: Vec<Vec<Vec<f64>>> = vec![vec![Vec::new(); layout.width]; PARTS];
     let mut current = reader.next_block(Vec::new())?;
     while let Some(block) = current {
         // The next block is read while this one is parsed.
-        let (next, pieces) = rayon::join(
+        let (next, plain) = rayon::join(
             || reader.next_block(std::mem::take(&mut spare)),
-            || -> Vec<Option<Vec<Vec<f64>>>> {
+            || -> bool {
                 split_lines(&block)
                     .par_iter()
-                    .map(|piece| parse_piece(piece, &layout))
-                    .collect()
+                    .zip(parsed.par_iter_mut())
+                    .map(|(piece, values)| parse_piece(piece, &layout, values))
+                    .collect::<Vec<bool>>()
+                    .into_iter()
+                    .all(|ok| ok)
             },
         );
+        if !plain {
+            return Ok(None);
+        }
         done += block.len() as u64;
         if columns.first().is_some_and(|c| c.capacity() == 0) {
-            reserve_for_file(&mut columns, &pieces, block.len(), total);
+            reserve_for_file(&mut columns, &parsed, block.len(), total);
         }
-        for piece in pieces {
-            let Some(piece) = piece else {
-                return Ok(None);
-            };
+        for piece in &parsed {
             for (column, values) in columns.iter_mut().zip(piece) {
-                column.extend_from_slice(&values);
+                column.extend_from_slice(values);
             }
         }
         progress(done, total);
@@ -109,15 +115,11 @@ pub(crate) fn read_plain(
 /// columns are not copied as they grow.
 fn reserve_for_file(
     columns: &mut [Vec<f64>],
-    first: &[Option<Vec<Vec<f64>>>],
+    first: &[Vec<Vec<f64>>],
     block_bytes: usize,
     total: u64,
 ) {
-    let rows: usize = first
-        .iter()
-        .flatten()
-        .map(|p| p.first().map_or(0, Vec::len))
-        .sum();
+    let rows: usize = first.iter().map(|p| p.first().map_or(0, Vec::len)).sum();
     if rows == 0 || block_bytes == 0 {
         return;
     }
@@ -204,12 +206,10 @@ fn split_lines(bytes: &[u8]) -> Vec<&[u8]> {
     pieces
 }
 
-/// The planned columns of a piece of whole lines, `None` at the first row that is not plain.
-fn parse_piece(piece: &[u8], layout: &Layout) -> Option<Vec<Vec<f64>>> {
-    let lines_estimate = piece.len() / 32 + 1;
-    let mut columns: Vec<Vec<f64>> = (0..layout.width)
-        .map(|_| Vec::with_capacity(lines_estimate))
-        .collect();
+/// The planned columns of a piece of whole lines into `columns` (emptied first, one per planned
+/// column); `false` at the first row that is not plain.
+fn parse_piece(piece: &[u8], layout: &Layout, columns: &mut [Vec<f64>]) -> bool {
+    columns.iter_mut().for_each(Vec::clear);
     let mut row = vec![0.0; layout.width];
     let mut pos = 0;
     while let Some(rest) = piece.get(pos..).filter(|r| !r.is_empty()) {
@@ -223,12 +223,15 @@ fn parse_piece(piece: &[u8], layout: &Layout) -> Option<Vec<Vec<f64>>> {
             }
             Some(_) => {}
         }
-        pos += parse_line(rest, layout, &mut row)?;
+        let Some(used) = parse_line(rest, layout, &mut row) else {
+            return false;
+        };
+        pos += used;
         for (column, &v) in columns.iter_mut().zip(&row) {
             column.push(v);
         }
     }
-    Some(columns)
+    true
 }
 
 /// The planned values of the plain line at the start of `text` into `row`, and the bytes it
@@ -305,16 +308,21 @@ mod tests {
         Layout::new(&plan, indices, header_width)
     }
 
+    /// `parse_piece` into buffers that already hold values, as they do from the second block on.
+    fn parsed(piece: &[u8], layout: &Layout) -> Option<Vec<Vec<f64>>> {
+        let mut columns = vec![vec![-1.0; 3]; layout.width];
+        parse_piece(piece, layout, &mut columns).then_some(columns)
+    }
+
     #[test]
     fn plain_lines_parse_like_the_row_reader() {
         use ColumnRole::{Number, Positive, Time};
         let l = layout(4, &[3, 1, 0], &[Positive, Number, Time]);
-        let got = parse_piece(
-            b"0.5, -2e3 ,skip, 7\r\n\n  \r\n1970-01-01T00:00:01Z,4,\xff,8",
-            &l,
-        );
         assert_eq!(
-            got,
+            parsed(
+                b"0.5, -2e3 ,skip, 7\r\n\n  \r\n1970-01-01T00:00:01Z,4,\xff,8",
+                &l,
+            ),
             Some(vec![vec![7.0, 8.0], vec![-2000.0, 4.0], vec![0.5, 1.0]])
         );
     }
@@ -337,16 +345,11 @@ mod tests {
             b"x,1",
             b",1",
         ] {
-            assert_eq!(
-                parse_piece(bad, &l),
-                None,
-                "{:?}",
-                String::from_utf8_lossy(bad)
-            );
+            assert_eq!(parsed(bad, &l), None, "{:?}", String::from_utf8_lossy(bad));
         }
         let skipped = layout(2, &[1], &[Number]);
-        assert_eq!(parse_piece(b"a\"b,1", &skipped), None);
-        assert_eq!(parse_piece(b"ab,1", &skipped), Some(vec![vec![1.0]]));
+        assert_eq!(parsed(b"a\"b,1", &skipped), None);
+        assert_eq!(parsed(b"ab,1", &skipped), Some(vec![vec![1.0]]));
     }
 
     #[test]
