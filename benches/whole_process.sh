@@ -13,7 +13,10 @@ DIR=${1:-target/perf}
 BIN=${CARGO_TARGET_DIR:-target}/release/fluxcal
 mkdir -p "$DIR"
 
-cargo build --release --workspace --bin fluxcal
+# --all-targets: the benches' dev-dependencies unify polars's features with the binary's, so this one
+# release build serves both `fluxcal` and `cargo bench --profile release` (a `--bin fluxcal` build
+# alone would be rebuilt with other features by the first `cargo bench`, polars included).
+cargo build --release --workspace --all-targets
 # Inputs: the 10^6-row paired CSV (standard-library Python) and the lab/survey sessions.
 [ -f "$DIR/paired-1e6.csv" ] || python3 benches/gen_paired.py "$DIR/paired-1e6.csv" --rows 1000000
 [ -f "$DIR/paired-1e5.csv" ] || python3 benches/gen_paired.py "$DIR/paired-1e5.csv" --rows 100000
@@ -72,11 +75,15 @@ fi
 if [ "${SCALE:-0}" = 1 ]; then
     [ -f "$DIR/lab16/session.ron" ] || cargo bench --profile release --bench fixtures -- "$DIR" --scale
     [ -f "$DIR/survey16/survey.parquet" ] || cargo bench --profile release --bench fixtures -- "$DIR" --survey16
-    echo "== fluxcal calibrate, 16 probes x 997 500 samples (Parquet, 367 MB), whole process"
+    [ -f "$DIR/lab16csv/session.ron" ] ||
+        "$BIN" simulate lab --config configs/lab-gradiometer-16.ron --out-dir "$DIR/lab16csv"
+    echo "== fluxcal calibrate, 16 probes x 997 500 samples (Parquet, 309 MB; CSV, 913 MB), whole process"
     uptime
-    for run in 1 2 3; do
-        /usr/bin/time -f "%e s wall, %U s user, %S s system, %P CPU, %M kB peak" \
-            "$BIN" calibrate "$DIR/lab16/session.ron" --out "$DIR/cal-lab16.json" --force >/dev/null
+    for session in lab16 lab16csv; do
+        for run in 1 2 3; do
+            /usr/bin/time -f "$session: %e s wall, %U s user, %S s system, %P CPU, %M kB peak" \
+                "$BIN" calibrate "$DIR/$session/session.ron" --out "$DIR/cal-$session.json" --force >/dev/null
+        done
     done
     uptime
     echo "== linearity: 4, 8, 16 probes x 10^5 and 10^6 samples"
@@ -91,9 +98,16 @@ if [ "${SCALE:-0}" = 1 ]; then
     uptime
     echo "== fluxcal apply, 16-probe Parquet survey of 10^7 epochs"
     uptime
-    /usr/bin/time -f "apply: %e s wall, %U s user, %S s system, %P CPU, %M kB peak" \
-        "$BIN" apply "$DIR/survey16/calibration.json" --session "$DIR/survey16/survey.ron" \
-        --out "$DIR/applied16.parquet" --force
+    FIXTURES=$(ls -t "${CARGO_TARGET_DIR:-target}"/release/deps/fixtures-* | grep -v '\.d$' | head -n 1)
+    /usr/bin/time -f "decode only: %e s wall, %U s user, %S s system, %P CPU, %M kB peak" \
+        "$FIXTURES" "$DIR/survey16/survey.ron" --decode-only
+    # The fixture's calibration has no alignment for one probe: the gradients cost the same.
+    for codec in lz4 zstd; do
+        /usr/bin/time -f "apply --compression $codec: %e s wall, %U s user, %S s system, %P CPU, %M kB peak" \
+            "$BIN" apply "$DIR/survey16/calibration.json" --session "$DIR/survey16/survey.ron" \
+            --out "$DIR/applied16.parquet" --force --allow-unaligned --compression "$codec"
+        ls -l "$DIR/applied16.parquet"
+    done
     rm -f "$DIR/applied16.parquet"
     uptime
 fi
