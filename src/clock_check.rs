@@ -11,10 +11,19 @@
 use fluxcal_prep::{FitSamples, PlateauSpec, ReferenceStream, Session, TimingSpec};
 use fluxcal_solve::{FitOptions, Reference, Samples, fit};
 
-/// A residual σ this many times smaller at another offset refuses the declared one.
+/// A residual σ this many times smaller at another offset refuses the declared one, or more when
+/// few plateaus make σ itself uncertain (see [`chance_ratio`]).
 pub const REFUSE_FACTOR: f64 = 2.0;
-/// A residual σ this many times smaller (but not [`REFUSE_FACTOR`]) warns.
+/// A residual σ this many times smaller (but not enough to refuse) warns, or more (likewise).
 pub const WARN_FACTOR: f64 = 1.5;
+/// Standard deviations of chance that a smaller σ must exceed to refuse, and to warn. The scan
+/// compares hundreds of offsets with the declared one, and the smallest of them is compared:
+/// at 20 plateaus a σ twice smaller by chance turned up in about 1 session of 100 (the truth
+/// declared), so the bar is set well beyond what the look-elsewhere effect reaches.
+const REFUSE_Z: f64 = 4.0;
+const WARN_Z: f64 = 2.5;
+/// Coefficients of the linear step that the plateau fit spends degrees of freedom on.
+const LINEAR_COEFFICIENTS: usize = 10;
 /// An offset is compared only with at least this fraction of the plateaus inside the reference.
 const MIN_PLATEAU_FRACTION: f64 = 0.5;
 /// ... and at least this many.
@@ -50,6 +59,41 @@ pub struct ClockOffsetMismatch {
     pub declared_plateaus: usize,
     /// Plateaus found.
     pub plateaus: usize,
+}
+
+/// The declared clock offset puts most plateaus outside the reference's span, while another offset
+/// puts them inside: the plateau fit cannot even be compared there, and the fit after it would
+/// blame the attitudes.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "timing.clock_offset_s = {} s leaves {declared_plateaus} of {plateaus} plateaus inside the \
+     reference, {better_s:.1} s puts {better_plateaus} inside: check the clock offset\n  \
+     (set timing.clock_offset_s = {better_s:.1} if that is the offset between the two clocks, or \
+     record the reference over the whole session; --estimate-clock-offset then refines it)",
+    seconds(self.declared_s)
+)]
+pub struct ClockOffsetOutside {
+    /// The declared offset, s.
+    pub declared_s: f64,
+    /// Plateaus inside the reference at the declared offset.
+    pub declared_plateaus: usize,
+    /// The offset nearest the declared one among those that put the most plateaus inside, s.
+    pub better_s: f64,
+    /// Plateaus inside the reference there.
+    pub better_plateaus: usize,
+    /// Plateaus found.
+    pub plateaus: usize,
+}
+
+/// What the check finds wrong with the clock offset.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ClockOffsetFault {
+    /// Another offset fits the plateaus clearly better.
+    #[error(transparent)]
+    Mismatch(#[from] ClockOffsetMismatch),
+    /// The offset leaves most plateaus outside the reference, another does not.
+    #[error(transparent)]
+    Outside(#[from] ClockOffsetOutside),
 }
 
 impl ClockOffsetMismatch {
@@ -91,7 +135,7 @@ pub fn check_clock_offset(
     plateaus: &PlateauSpec,
     probe: usize,
     estimated: bool,
-) -> Result<Option<String>, ClockOffsetMismatch> {
+) -> Result<Option<String>, ClockOffsetFault> {
     let Some(raw_reference) = session.reference.as_ref() else {
         return Ok(None);
     };
@@ -109,9 +153,6 @@ pub fn check_clock_offset(
     let needed = MIN_PLATEAUS.max((MIN_PLATEAU_FRACTION * n_plateaus as f64).ceil() as usize);
     let declared_s = timing.clock_offset_s;
     let sigma = |tau: f64| plateau_fit_sigma(samples, reference, probe, tau, needed);
-    let Some((declared_sigma_nt, declared_plateaus)) = sigma(declared_s) else {
-        return Ok(None);
-    };
     let n = reference.time_s.len();
     if n < 2 {
         return Ok(None);
@@ -120,8 +161,15 @@ pub fn check_clock_offset(
     let half = 0.5 * (last - first);
     let step = period_s.max(2.0 * half / MAX_GRID_POINTS as f64);
     let points = (2.0 * half / step).ceil() as usize;
-    let grid: Vec<(f64, f64, usize)> = (0..=points)
-        .map(|i| declared_s - half + i as f64 * step)
+    let offsets = (0..=points).map(|i| declared_s - half + i as f64 * step);
+    let Some((declared_sigma_nt, declared_plateaus)) = sigma(declared_s) else {
+        // Every offset at which the two records overlap at all, however far from the declared one.
+        let (lowest, highest) = (reference.time_s[0] - last, reference.time_s[n - 1] - first);
+        let overlapping =
+            (0..=((highest - lowest) / step).ceil() as usize).map(|i| lowest + i as f64 * step);
+        return outside_check(samples, reference, probe, declared_s, overlapping, needed);
+    };
+    let grid: Vec<(f64, f64, usize)> = offsets
         .filter_map(|tau| sigma(tau).map(|(s, count)| (tau, s, count)))
         .collect();
     // A candidate must cover nearly as many plateaus as the best-covered offset: with fewer rows
@@ -158,13 +206,75 @@ pub fn check_clock_offset(
         declared_plateaus,
         plateaus: n_plateaus,
     };
-    if declared_sigma_nt > REFUSE_FACTOR * better_sigma_nt {
-        Err(mismatch)
-    } else if declared_sigma_nt > WARN_FACTOR * better_sigma_nt {
+    let better_plateaus = sigma(better_s).map_or(declared_plateaus, |(_, count)| count);
+    let chance = chance_sd(declared_plateaus, better_plateaus);
+    if declared_sigma_nt > REFUSE_FACTOR.max(chance_ratio(REFUSE_Z, chance)) * better_sigma_nt {
+        Err(mismatch.into())
+    } else if declared_sigma_nt > WARN_FACTOR.max(chance_ratio(WARN_Z, chance)) * better_sigma_nt {
         Ok(Some(mismatch.warning()))
     } else {
         Ok(None)
     }
+}
+
+/// Too few plateaus inside the reference at `declared_s` to fit: refused when some offset of the
+/// scan puts at least `needed` and twice as many inside. Of the offsets that put the most inside,
+/// the one whose plateau fit has the smallest residual σ is named.
+fn outside_check(
+    samples: &FitSamples,
+    reference: &ReferenceStream,
+    probe: usize,
+    declared_s: f64,
+    offsets: impl Iterator<Item = f64>,
+    needed: usize,
+) -> Result<Option<String>, ClockOffsetFault> {
+    let inside = |tau: f64| {
+        samples
+            .plateau_means
+            .iter()
+            .filter(|m| {
+                reference_over(reference, m.plateau.start_s + tau, m.plateau.end_s + tau).is_some()
+            })
+            .count()
+    };
+    let declared_plateaus = inside(declared_s);
+    let counted: Vec<(f64, usize)> = offsets.map(|tau| (tau, inside(tau))).collect();
+    let most = counted.iter().map(|c| c.1).max().unwrap_or(0);
+    let fitting = |tau: f64| {
+        plateau_fit_sigma(samples, reference, probe, tau, needed).map_or(f64::INFINITY, |f| f.0)
+    };
+    let best = counted
+        .iter()
+        .filter(|c| c.1 == most)
+        .map(|&(tau, count)| (tau, count, fitting(tau)))
+        .min_by(|a, b| a.2.total_cmp(&b.2));
+    match best {
+        Some((better_s, better_plateaus, _))
+            if better_plateaus >= needed && better_plateaus >= 2 * declared_plateaus =>
+        {
+            Err(ClockOffsetOutside {
+                declared_s,
+                declared_plateaus,
+                better_s,
+                better_plateaus,
+                plateaus: samples.plateau_means.len(),
+            }
+            .into())
+        }
+        _ => Ok(None),
+    }
+}
+
+/// The standard deviation of ln(σ₁ / σ₂) for two residual σ of plateau fits on `rows_1` and
+/// `rows_2` plateaus, taken as independent: ln σ̂ scatters by 1/√(2ν) at ν degrees of freedom.
+fn chance_sd(rows_1: usize, rows_2: usize) -> f64 {
+    let dof = |rows: usize| rows.saturating_sub(LINEAR_COEFFICIENTS).max(1) as f64;
+    (0.5 / dof(rows_1) + 0.5 / dof(rows_2)).sqrt()
+}
+
+/// The σ ratio `z` standard deviations of chance above 1.
+fn chance_ratio(z: f64, sd: f64) -> f64 {
+    (z * sd).exp()
 }
 
 /// The residual σ of the linear fit of `probe`'s plateau means against the reference over each
@@ -233,6 +343,24 @@ fn reference_over(reference: &ReferenceStream, from_s: f64, to_s: f64) -> Option
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_bar_rises_only_where_few_plateaus_make_sigma_uncertain() {
+        let refuse = |rows| REFUSE_FACTOR.max(chance_ratio(REFUSE_Z, chance_sd(rows, rows)));
+        let warn = |rows| WARN_FACTOR.max(chance_ratio(WARN_Z, chance_sd(rows, rows)));
+        // 50 plateaus (40 degrees of freedom): the fixed factors.
+        assert_eq!(refuse(50), REFUSE_FACTOR);
+        assert_eq!(warn(50), WARN_FACTOR);
+        // 20 plateaus: ln σ̂'s difference scatters by 1/√10.
+        let sd = 0.1f64.sqrt();
+        assert!(
+            (refuse(20) - (4.0 * sd).exp()).abs() < 1e-12,
+            "{}",
+            refuse(20)
+        );
+        assert!((warn(20) - (2.5 * sd).exp()).abs() < 1e-12, "{}", warn(20));
+        assert!(refuse(15) > refuse(20) && warn(15) > warn(20));
+    }
 
     #[test]
     fn reference_over_a_span_is_the_mean_of_its_samples_or_the_interpolation() {

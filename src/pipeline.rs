@@ -55,7 +55,7 @@ pub enum PipelineError {
     Align(#[from] fluxcal_align::AlignError),
     /// The declared clock offset is contradicted by the data (`crate::clock_check`).
     #[error(transparent)]
-    ClockOffsetMismatch(#[from] crate::clock_check::ClockOffsetMismatch),
+    ClockOffsetMismatch(#[from] crate::clock_check::ClockOffsetFault),
     /// A probe looks wired with its axes swapped or inverted, or does not align at all
     /// (`crate::wiring`; boxed: it carries the numbers of the message).
     #[error(transparent)]
@@ -335,11 +335,29 @@ pub fn calibrate_session_with_steps(
 
     on_step(Step::Preparing);
     let mut samples = prepare_fit_samples(session, &timing, &plateaus)?;
+    let check_clock = |samples: &FitSamples, timing: &TimingSpec, estimated: bool| {
+        if !timing.check_clock_offset {
+            return Ok(None);
+        }
+        crate::clock_check::check_clock_offset(
+            session,
+            samples,
+            timing,
+            &plateaus,
+            reference_index,
+            estimated,
+        )
+    };
+    let mut warnings = Vec::new();
+    // A declared offset is checked before the fit: a wrong one can leave so few plateaus inside
+    // the reference that the fit would refuse them for their attitudes, not for the clock.
+    if !timing.estimate_clock_offset {
+        warnings.extend(check_clock(&samples, &timing, false)?);
+    }
     on_step(Step::Fitting);
     let mut fits =
         fit_all(&samples, fit_options).map_err(|e| explain_fit_error(e, &samples, &plateaus))?;
     let mut clock_offset = None;
-    let mut warnings = Vec::new();
     if timing.estimate_clock_offset {
         on_step(Step::ClockOffset);
         let estimate = estimate_offset(
@@ -354,17 +372,7 @@ pub fn calibrate_session_with_steps(
         fits = fit_all(&samples, fit_options)
             .map_err(|e| explain_fit_error(e, &samples, &plateaus))?;
         clock_offset = Some(estimate);
-    }
-    if timing.check_clock_offset {
-        let estimated = clock_offset.is_some();
-        warnings.extend(crate::clock_check::check_clock_offset(
-            session,
-            &samples,
-            &timing,
-            &plateaus,
-            reference_index,
-            estimated,
-        )?);
+        warnings.extend(check_clock(&samples, &timing, true)?);
     }
 
     // Without plateaus (`All` mode) the probes are compared sample by sample.

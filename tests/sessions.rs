@@ -241,3 +241,40 @@ fn session_sigma_is_honest_monte_carlo() {
         );
     }
 }
+
+/// How often the clock-offset check refuses or doubts the true offset, declared, over 100 seeds of
+/// the default lab at 20 and at 50 attitudes (docs/formats.md, *A wrong clock offset*):
+/// `cargo test --workspace --release --test sessions clock_check_false_alarms -- --ignored --nocapture`.
+#[test]
+#[ignore = "Monte Carlo: 200 calibrations, about a minute in release"]
+fn clock_check_false_alarms_monte_carlo() {
+    for attitudes in [20, 50] {
+        let (mut refused, mut warned) = (0, 0);
+        for seed in 20_000..20_100 {
+            let base = LabConfig::default_gradiometer();
+            let config = if attitudes == 50 {
+                base
+            } else {
+                base.with_attitude_count(attitudes)
+            };
+            let sim = simulate(&config.with_seed(seed));
+            let options = CalibrateOptions {
+                bootstrap_replicates: 0,
+                no_align: true,
+                ..CalibrateOptions::default()
+            };
+            match calibrate_session(&sim.session, &options) {
+                Err(e) => {
+                    refused += 1;
+                    println!("{attitudes} attitudes, seed {seed}: {e}");
+                }
+                Ok(c) if c.warnings.iter().any(|w| w.contains("clock offset")) => warned += 1,
+                Ok(_) => {}
+            }
+        }
+        println!("{attitudes} attitudes: {refused} refused, {warned} warned of 100");
+        // One false refusal in 100 is what the fixed bars gave at 20 attitudes.
+        assert_eq!(refused, 0, "{attitudes} attitudes");
+        assert!(warned <= 2, "{attitudes} attitudes: {warned} warned");
+    }
+}

@@ -218,6 +218,19 @@ fn with_offset(lab: &Path, name: &str, offset_s: &str) {
     });
 }
 
+/// The offset a refusal suggests, checked to lie within a reference period (2 s) of the truth
+/// (0.4 s): the estimate refines it.
+fn suggested_offset_s(msg: &str) -> f64 {
+    let suggested: f64 = msg
+        .split("set timing.clock_offset_s = ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no suggested offset in: {msg}"));
+    assert!((suggested - 0.4).abs() <= 2.0, "{suggested} s: {msg}");
+    suggested
+}
+
 #[test]
 fn a_clock_offset_300_s_wrong_is_refused_with_one_that_fits() {
     let (_g, dir) = tmp();
@@ -229,14 +242,7 @@ fn a_clock_offset_300_s_wrong_is_refused_with_one_that_fits() {
         &["timing.clock_offset_s = 300 s does not fit the data"],
     );
     assert!(first_line(&msg).chars().count() <= 160, "{msg}");
-    let suggested: f64 = msg
-        .split("set timing.clock_offset_s = ")
-        .nth(1)
-        .and_then(|s| s.split_whitespace().next())
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| panic!("no suggested offset in: {msg}"));
-    // Within a reference period (2 s) of the truth; the estimate refines it.
-    assert!((suggested - 0.4).abs() <= 2.0, "{suggested} s: {msg}");
+    let suggested = suggested_offset_s(&msg);
     with_offset(&lab, "right.ron", &format!("{suggested:?}"));
     let o = fluxcal(
         &["calibrate", "right.ron", "--no-align", "--out", "c.json"],
@@ -244,6 +250,57 @@ fn a_clock_offset_300_s_wrong_is_refused_with_one_that_fits() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stderr(&o).contains("warning:"), "{}", stderr(&o));
+}
+
+/// Seed 20038 of the default lab at 20 attitudes: a session whose residual σ is twice smaller at
+/// 3 s than at the true 0.4 s by chance (11 degrees of freedom, hundreds of offsets scanned). With
+/// fixed bars it was refused; the bar for few plateaus accepts it, while 300 s is still refused.
+#[test]
+fn a_chance_minimum_at_few_plateaus_does_not_refuse_the_true_offset() {
+    let (_g, dir) = tmp();
+    let config = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/lab-gradiometer.ron"
+    ))
+    .unwrap();
+    let start = config.find("attitudes: Grid(").unwrap();
+    let end = start + config[start..].find("),").unwrap() + 2;
+    let config = format!(
+        "{}attitudes: Spiral(count: 20),{}",
+        &config[..start],
+        &config[end..]
+    );
+    std::fs::write(dir.join("lab20.ron"), config).unwrap();
+    let o = fluxcal(
+        &[
+            "simulate",
+            "lab",
+            "--config",
+            "lab20.ron",
+            "--seed",
+            "20038",
+            "--out-dir",
+            "lab",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lab = dir.join("lab");
+    let o = fluxcal(
+        &["calibrate", "session.ron", "--out", "c.json", "--no-align"],
+        &lab,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("clock offset"), "{}", stderr(&o));
+    with_offset(&lab, "wrong.ron", "300");
+    // At 300 s most of this short session's plateaus fall outside the reference: named as such,
+    // not blamed on the attitudes by the fit after it.
+    let msg = refused(
+        &["calibrate", "wrong.ron", "--out", "d.json", "--no-align"],
+        &lab,
+        &["timing.clock_offset_s = 300 s leaves", "puts 20 inside"],
+    );
+    suggested_offset_s(&msg);
 }
 
 #[test]
