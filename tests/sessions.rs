@@ -276,5 +276,38 @@ fn clock_check_false_alarms_monte_carlo() {
         // One false refusal in 100 is what the fixed bars gave at 20 attitudes.
         assert_eq!(refused, 0, "{attitudes} attitudes");
         assert!(warned <= 2, "{attitudes} attitudes: {warned} warned");
+        // What the higher bar costs: wrong offsets declared (the truth is 0.4 s), 20 seeds.
+        for declared_s in [3.4, 300.0] {
+            let (mut refused, mut warned) = (0, 0);
+            for seed in 30_000..30_020 {
+                let base = LabConfig::default_gradiometer();
+                let config = if attitudes == 50 {
+                    base
+                } else {
+                    base.with_attitude_count(attitudes)
+                };
+                let sim = simulate(&config.with_seed(seed));
+                let options = CalibrateOptions {
+                    bootstrap_replicates: 0,
+                    no_align: true,
+                    timing: Some(fluxcal::prep::TimingSpec {
+                        clock_offset_s: declared_s,
+                        ..sim.session.spec.timing.clone()
+                    }),
+                    ..CalibrateOptions::default()
+                };
+                match calibrate_session(&sim.session, &options) {
+                    Err(_) => refused += 1,
+                    Ok(c) if c.warnings.iter().any(|w| w.contains("clock offset")) => warned += 1,
+                    Ok(_) => {}
+                }
+            }
+            println!(
+                "{attitudes} attitudes, {declared_s} s declared: {refused} refused, {warned} warned of 20"
+            );
+            if declared_s == 300.0 {
+                assert_eq!(refused, 20, "{attitudes} attitudes, 300 s");
+            }
+        }
     }
 }
