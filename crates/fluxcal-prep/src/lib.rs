@@ -16,6 +16,7 @@ mod session;
 mod spec;
 // Time alignment, plateaus and fit samples.
 mod despike;
+mod noise;
 mod plateau;
 mod prepare;
 mod timing;
@@ -23,6 +24,7 @@ mod timing;
 pub use despike::{
     SpikeError, reference_spikes, series_spikes, vector_spikes, without_reference_spikes,
 };
+pub use noise::{MIN_NOISE_DOF, NoNoiseEstimate, WithinPlateauNoise, within_plateau_noise};
 pub use numbers::{median_step, plural, short_number};
 pub use plateau::{
     Plateau, PlateauError, detect_plateaus, detect_plateaus_excluding, static_mask,

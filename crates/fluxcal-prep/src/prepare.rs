@@ -203,6 +203,13 @@ pub struct PlateauMean {
     /// (~0.1–0.5 nT/s in a lab) and the raw epochs' mean time can sit up to half a reference period
     /// from the plateau's middle. Equal to `vector_nt` when there is no reference.
     pub matched_vector_nt: Vec<[f64; 3]>,
+    /// Vector samples averaged into each `matched_vector_nt` (spike-free, inside the matched
+    /// window; the same for every probe).
+    pub matched_count: usize,
+    /// Per probe and component: the sum of squared residuals of the matched samples about a
+    /// straight line in time (the drift), nT²; `matched_count − 2` degrees of freedom, 0 with
+    /// fewer than three samples. The within-plateau vector noise ([`crate::within_plateau_noise`]).
+    pub matched_detrended_ss_nt2: Vec<[f64; 3]>,
     /// The reference over the plateau, nT, and where it came from; `None` if it has none.
     pub reference: Option<PlateauReference>,
 }
@@ -219,6 +226,29 @@ pub struct PlateauReference {
     pub raw: bool,
     /// Mean (vector-clock) time of the values averaged, s.
     pub time_s: f64,
+    /// The sum of squared residuals of the raw values about a straight line in time (the
+    /// drift), nT²; `count − 2` degrees of freedom. 0 when interpolated (`raw == false`) or with
+    /// fewer than three values. The within-plateau reference noise
+    /// ([`crate::within_plateau_noise`]).
+    pub detrended_ss_nt2: f64,
+}
+
+impl PlateauReference {
+    /// Degrees of freedom of [`Self::detrended_ss_nt2`]: `count − 2` for raw values, else 0.
+    pub fn detrended_dof(&self) -> usize {
+        if self.raw && self.count >= 3 {
+            self.count - 2
+        } else {
+            0
+        }
+    }
+}
+
+impl PlateauMean {
+    /// Degrees of freedom of each component of [`Self::matched_detrended_ss_nt2`].
+    pub fn matched_detrended_dof(&self) -> usize {
+        self.matched_count.saturating_sub(2)
+    }
 }
 
 /// What happened to the samples.
@@ -453,7 +483,7 @@ fn plateau_mean(
     let last = reference
         .time_s
         .partition_point(|&t| t - offset <= plateau.end_s);
-    let (reference, matched_vector_nt) = if first < last {
+    let (reference, matched) = if first < last {
         let epoch_time_s = mean(&reference.time_s[first..last]) - offset;
         // The widest window of plateau samples centred on the epochs' mean time.
         let half_s = (epoch_time_s - plateau.start_s).min(plateau.end_s - epoch_time_s);
@@ -465,20 +495,27 @@ fn plateau_mean(
         if matched.is_empty() {
             matched.push(nearest(&vector.time_s, &range, epoch_time_s));
         }
+        let times: Vec<f64> = reference.time_s[first..last]
+            .iter()
+            .map(|t| t - offset)
+            .collect();
+        let values = &reference.field_nt[first..last];
         let reference = PlateauReference {
-            field_nt: mean(&reference.field_nt[first..last]),
+            field_nt: mean(values),
             count: last - first,
             raw: true,
             time_s: epoch_time_s,
+            detrended_ss_nt2: detrended_ss(&times, values),
         };
-        (Some(reference), probe_means(vector, &matched))
+        (Some(reference), matched)
     } else {
         let kept: Vec<usize> = range
-            .into_iter()
+            .iter()
+            .copied()
             .filter(|&i| aligned.reference_nt(i).is_some())
             .collect();
         if kept.is_empty() {
-            (None, vector_nt.clone())
+            (None, range)
         } else {
             let interpolated: Vec<f64> = kept
                 .iter()
@@ -490,17 +527,52 @@ fn plateau_mean(
                 count: kept.len(),
                 raw: false,
                 time_s: mean(&times),
+                detrended_ss_nt2: 0.0,
             };
-            (Some(reference), probe_means(vector, &kept))
+            (Some(reference), kept)
         }
     };
+    let matched_vector_nt = if reference.is_some() {
+        probe_means(vector, &matched)
+    } else {
+        vector_nt.clone()
+    };
+    let times: Vec<f64> = matched.iter().map(|&i| vector.time_s[i]).collect();
+    let matched_detrended_ss_nt2 = vector
+        .probes
+        .iter()
+        .map(|p| {
+            std::array::from_fn(|c| {
+                let y: Vec<f64> = matched.iter().map(|&i| p.field_nt[i][c]).collect();
+                detrended_ss(&times, &y)
+            })
+        })
+        .collect();
     PlateauMean {
         plateau: *plateau,
         time_s,
         vector_nt,
         matched_vector_nt,
+        matched_count: matched.len(),
+        matched_detrended_ss_nt2,
         reference,
     }
+}
+
+/// The sum of squared residuals of `y` about its least-squares straight line in `t` (0 for
+/// fewer than three points: a line goes through two).
+fn detrended_ss(t: &[f64], y: &[f64]) -> f64 {
+    if t.len() < 3 {
+        return 0.0;
+    }
+    let (tm, ym) = (mean(t), mean(y));
+    let stt: f64 = t.iter().map(|x| (x - tm).powi(2)).sum();
+    let sty: f64 = t.iter().zip(y).map(|(x, v)| (x - tm) * (v - ym)).sum();
+    let slope = if stt > 0.0 { sty / stt } else { 0.0 };
+    t.iter()
+        .zip(y)
+        .map(|(x, v)| (v - ym - slope * (x - tm)).powi(2))
+        .sum()
 }
 
 fn probe_means(vector: &VectorStream, indices: &[usize]) -> Vec<[f64; 3]> {
