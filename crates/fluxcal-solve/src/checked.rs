@@ -29,6 +29,8 @@ pub enum FitOption {
     MaxResidualOverField,
     /// The grouping of the samples, [`crate::Samples::cluster`].
     Cluster,
+    /// The measured noise of the rows, [`crate::RowNoise`].
+    RowNoise,
 }
 
 impl FitOption {
@@ -43,6 +45,7 @@ impl FitOption {
             FitOption::MaxOffsetOverField => "plausibility max_offset_over_field",
             FitOption::MaxResidualOverField => "plausibility max_residual_over_field",
             FitOption::Cluster => "cluster",
+            FitOption::RowNoise => "row noise",
         }
     }
 }

@@ -376,5 +376,6 @@ fn assemble<const P: usize>(
         identifiability,
         robust: solved.robust,
         model_kind,
+        sigma_source: crate::SigmaSource::RowScatter,
     }
 }

@@ -14,7 +14,8 @@
 //! 4. **Gauss-Newton** with Levenberg-Marquardt damping on the nine physical parameters
 //!    ([`refine`]), analytic Jacobian, column scaling, cost never increasing; optional Huber IRLS.
 //! 5. **Uncertainty**: `σ̂²(JᵀJ)⁻¹`, or a cluster-robust sandwich when samples share reference
-//!    epochs.
+//!    epochs; [`with_row_noise`] recomputes it from noise variances measured outside the fit,
+//!    one per row, scaled up by the Birge factor when the residuals scatter more.
 //! 6. **Plausibility** ([`Plausibility`], in [`FitOptions`]): a fit that did not converge, whose
 //!    scale factors, angles or offsets no real fluxgate has, or whose residual is above 1 % of the
 //!    field is refused, with the parameter, its value, the accepted range and the likely causes.
@@ -46,6 +47,7 @@ mod par;
 mod plausibility;
 mod poly;
 mod robust;
+mod row_noise;
 mod types;
 
 pub use checked::{CheckedFitOptions, FitOption};
@@ -56,6 +58,7 @@ pub use gate::{
     MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE, SUBSAMPLED_START_ABOVE,
     SUBSAMPLED_START_ROWS,
 };
+pub use row_noise::{RowNoise, SigmaSource, with_row_noise};
 pub use types::{
     Convergence, Fit, FitOptions, GnSolver, LinearFit, ModelKind, Plausibility, Reference,
     ResidualStats, Robust, RobustReport, Samples, SensorProfile, StopReason,

@@ -315,4 +315,8 @@ pub struct Fit {
     pub robust: Option<RobustReport>,
     /// Which model was fitted.
     pub model_kind: ModelKind,
+    /// Where `covariance` took its noise level from: the residuals' scatter σ̂ (what [`crate::fit`]
+    /// gives), or each row's measured noise ([`crate::with_row_noise`]).
+    #[serde(default)]
+    pub sigma_source: crate::SigmaSource,
 }

@@ -1,0 +1,380 @@
+//! The covariance of a fit from noise variances measured outside it, one per row (docs/solver.md,
+//! "Uncertainty from measured row noise").
+//!
+//! A least-squares fit's `σ̂² (JᵀJ)⁻¹` takes its noise level from the `N − p` residuals: with 20
+//! plateau rows that is 11 degrees of freedom and one fit's σ scatters ±21 %. When each row's
+//! noise is known from elsewhere (the scatter inside the plateaus whose means the rows are), the
+//! row variance follows from the noise of the values it pairs:
+//!
+//! ```text
+//! σ_k² = var(B0_k) + Σ_c (Lᵀû_k)_c² var(Bm_k,c)          (δ|L Bm − b| = ûᵀ L δBm)
+//! Σ    = S · P (Σ_k σ_k² x_k x_kᵀ) P,   P = (Σ_k x_k x_kᵀ)⁻¹,   x_k = ∂r_k/∂p
+//! S    = max(1, χ²/(N − p)),            χ² = Σ_k r_k² / σ_k²
+//! ```
+//!
+//! `S` is the Birge ratio squared (the Particle Data Group's scale factor on the variance): when
+//! the residuals scatter more than the measured noise explains (model error, gradients,
+//! temperature, 1/f noise) the covariance grows with them, so the σ is never below the residual
+//! σ̂'s. With equal `σ_k = s` it is exactly `max(s², σ̂²) P`.
+
+use fluxcal_model::ErrorModel;
+use fluxcal_model::linalg::{mat_t_vec, norm};
+use serde::{Deserialize, Serialize};
+
+use crate::covariance::std_and_correlation;
+use crate::data::validate;
+use crate::error::SolveError;
+use crate::types::{Fit, ModelKind, Samples};
+
+/// The noise of each row of a fit, measured outside it (for plateau rows: inside the plateaus).
+#[derive(Clone, Copy, Debug)]
+pub struct RowNoise<'a> {
+    /// Per row, the variance of its reference value `B0`, nT².
+    pub reference_variance_nt2: &'a [f64],
+    /// Per row, the variance of each component of its vector reading `Bm`, nT² (components
+    /// independent).
+    pub vector_variance_nt2: &'a [[f64; 3]],
+}
+
+/// Where a fit's covariance took its noise level from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum SigmaSource {
+    /// The scatter of the residuals: `σ̂² (JᵀJ)⁻¹` (or its sandwich). Every fit starts so.
+    #[default]
+    RowScatter,
+    /// Each row's measured noise ([`with_row_noise`]), scaled up by the Birge factor when the
+    /// residuals scatter more than it explains.
+    RowNoise {
+        /// RMS over the rows of the measured row σ `σ_k`, nT: what σ̂ is expected to be.
+        noise_sigma_nt: f64,
+        /// `χ² / (N − p)`, `χ² = Σ r_k² / σ_k²` (near 1 when the noise explains the residuals).
+        chi2_per_dof: f64,
+        /// `max(1, chi2_per_dof)`: the factor applied to the covariance (the σ grow by its
+        /// square root).
+        birge_factor: f64,
+    },
+}
+
+/// `fit` with its covariance, standard errors and correlation recomputed from the measured row
+/// noise (module docs); everything else (estimate, σ̂, residuals) unchanged. `samples` are the
+/// rows `fit` was fitted on.
+///
+/// Refused with the reason: a robust or clustered fit (its rows are not independent with
+/// Gaussian noise), lengths that differ from the rows, a variance that is not positive and
+/// finite, or a singular design.
+pub fn with_row_noise(fit: &Fit, samples: &Samples, noise: &RowNoise) -> Result<Fit, SolveError> {
+    let invalid = |reason: String| SolveError::InvalidOption {
+        option: crate::FitOption::RowNoise,
+        reason,
+    };
+    if fit.robust.is_some() || samples.cluster.is_some() {
+        return Err(invalid(
+            "a robust or clustered fit keeps its own covariance; measured row noise applies to \
+             independent rows of a least-squares fit"
+                .into(),
+        ));
+    }
+    let data = validate(samples)?;
+    let n = data.len();
+    for (what, found) in [
+        ("row reference variance", noise.reference_variance_nt2.len()),
+        ("row vector variance", noise.vector_variance_nt2.len()),
+    ] {
+        if found != n {
+            return Err(SolveError::LengthMismatch {
+                what: what.into(),
+                expected: n,
+                found,
+            });
+        }
+    }
+    let bad = |v: f64| !(v >= 0.0 && v.is_finite());
+    if let Some(k) = (0..n).find(|&k| {
+        bad(noise.reference_variance_nt2[k]) || noise.vector_variance_nt2[k].iter().any(|&v| bad(v))
+    }) {
+        return Err(invalid(format!(
+            "row {k} (0-based): a noise variance is negative or not finite"
+        )));
+    }
+    let free: Vec<usize> = match fit.model_kind {
+        ModelKind::Full => (0..9).collect(),
+        ModelKind::OffsetsOnly => (6..9).collect(),
+    };
+    let p = free.len();
+    if n <= p {
+        return Err(SolveError::TooFewSamples { n, needed: p + 1 });
+    }
+    let rows = row_terms(&fit.model, data.bm, &data.b0, noise);
+    if let Some(k) = rows.iter().position(|r| !(r.variance > 0.0)) {
+        return Err(invalid(format!(
+            "row {k} (0-based): the noise variance is zero"
+        )));
+    }
+    let mut normal = vec![vec![0.0; p]; p];
+    let mut meat = vec![vec![0.0; p]; p];
+    let (mut chi2, mut variance_sum) = (0.0, 0.0);
+    for row in &rows {
+        for (a, &ja) in free.iter().enumerate() {
+            for (b, &jb) in free.iter().enumerate() {
+                let xx = row.gradient[ja] * row.gradient[jb];
+                normal[a][b] += xx;
+                meat[a][b] += row.variance * xx;
+            }
+        }
+        chi2 += row.residual * row.residual / row.variance;
+        variance_sum += row.variance;
+    }
+    let inverse = inverse_spd(&normal).ok_or_else(|| SolveError::Numerical {
+        what: "the design of the rows is singular at the solution".into(),
+    })?;
+    let chi2_per_dof = chi2 / (n - p) as f64;
+    let birge_factor = chi2_per_dof.max(1.0);
+    let mut covariance = [[0.0; 9]; 9];
+    for (a, &ja) in free.iter().enumerate() {
+        for (b, &jb) in free.iter().enumerate() {
+            let mut sum = 0.0;
+            for c in 0..p {
+                for d in 0..p {
+                    sum += inverse[a][c] * meat[c][d] * inverse[d][b];
+                }
+            }
+            covariance[ja][jb] = birge_factor * sum;
+        }
+    }
+    for a in 0..9 {
+        for b in 0..a {
+            let v = 0.5 * (covariance[a][b] + covariance[b][a]);
+            covariance[a][b] = v;
+            covariance[b][a] = v;
+        }
+    }
+    let (std_error, correlation) = std_and_correlation(&covariance);
+    Ok(Fit {
+        std_error: fluxcal_model::ParameterSigma::from_array(&std_error),
+        covariance,
+        correlation,
+        sigma_source: SigmaSource::RowNoise {
+            noise_sigma_nt: (variance_sum / n as f64).sqrt(),
+            chi2_per_dof,
+            birge_factor,
+        },
+        ..fit.clone()
+    })
+}
+
+/// One row at the solution: residual, gradient `∂r/∂p` and noise variance `σ_k²`.
+struct RowTerm {
+    residual: f64,
+    gradient: [f64; 9],
+    variance: f64,
+}
+
+fn row_terms(model: &ErrorModel, bm: &[[f64; 3]], b0: &[f64], noise: &RowNoise) -> Vec<RowTerm> {
+    let l = model.correction_matrix();
+    bm.iter()
+        .zip(b0)
+        .enumerate()
+        .map(|(k, (bm, &b0))| {
+            let (c, g) = model.correct_with_jacobian(bm);
+            let size = norm(&c);
+            let u = c.map(|v| v / size);
+            let ltu = mat_t_vec(&l, &u);
+            let vector: f64 = (0..3)
+                .map(|a| ltu[a] * ltu[a] * noise.vector_variance_nt2[k][a])
+                .sum();
+            RowTerm {
+                residual: size - b0,
+                gradient: std::array::from_fn(|j| (0..3).map(|a| u[a] * g[a][j]).sum()),
+                variance: noise.reference_variance_nt2[k] + vector,
+            }
+        })
+        .collect()
+}
+
+/// Inverse of a small symmetric positive-definite matrix (scaled to unit diagonal, Cholesky), or
+/// `None`.
+#[allow(clippy::needless_range_loop)] // the triangular solves' equations
+fn inverse_spd(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
+    let n = m.len();
+    let d: Vec<f64> = (0..n)
+        .map(|i| {
+            let v = m[i][i];
+            (v > 0.0 && v.is_finite()).then(|| 1.0 / v.sqrt())
+        })
+        .collect::<Option<_>>()?;
+    let mut l = vec![vec![0.0; n]; n];
+    for i in 0..n {
+        for j in 0..=i {
+            let s = m[i][j] * d[i] * d[j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
+            if i == j {
+                if !(s > 1e-300) || !s.is_finite() {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    let mut li = vec![vec![0.0; n]; n];
+    for c in 0..n {
+        for i in c..n {
+            let s = if i == c { 1.0 } else { 0.0 } - (c..i).map(|k| l[i][k] * li[k][c]).sum::<f64>();
+            li[i][c] = s / l[i][i];
+        }
+    }
+    Some(
+        (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| (i.max(j)..n).map(|k| li[k][i] * li[k][j]).sum::<f64>() * d[i] * d[j])
+                    .collect()
+            })
+            .collect(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::types::{FitOptions, Reference};
+    use fluxcal_model::linalg::mat_vec;
+
+    /// Readings of `model` at 24 well-spread attitudes of a 50 000 nT field, the reference
+    /// perturbed by `noise_nt[k]` (deterministic).
+    fn rows(model: &ErrorModel, noise_nt: impl Fn(usize) -> f64) -> (Vec<[f64; 3]>, Vec<f64>) {
+        let u = model.sensitivity_matrix();
+        (0..24)
+            .map(|k| {
+                let z = -1.0 + (2 * k + 1) as f64 / 24.0;
+                let a = 2.399_963 * k as f64;
+                let r = (1.0 - z * z).sqrt();
+                let bt = [50_000.0 * r * a.cos(), 50_000.0 * r * a.sin(), 50_000.0 * z];
+                let w: [f64; 3] = std::array::from_fn(|c| bt[c] + model.offset[c]);
+                (mat_vec(&u, &w), 50_000.0 + noise_nt(k))
+            })
+            .unzip()
+    }
+
+    fn truth() -> ErrorModel {
+        ErrorModel::from_params(&[1.01, 0.99, 1.002, 1e-3, -2e-3, 5e-4, 30.0, -12.0, 7.0])
+    }
+
+    /// Equal row variances: the covariance is `max(s², σ̂²) (JᵀJ)⁻¹`, the solver's own scaled.
+    #[test]
+    fn equal_variances_give_the_larger_of_the_two_sigmas() {
+        let model = truth();
+        let (bm, b0) = rows(&model, |k| 0.3 * ((k * 7919) % 13) as f64 / 13.0 - 0.15);
+        let samples = Samples {
+            vector_nt: &bm,
+            reference: Reference::PerSample(&b0),
+            cluster: None,
+        };
+        let fit = crate::fit(&samples, &FitOptions::default()).unwrap();
+        assert_eq!(fit.sigma_source, SigmaSource::RowScatter);
+        for s in [0.3 * fit.sigma_nt, 2.5 * fit.sigma_nt] {
+            let reference = vec![s * s; bm.len()];
+            let vector = vec![[0.0; 3]; bm.len()];
+            let noise = RowNoise {
+                reference_variance_nt2: &reference,
+                vector_variance_nt2: &vector,
+            };
+            let got = with_row_noise(&fit, &samples, &noise).unwrap();
+            let ratio = s.max(fit.sigma_nt) / fit.sigma_nt;
+            for (a, b) in got.std_error.to_array().iter().zip(fit.std_error.to_array()) {
+                assert!((a / b / ratio - 1.0).abs() < 1e-6, "{a} {b} {ratio}");
+            }
+            let SigmaSource::RowNoise {
+                noise_sigma_nt,
+                chi2_per_dof,
+                birge_factor,
+            } = got.sigma_source
+            else {
+                panic!("{:?}", got.sigma_source)
+            };
+            assert!((noise_sigma_nt / s - 1.0).abs() < 1e-12);
+            let want = (fit.sigma_nt / s).powi(2);
+            assert!((chi2_per_dof / want - 1.0).abs() < 1e-6, "{chi2_per_dof} {want}");
+            assert!((birge_factor - want.max(1.0)).abs() < 1e-6);
+            assert_eq!(got.model, fit.model);
+            assert_eq!(got.sigma_nt, fit.sigma_nt);
+        }
+    }
+
+    /// Vector noise enters through `|Lᵀû|²`: isotropic component variance v gives
+    /// `σ_k² = v |Lᵀû_k|²`, about `v / k²` for scale factors near `k`.
+    #[test]
+    fn vector_variance_is_carried_through_the_correction() {
+        let model = truth();
+        let (bm, b0) = rows(&model, |k| if k % 2 == 0 { 0.2 } else { -0.2 });
+        let samples = Samples {
+            vector_nt: &bm,
+            reference: Reference::PerSample(&b0),
+            cluster: None,
+        };
+        let fit = crate::fit(&samples, &FitOptions::default()).unwrap();
+        let reference = vec![0.0; bm.len()];
+        let vector = vec![[1.0; 3]; bm.len()];
+        let noise = RowNoise {
+            reference_variance_nt2: &reference,
+            vector_variance_nt2: &vector,
+        };
+        let got = with_row_noise(&fit, &samples, &noise).unwrap();
+        let SigmaSource::RowNoise { noise_sigma_nt, .. } = got.sigma_source else {
+            panic!()
+        };
+        // |Lᵀû| lies between 1/1.01 and 1/0.99.
+        assert!((1.0 / 1.011..=1.0 / 0.989).contains(&noise_sigma_nt), "{noise_sigma_nt}");
+    }
+
+    #[test]
+    fn bad_noise_and_robust_fits_are_refused() {
+        let model = truth();
+        let (bm, b0) = rows(&model, |k| 0.1 * (k % 3) as f64);
+        let samples = Samples {
+            vector_nt: &bm,
+            reference: Reference::PerSample(&b0),
+            cluster: None,
+        };
+        let fit = crate::fit(&samples, &FitOptions::default()).unwrap();
+        let vector = vec![[0.0; 3]; bm.len()];
+        let short = vec![1.0; 3];
+        let noise = RowNoise {
+            reference_variance_nt2: &short,
+            vector_variance_nt2: &vector,
+        };
+        assert!(matches!(
+            with_row_noise(&fit, &samples, &noise),
+            Err(SolveError::LengthMismatch { .. })
+        ));
+        let mut zero = vec![1.0; bm.len()];
+        zero[4] = 0.0;
+        let noise = RowNoise {
+            reference_variance_nt2: &zero,
+            vector_variance_nt2: &vector,
+        };
+        let err = with_row_noise(&fit, &samples, &noise).unwrap_err();
+        assert!(err.to_string().contains("row 4"), "{err}");
+        let mut nan = vec![1.0; bm.len()];
+        nan[2] = f64::NAN;
+        let noise = RowNoise {
+            reference_variance_nt2: &nan,
+            vector_variance_nt2: &vector,
+        };
+        assert!(with_row_noise(&fit, &samples, &noise).is_err());
+        let robust = crate::fit(
+            &samples,
+            &FitOptions {
+                robust: Some(crate::Robust::Huber { k: 1.345 }),
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
+        let ones = vec![1.0; bm.len()];
+        let noise = RowNoise {
+            reference_variance_nt2: &ones,
+            vector_variance_nt2: &vector,
+        };
+        assert!(with_row_noise(&robust, &samples, &noise).is_err());
+    }
+}
