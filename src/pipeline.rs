@@ -20,14 +20,15 @@ use fluxcal_model::ErrorModel;
 use fluxcal_model::Mat3;
 use fluxcal_model::linalg::norm;
 use fluxcal_prep::{
-    ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, SampleMode, Session, TimingSpec,
-    estimate_clock_offset, median_step, plural, prepare_fit_samples, series_spikes, vector_spikes,
-    without_reference_spikes,
+    ClockOffsetEstimate, FitSamples, NoNoiseEstimate, PlateauSpec, PrepareReport, SampleMode,
+    Session, TimingSpec, WithinPlateauNoise, estimate_clock_offset, median_step, plural,
+    prepare_fit_samples, series_spikes, vector_spikes, without_reference_spikes,
 };
 use fluxcal_solve::{CheckedFitOptions, Fit, FitOptions, Reference, Samples, fit_checked};
 use rayon::prelude::*;
 
 pub mod alignment_sigma;
+mod row_noise;
 mod synchronous;
 pub use synchronous::SampleBootstrap;
 
@@ -262,6 +263,10 @@ pub struct SessionCalibration {
     pub alignment_uncertainty: Option<AlignmentUncertainty>,
     /// In `All` mode, the block bootstrap over time of fit and alignment, when it ran.
     pub sample_bootstrap: Option<SampleBootstrap>,
+    /// The noise measured inside the plateaus that the fits' σ came from (each fit's
+    /// `sigma_source` says whether it was used), or why it could not be measured and the fits
+    /// kept their residual σ̂ (docs/plateaus.md, "The σ of a plateau fit").
+    pub within_plateau_noise: Result<WithinPlateauNoise, NoNoiseEstimate>,
     /// Doubts about the result that did not refuse it (one line each, without a `warning:` prefix).
     pub warnings: Vec<String>,
 }
@@ -367,6 +372,8 @@ pub fn calibrate_session_with_steps(
         )?);
     }
 
+    let within_plateau_noise = row_noise::apply(&samples, &mut fits);
+
     // Without plateaus (`All` mode) the probes are compared sample by sample.
     let every_sample = samples.report.mode == SampleMode::All;
     if every_sample {
@@ -425,7 +432,8 @@ pub fn calibrate_session_with_steps(
         {
             // A design too poor to propagate through cannot have been fitted; the bootstrap stays
             // as the fallback all the same.
-            let u = alignment_sigma::propagated_uncertainty(&samples, &fits, a)
+            let noise = within_plateau_noise.as_ref().ok();
+            let u = alignment_sigma::propagated_uncertainty(&samples, &fits, a, noise)
                 .unwrap_or_else(|| bootstrap_alignment(&samples, a, reference_index, checked));
             a.sigma_rad.clone_from(&u.sigma_rad);
             a.rotation_covariance.clone_from(&u.covariance);
@@ -457,6 +465,7 @@ pub fn calibrate_session_with_steps(
         calibrated_plateau_means,
         alignment_uncertainty,
         sample_bootstrap,
+        within_plateau_noise,
         warnings,
     })
 }

@@ -15,6 +15,8 @@ use fluxcal::plan::{
 };
 use fluxcal::prep::{PlateauSpec, SampleMode};
 use fluxcal::sim::{Attitude, LabConfig, LabSimulation, simulate_lab};
+use fluxcal::solve::SigmaSource;
+use fluxcal::{FitOptions, Reference, Samples};
 
 fn seeds(default: u64) -> u64 {
     std::env::var("FLUXCAL_MC_SEEDS")
@@ -98,9 +100,25 @@ fn planned_sessions_calibrate_as_predicted() {
         for (i, (fit, truth)) in cal.fits.iter().zip(&sim.truth.probes).enumerate() {
             let p = &prediction.probes[i];
             let (est, want) = (fit.model.to_params(), truth.model.to_params());
+            // The geometry: the plain least-squares fit's √(JᵀJ)⁻¹ⱼⱼ = σⱼ / σ̂ against the
+            // prediction's σⱼ / σ_row.
+            let rows = &cal.samples.probes[i];
+            let plain = fluxcal::fit(
+                &Samples {
+                    vector_nt: &rows.vector_nt,
+                    reference: Reference::PerSample(&rows.reference_nt),
+                    cluster: None,
+                },
+                &FitOptions::default(),
+            )
+            .expect("the rows fit");
+            assert_eq!(plain.model, fit.model);
+            // The reported σ: from the within-plateau noise, never below the residual σ̂'s.
+            let SigmaSource::RowNoise { birge_factor, .. } = fit.sigma_source else {
+                panic!("seed {seed} {}: {:?}", p.name, fit.sigma_source)
+            };
             for j in 0..9 {
-                // The geometry: the solver's √(JᵀJ)⁻¹ⱼⱼ = σⱼ / σ̂ against the prediction's σⱼ / σ_row.
-                let solver = fit.std_error.to_array()[j] / fit.sigma_nt;
+                let solver = plain.std_error.to_array()[j] / plain.sigma_nt;
                 let predicted = p.std_error[j] / prediction.row_sigma_nt[i];
                 assert!(
                     (solver / predicted - 1.0).abs() < 0.02,
@@ -108,7 +126,23 @@ fn planned_sessions_calibrate_as_predicted() {
                     p.name,
                     PARAMETER_NAMES[j]
                 );
-                let z = (est[j] - want[j]) / fit.std_error.to_array()[j];
+                let sigma = fit.std_error.to_array()[j];
+                assert!(
+                    sigma >= plain.std_error.to_array()[j] * (1.0 - 1e-9),
+                    "seed {seed} {} {}: {sigma:e} below the residual σ",
+                    p.name,
+                    PARAMETER_NAMES[j]
+                );
+                // Without the Birge factor, the σ is the measured noise's: within 0.8–1.25 of
+                // the prediction for every fit (the residual σ̂ alone is so for 69 % of fits).
+                let measured = sigma / birge_factor.sqrt() / p.std_error[j];
+                assert!(
+                    (0.8..=1.25).contains(&measured),
+                    "seed {seed} {} {}: measured-noise σ / predicted {measured}",
+                    p.name,
+                    PARAMETER_NAMES[j]
+                );
+                let z = (est[j] - want[j]) / sigma;
                 assert!(
                     z.abs() <= 4.5,
                     "seed {seed} {} {}: z = {z}",
@@ -116,17 +150,85 @@ fn planned_sessions_calibrate_as_predicted() {
                     PARAMETER_NAMES[j]
                 );
                 z2.push(((est[j] - want[j]) / p.std_error[j]).powi(2));
+                ratios.push(sigma / p.std_error[j]);
             }
-            ratios.push(fit.sigma_nt / prediction.row_sigma_nt[i]);
         }
     }
     let mean_ratio = ratios.iter().sum::<f64>() / ratios.len() as f64;
     let mean_z2 = z2.iter().sum::<f64>() / z2.len() as f64;
+    let in_band = ratios.iter().filter(|r| (0.8..=1.25).contains(*r)).count();
     println!(
-        "reported σ / predicted: mean {mean_ratio:.3}; mean ((est − truth) / predicted σ)² = {mean_z2:.3}"
+        "reported σ / predicted: mean {mean_ratio:.3}, {in_band} of {} within 0.8–1.25; \
+         mean ((est − truth) / predicted σ)² = {mean_z2:.3}",
+        ratios.len()
     );
-    assert!((0.7..=1.3).contains(&mean_ratio), "{mean_ratio}");
+    // Never below 0.8 of the prediction (the residual σ̂ alone is for 15 % of fits); above 1.25
+    // only where the residuals scatter more than the measured noise (the Birge factor).
+    assert!(ratios.iter().all(|&r| r >= 0.8), "{ratios:?}");
     assert!((0.3..=2.0).contains(&mean_z2), "{mean_z2}");
+}
+
+/// Model error the within-plateau noise cannot see: every plateau's reference shifted by its
+/// own random offset, 2× the row noise (seeds 11–13). The Birge factor grows to about
+/// 1 + 2² and the reported σ stays honest against the truth; the measured-noise σ alone would
+/// be √5 too small.
+#[test]
+fn model_error_raises_the_birge_factor_and_the_sigma_stays_honest() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let config = LabConfig::default_gradiometer();
+    let planned = plan(&config, 20, &PlanOptions::default()).expect("a plan");
+    let prediction = &planned.prediction;
+    let planned_config = planned_config(&config, &prediction.attitudes);
+    let row_sigma =
+        prediction.row_sigma_nt.iter().sum::<f64>() / prediction.row_sigma_nt.len() as f64;
+    let offsets = Normal::new(0.0, 2.0 * row_sigma).expect("a positive σ");
+    let mut rng = rand::rngs::StdRng::seed_from_u64(14);
+    let (mut z2, mut z2_measured, mut birge) = (Vec::new(), Vec::new(), Vec::new());
+    for seed in [11, 12, 13] {
+        let (mut sim, clean) = run(&planned_config, seed, 0);
+        let clock = sim.session.spec.timing.clock_offset_s;
+        let reference = sim.session.reference.as_mut().expect("a reference");
+        for m in &clean.samples.plateau_means {
+            let shift = offsets.sample(&mut rng);
+            for (t, f) in reference.time_s.iter().zip(reference.field_nt.iter_mut()) {
+                if (m.plateau.start_s..=m.plateau.end_s).contains(&(t - clock)) {
+                    *f += shift;
+                }
+            }
+        }
+        let cal = calibrate_session(
+            &sim.session,
+            &CalibrateOptions {
+                bootstrap_replicates: 0,
+                ..CalibrateOptions::default()
+            },
+        )
+        .expect("the shifted session calibrates");
+        for (fit, truth) in cal.fits.iter().zip(&sim.truth.probes) {
+            let SigmaSource::RowNoise { birge_factor, .. } = fit.sigma_source else {
+                panic!("seed {seed}: {:?}", fit.sigma_source)
+            };
+            birge.push(birge_factor);
+            let (est, want) = (fit.model.to_params(), truth.model.to_params());
+            for j in 0..9 {
+                let sigma = fit.std_error.to_array()[j];
+                z2.push(((est[j] - want[j]) / sigma).powi(2));
+                z2_measured.push(((est[j] - want[j]) * birge_factor.sqrt() / sigma).powi(2));
+            }
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    println!(
+        "with per-plateau offsets of 2× the row noise: mean Birge factor {:.2}; mean z² {:.2} \
+         (reported σ), {:.2} (measured-noise σ alone)",
+        mean(&birge),
+        mean(&z2),
+        mean(&z2_measured)
+    );
+    assert!(mean(&birge) > 2.5, "{birge:?}");
+    assert!((0.3..=2.0).contains(&mean(&z2)), "{}", mean(&z2));
+    assert!(mean(&z2_measured) > 2.0, "{}", mean(&z2_measured));
 }
 
 /// `fluxcal calibrate`'s rotation σ (propagated from the calibrations) against the planner's, at

@@ -19,14 +19,18 @@
 //! gradients, `P_i = (Σ_k x_ik x_ikᵀ)⁻¹` and the residuals `r_i`,
 //! `C_i0 = ρ_i0 σ_i σ_0 P_i (Σ_k x_ik x_0kᵀ) P_0`, `ρ_i0 = s_i0 / (σ̂_i σ̂_0)`,
 //! `s_i0 = r_iᵀ r_0 / tr(M_i M_0)` (`M = I − X P Xᵀ`; unbiased for row noise shared with a common
-//! variance, as `σ̂² = rᵀr / (n − p)` is for a probe's own). `cov_aligner` is the aligner's own
-//! (residual-scatter) covariance: the plateau means' noise.
+//! variance, as `σ̂² = rᵀr / (n − p)` is for a probe's own). When both fits took their σ from
+//! the noise measured inside the plateaus (`Fit::sigma_source`), the shared row noise is measured
+//! too, the reference's `σ_ref² / m_k` per row: `C_i0 = P_i (Σ_k σ_ref²/m_k x_ik x_0kᵀ) P_0`, not
+//! scaled by the Birge factors that `C_ii` and `C_00` carry (excess scatter, model error or
+//! gradients, is a probe's own; were it shared, leaving it out of `C_i0` overstates the σ).
+//! `cov_aligner` is the aligner's own (residual-scatter) covariance: the plateau means' noise.
 
 use fluxcal_align::{Alignment, rotation_vector};
 use fluxcal_model::linalg::{mat_mul, norm, transpose};
 use fluxcal_model::{Mat3, Vec3};
-use fluxcal_prep::FitSamples;
-use fluxcal_solve::{CheckedFitOptions, Fit, ModelKind};
+use fluxcal_prep::{FitSamples, WithinPlateauNoise};
+use fluxcal_solve::{CheckedFitOptions, Fit, ModelKind, SigmaSource};
 
 use super::SessionCalibration;
 
@@ -76,6 +80,7 @@ pub fn propagated_rotation_sigma(cal: &SessionCalibration) -> Option<RotationSig
         &cal.fits,
         cal.alignment.as_ref()?,
         noise_only(cal)?,
+        cal.within_plateau_noise.as_ref().ok(),
     )
 }
 
@@ -85,8 +90,15 @@ pub(crate) fn propagated_uncertainty(
     samples: &FitSamples,
     fits: &[Fit],
     alignment: &Alignment,
+    row_noise: Option<&WithinPlateauNoise>,
 ) -> Option<super::AlignmentUncertainty> {
-    let s = propagate(samples, fits, alignment, &alignment.rotation_covariance)?;
+    let s = propagate(
+        samples,
+        fits,
+        alignment,
+        &alignment.rotation_covariance,
+        row_noise,
+    )?;
     Some(super::AlignmentUncertainty {
         method: super::BootstrapMethod::Propagated,
         replicates: 0,
@@ -274,6 +286,22 @@ fn sandwich(a: &Mat39, c: &Mat9, b: &Mat39) -> Mat3 {
 
 /// `C_ij = ρ_ij σ_i σ_j P_i (X_iᵀ X_j) P_j` (module docs).
 fn cross_covariance(i: &FittedRows, j: &FittedRows, sigma_i: f64, sigma_j: f64) -> Mat9 {
+    let (pi_s, s_ij) = shared_row_variance(i, j);
+    let own = |f: &FittedRows| {
+        f.residual.iter().map(|r| r * r).sum::<f64>() / (f.x.len() - f.free) as f64
+    };
+    let denominator = (own(i) * own(j)).sqrt();
+    let rho = match s_ij {
+        Some(s) if denominator > 0.0 => (s / denominator).clamp(-1.0, 1.0),
+        _ => 0.0,
+    };
+    let scale = rho * sigma_i * sigma_j;
+    mul9(&pi_s, &j.p).map(|row| row.map(|v| v * scale))
+}
+
+/// `P_i X_iᵀ X_j` and the row variance the two fits' residuals share,
+/// `s_ij = r_iᵀ r_j / tr(M_i M_j)` (`None` when the trace is not positive).
+fn shared_row_variance(i: &FittedRows, j: &FittedRows) -> (Mat9, Option<f64>) {
     let n = i.x.len() as f64;
     let mut s_ij = [[0.0; 9]; 9];
     for (xi, xj) in i.x.iter().zip(&j.x) {
@@ -291,15 +319,21 @@ fn cross_covariance(i: &FittedRows, j: &FittedRows, sigma_i: f64, sigma_j: f64) 
         .sum();
     let trace_mm = n - (i.free + j.free) as f64 + trace_hh;
     let rr: f64 = i.residual.iter().zip(&j.residual).map(|(a, b)| a * b).sum();
-    let own = |f: &FittedRows| f.residual.iter().map(|r| r * r).sum::<f64>() / (n - f.free as f64);
-    let denominator = (own(i) * own(j)).sqrt() * trace_mm;
-    let rho = if denominator > 0.0 && trace_mm > 0.0 {
-        (rr / denominator).clamp(-1.0, 1.0)
-    } else {
-        0.0
-    };
-    let scale = rho * sigma_i * sigma_j;
-    mul9(&pi_s, &j.p).map(|row| row.map(|v| v * scale))
+    (pi_s, (trace_mm > 0.0).then(|| rr / trace_mm))
+}
+
+/// `C_ij = P_i (Σ_k v_k x_ik x_jkᵀ) P_j` with `v_k` the row noise both fits share, measured (the
+/// reference's, module docs).
+fn measured_cross_covariance(i: &FittedRows, j: &FittedRows, shared_nt2: &[f64]) -> Mat9 {
+    let mut s_v = [[0.0; 9]; 9];
+    for ((xi, xj), v) in i.x.iter().zip(&j.x).zip(shared_nt2) {
+        for a in 0..9 {
+            for b in 0..9 {
+                s_v[a][b] += v * xi[a] * xj[b];
+            }
+        }
+    }
+    mul9(&mul9(&i.p, &s_v), &j.p)
 }
 
 fn transpose9(m: &Mat9) -> Mat9 {
@@ -361,6 +395,7 @@ pub(crate) fn propagate(
     fits: &[Fit],
     alignment: &Alignment,
     noise_only: &[Mat3],
+    row_noise: Option<&WithinPlateauNoise>,
 ) -> Option<RotationSigma> {
     let reference = alignment.reference;
     let rows: Vec<FittedRows> = fits
@@ -369,30 +404,74 @@ pub(crate) fn propagate(
         .map(|(i, f)| fitted_rows(samples, f, i))
         .collect::<Option<_>>()?;
     let a = sensitivities(samples, fits, alignment)?;
-    let a0 = &a[reference];
-    let theirs = sandwich(a0, &fits[reference].covariance, a0);
+    // The residual-scatter covariance of every fit, `σ̂² P`, and, when every fit took its σ from
+    // the within-plateau noise, the measured one, `P (Σ σ_k² x xᵀ) P` (the fit's without its
+    // Birge factor).
+    let scatter: Vec<Mat9> = fits
+        .iter()
+        .zip(&rows)
+        .map(|(f, r)| r.p.map(|row| row.map(|v| v * f.sigma_nt * f.sigma_nt)))
+        .collect();
+    let measured: Option<Vec<Mat9>> = row_noise.and_then(|_| {
+        fits.iter()
+            .map(|f| match f.sigma_source {
+                SigmaSource::RowNoise { birge_factor, .. } => {
+                    Some(f.covariance.map(|row| row.map(|v| v / birge_factor)))
+                }
+                SigmaSource::RowScatter => None,
+            })
+            .collect()
+    });
+    let rotation = |i: usize, own: &[Mat9], c_i0: &Mat9| -> Mat3 {
+        let a0 = &a[reference];
+        let mine = sandwich(&a[i], &own[i], &a[i]);
+        let theirs = sandwich(a0, &own[reference], a0);
+        let cross = sandwich(&a[i], c_i0, a0);
+        std::array::from_fn(|r| {
+            std::array::from_fn(|s| mine[r][s] + theirs[r][s] - cross[r][s] - cross[s][r])
+        })
+    };
     let covariance = (0..fits.len())
         .map(|i| {
             if i == reference {
                 return Some([[0.0; 3]; 3]);
             }
-            let own = sandwich(&a[i], &fits[i].covariance, &a[i]);
             let c_i0 = cross_covariance(
                 &rows[i],
                 &rows[reference],
                 fits[i].sigma_nt,
                 fits[reference].sigma_nt,
             );
-            let cross = sandwich(&a[i], &c_i0, a0);
+            let from_scatter = rotation(i, &scatter, &c_i0);
+            let fits_part = match (&measured, row_noise) {
+                (Some(own), Some(noise)) => {
+                    let c_i0 = measured_cross_covariance(
+                        &rows[i],
+                        &rows[reference],
+                        &noise.row_reference_variance_nt2,
+                    );
+                    let from_noise = rotation(i, own, &c_i0);
+                    // The rotation's own Birge factor: never below the residual-scatter σ.
+                    let factor = (trace(&from_scatter) / trace(&from_noise)).max(1.0);
+                    if factor.is_finite() {
+                        from_noise.map(|row| row.map(|v| v * factor))
+                    } else {
+                        from_scatter
+                    }
+                }
+                _ => from_scatter,
+            };
             let noise = noise_only.get(i)?;
             Some(std::array::from_fn(|r| {
-                std::array::from_fn(|s| {
-                    own[r][s] + theirs[r][s] - cross[r][s] - cross[s][r] + noise[r][s]
-                })
+                std::array::from_fn(|s| fits_part[r][s] + noise[r][s])
             }))
         })
         .collect::<Option<_>>()?;
     Some(RotationSigma::from_covariance(covariance))
+}
+
+fn trace(m: &Mat3) -> f64 {
+    m[0][0] + m[1][1] + m[2][2]
 }
 
 #[cfg(test)]

@@ -12,6 +12,9 @@
 //! S    = max(1, χ²/(N − p)),            χ² = Σ_k r_k² / σ_k²
 //! ```
 //!
+//! (`S` is raised further, where needed, so that no parameter's σ is below its `σ̂ √P_jj`: with
+//! unequal `σ_k` the weighted χ² and the plain σ̂ differ slightly.)
+//!
 //! `S` is the Birge ratio squared (the Particle Data Group's scale factor on the variance): when
 //! the residuals scatter more than the measured noise explains (model error, gradients,
 //! temperature, 1/f noise) the covariance grows with them, so the σ is never below the residual
@@ -49,8 +52,10 @@ pub enum SigmaSource {
         noise_sigma_nt: f64,
         /// `χ² / (N − p)`, `χ² = Σ r_k² / σ_k²` (near 1 when the noise explains the residuals).
         chi2_per_dof: f64,
-        /// `max(1, chi2_per_dof)`: the factor applied to the covariance (the σ grow by its
-        /// square root).
+        /// The factor applied to the covariance (the σ grow by its square root): the Birge
+        /// factor `max(1, chi2_per_dof)`, raised where needed so that no parameter's σ falls
+        /// below its residual-scatter value `σ̂ √((JᵀJ)⁻¹)ⱼⱼ` (the same when the `σ_k` are
+        /// equal, and within a few per cent of it otherwise).
         birge_factor: f64,
     },
 }
@@ -128,17 +133,32 @@ pub fn with_row_noise(fit: &Fit, samples: &Samples, noise: &RowNoise) -> Result<
         what: "the design of the rows is singular at the solution".into(),
     })?;
     let chi2_per_dof = chi2 / (n - p) as f64;
-    let birge_factor = chi2_per_dof.max(1.0);
+    let sandwich: Vec<Vec<f64>> = (0..p)
+        .map(|a| {
+            (0..p)
+                .map(|b| {
+                    let mut sum = 0.0;
+                    for c in 0..p {
+                        for d in 0..p {
+                            sum += inverse[a][c] * meat[c][d] * inverse[d][b];
+                        }
+                    }
+                    sum
+                })
+                .collect()
+        })
+        .collect();
+    // With unequal σ_k the weighted χ² and the plain σ̂ differ a little: the factor is raised
+    // where needed so that no parameter's σ falls below its residual-scatter σ̂ √P_jj.
+    let sigma2 = fit.sigma_nt * fit.sigma_nt;
+    let floor = (0..p)
+        .map(|a| sigma2 * inverse[a][a] / sandwich[a][a])
+        .fold(1.0, f64::max);
+    let birge_factor = chi2_per_dof.max(floor);
     let mut covariance = [[0.0; 9]; 9];
     for (a, &ja) in free.iter().enumerate() {
         for (b, &jb) in free.iter().enumerate() {
-            let mut sum = 0.0;
-            for c in 0..p {
-                for d in 0..p {
-                    sum += inverse[a][c] * meat[c][d] * inverse[d][b];
-                }
-            }
-            covariance[ja][jb] = birge_factor * sum;
+            covariance[ja][jb] = birge_factor * sandwich[a][b];
         }
     }
     for a in 0..9 {
@@ -219,7 +239,8 @@ fn inverse_spd(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
     let mut li = vec![vec![0.0; n]; n];
     for c in 0..n {
         for i in c..n {
-            let s = if i == c { 1.0 } else { 0.0 } - (c..i).map(|k| l[i][k] * li[k][c]).sum::<f64>();
+            let s =
+                if i == c { 1.0 } else { 0.0 } - (c..i).map(|k| l[i][k] * li[k][c]).sum::<f64>();
             li[i][c] = s / l[i][i];
         }
     }
@@ -281,7 +302,12 @@ mod tests {
             };
             let got = with_row_noise(&fit, &samples, &noise).unwrap();
             let ratio = s.max(fit.sigma_nt) / fit.sigma_nt;
-            for (a, b) in got.std_error.to_array().iter().zip(fit.std_error.to_array()) {
+            for (a, b) in got
+                .std_error
+                .to_array()
+                .iter()
+                .zip(fit.std_error.to_array())
+            {
                 assert!((a / b / ratio - 1.0).abs() < 1e-6, "{a} {b} {ratio}");
             }
             let SigmaSource::RowNoise {
@@ -294,7 +320,10 @@ mod tests {
             };
             assert!((noise_sigma_nt / s - 1.0).abs() < 1e-12);
             let want = (fit.sigma_nt / s).powi(2);
-            assert!((chi2_per_dof / want - 1.0).abs() < 1e-6, "{chi2_per_dof} {want}");
+            assert!(
+                (chi2_per_dof / want - 1.0).abs() < 1e-6,
+                "{chi2_per_dof} {want}"
+            );
             assert!((birge_factor - want.max(1.0)).abs() < 1e-6);
             assert_eq!(got.model, fit.model);
             assert_eq!(got.sigma_nt, fit.sigma_nt);
@@ -324,7 +353,10 @@ mod tests {
             panic!()
         };
         // |Lᵀû| lies between 1/1.01 and 1/0.99.
-        assert!((1.0 / 1.011..=1.0 / 0.989).contains(&noise_sigma_nt), "{noise_sigma_nt}");
+        assert!(
+            (1.0 / 1.011..=1.0 / 0.989).contains(&noise_sigma_nt),
+            "{noise_sigma_nt}"
+        );
     }
 
     #[test]
