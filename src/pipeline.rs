@@ -29,6 +29,7 @@ use rayon::prelude::*;
 
 pub mod alignment_sigma;
 mod row_noise;
+pub use row_noise::sigma_source_line;
 mod synchronous;
 pub use synchronous::SampleBootstrap;
 
@@ -448,13 +449,16 @@ pub fn calibrate_session_with_steps(
         _ => None,
     };
 
-    let file = calibration_file(
+    let mut file = calibration_file(
         session,
         &samples,
         &fits,
         alignment.as_ref(),
         reference_index,
     );
+    for (entry, fit) in file.sensors.iter_mut().zip(&fits) {
+        entry.sigma_source = Some(row_noise::sigma_source_entry(fit, &within_plateau_noise));
+    }
     Ok(SessionCalibration {
         file,
         fits,

@@ -71,7 +71,10 @@ pub fn report_input(
                 .as_ref()
                 .filter(|a| a.reference != i)
                 .map(|a| a.sigma_rad[i]),
-            extra: vec![("iterations".into(), fit.convergence.iterations.to_string())],
+            extra: vec![
+                ("iterations".into(), fit.convergence.iterations.to_string()),
+                ("σ from".into(), sigma_from(fit)),
+            ],
         });
     }
     let mut inter_probe = Vec::new();
@@ -162,6 +165,7 @@ pub fn report_input(
         ),
     ]);
     notes.extend(r.mode_choice.map(|c| c.reason()));
+    notes.extend(crate::pipeline::sigma_source_line(result));
     ReportInput {
         title: "fluxcal calibration report".into(),
         summary,
@@ -192,5 +196,17 @@ fn parameter_row(entry: &SensorCalibration) -> ParameterRow {
         theta_sigma_rad: entry.std_error.theta,
         offset_nt: entry.offset,
         offset_sigma_nt: entry.std_error.offset,
+    }
+}
+
+/// Where a fit's σ came from, for the summary table: the within-plateau noise (with the Birge
+/// factor when it raised the σ) or the residuals' scatter σ̂.
+fn sigma_from(fit: &fluxcal_solve::Fit) -> String {
+    match fit.sigma_source {
+        fluxcal_solve::SigmaSource::RowNoise { birge_factor, .. } if birge_factor > 1.0 => {
+            format!("plateau noise × √{birge_factor:.2}")
+        }
+        fluxcal_solve::SigmaSource::RowNoise { .. } => "plateau noise".into(),
+        fluxcal_solve::SigmaSource::RowScatter => "residual scatter σ̂".into(),
     }
 }

@@ -271,8 +271,10 @@ struct Honesty {
     reported: Vec<[f64; 9]>,
     rotation_spread: Vec<f64>,
     rotation_reported: Vec<f64>,
-    /// Per session and probe: reported σ / predicted (one number per fit: σ̂ / σ_row).
+    /// Per session, probe and parameter: reported σ / predicted.
     session_ratios: Vec<f64>,
+    /// Per session and probe: the fit's Birge factor (1 for a σ from the residual scatter).
+    birge: Vec<f64>,
     /// Worst empirical spread, nT at the field, and its parameter (probe, index).
     worst_spread_nt: f64,
     worst_parameter: (usize, usize),
@@ -297,6 +299,7 @@ fn monte_carlo(
     let mut rot2 = vec![0.0; probes];
     let mut rot_reported = vec![0.0; probes];
     let mut session_ratios = Vec::new();
+    let mut birge = Vec::new();
     let truth = config
         .probes
         .iter()
@@ -313,8 +316,14 @@ fn monte_carlo(
                 reported[i][j] += fit.std_error.to_array()[j];
             }
             if let Some(p) = prediction {
-                session_ratios.push(fit.sigma_nt / p.row_sigma_nt[i]);
+                for j in 0..9 {
+                    session_ratios.push(fit.std_error.to_array()[j] / p.probes[i].std_error[j]);
+                }
             }
+            birge.push(match fit.sigma_source {
+                SigmaSource::RowNoise { birge_factor, .. } => birge_factor,
+                SigmaSource::RowScatter => 1.0,
+            });
         }
         if probes > 1 {
             let errors = rotation_errors(&sim, &cal);
@@ -370,6 +379,7 @@ fn monte_carlo(
         rotation_spread,
         rotation_reported,
         session_ratios,
+        birge,
         worst_spread_nt: worst.0,
         worst_parameter: worst.1,
         worst_reported_over_spread: reported[wi][wj] / n / sd[wi][wj],
@@ -418,31 +428,35 @@ fn the_prediction_is_honest_over_many_sessions() {
         .iter()
         .filter(|r| (0.8..=1.25).contains(*r))
         .count();
+    let mean_birge = h.birge.iter().sum::<f64>() / h.birge.len() as f64;
     println!(
         "spread / predicted {lo:.3}–{hi:.3}; mean reported / predicted {rlo:.3}–{rhi:.3}; \
-         single fits with reported / predicted in 0.8–1.25: {within} of {} ({:.1} %)",
+         single (fit, parameter) σ with reported / predicted in 0.8–1.25: {within} of {} \
+         ({:.1} %); mean Birge factor {mean_birge:.3}",
         h.session_ratios.len(),
         100.0 * within as f64 / h.session_ratios.len() as f64
     );
-    // One fit's σ̂² is σ² χ²_ν / ν with ν = N − 9 (rows less parameters): the share of single fits
-    // within 0.8–1.25 of the prediction that an exact prediction gives, by simulation.
+    // A fit's σ is the measured noise's (about exact) scaled by √max(1, χ²_ν/ν), ν = N − 9:
+    // the share within 0.8–1.25 of the prediction that an exact measured noise gives, by
+    // simulation (the residual σ̂ alone gives 69 %).
     let dof = (planned.prediction.attitudes.len() - 9) as f64;
     let chi2 = rand_distr::ChiSquared::new(dof).expect("positive degrees of freedom");
     let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(9);
     let draws = 200_000;
     let expected = (0..draws)
         .filter(|_| {
-            (0.8..=1.25).contains(&(rand_distr::Distribution::sample(&chi2, &mut rng) / dof).sqrt())
+            let x = rand_distr::Distribution::sample(&chi2, &mut rng) / dof;
+            (0.8..=1.25).contains(&x.max(1.0).sqrt())
         })
         .count() as f64
         / draws as f64;
     let measured = within as f64 / h.session_ratios.len() as f64;
     println!(
-        "expected for an exact prediction ({dof} degrees of freedom): {:.1} %",
+        "expected for an exact measured noise ({dof} degrees of freedom): {:.1} %",
         100.0 * expected
     );
     assert!(
-        (measured - expected).abs() < 0.08,
+        (measured - expected).abs() < 0.08 && measured >= 0.8,
         "{measured} vs {expected}"
     );
     assert!(lo >= 0.85 && hi <= 1.15, "spread / predicted {lo}–{hi}");
@@ -616,136 +630,12 @@ fn a_continuation_lowers_the_worst_sigma_of_the_calibration_made() {
     assert!(err.to_string().contains("\"p3\""), "{err}");
 }
 
-/// Σ of squared residuals of a straight line through `(t, y)`.
-fn detrended_ss(t: &[f64], y: &[f64]) -> f64 {
-    let n = t.len() as f64;
-    let (tm, ym) = (t.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
-    let stt: f64 = t.iter().map(|x| (x - tm).powi(2)).sum();
-    let sty: f64 = t.iter().zip(y).map(|(x, v)| (x - tm) * (v - ym)).sum();
-    let slope = if stt > 0.0 { sty / stt } else { 0.0 };
-    t.iter()
-        .zip(y)
-        .map(|(x, v)| (v - ym - slope * (x - tm)).powi(2))
-        .sum()
-}
-
-/// Each fitted row's noise variance measured inside the plateaus (nT², per probe and row): the raw
-/// reference samples' and every probe's vector samples' scatter about a straight line per
-/// plateau, pooled over the plateaus, averaged as the row averages them
-/// (`σ_ref² / m_k + σ_v² |Lᵀû|² / n_k`).
-fn within_plateau_row_variances(sim: &LabSimulation, cal: &SessionCalibration) -> Vec<Vec<f64>> {
-    let session = &sim.session;
-    let reference = session.reference.as_ref().expect("a reference");
-    let offset = session.spec.timing.clock_offset_s;
-    let t = &session.vector.time_s;
-    let probes = session.vector.probes.len();
-    let (mut ss_ref, mut dof_ref) = (0.0, 0usize);
-    let (mut ss_vec, mut dof_vec) = (vec![0.0; probes], 0usize);
-    let epochs = |p: &fluxcal::prep::Plateau| {
-        let first = reference
-            .time_s
-            .partition_point(|&x| x - offset < p.start_s);
-        let last = reference.time_s.partition_point(|&x| x - offset <= p.end_s);
-        first..last
-    };
-    for m in &cal.samples.plateau_means {
-        let p = &m.plateau;
-        let e = epochs(p);
-        if e.len() >= 3 {
-            ss_ref += detrended_ss(&reference.time_s[e.clone()], &reference.field_nt[e.clone()]);
-            dof_ref += e.len() - 2;
-        }
-        for (i, probe) in session.vector.probes.iter().enumerate() {
-            for c in 0..3 {
-                let y: Vec<f64> = (p.start..p.end).map(|k| probe.field_nt[k][c]).collect();
-                ss_vec[i] += detrended_ss(&t[p.start..p.end], &y);
-            }
-        }
-        dof_vec += 3 * (p.len() - 2);
-    }
-    let var_ref = ss_ref / dof_ref as f64;
-    cal.fits
-        .iter()
-        .enumerate()
-        .map(|(i, fit)| {
-            let var_vec = ss_vec[i] / dof_vec as f64;
-            let l = fit.model.correction_matrix();
-            cal.samples
-                .plateau_means
-                .iter()
-                .filter_map(|m| {
-                    let r = m.reference?;
-                    let p = &m.plateau;
-                    let half = (r.time_s - p.start_s).min(p.end_s - r.time_s);
-                    let matched = (p.start..p.end)
-                        .filter(|&k| (t[k] - r.time_s).abs() <= half)
-                        .count()
-                        .max(1);
-                    let c = fit.model.correct(&m.matched_vector_nt[i]);
-                    let size = fluxcal::model::linalg::norm(&c);
-                    let u = c.map(|v| v / size);
-                    let ltu = fluxcal::model::linalg::mat_t_vec(&l, &u);
-                    let ltu2: f64 = ltu.iter().map(|v| v * v).sum();
-                    Some(var_ref / r.count as f64 + var_vec * ltu2 / matched as f64)
-                })
-                .collect()
-        })
-        .collect()
-}
-
-/// A fit's σ from the within-plateau noise: the sandwich `P (Σ σ_k² x_k x_kᵀ) P` with the rows'
-/// measured variances, unless the residuals fail the χ² check against them (`Σ r_k² / σ_k²` above
-/// the 95 % point of χ²(n − 9)), when the residual σ̂ stays. Returns the nine σ and whether the
-/// check failed.
-fn within_plateau_sigma(
-    cal: &SessionCalibration,
-    probe: usize,
-    row_variance: &[f64],
-) -> ([f64; 9], bool) {
-    let fit = &cal.fits[probe];
-    let mut meat = [[0.0; 9]; 9];
-    let mut chi2 = 0.0;
-    let mut n = 0usize;
-    for m in &cal.samples.plateau_means {
-        let Some(r) = m.reference else { continue };
-        let (c, g) = fit.model.correct_with_jacobian(&m.matched_vector_nt[probe]);
-        let size = fluxcal::model::linalg::norm(&c);
-        let x: [f64; 9] = std::array::from_fn(|j| (0..3).map(|a| c[a] / size * g[a][j]).sum());
-        let v = row_variance[n];
-        for a in 0..9 {
-            for b in 0..9 {
-                meat[a][b] += v * x[a] * x[b];
-            }
-        }
-        chi2 += (size - r.field_nt).powi(2) / v;
-        n += 1;
-    }
-    let dof = (n - 9) as f64;
-    // Wilson–Hilferty: the 95 % point of χ²(ν) to 0.1 % for ν ≥ 5.
-    let h = 2.0 / (9.0 * dof);
-    let limit = dof * (1.0 - h + 1.644_854 * h.sqrt()).powi(3);
-    if chi2 > limit {
-        return (fit.std_error.to_array(), true);
-    }
-    let s2 = fit.sigma_nt * fit.sigma_nt;
-    let p = fit.covariance.map(|row| row.map(|x| x / s2));
-    let sigma = std::array::from_fn(|j| {
-        let mut sum = 0.0;
-        for a in 0..9 {
-            for b in 0..9 {
-                sum += p[j][a] * meat[a][b] * p[b][j];
-            }
-        }
-        sum.max(0.0).sqrt()
-    });
-    (sigma, false)
-}
-
-/// Item 2 of the planner's follow-up (docs/planning.md, "A single fit's σ"): on the planned
-/// 20-attitude sessions (seeds 1000 + s), the fit's σ as reported (σ̂ from 20 residuals) against
-/// the σ from the noise measured inside the plateaus with its χ² check: the spread of the
-/// estimates over the RMS reported σ and the ±1.96 σ coverage per parameter, and the share of
-/// single (fit, parameter) σ within 0.8–1.25 of the prediction.
+/// docs/planning.md, "A single fit's σ": on the planned 20-attitude sessions (seeds 1000 + s), the
+/// σ `fluxcal calibrate` reports (from the within-plateau noise, with the Birge factor) against the
+/// residual σ̂ alone (the plain least-squares fit of the same rows) and the measured-noise σ alone
+/// (the reported one without its Birge factor): the spread of the estimates over the RMS σ and
+/// the ±1.96 σ coverage per parameter, the share of single (fit, parameter) σ within 0.8–1.25 of
+/// the prediction, and the Birge factors.
 #[test]
 #[ignore = "Monte Carlo of docs/planning.md: run with --ignored --nocapture"]
 fn within_plateau_noise_sigma_monte_carlo() {
@@ -756,21 +646,47 @@ fn within_plateau_noise_sigma_monte_carlo() {
     let sessions = seeds(200);
     let truth: Vec<[f64; 9]> = config.probes.iter().map(|p| p.model.to_params()).collect();
     let probes = truth.len();
-    // [residual σ̂, within-plateau σ]: Σ err², Σ σ², covered, in band; per probe and parameter.
+    const NAMES: [&str; 3] = [
+        "reported (within-plateau noise, Birge)",
+        "residual σ̂ alone",
+        "measured noise alone",
+    ];
+    // Per σ: Σ σ², covered, in band; per probe and parameter: Σ err².
     let mut err2 = vec![[0.0; 9]; probes];
-    let mut var = vec![[[0.0; 9]; 2]; probes];
-    let mut covered = [0usize; 2];
-    let mut band = [0usize; 2];
-    let mut failed = 0usize;
+    let mut var = vec![[[0.0; 9]; 3]; probes];
+    let mut covered = [0usize; 3];
+    let mut band = [0usize; 3];
+    let mut birge = Vec::new();
+    let mut chi2 = Vec::new();
     let mut count = 0usize;
     for s in 0..sessions {
-        let (sim, cal) = run(&planned_config, 1000 + s, 0);
-        let rows = within_plateau_row_variances(&sim, &cal);
+        let (_, cal) = run(&planned_config, 1000 + s, 0);
         for i in 0..probes {
-            let est = cal.fits[i].model.to_params();
-            let (within, rejected) = within_plateau_sigma(&cal, i, &rows[i]);
-            failed += usize::from(rejected);
-            for (k, sigma) in [cal.fits[i].std_error.to_array(), within]
+            let fit = &cal.fits[i];
+            let SigmaSource::RowNoise {
+                birge_factor,
+                chi2_per_dof,
+                ..
+            } = fit.sigma_source
+            else {
+                panic!("seed {}: {:?}", 1000 + s, fit.sigma_source)
+            };
+            birge.push(birge_factor);
+            chi2.push(chi2_per_dof);
+            let rows = &cal.samples.probes[i];
+            let plain = fluxcal::fit(
+                &Samples {
+                    vector_nt: &rows.vector_nt,
+                    reference: Reference::PerSample(&rows.reference_nt),
+                    cluster: None,
+                },
+                &FitOptions::default(),
+            )
+            .expect("the rows fit");
+            let est = fit.model.to_params();
+            let reported = fit.std_error.to_array();
+            let measured = reported.map(|x| x / birge_factor.sqrt());
+            for (k, sigma) in [reported, plain.std_error.to_array(), measured]
                 .iter()
                 .enumerate()
             {
@@ -790,33 +706,43 @@ fn within_plateau_noise_sigma_monte_carlo() {
         }
     }
     println!(
-        "{sessions} planned sessions of 20 attitudes (seeds 1000–{}), {} fits:",
+        "{sessions} planned sessions of 20 attitudes (seeds 1000–{}), {} fits, {count} parameters:",
         999 + sessions,
-        sessions as usize * probes
+        birge.len()
     );
-    for (k, name) in ["residual σ̂ (reported)", "within-plateau σ"]
-        .iter()
-        .enumerate()
-    {
+    let mut spread = [(0.0, 0.0); 3];
+    for (k, name) in NAMES.iter().enumerate() {
         let ratios: Vec<f64> = (0..probes)
             .flat_map(|i| (0..9).map(move |j| (i, j)))
             .map(|(i, j)| (err2[i][j] / var[i][k][j]).sqrt())
             .collect();
-        let (lo, hi) = ratios
+        spread[k] = ratios
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
         println!(
-            "  {name:<24} spread / σ {lo:.3}–{hi:.3}; ±1.96 σ coverage {:.1} %; σ within 0.8–1.25 \
-             of the prediction {:.1} %",
+            "  {name:<40} spread / RMS σ {:.3}–{:.3}; ±1.96 σ coverage {:.1} %; σ within \
+             0.8–1.25 of the prediction {:.1} %",
+            spread[k].0,
+            spread[k].1,
             100.0 * covered[k] as f64 / count as f64,
             100.0 * band[k] as f64 / count as f64
         );
-        if k == 1 {
-            assert!(lo >= 0.85 && hi <= 1.15, "{name}: {lo}–{hi}");
-        }
     }
+    let mean_birge = birge.iter().sum::<f64>() / birge.len() as f64;
+    let raised = birge.iter().filter(|&&b| b > 1.0).count();
     println!(
-        "  χ² check failed (σ̂ kept) in {failed} of {} fits",
-        sessions as usize * probes
+        "  Birge factor: mean {mean_birge:.3}, above 1 in {raised} of {} fits, largest {:.2}; \
+         mean χ²/ν {:.3} (1 when the measured noise is the rows' whole noise)",
+        birge.len(),
+        birge.iter().fold(0.0f64, |a, &b| a.max(b)),
+        chi2.iter().sum::<f64>() / chi2.len() as f64
     );
+    // The Birge factor only ever raises the σ: the reported σ is conservative on these sessions
+    // (about √(mean factor)), never more than 10 % too small for any parameter.
+    let (lo, hi) = spread[0];
+    assert!(lo >= 0.8 && hi <= 1.1, "{}: {lo}–{hi}", NAMES[0]);
+    assert!(covered[0] as f64 / count as f64 >= 0.94);
+    // Under the model a fit's factor is max(1, χ²₁₁/11): about 90 % of single σ in the band.
+    let share = band[0] as f64 / count as f64;
+    assert!((0.85..=0.95).contains(&share), "{share}");
 }

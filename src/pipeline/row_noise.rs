@@ -4,8 +4,9 @@
 //! measurement (other modes, too few raw reference values in the plateaus) or for a robust fit,
 //! the fit keeps its residual σ̂.
 
+use fluxcal_calfile::{SigmaFrom, SigmaSourceEntry};
 use fluxcal_prep::{FitSamples, NoNoiseEstimate, WithinPlateauNoise, within_plateau_noise};
-use fluxcal_solve::{Fit, Reference, RowNoise, Samples, with_row_noise};
+use fluxcal_solve::{Fit, Reference, RowNoise, Samples, SigmaSource, with_row_noise};
 
 /// Replaces each fit's covariance by the one from the within-plateau noise where it can be
 /// measured; returns the measurement, or why there is none.
@@ -30,4 +31,92 @@ pub(crate) fn apply(
         }
     }
     Ok(noise)
+}
+
+/// The calibration file's record of where `fit`'s σ came from, in a session whose within-plateau
+/// noise is `noise`.
+pub(crate) fn sigma_source_entry(
+    fit: &Fit,
+    noise: &Result<WithinPlateauNoise, NoNoiseEstimate>,
+) -> SigmaSourceEntry {
+    match (fit.sigma_source, noise) {
+        (
+            SigmaSource::RowNoise {
+                noise_sigma_nt,
+                chi2_per_dof,
+                birge_factor,
+            },
+            _,
+        ) => SigmaSourceEntry {
+            from: SigmaFrom::WithinPlateauNoise,
+            within_plateau_sigma_nt: Some(noise_sigma_nt),
+            chi2_per_dof: Some(chi2_per_dof),
+            birge_factor: Some(birge_factor),
+            reason: None,
+        },
+        (SigmaSource::RowScatter, Err(why)) => row_scatter(why.to_string()),
+        (SigmaSource::RowScatter, Ok(_)) if fit.robust.is_some() => {
+            row_scatter("a robust fit (--robust) keeps its own σ".into())
+        }
+        (SigmaSource::RowScatter, Ok(_)) => {
+            row_scatter("the design was singular at the solution".into())
+        }
+    }
+}
+
+fn row_scatter(reason: String) -> SigmaSourceEntry {
+    SigmaSourceEntry {
+        from: SigmaFrom::RowScatter,
+        within_plateau_sigma_nt: None,
+        chi2_per_dof: None,
+        birge_factor: None,
+        reason: Some(reason),
+    }
+}
+
+/// One line for a summary: where the `Plateaus`-mode σ came from (`None` in the other modes, whose
+/// σ is the residual scatter as always).
+pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
+    if cal.samples.report.mode != fluxcal_prep::SampleMode::Plateaus {
+        return None;
+    }
+    let noise = match &cal.within_plateau_noise {
+        Ok(noise) => noise,
+        Err(why) => {
+            return Some(format!(
+                "σ from the residuals' scatter (σ̂, {} degrees of freedom): {why}",
+                cal.prepare.samples_fitted.saturating_sub(9)
+            ));
+        }
+    };
+    let factors: Vec<f64> = cal
+        .fits
+        .iter()
+        .filter_map(|f| match f.sigma_source {
+            SigmaSource::RowNoise { birge_factor, .. } => Some(birge_factor),
+            SigmaSource::RowScatter => None,
+        })
+        .collect();
+    if factors.is_empty() {
+        return Some("σ from the residuals' scatter (σ̂): a robust fit keeps its own".into());
+    }
+    let (lo, hi) = factors
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    let raised = if hi > 1.0 {
+        format!(
+            "; Birge factor {lo:.2}–{hi:.2}: where the residuals scatter more than that noise \
+             explains (up to {:.2}×), the σ grew with them",
+            hi.sqrt()
+        )
+    } else {
+        "; Birge factor 1 (the residuals scatter no more than that noise explains)".into()
+    };
+    Some(format!(
+        "σ from the noise inside the plateaus (reference {:.3} nT per value, {} degrees of \
+         freedom; probes' vector noise pooled over {} per axis){raised}",
+        noise.reference_variance_nt2.sqrt(),
+        noise.reference_dof,
+        noise.vector_dof
+    ))
 }

@@ -69,6 +69,45 @@ pub struct SensorCalibration {
     /// not nT. Absent means nT.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub units: Option<Units>,
+    /// Where `std_error` took its noise level from (session calibrations; absent in files written
+    /// before it was recorded, and for `fluxcal fit`: the residuals' scatter σ̂).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_source: Option<SigmaSourceEntry>,
+}
+
+/// Where a calibration's σ took its noise level from (docs/plateaus.md, "The σ of a plateau fit").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SigmaSourceEntry {
+    /// `within_plateau_noise` or `row_scatter`.
+    pub from: SigmaFrom,
+    /// RMS over the fitted rows of each row's noise σ measured inside its plateau, nT
+    /// (`within_plateau_noise` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub within_plateau_sigma_nt: Option<f64>,
+    /// `Σ r² / σ_row² / (rows − parameters)`: near 1 when the measured noise explains the
+    /// residuals (`within_plateau_noise` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chi2_per_dof: Option<f64>,
+    /// The factor (≥ 1) the measured-noise covariance was multiplied by: `max(1, chi2_per_dof)`,
+    /// so no σ is below the residual scatter's; the σ grew by its square root
+    /// (`within_plateau_noise` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub birge_factor: Option<f64>,
+    /// Why the within-plateau noise was not used (`row_scatter` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+/// The noise level behind a calibration's σ.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SigmaFrom {
+    /// Each plateau row's noise, measured inside the plateau (the reference's and the probe's
+    /// scatter about the drift), scaled up by the Birge factor when the residuals scatter more.
+    WithinPlateauNoise,
+    /// The residuals' scatter σ̂ (`sigma_nt`): `σ̂ √((JᵀJ)⁻¹)`, or its cluster-robust or robust
+    /// form.
+    RowScatter,
 }
 
 /// RMS and maximum of a total-field error, nT.
@@ -143,6 +182,7 @@ impl SensorCalibration {
             downweighted_fraction: None,
             sensor: None,
             units: None,
+            sigma_source: None,
         }
     }
 

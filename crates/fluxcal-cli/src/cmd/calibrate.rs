@@ -228,6 +228,9 @@ pub fn print_summary(result: &SessionCalibration) {
             println!("{}", choice.reason());
         }
     }
+    if let Some(line) = fluxcal::pipeline::sigma_source_line(result) {
+        println!("{line}");
+    }
     if let Some(c) = &result.clock_offset {
         println!(
             "estimated clock offset {:.3} ± {:.3} s",

@@ -175,5 +175,6 @@ pub fn identity_sensor(name: &str) -> SensorCalibration {
         downweighted_fraction: None,
         sensor: None,
         units: None,
+        sigma_source: None,
     }
 }
