@@ -14,17 +14,24 @@
 //! ```
 //!
 //! `c_k` the reference probe's calibrated plateau mean, `G_ik = ∂(L Bm − b)/∂p` at probe i's,
-//! `A_i = J⁻¹ Σ_k [c_k]×ᵀ R_i G_ik`, `C_ii` the fit's own covariance and `C_i0` the covariance of two
-//! probes' estimates through the noise their rows share (the reference's): with `x_ik` the row
-//! gradients, `P_i = (Σ_k x_ik x_ikᵀ)⁻¹` and the residuals `r_i`,
-//! `C_i0 = ρ_i0 σ_i σ_0 P_i (Σ_k x_ik x_0kᵀ) P_0`, `ρ_i0 = s_i0 / (σ̂_i σ̂_0)`,
+//! `A_i = J⁻¹ Σ_k [c_k]×ᵀ R_i G_ik`, `C_ii` the fit's covariance and `C_i0` the covariance of two
+//! probes' estimates through the noise their rows share (the reference's). From the residual
+//! scatter, with `x_ik` the row gradients, `P_i = (Σ_k x_ik x_ikᵀ)⁻¹` and the residuals `r_i`:
+//! `C_ii = σ̂_i² P_i`, `C_i0 = ρ_i0 σ̂_i σ̂_0 P_i (Σ_k x_ik x_0kᵀ) P_0`, `ρ_i0 = s_i0 / (σ̂_i σ̂_0)`,
 //! `s_i0 = r_iᵀ r_0 / tr(M_i M_0)` (`M = I − X P Xᵀ`; unbiased for row noise shared with a common
-//! variance, as `σ̂² = rᵀr / (n − p)` is for a probe's own). When both fits took their σ from
-//! the noise measured inside the plateaus (`Fit::sigma_source`), the shared row noise is measured
-//! too, the reference's `σ_ref² / m_k` per row: `C_i0 = P_i (Σ_k σ_ref²/m_k x_ik x_0kᵀ) P_0`, not
-//! scaled by the Birge factors that `C_ii` and `C_00` carry (excess scatter, model error or
-//! gradients, is a probe's own; were it shared, leaving it out of `C_i0` overstates the σ).
-//! `cov_aligner` is the aligner's own (residual-scatter) covariance: the plateau means' noise.
+//! variance, as `σ̂² = rᵀr / (n − p)` is for a probe's own). `cov_aligner` is the aligner's own
+//! (residual-scatter) covariance: the plateau means' noise.
+//!
+//! When every fit took its σ from the noise measured inside the plateaus (`Fit::sigma_source`,
+//! docs/plateaus.md), the fits' part is computed a second time from the measured noise: `C_ii` the
+//! fit's measured-noise sandwich (its covariance without the Birge factor) and
+//! `C_i0 = P_i (Σ_k σ_ref²/m_k x_ik x_0kᵀ) P_0`, the reference's measured noise being what the rows
+//! share. Scaling each probe's `C_ii` by its own Birge factor would break the cancellation of the
+//! shared reference noise between `C_ii`, `C_00` and `C_i0` (a 5 % excess on one fit became a 3×
+//! rotation σ on the planned sessions), so the Birge rule is applied to the rotation as a whole:
+//! the measured-noise rotation covariance is scaled by `max(1, tr cov_scatter / tr cov_measured)`,
+//! `cov_scatter` the residual-scatter one above. The rotation σ is then never below the
+//! residual-scatter one, as each parameter's σ is never below its σ̂.
 
 use fluxcal_align::{Alignment, rotation_vector};
 use fluxcal_model::linalg::{mat_mul, norm, transpose};

@@ -103,7 +103,9 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
     let (lo, hi) = factors
         .iter()
         .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
-    let raised = if hi > 1.0 {
+    // Below 1.005 the factor only evens out unequal row weights (module docs of the solver's
+    // `with_row_noise`): not worth a clause.
+    let raised = if hi >= 1.005 {
         format!(
             "; Birge factor {lo:.2}–{hi:.2}: where the residuals scatter more than that noise \
              explains (up to {:.2}×), the σ grew with them",

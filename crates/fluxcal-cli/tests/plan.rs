@@ -144,6 +144,17 @@ fn the_issue_14_run_lands_within_its_predicted_sigma() {
             })
             .collect();
         let truth = probe.model.to_params();
+        let ratios: Vec<f64> = (0..9).map(|j| sigma[j] / predicted[j]).collect();
+        let worst_z = (0..9)
+            .map(|j| ((got[j] - truth[j]) / sigma[j]).abs())
+            .fold(0.0f64, f64::max);
+        println!(
+            "{}: reported σ / predicted {:.3}–{:.3}, largest |z| {worst_z:.2}; {:?}",
+            entry.name,
+            ratios.iter().fold(f64::INFINITY, |a, &b| a.min(b)),
+            ratios.iter().fold(0.0f64, |a, &b| a.max(b)),
+            entry.sigma_source
+        );
         for j in 0..9 {
             let z = (got[j] - truth[j]) / sigma[j];
             assert!(z.abs() <= 4.5, "{} parameter {j}: z = {z}", entry.name);
@@ -158,6 +169,11 @@ fn the_issue_14_run_lands_within_its_predicted_sigma() {
             let error = fluxcal::align::angle_between(&entry.alignment.unwrap(), want);
             let sigma = entry.alignment_sigma_rad.unwrap();
             let ratio = sigma / p["alignment_sigma_rad"].as_f64().unwrap();
+            println!(
+                "{}: rotation error {:.2} σ, reported σ {sigma:.3e} rad, ÷ predicted {ratio:.3}",
+                entry.name,
+                error / sigma
+            );
             assert!(
                 error <= 4.5 * sigma,
                 "{}: {error:e} rad, σ {sigma:e}",
