@@ -326,7 +326,7 @@ mod tests {
             );
             assert!((birge_factor - want.max(1.0)).abs() < 1e-6);
             assert_eq!(got.model, fit.model);
-            assert_eq!(got.sigma_nt, fit.sigma_nt);
+            assert_eq!(got.sigma_nt.to_bits(), fit.sigma_nt.to_bits());
         }
     }
 
