@@ -54,6 +54,20 @@ fn run_in_mode(
     (sim, cal)
 }
 
+/// Probe `i`'s rows of `cal` fitted by plain least squares: the residual σ̂ alone.
+fn plain_fit(cal: &SessionCalibration, i: usize) -> fluxcal::Fit {
+    let rows = &cal.samples.probes[i];
+    fluxcal::fit(
+        &Samples {
+            vector_nt: &rows.vector_nt,
+            reference: Reference::PerSample(&rows.reference_nt),
+            cluster: None,
+        },
+        &FitOptions::default(),
+    )
+    .expect("the rows fit")
+}
+
 /// `δ = rotation_vector(R̂ R_trueᵀ)` per probe, `R_true = Q_refᵀ Q_i`.
 fn rotation_errors(sim: &LabSimulation, cal: &SessionCalibration) -> Vec<[f64; 3]> {
     let a = cal.alignment.as_ref().expect("several probes are aligned");
@@ -102,16 +116,7 @@ fn planned_sessions_calibrate_as_predicted() {
             let (est, want) = (fit.model.to_params(), truth.model.to_params());
             // The geometry: the plain least-squares fit's √(JᵀJ)⁻¹ⱼⱼ = σⱼ / σ̂ against the
             // prediction's σⱼ / σ_row.
-            let rows = &cal.samples.probes[i];
-            let plain = fluxcal::fit(
-                &Samples {
-                    vector_nt: &rows.vector_nt,
-                    reference: Reference::PerSample(&rows.reference_nt),
-                    cluster: None,
-                },
-                &FitOptions::default(),
-            )
-            .expect("the rows fit");
+            let plain = plain_fit(&cal, i);
             assert_eq!(plain.model, fit.model);
             // The reported σ: from the within-plateau noise, never below the residual σ̂'s.
             let SigmaSource::RowNoise { birge_factor, .. } = fit.sigma_source else {
@@ -673,16 +678,7 @@ fn within_plateau_noise_sigma_monte_carlo() {
             };
             birge.push(birge_factor);
             chi2.push(chi2_per_dof);
-            let rows = &cal.samples.probes[i];
-            let plain = fluxcal::fit(
-                &Samples {
-                    vector_nt: &rows.vector_nt,
-                    reference: Reference::PerSample(&rows.reference_nt),
-                    cluster: None,
-                },
-                &FitOptions::default(),
-            )
-            .expect("the rows fit");
+            let plain = plain_fit(&cal, i);
             let est = fit.model.to_params();
             let reported = fit.std_error.to_array();
             let measured = reported.map(|x| x / birge_factor.sqrt());

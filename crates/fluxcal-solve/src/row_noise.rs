@@ -26,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::covariance::std_and_correlation;
 use crate::data::validate;
+use crate::dense::spd_inverse;
 use crate::error::SolveError;
 use crate::types::{Fit, ModelKind, Samples};
 
@@ -115,44 +116,26 @@ pub fn with_row_noise(fit: &Fit, samples: &Samples, noise: &RowNoise) -> Result<
             "row {k} (0-based): the noise variance is zero"
         )));
     }
-    let mut normal = vec![vec![0.0; p]; p];
-    let mut meat = vec![vec![0.0; p]; p];
-    let (mut chi2, mut variance_sum) = (0.0, 0.0);
-    for row in &rows {
-        for (a, &ja) in free.iter().enumerate() {
-            for (b, &jb) in free.iter().enumerate() {
-                let xx = row.gradient[ja] * row.gradient[jb];
-                normal[a][b] += xx;
-                meat[a][b] += row.variance * xx;
-            }
-        }
-        chi2 += row.residual * row.residual / row.variance;
-        variance_sum += row.variance;
-    }
-    let inverse = inverse_spd(&normal).ok_or_else(|| SolveError::Numerical {
+    let (chi2, variance_sum) = rows.iter().fold((0.0, 0.0), |(c, v), row| {
+        (
+            c + row.residual * row.residual / row.variance,
+            v + row.variance,
+        )
+    });
+    let singular = || SolveError::Numerical {
         what: "the design of the rows is singular at the solution".into(),
-    })?;
+    };
+    let (inverse_diagonal, sandwich) = match fit.model_kind {
+        ModelKind::Full => parts(&rows, &[0, 1, 2, 3, 4, 5, 6, 7, 8]),
+        ModelKind::OffsetsOnly => parts(&rows, &[6, 7, 8]),
+    }
+    .ok_or_else(singular)?;
     let chi2_per_dof = chi2 / (n - p) as f64;
-    let sandwich: Vec<Vec<f64>> = (0..p)
-        .map(|a| {
-            (0..p)
-                .map(|b| {
-                    let mut sum = 0.0;
-                    for c in 0..p {
-                        for d in 0..p {
-                            sum += inverse[a][c] * meat[c][d] * inverse[d][b];
-                        }
-                    }
-                    sum
-                })
-                .collect()
-        })
-        .collect();
     // With unequal σ_k the weighted χ² and the plain σ̂ differ a little: the factor is raised
     // where needed so that no parameter's σ falls below its residual-scatter σ̂ √P_jj.
     let sigma2 = fit.sigma_nt * fit.sigma_nt;
     let floor = (0..p)
-        .map(|a| sigma2 * inverse[a][a] / sandwich[a][a])
+        .map(|a| sigma2 * inverse_diagonal[a] / sandwich[a][a])
         .fold(1.0, f64::max);
     let birge_factor = chi2_per_dof.max(floor);
     let mut covariance = [[0.0; 9]; 9];
@@ -211,48 +194,37 @@ fn row_terms(model: &ErrorModel, bm: &[[f64; 3]], b0: &[f64], noise: &RowNoise) 
         .collect()
 }
 
-/// Inverse of a small symmetric positive-definite matrix (scaled to unit diagonal, Cholesky), or
-/// `None`.
-#[allow(clippy::needless_range_loop)] // the triangular solves' equations
-fn inverse_spd(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
-    let n = m.len();
-    let d: Vec<f64> = (0..n)
-        .map(|i| {
-            let v = m[i][i];
-            (v > 0.0 && v.is_finite()).then(|| 1.0 / v.sqrt())
-        })
-        .collect::<Option<_>>()?;
-    let mut l = vec![vec![0.0; n]; n];
-    for i in 0..n {
-        for j in 0..=i {
-            let s = m[i][j] * d[i] * d[j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
-            if i == j {
-                if !(s > 1e-300) || !s.is_finite() {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
+/// Over the free parameters `free`: the diagonal of `P = (Σ x xᵀ)⁻¹` and the sandwich
+/// `P (Σ σ_k² x xᵀ) P`; `None` when the design is singular.
+fn parts<const P: usize>(rows: &[RowTerm], free: &[usize; P]) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
+    let mut normal = [[0.0; P]; P];
+    let mut meat = [[0.0; P]; P];
+    for row in rows {
+        for (a, &ja) in free.iter().enumerate() {
+            for (b, &jb) in free.iter().enumerate() {
+                let xx = row.gradient[ja] * row.gradient[jb];
+                normal[a][b] += xx;
+                meat[a][b] += row.variance * xx;
             }
         }
     }
-    let mut li = vec![vec![0.0; n]; n];
-    for c in 0..n {
-        for i in c..n {
-            let s =
-                if i == c { 1.0 } else { 0.0 } - (c..i).map(|k| l[i][k] * li[k][c]).sum::<f64>();
-            li[i][c] = s / l[i][i];
-        }
-    }
-    Some(
-        (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| (i.max(j)..n).map(|k| li[k][i] * li[k][j]).sum::<f64>() * d[i] * d[j])
-                    .collect()
-            })
-            .collect(),
-    )
+    let inverse = spd_inverse(&normal)?;
+    let sandwich = (0..P)
+        .map(|a| {
+            (0..P)
+                .map(|b| {
+                    (0..P)
+                        .map(|c| {
+                            (0..P)
+                                .map(|d| inverse[a][c] * meat[c][d] * inverse[d][b])
+                                .sum::<f64>()
+                        })
+                        .sum()
+                })
+                .collect()
+        })
+        .collect();
+    Some(((0..P).map(|a| inverse[a][a]).collect(), sandwich))
 }
 
 #[cfg(test)]
