@@ -43,7 +43,7 @@ pub struct WithinPlateauNoise {
 #[non_exhaustive]
 pub enum NoNoiseEstimate {
     /// The rows are not plateau means.
-    #[error("the rows are not plateau means (mode {0:?})")]
+    #[error("the rows are not plateau means (--mode {})", .0.name())]
     NotPlateaus(SampleMode),
     /// Some rows' reference is interpolated (no raw reference value fell inside the plateau).
     #[error("{rows} of the plateau rows have no raw reference value inside the plateau")]

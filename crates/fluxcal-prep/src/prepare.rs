@@ -6,7 +6,9 @@
 //! - `Plateaus` (default): one row per static plateau — the mean of the raw reference samples
 //!   taken inside it (falling back to the mean interpolated reference when none falls inside) and
 //!   each probe's mean vector over the plateau samples centred on those samples' mean time. Rows
-//!   are independent, so a solver's plain standard errors are honest; no cluster ids.
+//!   are independent, so a solver's plain standard errors are honest; no cluster ids. Each plateau
+//!   also records the scatter of both streams inside it, from which
+//!   [`within_plateau_noise`](crate::within_plateau_noise) measures each row's noise.
 //! - `StaticSamples`: every vector sample inside a plateau that has a reference, with the
 //!   interpolated reference and a cluster id (a block of [`CLUSTER_INTERVALS`] reference
 //!   intervals).
