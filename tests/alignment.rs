@@ -255,7 +255,17 @@ fn candidates(attitudes: usize, trials: u64, replicates: usize) -> Vec<(&'static
     let mut probes = 0usize;
     for trial in 0..trials {
         let sim = simulate(&base.clone().with_seed(20_000 + trial));
-        let cal = calibrate(&sim, &options);
+        // The clock check refuses seed 20038 at 20 attitudes (declared 0.4 s, the truth; "3.0 s
+        // fits clearly better"): not what is measured here, so every session is calibrated with
+        // its declared offset, unchecked.
+        let unchecked = CalibrateOptions {
+            timing: Some(fluxcal::prep::TimingSpec {
+                check_clock_offset: false,
+                ..sim.session.spec.timing.clone()
+            }),
+            ..options.clone()
+        };
+        let cal = calibrate(&sim, &unchecked);
         let a = cal.alignment.as_ref().expect("aligned");
         let mut covs = vec![a.rotation_covariance.clone()];
         covs.push(
