@@ -2,6 +2,11 @@
 //! offset on request, then the aligner. This is what `fluxcal calibrate` runs; library users call
 //! [`calibrate_session`] directly.
 //!
+//! In `Plateaus` mode each fit's σ takes its noise level from inside the plateaus (`row_noise`:
+//! `fluxcal-prep` measures each row's noise, the solver's `with_row_noise` makes the covariance,
+//! never below the residual σ̂'s); where that noise cannot be measured the fit keeps σ̂, and the
+//! calibration file's `sigma_source` says which (docs/plateaus.md, "The σ of a plateau fit").
+//!
 //! The aligner's own σ sees only the scatter of the plateau means about the fitted rotation. Each
 //! probe's calibration errors (θ errors tilt the calibrated frame, from the probe's own noise and
 //! from the reference noise shared by all probes) move the rotation without showing in that
