@@ -507,6 +507,36 @@ mod tests {
         assert!(spd_inverse(vec![vec![1.0, 1.0], vec![1.0, 1.0]]).is_none());
     }
 
+    /// With the within-plateau noise, every rotation σ is at least its residual-scatter value and
+    /// the fits' part is the measured-noise one scaled by at least 1 (seeds 3 and 4, 20 attitudes).
+    #[test]
+    fn the_rotation_sigma_is_never_below_the_residual_scatter_one() {
+        for seed in [3, 4] {
+            let config = LabConfig::default_gradiometer()
+                .with_attitude_count(20)
+                .with_seed(seed);
+            let sim = simulate_lab(&config).unwrap();
+            let options = CalibrateOptions {
+                bootstrap_replicates: 0,
+                ..CalibrateOptions::default()
+            };
+            let cal = calibrate_session(&sim.session, &options).unwrap();
+            let noise = cal.within_plateau_noise.as_ref().expect("measured");
+            let a = cal.alignment.as_ref().unwrap();
+            let zero = vec![[[0.0; 3]; 3]; a.rotations.len()];
+            let with = propagate(&cal.samples, &cal.fits, a, &zero, Some(noise)).unwrap();
+            let without = propagate(&cal.samples, &cal.fits, a, &zero, None).unwrap();
+            for i in 1..a.rotations.len() {
+                let (w, s) = (with.sigma_rad[i], without.sigma_rad[i]);
+                assert!(
+                    w >= s * (1.0 - 1e-12),
+                    "seed {seed} probe {i}: {w:e} < {s:e}"
+                );
+                assert!(w < 2.0 * s, "seed {seed} probe {i}: {w:e} against {s:e}");
+            }
+        }
+    }
+
     /// The sensitivity `A_i` against a realignment after a small change of one probe's
     /// parameters: first order, so the two agree to the change's square.
     #[test]
