@@ -201,8 +201,10 @@ fn rotation_sigma_candidates_monte_carlo() {
             "{attitudes} attitudes: propagated spread / σ {}",
             propagated.spread_over_sigma()
         );
+        // The upper bound catches a σ far too large. The Birge rule only ever raises the σ (by
+        // about 5 % on average at 20 plateaus, 11 degrees of freedom): 97.8 % there.
         assert!(
-            (0.92..=0.975).contains(&propagated.coverage()),
+            (0.92..=0.985).contains(&propagated.coverage()),
             "{attitudes} attitudes: propagated coverage {}",
             propagated.coverage()
         );
