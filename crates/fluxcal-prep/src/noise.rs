@@ -165,7 +165,7 @@ mod tests {
     use super::*;
     use crate::prepare_fit_samples;
     use crate::session::{ProbeStream, ReferenceStream, Session, VectorStream};
-    use crate::spec::{PlateauSpec, SessionSpec, TimingSpec, VectorSource};
+    use crate::spec::{PlateauSpec, SessionSpec, TimingSpec};
 
     /// SplitMix64 with Box–Muller: reproducible Gaussian noise without a dependency.
     struct SplitNoise(u64);
@@ -228,22 +228,8 @@ mod tests {
                 .push(50_000.0 + 0.2 * t + sigma_ref_nt * noise.gaussian());
             t += reference_period_s;
         }
-        let spec = SessionSpec {
-            vector: VectorSource {
-                path: String::new(),
-                time: String::new(),
-                units: None,
-            },
-            scalar: None,
-            sensors: vec![],
-            timing: TimingSpec::default(),
-            plateaus: PlateauSpec::default(),
-            reference_sensor: None,
-            sensor: None,
-            skip_invalid: false,
-        };
         Session {
-            spec,
+            spec: SessionSpec::in_memory(),
             base_dir: Default::default(),
             vector: VectorStream {
                 time_s,

@@ -618,7 +618,7 @@ fn mean_vector(values: &[[f64; 3]]) -> [f64; 3] {
 mod tests {
     use super::*;
     use crate::session::ProbeStream;
-    use crate::spec::{SessionSpec, VectorSource};
+    use crate::spec::SessionSpec;
 
     /// 10 Hz, one probe: static 0–10 s, ramp 10–13 s, static 13–30 s. Reference F = 50000 + t
     /// every `reference_period_s` from `reference_start_s` (vector clock, offset 0.5 s).
@@ -646,22 +646,8 @@ mod tests {
             reference.field_nt.push(50_000.0 + t);
             t += reference_period_s;
         }
-        let spec = SessionSpec {
-            vector: VectorSource {
-                path: String::new(),
-                time: String::new(),
-                units: None,
-            },
-            scalar: None,
-            sensors: vec![],
-            timing: TimingSpec::default(),
-            plateaus: PlateauSpec::default(),
-            reference_sensor: None,
-            sensor: None,
-            skip_invalid: false,
-        };
         Session {
-            spec,
+            spec: SessionSpec::in_memory(),
             base_dir: Default::default(),
             vector: VectorStream { time_s, probes },
             reference: Some(reference),

@@ -214,3 +214,25 @@ impl SampleMode {
         }
     }
 }
+
+#[cfg(test)]
+impl SessionSpec {
+    /// The description of a session built in memory (the unit tests'): no files, default timing
+    /// and plateaus.
+    pub(crate) fn in_memory() -> SessionSpec {
+        SessionSpec {
+            vector: VectorSource {
+                path: String::new(),
+                time: String::new(),
+                units: None,
+            },
+            scalar: None,
+            sensors: vec![],
+            timing: TimingSpec::default(),
+            plateaus: PlateauSpec::default(),
+            reference_sensor: None,
+            sensor: None,
+            skip_invalid: false,
+        }
+    }
+}
