@@ -2,6 +2,11 @@
 //! offset on request, then the aligner. This is what `fluxcal calibrate` runs; library users call
 //! [`calibrate_session`] directly.
 //!
+//! In `Plateaus` mode each fit's σ takes its noise level from inside the plateaus (`row_noise`:
+//! `fluxcal-prep` measures each row's noise, the solver's `with_row_noise` makes the covariance,
+//! never below the residual σ̂'s); where that noise cannot be measured the fit keeps σ̂, and the
+//! calibration file's `sigma_source` says which (docs/plateaus.md, "The σ of a plateau fit").
+//!
 //! The aligner's own σ sees only the scatter of the plateau means about the fitted rotation. Each
 //! probe's calibration errors (θ errors tilt the calibrated frame, from the probe's own noise and
 //! from the reference noise shared by all probes) move the rotation without showing in that
@@ -20,14 +25,16 @@ use fluxcal_model::ErrorModel;
 use fluxcal_model::Mat3;
 use fluxcal_model::linalg::norm;
 use fluxcal_prep::{
-    ClockOffsetEstimate, FitSamples, PlateauSpec, PrepareReport, SampleMode, Session, TimingSpec,
-    estimate_clock_offset, median_step, plural, prepare_fit_samples, series_spikes, vector_spikes,
-    without_reference_spikes,
+    ClockOffsetEstimate, FitSamples, NoNoiseEstimate, PlateauSpec, PrepareReport, SampleMode,
+    Session, TimingSpec, WithinPlateauNoise, estimate_clock_offset, median_step, plural,
+    prepare_fit_samples, series_spikes, vector_spikes, without_reference_spikes,
 };
 use fluxcal_solve::{CheckedFitOptions, Fit, FitOptions, Reference, Samples, fit_checked};
 use rayon::prelude::*;
 
 pub mod alignment_sigma;
+mod row_noise;
+pub use row_noise::sigma_source_line;
 mod synchronous;
 pub use synchronous::SampleBootstrap;
 
@@ -262,6 +269,10 @@ pub struct SessionCalibration {
     pub alignment_uncertainty: Option<AlignmentUncertainty>,
     /// In `All` mode, the block bootstrap over time of fit and alignment, when it ran.
     pub sample_bootstrap: Option<SampleBootstrap>,
+    /// The noise measured inside the plateaus that the fits' σ came from (each fit's
+    /// `sigma_source` says whether it was used), or why it could not be measured and the fits
+    /// kept their residual σ̂ (docs/plateaus.md, "The σ of a plateau fit").
+    pub within_plateau_noise: Result<WithinPlateauNoise, NoNoiseEstimate>,
     /// Doubts about the result that did not refuse it (one line each, without a `warning:` prefix).
     pub warnings: Vec<String>,
 }
@@ -375,6 +386,8 @@ pub fn calibrate_session_with_steps(
         warnings.extend(check_clock(&samples, &timing, true)?);
     }
 
+    let within_plateau_noise = row_noise::apply(&samples, &mut fits);
+
     // Without plateaus (`All` mode) the probes are compared sample by sample.
     let every_sample = samples.report.mode == SampleMode::All;
     if every_sample {
@@ -433,7 +446,8 @@ pub fn calibrate_session_with_steps(
         {
             // A design too poor to propagate through cannot have been fitted; the bootstrap stays
             // as the fallback all the same.
-            let u = alignment_sigma::propagated_uncertainty(&samples, &fits, a)
+            let noise = within_plateau_noise.as_ref().ok();
+            let u = alignment_sigma::propagated_uncertainty(&samples, &fits, a, noise)
                 .unwrap_or_else(|| bootstrap_alignment(&samples, a, reference_index, checked));
             a.sigma_rad.clone_from(&u.sigma_rad);
             a.rotation_covariance.clone_from(&u.covariance);
@@ -448,13 +462,16 @@ pub fn calibrate_session_with_steps(
         _ => None,
     };
 
-    let file = calibration_file(
+    let mut file = calibration_file(
         session,
         &samples,
         &fits,
         alignment.as_ref(),
         reference_index,
     );
+    for (entry, fit) in file.sensors.iter_mut().zip(&fits) {
+        entry.sigma_source = Some(row_noise::sigma_source_entry(fit, &within_plateau_noise));
+    }
     Ok(SessionCalibration {
         file,
         fits,
@@ -465,6 +482,7 @@ pub fn calibrate_session_with_steps(
         calibrated_plateau_means,
         alignment_uncertainty,
         sample_bootstrap,
+        within_plateau_noise,
         warnings,
     })
 }

@@ -6,7 +6,9 @@
 //! - `Plateaus` (default): one row per static plateau — the mean of the raw reference samples
 //!   taken inside it (falling back to the mean interpolated reference when none falls inside) and
 //!   each probe's mean vector over the plateau samples centred on those samples' mean time. Rows
-//!   are independent, so a solver's plain standard errors are honest; no cluster ids.
+//!   are independent, so a solver's plain standard errors are honest; no cluster ids. Each plateau
+//!   also records the scatter of both streams inside it, from which
+//!   [`within_plateau_noise`](crate::within_plateau_noise) measures each row's noise.
 //! - `StaticSamples`: every vector sample inside a plateau that has a reference, with the
 //!   interpolated reference and a cluster id (a block of [`CLUSTER_INTERVALS`] reference
 //!   intervals).
@@ -203,6 +205,13 @@ pub struct PlateauMean {
     /// (~0.1–0.5 nT/s in a lab) and the raw epochs' mean time can sit up to half a reference period
     /// from the plateau's middle. Equal to `vector_nt` when there is no reference.
     pub matched_vector_nt: Vec<[f64; 3]>,
+    /// Vector samples averaged into each `matched_vector_nt` (spike-free, inside the matched
+    /// window; the same for every probe).
+    pub matched_count: usize,
+    /// Per probe and component: the sum of squared residuals of the matched samples about a
+    /// straight line in time (the drift), nT²; `matched_count − 2` degrees of freedom, 0 with
+    /// fewer than three samples. The within-plateau vector noise ([`crate::within_plateau_noise`]).
+    pub matched_detrended_ss_nt2: Vec<[f64; 3]>,
     /// The reference over the plateau, nT, and where it came from; `None` if it has none.
     pub reference: Option<PlateauReference>,
 }
@@ -219,6 +228,29 @@ pub struct PlateauReference {
     pub raw: bool,
     /// Mean (vector-clock) time of the values averaged, s.
     pub time_s: f64,
+    /// The sum of squared residuals of the raw values about a straight line in time (the
+    /// drift), nT²; `count − 2` degrees of freedom. 0 when interpolated (`raw == false`) or with
+    /// fewer than three values. The within-plateau reference noise
+    /// ([`crate::within_plateau_noise`]).
+    pub detrended_ss_nt2: f64,
+}
+
+impl PlateauReference {
+    /// Degrees of freedom of [`Self::detrended_ss_nt2`]: `count − 2` for raw values, else 0.
+    pub fn detrended_dof(&self) -> usize {
+        if self.raw && self.count >= 3 {
+            self.count - 2
+        } else {
+            0
+        }
+    }
+}
+
+impl PlateauMean {
+    /// Degrees of freedom of each component of [`Self::matched_detrended_ss_nt2`].
+    pub fn matched_detrended_dof(&self) -> usize {
+        self.matched_count.saturating_sub(2)
+    }
 }
 
 /// What happened to the samples.
@@ -453,7 +485,7 @@ fn plateau_mean(
     let last = reference
         .time_s
         .partition_point(|&t| t - offset <= plateau.end_s);
-    let (reference, matched_vector_nt) = if first < last {
+    let (reference, matched) = if first < last {
         let epoch_time_s = mean(&reference.time_s[first..last]) - offset;
         // The widest window of plateau samples centred on the epochs' mean time.
         let half_s = (epoch_time_s - plateau.start_s).min(plateau.end_s - epoch_time_s);
@@ -465,20 +497,27 @@ fn plateau_mean(
         if matched.is_empty() {
             matched.push(nearest(&vector.time_s, &range, epoch_time_s));
         }
+        let times: Vec<f64> = reference.time_s[first..last]
+            .iter()
+            .map(|t| t - offset)
+            .collect();
+        let values = &reference.field_nt[first..last];
         let reference = PlateauReference {
-            field_nt: mean(&reference.field_nt[first..last]),
+            field_nt: mean(values),
             count: last - first,
             raw: true,
             time_s: epoch_time_s,
+            detrended_ss_nt2: detrended_ss(&times, values),
         };
-        (Some(reference), probe_means(vector, &matched))
+        (Some(reference), matched)
     } else {
         let kept: Vec<usize> = range
-            .into_iter()
+            .iter()
+            .copied()
             .filter(|&i| aligned.reference_nt(i).is_some())
             .collect();
         if kept.is_empty() {
-            (None, vector_nt.clone())
+            (None, range)
         } else {
             let interpolated: Vec<f64> = kept
                 .iter()
@@ -490,17 +529,52 @@ fn plateau_mean(
                 count: kept.len(),
                 raw: false,
                 time_s: mean(&times),
+                detrended_ss_nt2: 0.0,
             };
-            (Some(reference), probe_means(vector, &kept))
+            (Some(reference), kept)
         }
     };
+    let matched_vector_nt = if reference.is_some() {
+        probe_means(vector, &matched)
+    } else {
+        vector_nt.clone()
+    };
+    let times: Vec<f64> = matched.iter().map(|&i| vector.time_s[i]).collect();
+    let matched_detrended_ss_nt2 = vector
+        .probes
+        .iter()
+        .map(|p| {
+            std::array::from_fn(|c| {
+                let y: Vec<f64> = matched.iter().map(|&i| p.field_nt[i][c]).collect();
+                detrended_ss(&times, &y)
+            })
+        })
+        .collect();
     PlateauMean {
         plateau: *plateau,
         time_s,
         vector_nt,
         matched_vector_nt,
+        matched_count: matched.len(),
+        matched_detrended_ss_nt2,
         reference,
     }
+}
+
+/// The sum of squared residuals of `y` about its least-squares straight line in `t` (0 for
+/// fewer than three points: a line goes through two).
+fn detrended_ss(t: &[f64], y: &[f64]) -> f64 {
+    if t.len() < 3 {
+        return 0.0;
+    }
+    let (tm, ym) = (mean(t), mean(y));
+    let stt: f64 = t.iter().map(|x| (x - tm).powi(2)).sum();
+    let sty: f64 = t.iter().zip(y).map(|(x, v)| (x - tm) * (v - ym)).sum();
+    let slope = if stt > 0.0 { sty / stt } else { 0.0 };
+    t.iter()
+        .zip(y)
+        .map(|(x, v)| (v - ym - slope * (x - tm)).powi(2))
+        .sum()
 }
 
 fn probe_means(vector: &VectorStream, indices: &[usize]) -> Vec<[f64; 3]> {
@@ -544,7 +618,7 @@ fn mean_vector(values: &[[f64; 3]]) -> [f64; 3] {
 mod tests {
     use super::*;
     use crate::session::ProbeStream;
-    use crate::spec::{SessionSpec, VectorSource};
+    use crate::spec::SessionSpec;
 
     /// 10 Hz, one probe: static 0–10 s, ramp 10–13 s, static 13–30 s. Reference F = 50000 + t
     /// every `reference_period_s` from `reference_start_s` (vector clock, offset 0.5 s).
@@ -572,22 +646,8 @@ mod tests {
             reference.field_nt.push(50_000.0 + t);
             t += reference_period_s;
         }
-        let spec = SessionSpec {
-            vector: VectorSource {
-                path: String::new(),
-                time: String::new(),
-                units: None,
-            },
-            scalar: None,
-            sensors: vec![],
-            timing: TimingSpec::default(),
-            plateaus: PlateauSpec::default(),
-            reference_sensor: None,
-            sensor: None,
-            skip_invalid: false,
-        };
         Session {
-            spec,
+            spec: SessionSpec::in_memory(),
             base_dir: Default::default(),
             vector: VectorStream { time_s, probes },
             reference: Some(reference),
