@@ -104,8 +104,9 @@ if [ "${SCALE:-0}" = 1 ]; then
     # The fixture's calibration has no alignment for one probe: the gradients cost the same.
     for codec in lz4 zstd; do
         /usr/bin/time -f "apply --compression $codec: %e s wall, %U s user, %S s system, %P CPU, %M kB peak" \
-            "$BIN" apply "$DIR/survey16/calibration.json" --session "$DIR/survey16/survey.ron" \
-            --out "$DIR/applied16.parquet" --force --allow-unaligned --compression "$codec"
+            bash benches/peak_anon.sh "$BIN" apply "$DIR/survey16/calibration.json" \
+            --session "$DIR/survey16/survey.ron" --out "$DIR/applied16.parquet" --force \
+            --allow-unaligned --compression "$codec"
         ls -l "$DIR/applied16.parquet"
     done
     rm -f "$DIR/applied16.parquet"

@@ -257,9 +257,9 @@ fn candidates(attitudes: usize, trials: u64, replicates: usize) -> Vec<(&'static
     let mut probes = 0usize;
     for trial in 0..trials {
         let sim = simulate(&base.clone().with_seed(20_000 + trial));
-        // The clock check refuses seed 20038 at 20 attitudes (declared 0.4 s, the truth; "3.0 s
-        // fits clearly better"): not what is measured here, so every session is calibrated with
-        // its declared offset, unchecked.
+        // The rotation σ is measured here, not the clock check (its false alarms are measured by
+        // `clock_check_false_alarms_monte_carlo` in tests/sessions.rs): every session is
+        // calibrated with its declared offset, unchecked.
         let unchecked = CalibrateOptions {
             timing: Some(fluxcal::prep::TimingSpec {
                 check_clock_offset: false,
