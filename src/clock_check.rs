@@ -12,7 +12,7 @@ use fluxcal_prep::{FitSamples, PlateauSpec, ReferenceStream, Session, TimingSpec
 use fluxcal_solve::{FitOptions, Reference, Samples, fit};
 
 /// A residual σ this many times smaller at another offset refuses the declared one, or more when
-/// few plateaus make σ itself uncertain (see [`chance_ratio`]).
+/// few plateaus make σ itself uncertain (docs/formats.md, *A wrong clock offset*).
 pub const REFUSE_FACTOR: f64 = 2.0;
 /// A residual σ this many times smaller (but not enough to refuse) warns, or more (likewise).
 pub const WARN_FACTOR: f64 = 1.5;
