@@ -203,7 +203,8 @@ fn parameter_row(entry: &SensorCalibration) -> ParameterRow {
 /// factor when it raised the σ) or the residuals' scatter σ̂.
 fn sigma_from(fit: &fluxcal_solve::Fit) -> String {
     match fit.sigma_source {
-        fluxcal_solve::SigmaSource::RowNoise { birge_factor, .. } if birge_factor > 1.0 => {
+        // Only a factor that shows at two decimals: "× √1.00" would say nothing.
+        fluxcal_solve::SigmaSource::RowNoise { birge_factor, .. } if birge_factor >= 1.005 => {
             format!("plateau noise × √{birge_factor:.2}")
         }
         fluxcal_solve::SigmaSource::RowNoise { .. } => "plateau noise".into(),
