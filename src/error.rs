@@ -33,6 +33,9 @@ pub enum Error {
     /// A calibration could not be applied ([`crate::apply::ApplyError`]).
     #[error(transparent)]
     Apply(#[from] crate::apply::ApplyError),
+    /// A session's units cannot be right ([`crate::units_check::UnitsFault`]).
+    #[error(transparent)]
+    Units(#[from] crate::units_check::UnitsFault),
     /// No plan could be made ([`fluxcal_plan::PlanError`]).
     #[error(transparent)]
     Plan(#[from] fluxcal_plan::PlanError),

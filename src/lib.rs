@@ -52,6 +52,7 @@ pub mod pipeline;
 pub mod report_data;
 pub mod report_input;
 pub mod truth;
+pub mod units_check;
 pub mod wiring;
 
 pub use error::{Error, Result};
@@ -77,6 +78,7 @@ pub use pipeline::{
     calibrate_session_checked, calibrate_session_with_steps,
 };
 pub use truth::{TruthComparison, compare_with_truth};
+pub use units_check::{UnitsFault, check_units as check_session_units};
 
 pub use fluxcal_align as align;
 pub use fluxcal_calfile as calfile;

@@ -107,12 +107,14 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
     // `with_row_noise`): not worth a clause.
     let raised = if hi >= 1.005 {
         format!(
-            "; Birge factor {lo:.2}–{hi:.2}: where the residuals scatter more than that noise \
-             explains (up to {:.2}×), the σ grew with them",
+            "; the plateau residuals' χ²/ν (Birge factor) {lo:.2}–{hi:.2}: where above 1, they \
+             scatter more than that noise explains and the σ grew by √(χ²/ν), up to {:.2}×",
             hi.sqrt()
         )
     } else {
-        "; Birge factor 1 (the residuals scatter no more than that noise explains)".into()
+        "; the plateau residuals' χ²/ν (Birge factor) at most 1: they scatter no more than \
+         that noise explains"
+            .into()
     };
     Some(format!(
         "σ from the noise inside the plateaus (reference {:.3} nT per value, {} degrees of \

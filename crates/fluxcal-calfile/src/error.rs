@@ -11,7 +11,7 @@ pub enum CalfileError {
         path: PathBuf,
     },
     /// The file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {}", io_words(source))]
     Io {
         /// The file.
         path: PathBuf,
@@ -61,3 +61,16 @@ pub enum CalfileError {
 
 /// Result with [`CalfileError`].
 pub type Result<T> = std::result::Result<T, CalfileError>;
+
+/// An I/O error in the user's words where the system's are cryptic.
+fn io_words(source: &std::io::Error) -> String {
+    match source.kind() {
+        std::io::ErrorKind::NotFound => {
+            "no such file; check the path (a relative path starts at the current directory)".into()
+        }
+        std::io::ErrorKind::PermissionDenied => {
+            "permission denied; check the file's permissions".into()
+        }
+        _ => source.to_string(),
+    }
+}

@@ -24,24 +24,44 @@ pub struct Advice {
     pub replace: Option<String>,
 }
 
-/// The advice for an error and its chain.
-pub fn for_error(err: &anyhow::Error) -> Advice {
+/// The command that failed: a hint names only flags that command has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Door {
+    /// `fluxcal fit`: the solver's flags, `--field`, `--reference`, `--units`, `--skip-invalid`.
+    Fit,
+    /// `fluxcal calibrate`: the solver's flags, `--mode`, `--no-align`, `--skip-invalid`.
+    Calibrate,
+    /// `fluxcal apply`: `--skip-invalid`, `--allow-unaligned`.
+    Apply,
+    /// `simulate`, `demo`, `plan`: no flag fixes their data; only the causes are said.
+    Other,
+}
+
+impl Door {
+    /// Whether the command has the solver's flags (`--model`, `--robust`, `--max-iterations`, …).
+    fn fits(self) -> bool {
+        matches!(self, Door::Fit | Door::Calibrate)
+    }
+}
+
+/// The advice for an error and its chain, from the command `door`.
+pub fn for_error(err: &anyhow::Error, door: Door) -> Advice {
     let mut advice = Advice::default();
     for cause in err.chain() {
         if let Some(e) = cause.downcast_ref::<SolveError>() {
-            solve(e, &mut advice);
+            solve(e, door, &mut advice);
         } else if let Some(e) = cause.downcast_ref::<PipelineError>() {
-            pipeline(e, &mut advice);
+            pipeline(e, door, &mut advice);
         } else if let Some(e) = cause.downcast_ref::<PrepareError>() {
             advice.details.extend(e.details());
         } else if let Some(e) = cause.downcast_ref::<SessionError>() {
-            session(e, &mut advice);
+            session(e, door, &mut advice);
         } else if let Some(e) = cause.downcast_ref::<CalfileError>() {
             calfile(e, &mut advice);
         } else if let Some(e) = cause.downcast_ref::<ApplyError>() {
-            apply(e, &mut advice);
+            apply(e, door, &mut advice);
         } else if let Some(e) = cause.downcast_ref::<Error>() {
-            umbrella(e, &mut advice);
+            umbrella(e, door, &mut advice);
         } else if let Some(io) = cause.downcast_ref::<std::io::Error>()
             && io.kind() == std::io::ErrorKind::StorageFull
             && advice.replace.is_none()
@@ -54,23 +74,29 @@ pub fn for_error(err: &anyhow::Error) -> Advice {
 }
 
 /// Through the umbrella error to the crate's own.
-fn umbrella(e: &Error, advice: &mut Advice) {
+fn umbrella(e: &Error, door: Door, advice: &mut Advice) {
     match e {
-        Error::Solve(e) => solve(e, advice),
-        Error::Pipeline(e) => pipeline(e, advice),
+        Error::Solve(e) => solve(e, door, advice),
+        Error::Pipeline(e) => pipeline(e, door, advice),
         Error::Prepare(e) => advice.details.extend(e.details()),
-        Error::Read(e) => session(e, advice),
-        Error::Apply(e) => apply(e, advice),
+        Error::Read(e) => session(e, door, advice),
+        Error::Apply(e) => apply(e, door, advice),
         Error::Calfile(e) => calfile(e, advice),
         _ => {}
     }
 }
 
-fn pipeline(e: &PipelineError, advice: &mut Advice) {
+fn pipeline(e: &PipelineError, door: Door, advice: &mut Advice) {
+    if door != Door::Calibrate {
+        advice.details.extend(e.details());
+        return;
+    }
     match e {
-        PipelineError::Fit { error, .. } | PipelineError::Options(error) => solve(error, advice),
+        PipelineError::Fit { error, .. } | PipelineError::Options(error) => {
+            solve(error, door, advice)
+        }
         PipelineError::FitOfEverySample { error, .. } => {
-            solve(error, advice);
+            solve(error, door, advice);
             advice
                 .hints
                 .push("--mode plateaus fits one row per static plateau instead".into());
@@ -91,10 +117,10 @@ fn pipeline(e: &PipelineError, advice: &mut Advice) {
     }
 }
 
-fn apply(e: &ApplyError, advice: &mut Advice) {
+fn apply(e: &ApplyError, door: Door, advice: &mut Advice) {
     match e {
         ApplyError::Calibration(e) => calfile(e, advice),
-        ApplyError::Read(e) => session(e, advice),
+        ApplyError::Read(e) => session(e, door, advice),
         ApplyError::Unaligned { .. } => advice.hints.extend([
             "calibrate without --no-align aligns the probes".to_string(),
             "--allow-unaligned writes the gradients anyway, marked UNALIGNED".to_string(),
@@ -109,9 +135,12 @@ fn calfile(e: &CalfileError, advice: &mut Advice) {
     }
 }
 
-fn solve(e: &SolveError, advice: &mut Advice) {
+fn solve(e: &SolveError, door: Door, advice: &mut Advice) {
     if let Some(details) = e.details() {
         advice.details.push(details);
+    }
+    if !door.fits() {
+        return;
     }
     if let SolveError::PoorFit {
         accepting_profile: Some(profile),
@@ -145,9 +174,11 @@ fn solve(e: &SolveError, advice: &mut Advice) {
             plausibility_off(advice);
         }
         SolveError::PoorFit { .. } | SolveError::Implausible { .. } => {
-            advice
-                .hints
-                .push("check --field (or --reference) and the units of the columns".into());
+            advice.hints.push(if door == Door::Fit {
+                "check --field (or --reference) and the units of the columns (--units)".into()
+            } else {
+                "check the sensors' columns and the units: of the vector and scalar sources in the session file".into()
+            });
             plausibility_off(advice);
         }
         SolveError::NotConverged { .. } => advice
@@ -163,7 +194,10 @@ fn plausibility_off(advice: &mut Advice) {
         .push("--no-plausibility-check accepts it for an unusual sensor".into());
 }
 
-fn session(e: &SessionError, advice: &mut Advice) {
+fn session(e: &SessionError, door: Door, advice: &mut Advice) {
+    if door == Door::Other {
+        return;
+    }
     match e {
         SessionError::FieldCount { .. }
         | SessionError::Unparsable { .. }
@@ -171,6 +205,9 @@ fn session(e: &SessionError, advice: &mut Advice) {
         | SessionError::OutOfRange { .. } => advice
             .hints
             .push("--skip-invalid drops such rows and counts them".into()),
+        SessionError::MissingColumn { .. } if door == Door::Fit => advice
+            .hints
+            .push("--x, --y, --z and --reference name the columns to read".into()),
         SessionError::DiskFull { .. } => {}
         _ => {}
     }
@@ -204,12 +241,12 @@ mod tests {
     fn a_full_disk_replaces_the_error_chain() {
         // ENOSPC, as the operating system reports it, under a context naming the file.
         let err = anyhow::Error::new(std::io::Error::from_raw_os_error(28)).context("out.csv");
-        let advice = for_error(&err);
+        let advice = for_error(&err, Door::Fit);
         assert_eq!(
             advice.replace.as_deref(),
             Some("error: the disk is full: free space and run again")
         );
         let err = anyhow::Error::new(std::io::Error::from_raw_os_error(2)).context("out.csv");
-        assert!(for_error(&err).replace.is_none());
+        assert!(for_error(&err, Door::Fit).replace.is_none());
     }
 }

@@ -57,7 +57,13 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            let advice = advice::for_error(&err);
+            let door = match &cli.command {
+                Command::Fit(_) => advice::Door::Fit,
+                Command::Calibrate(_) => advice::Door::Calibrate,
+                Command::Apply(_) => advice::Door::Apply,
+                Command::Simulate(_) | Command::Demo(_) | Command::Plan(_) => advice::Door::Other,
+            };
+            let advice = advice::for_error(&err, door);
             eprintln!("{}", advice.replace.unwrap_or_else(|| one_line(&err)));
             for hint in &advice.hints {
                 eprintln!("hint: {hint}");

@@ -56,6 +56,9 @@ pub enum GnArg {
     Qr,
 }
 
+/// The Huber threshold without --huber-k: 95 % efficiency for Gaussian residuals.
+const DEFAULT_HUBER_K: f64 = 1.345;
+
 /// Solver options shared by `fit` and `calibrate`.
 #[derive(Args, Debug)]
 pub struct SolverArgs {
@@ -65,9 +68,9 @@ pub struct SolverArgs {
     /// Outlier handling.
     #[arg(long, value_enum, default_value = "none")]
     pub robust: RobustArg,
-    /// Huber threshold in units of the robust residual scale.
-    #[arg(long, default_value_t = 1.345)]
-    pub huber_k: f64,
+    /// Huber threshold in units of the robust residual scale (with --robust huber; default 1.345).
+    #[arg(long)]
+    pub huber_k: Option<f64>,
     /// Stop after the linear (quadric) step; no Gauss-Newton refinement.
     #[arg(long)]
     pub linear_only: bool,
@@ -107,12 +110,16 @@ impl SolverArgs {
 
     /// [`SolverArgs::options`] with the limits of `--sensor`, else of `default`.
     pub fn options_for(&self, default: SensorProfile) -> Result<CheckedFitOptions> {
+        if let (Some(k), RobustArg::None) = (self.huber_k, self.robust) {
+            bail!("--huber-k {k} is used only by a robust fit: add --robust huber, or drop it");
+        }
+        let huber_k = self.huber_k.unwrap_or(DEFAULT_HUBER_K);
         let options = FitOptions {
             max_iterations: self.max_iterations,
             refine: !self.linear_only,
             robust: match self.robust {
                 RobustArg::None => None,
-                RobustArg::Huber => Some(Robust::Huber { k: self.huber_k }),
+                RobustArg::Huber => Some(Robust::Huber { k: huber_k }),
             },
             model: match self.model {
                 ModelArg::Full => ModelKind::Full,
@@ -131,10 +138,7 @@ impl SolverArgs {
             SolveError::InvalidOption {
                 option: FitOption::HuberK,
                 ..
-            } => anyhow!(
-                "--huber-k {}: must be a positive number; 1.345 is typical",
-                self.huber_k
-            ),
+            } => anyhow!("--huber-k {huber_k}: must be a positive number; 1.345 is typical"),
             SolveError::InvalidOption {
                 option: FitOption::MaxIterations,
                 ..

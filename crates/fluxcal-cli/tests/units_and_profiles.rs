@@ -99,6 +99,57 @@ fn undeclared_microtesla_stops_calibrate_naming_the_unit() {
     );
 }
 
+/// `units:` declared on the nT session `dir/s`: for the first `sources` of its two (vector,
+/// scalar), into `dir/s/NAME`.
+fn declared_on_nt(dir: &Path, name: &str, sources: usize) {
+    let spec = std::fs::read_to_string(dir.join("s/session.ron")).unwrap();
+    let spec = spec.replacen("time: \"t\",", "time: \"t\", units: uT,", sources);
+    assert_eq!(spec.matches("units:").count(), sources, "{spec}");
+    std::fs::write(dir.join("s").join(name), spec).unwrap();
+}
+
+#[test]
+fn declared_units_that_cannot_be_right_stop_calibrate_naming_the_source() {
+    let (_guard, dir) = tmp();
+    let dir = dir.as_path();
+    sessions_in_nt_and_ut(dir, None);
+    // Both sources declared µT but in nT: a 50 mT field, which no magnetometer reads.
+    declared_on_nt(dir, "both.ron", 2);
+    refused(
+        &["calibrate", "s/both.ron", "--out", "cal.json"],
+        dir,
+        &[
+            "units: uT puts the reference's median field at 4.9",
+            "e7 nT",
+            "looks like nT",
+        ],
+    );
+    // Only the vector source declared µT: the probes read 1000× the reference's field.
+    declared_on_nt(dir, "vector.ron", 1);
+    refused(
+        &["calibrate", "s/vector.ron", "--out", "cal.json"],
+        dir,
+        &[
+            "probe p1's median |B|",
+            "× the reference's",
+            "the vector source looks like nT, not uT",
+        ],
+    );
+    // The vector file in µT against the nT reference, nothing declared.
+    let spec = std::fs::read_to_string(dir.join("s/session.ron")).unwrap();
+    let spec = spec.replacen("\"fluxgates.csv\"", "\"../u/fluxgates.csv\"", 1);
+    std::fs::write(dir.join("s/mixed.ron"), spec).unwrap();
+    let msg = refused(
+        &["calibrate", "s/mixed.ron", "--out", "cal.json"],
+        dir,
+        &[
+            "1/1000 of the reference's",
+            "the vector source looks like uT, not nT",
+        ],
+    );
+    assert!(!msg.contains("hint: check --field"), "{msg}");
+}
+
 #[test]
 fn apply_to_an_undeclared_microtesla_survey_stops_naming_the_unit() {
     let (_guard, dir) = tmp();

@@ -162,7 +162,7 @@ pub enum SessionError {
         separator: char,
     },
     /// A column the session or the command names is not in the file.
-    #[error("{}: no column '{column}'; the file has: {}", file.display(), list_names(available))]
+    #[error("{}: no column '{column}'{}; the file has: {}", file.display(), near_name(column, available), list_names(available))]
     MissingColumn {
         /// The path.
         file: PathBuf,
@@ -418,6 +418,16 @@ pub enum SessionError {
 }
 
 /// Names as `'a', 'b', …`, cut after 40 so a 98-channel XYZ header stays readable.
+/// ` (did you mean 'X'?)` when a column differs from `column` only in case or blanks.
+fn near_name(column: &str, names: &[String]) -> String {
+    let key = |s: &str| s.trim().to_lowercase();
+    names
+        .iter()
+        .find(|n| key(n) == key(column))
+        .map(|n| format!(" (did you mean '{n}'?)"))
+        .unwrap_or_default()
+}
+
 fn list_names(names: &[String]) -> String {
     const SHOWN: usize = 40;
     if names.is_empty() {
@@ -467,6 +477,26 @@ mod tests {
         let text = e.to_string();
         assert!(text.contains("a.xyz") && text.contains("'F'") && text.contains("'c39'"));
         assert!(text.contains("and 10 more") && !text.contains("'c40'"));
+    }
+
+    #[test]
+    fn a_column_that_differs_only_in_case_is_suggested() {
+        let e = SessionError::MissingColumn {
+            file: "a.xyz".into(),
+            column: "fluxa_x".into(),
+            available: vec!["TIME".into(), "FLUXA_X".into()],
+        };
+        assert!(
+            e.to_string()
+                .contains("no column 'fluxa_x' (did you mean 'FLUXA_X'?); the file has"),
+            "{e}"
+        );
+        let e = SessionError::MissingColumn {
+            file: "a.csv".into(),
+            column: "F".into(),
+            available: vec!["x".into(), "total".into()],
+        };
+        assert!(!e.to_string().contains("did you mean"), "{e}");
     }
 
     #[test]

@@ -371,9 +371,14 @@ pub(crate) fn check_spec(spec: &SessionSpec, origin: &Path) -> Result<()> {
     if let Some(reference) = &spec.reference_sensor
         && !spec.sensors.iter().any(|s| &s.name == reference)
     {
-        let names: Vec<&str> = spec.sensors.iter().map(|s| s.name.as_str()).collect();
+        let names: Vec<String> = spec
+            .sensors
+            .iter()
+            .map(|s| format!("'{}'", s.name))
+            .collect();
         return Err(invalid(format!(
-            "reference_sensor '{reference}' is not a sensor; the sensors are {names:?}"
+            "reference_sensor '{reference}' is not a sensor; the sensors are {}",
+            names.join(", ")
         )));
     }
     Ok(())

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use fluxcal::calfile::{persist, temp_file_beside};
-use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
+use fluxcal::model::Units;
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration};
 use fluxcal::prep::{SampleMode, SensorClass, Session, SessionSpec};
 use fluxcal::read::{LoadReport, load_session_from_spec, read_spec};
@@ -165,23 +165,10 @@ fn commit(args: &CalibrateArgs, session: &Session, result: &SessionCalibration) 
     Ok(())
 }
 
-/// Stops a session whose reference units are not declared and whose median field lies outside
-/// 1 000–100 000 nT, naming the unit it looks like (values are converted where they are read).
+/// Stops a session whose units cannot be right (the library's check), naming the file.
 fn check_units(path: &Path, session: &Session) -> Result<()> {
-    let (Some(scalar), Some(reference)) = (&session.spec.scalar, &session.reference) else {
-        return Ok(());
-    };
-    if scalar.units.is_some() {
-        return Ok(());
-    }
-    let Some((median, guess)) = Units::guess_from_series(&reference.field_nt) else {
-        return Ok(());
-    };
-    let (lo, hi) = PLAUSIBLE_FIELD_NT;
-    anyhow::bail!(
-        "{}: the reference's median field {median:.4} is outside {lo}–{hi} nT; it looks like {guess}: declare units: {guess} for the scalar (and vector) source",
-        path.display()
-    )
+    fluxcal::check_session_units(session)
+        .map_err(|fault| anyhow::Error::new(fault).context(path.display().to_string()))
 }
 
 /// Loads a session, with a progress bar on a terminal only (never in piped output or CI logs).

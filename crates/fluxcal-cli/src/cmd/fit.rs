@@ -60,7 +60,7 @@ pub struct FitArgs {
     #[arg(long, default_value = "F", conflicts_with = "field")]
     pub reference: String,
     /// Known constant total field instead of a reference column, in the file's units (--units).
-    #[arg(long, value_name = "FIELD")]
+    #[arg(long, value_name = "FIELD", allow_negative_numbers = true)]
     pub field: Option<f64>,
     /// Units of the file's columns and of --field (default nT); converted to nT as they are read.
     /// Without it, a field outside 1 000–100 000 nT stops the run, naming the unit it looks like.
@@ -93,7 +93,13 @@ pub fn run(args: &FitArgs) -> Result<()> {
     if let Some(f) = args.field
         && !(f.is_finite() && f > 0.0 && f <= fluxcal::model::MAX_READING_NT)
     {
-        bail!("--field {f:e}: the total field must be a positive number of nT, at most 1e12");
+        // As typed for everyday values (-50000), in exponent form for huge ones (1e300).
+        let shown = if f.abs() < 1e7 {
+            f.to_string()
+        } else {
+            format!("{f:e}")
+        };
+        bail!("--field {shown}: the total field must be a positive number of nT, at most 1e12");
     }
     if args.name.as_deref().is_some_and(|n| n.trim().is_empty()) {
         bail!(

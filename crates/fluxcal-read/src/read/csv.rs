@@ -133,7 +133,13 @@ impl RowSource for CsvSource {
                     at,
                 });
             }
-            if self.record.len() != self.width {
+            // A trailing comma (an empty field after the header's last) is no extra column.
+            let trailing_comma = self.record.len() == self.width + 1
+                && self
+                    .record
+                    .get(self.width)
+                    .is_some_and(|f| f.trim_ascii().is_empty());
+            if self.record.len() != self.width && !trailing_comma {
                 let problem = RowProblem::FieldCount {
                     expected: self.width,
                     found: self.record.len(),

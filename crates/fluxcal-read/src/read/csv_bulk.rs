@@ -267,6 +267,16 @@ fn parse_line(text: &[u8], layout: &Layout, row: &mut [f64]) -> Option<usize> {
             Some(b',') if field < last => pos += 1,
             Some(b'\n') if field == last => return Some(pos + 1),
             None if field == last => return Some(pos),
+            // A trailing comma: an empty field after the last, as the row reader allows.
+            Some(b',') if field == last => {
+                let rest = text.get(pos + 1..)?;
+                let lead = blanks(rest);
+                return match rest.get(lead) {
+                    Some(b'\n') => Some(pos + 1 + lead + 1),
+                    None => Some(pos + 1 + lead),
+                    _ => None,
+                };
+            }
             _ => return None,
         }
     }
@@ -335,6 +345,8 @@ mod tests {
             &b"1,2,3"[..],
             b"1",
             b"1,",
+            b"1,2,3,",
+            b"1,2,,",
             b"\"1\",2",
             b"1,0",
             b"1,-1",
@@ -347,6 +359,11 @@ mod tests {
         ] {
             assert_eq!(parsed(bad, &l), None, "{:?}", String::from_utf8_lossy(bad));
         }
+        // A trailing comma is an empty field after the last, not a column.
+        assert_eq!(
+            parsed(b"1,2,\n3,4, \r\n5,6,", &l),
+            Some(vec![vec![1.0, 3.0, 5.0], vec![2.0, 4.0, 6.0]])
+        );
         let skipped = layout(2, &[1], &[Number]);
         assert_eq!(parsed(b"a\"b,1", &skipped), None);
         assert_eq!(parsed(b"ab,1", &skipped), Some(vec![vec![1.0]]));
