@@ -14,6 +14,8 @@ use fluxcal_model::linalg::norm;
 use fluxcal_model::{Correction, ModelError, Vec3};
 use fluxcal_prep::SessionSpec;
 
+use crate::agreement::AgreementCheck;
+
 /// What can stop applying a calibration.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -81,6 +83,32 @@ pub enum ApplyError {
         /// The probes without an alignment.
         probes: Vec<String>,
     },
+    /// After calibration and alignment a probe's field disagrees with the reference probe's by far
+    /// more than a gradient explains: an axis swapped or inverted in the survey (docs/formats.md,
+    /// "Checks of the survey").
+    #[error("{}", disagreement_message(self))]
+    Disagreement {
+        /// The probe named.
+        probe: String,
+        /// The probe it was compared with.
+        reference: String,
+        /// Median over the epochs of `|B_probe − B_reference| / |B_reference|`.
+        median_ratio: f64,
+        /// Epochs the median was taken over (the first of the survey).
+        epochs: usize,
+        /// The bar it exceeds ([`crate::agreement::DISAGREEMENT_BAR`]).
+        bar: f64,
+        /// The session description the columns come from.
+        session: PathBuf,
+        /// The fault a rewiring undoes, in words ("x and y swapped"), when one does.
+        fault: Option<String>,
+        /// The new columns of the session description that undo it (`x = 'p3_y', y = 'p3_x'`).
+        mapping: Option<String>,
+        /// The median ratio with that rewiring.
+        fixed_ratio: Option<f64>,
+        /// Only two probes compared: either may be the miswired one.
+        two_probes: bool,
+    },
     /// The session's vector file could not be read.
     #[cfg(feature = "session")]
     #[error(transparent)]
@@ -98,6 +126,55 @@ fn units_message(probe: &str, median_total_nt: f64, median_reading: f64) -> Stri
         Some(u) => format!(
             "probe {probe}'s corrected field has median {median_total_nt:.4e} nT, outside 1 000–100 000 nT: the vector file looks like {u}; declare units: {u}"
         ),
+    }
+}
+
+fn disagreement_message(e: &ApplyError) -> String {
+    let ApplyError::Disagreement {
+        probe,
+        reference,
+        median_ratio,
+        epochs,
+        bar,
+        session,
+        fault,
+        mapping,
+        fixed_ratio,
+        two_probes,
+    } = e
+    else {
+        return String::new();
+    };
+    let file = session.file_name().map_or_else(
+        || session.display().to_string(),
+        |f| f.to_string_lossy().into_owned(),
+    );
+    let fix = match (fault, mapping) {
+        (Some(fault), Some(mapping)) => format!("{fault}? map {mapping} in {file}"),
+        _ => format!("check {probe}'s columns in {file} (a swapped or inverted axis?)"),
+    };
+    let head = format!(
+        "{probe} disagrees with {reference} by {:.0} % of the field",
+        100.0 * median_ratio
+    );
+    let measured = format!("median of {epochs} epochs; aligned probes agree within 1 %");
+    let mut detail = format!(
+        "|B_{probe} − B_{reference}| / |B_{reference}| after calibration and alignment; refused above {:.0} %",
+        100.0 * bar
+    );
+    if let Some(r) = fixed_ratio {
+        detail.push_str(&format!("; {:.3} % so mapped", 100.0 * r));
+    }
+    if *two_probes {
+        detail.push_str("; with two probes the fault may be the other's");
+    }
+    // The first line (after "error: ") stays within 160 characters: the measurement moves to the
+    // second when long names would push the fix out.
+    let first = format!("{head} ({measured}): {fix}");
+    if first.chars().count() <= 150 {
+        format!("{first}\n  ({detail})")
+    } else {
+        format!("{head}: {fix}\n  ({measured}; {detail})")
     }
 }
 
@@ -137,6 +214,11 @@ pub struct SurveyCorrection {
     /// Whether any probe's calibration is in raw counts (then no field in nT is expected).
     in_counts: bool,
     unaligned: Vec<String>,
+    /// The probe the others are compared with: the calibration's reference probe, or the first.
+    reference: usize,
+    /// Where the probes' columns were named, and the columns (when from a session description).
+    session: PathBuf,
+    columns: Option<Vec<[String; 3]>>,
 }
 
 impl SurveyCorrection {
@@ -187,12 +269,20 @@ impl SurveyCorrection {
         } else {
             Vec::new()
         };
+        let reference = calibration
+            .reference_sensor
+            .as_deref()
+            .and_then(|r| names.iter().position(|n| *n == r))
+            .unwrap_or(0);
         Ok(SurveyCorrection {
             names: names.iter().map(|n| n.to_string()).collect(),
             correctors,
             baselines,
             in_counts,
             unaligned,
+            reference,
+            session: positions_source.to_path_buf(),
+            columns: None,
         })
     }
 
@@ -206,13 +296,59 @@ impl SurveyCorrection {
     ) -> Result<SurveyCorrection, ApplyError> {
         let names: Vec<&str> = spec.sensors.iter().map(|s| s.name.as_str()).collect();
         let positions: Vec<[f64; 3]> = spec.sensors.iter().map(|s| s.position).collect();
-        SurveyCorrection::new(
+        let mut correction = SurveyCorrection::new(
             calibration,
             calibration_path,
             &names,
             &positions,
             session_path,
-        )
+        )?;
+        correction.columns = Some(
+            spec.sensors
+                .iter()
+                .map(|s| [s.x.clone(), s.y.clone(), s.z.clone()])
+                .collect(),
+        );
+        Ok(correction)
+    }
+
+    /// The agreement check of these probes ([`crate::agreement`]): every aligned probe against the
+    /// reference probe. `None` for a single probe, or when the reference probe has no alignment
+    /// (unaligned frames differ by the mounting angles, which the check would take for a fault).
+    pub fn agreement_check(&self) -> Option<AgreementCheck> {
+        if self.names.len() < 2 || self.unaligned.contains(&self.names[self.reference]) {
+            return None;
+        }
+        let checked: Vec<usize> = (0..self.names.len())
+            .filter(|&i| i != self.reference && !self.unaligned.contains(&self.names[i]))
+            .collect();
+        (!checked.is_empty())
+            .then(|| AgreementCheck::new(self.names.len(), self.reference, checked))
+    }
+
+    /// The verdict of a check fed with this survey's chunks: the probe that disagrees, with the
+    /// rewiring of its columns that fixes it when one does.
+    pub fn check_agreement(&self, check: &AgreementCheck) -> Result<(), ApplyError> {
+        let Some((blame, rewiring)) = check.fault(&self.correctors) else {
+            return Ok(());
+        };
+        let name = |i: usize| self.names.get(i).cloned().unwrap_or_default();
+        let mapping = rewiring.and_then(|r| {
+            let columns = self.columns.as_ref()?.get(blame.probe)?;
+            Some(crate::wiring::mapping(columns, &r.fix))
+        });
+        Err(ApplyError::Disagreement {
+            probe: name(blame.probe),
+            reference: name(blame.against),
+            median_ratio: blame.median_ratio,
+            epochs: blame.epochs,
+            bar: crate::agreement::DISAGREEMENT_BAR,
+            session: self.session.clone(),
+            fault: rewiring.map(|r| r.fix.fault()),
+            fixed_ratio: mapping.as_ref().and(rewiring.map(|r| r.median_ratio)),
+            mapping,
+            two_probes: self.names.len() == 2,
+        })
     }
 
     /// The probes, in order along the bar.
@@ -399,7 +535,7 @@ mod session {
     use fluxcal_prep::SessionSpec;
     use fluxcal_read::{SkipReport, VectorChunks, read_spec, vector_chunks};
 
-    use super::{ApplyError, ChunkBuffers, SurveyCorrection};
+    use super::{AgreementCheck, ApplyError, ChunkBuffers, SurveyCorrection};
 
     /// One chunk of a session, calibrated.
     #[derive(Clone, Debug, Default)]
@@ -422,6 +558,8 @@ mod session {
         chunks: VectorChunks,
         /// Whether the first chunk still has to show a field in nT (units not declared).
         check_units: bool,
+        /// The agreement of the probes, until its window is judged.
+        agreement: Option<AgreementCheck>,
     }
 
     /// Applies `calibration` (read from `calibration_path`) to the session described by the RON
@@ -464,6 +602,7 @@ mod session {
             Ok(CorrectedChunks {
                 chunks: vector_chunks(spec, base_dir, chunk_rows)?,
                 check_units: spec.vector.units.is_none() && !self.in_counts,
+                agreement: self.agreement_check(),
                 correction: self,
             })
         }
@@ -480,11 +619,30 @@ mod session {
             self.chunks.progress()
         }
 
-        /// The next chunk into `chunk`, reusing its buffers; `None` at the end.
+        /// Leaves out the agreement check (`apply --allow-disagreement`: the probes really see
+        /// fields that different).
+        pub fn without_agreement_check(mut self) -> Self {
+            self.agreement = None;
+            self
+        }
+
+        /// Judges the agreement check, once: its window is full or the survey ended.
+        fn judge_agreement(&mut self) -> Result<(), ApplyError> {
+            match self.agreement.take() {
+                Some(check) => self.correction.check_agreement(&check),
+                None => Ok(()),
+            }
+        }
+
+        /// The next chunk into `chunk`, reusing its buffers; `None` at the end. The probes'
+        /// agreement ([`crate::agreement`]) is judged over the first
+        /// [`crate::agreement::AGREEMENT_WINDOW`] epochs: its refusal comes with the chunk that
+        /// fills the window, or in place of the end when the survey is shorter.
         pub fn next_into(&mut self, chunk: &mut CorrectedChunk) -> Option<Result<(), ApplyError>> {
-            let raw = match self.chunks.next()? {
-                Ok(raw) => raw,
-                Err(e) => return Some(Err(e.into())),
+            let raw = match self.chunks.next() {
+                Some(Ok(raw)) => raw,
+                Some(Err(e)) => return Some(Err(e.into())),
+                None => return self.judge_agreement().err().map(Err),
             };
             if chunk.data.corrected.len() != self.correction.names.len() {
                 chunk.data = self.correction.buffers();
@@ -499,6 +657,14 @@ mod session {
                 self.check_units = false;
                 if let Some(e) =
                     super::units_error(&self.correction.names, &raw.field_nt, &chunk.data)
+                {
+                    return Some(Err(e));
+                }
+            }
+            if let Some(check) = &mut self.agreement {
+                check.add(&raw.field_nt, &chunk.data.corrected);
+                if check.is_full()
+                    && let Err(e) = self.judge_agreement()
                 {
                     return Some(Err(e));
                 }

@@ -42,6 +42,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod agreement;
 pub mod apply;
 mod calibration;
 pub mod clock_check;

@@ -1,6 +1,6 @@
 //! The field mistakes that must never pass silently, through the binary: a probe wired with two
 //! axes swapped or one inverted, a wrong clock offset, gradients from an unaligned calibration,
-//! malformed rows in a large file, and outputs that cannot be written or would destroy an input.
+//! a survey probe that disagrees with the others in `apply`, malformed rows in a large file, and outputs that cannot be written or would destroy an input.
 //! Sessions are simulated in the test (`fluxcal simulate lab`: four probes, 50 plateaus).
 
 mod common;
@@ -448,6 +448,170 @@ fn apply_refuses_gradients_from_an_unaligned_calibration_unless_asked() {
         &lab,
         &["probes p1, p2, p3, p4 are not aligned"],
     );
+}
+
+/// The median disagreement of probes p2, p3, p4 with p1 over `session` (corrected by `cal`), the
+/// statistic `apply` judges, computed through the library without the check.
+fn disagreements(lab: &Path, cal: &str, session: &str) -> Vec<f64> {
+    let cal_path = lab.join(cal);
+    let calibration = CalibrationFile::load(&cal_path).unwrap();
+    let chunks =
+        fluxcal::apply::apply_session(&calibration, &cal_path, &lab.join(session), 1 << 20)
+            .unwrap()
+            .without_agreement_check();
+    let chunk = chunks.into_iter().next().unwrap().unwrap();
+    (1..4)
+        .map(|p| {
+            fluxcal::agreement::median_disagreement(
+                chunk.data.corrected_nt(p),
+                chunk.data.corrected_nt(0),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn apply_refuses_a_survey_probe_with_an_axis_swapped_or_inverted_naming_the_fix() {
+    let (_g, dir) = tmp();
+    let lab = lab(&dir);
+    let o = fluxcal(&["calibrate", "session.ron", "--out", "c.json"], &lab);
+    assert!(o.status.success(), "{}", stderr(&o));
+    swap_columns(&lab, "swapped.csv", "p3_x", "p3_y");
+    spec_with(&lab, "swapped.ron", "swapped.csv", |t| t);
+    invert_column(&lab, "inverted.csv", "p3_z");
+    spec_with(&lab, "inverted.ron", "inverted.csv", |t| t);
+    let apply = |session: &str, out: &str, extra: &[&str]| {
+        let mut args = vec!["apply", "c.json", "--session", session, "--out", out];
+        args.extend(extra);
+        args.iter().map(|a| a.to_string()).collect::<Vec<_>>()
+    };
+    let run = |args: &[String]| fluxcal(&args.iter().map(String::as_str).collect::<Vec<_>>(), &lab);
+
+    // The statistic: wired right against miswired.
+    let good = disagreements(&lab, "c.json", "session.ron");
+    let swapped = disagreements(&lab, "c.json", "swapped.ron");
+    let inverted = disagreements(&lab, "c.json", "inverted.ron");
+    println!(
+        "median |B_p − B_p1| / |B_p1| of p2, p3, p4: wired right {good:?}, p3 x/y swapped {swapped:?}, p3 z inverted {inverted:?}"
+    );
+    let bar = fluxcal::agreement::DISAGREEMENT_BAR;
+    assert!(good.iter().all(|&g| g < 0.01), "{good:?}");
+    assert!(
+        swapped[1] > 2.0 * bar && inverted[1] > 2.0 * bar,
+        "{swapped:?} {inverted:?}"
+    );
+
+    // Wired right: written, as before.
+    let o = run(&apply("session.ron", "good.csv", &[]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(lab.join("good.csv").exists());
+
+    // Miswired: refused naming the probe and the fix, nothing written (also when the window of
+    // the check spans several chunks, which then went to the temporary file).
+    for chunk_rows in ["65536", "1000"] {
+        let args = apply("swapped.ron", "bad.csv", &["--chunk-rows", chunk_rows]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let msg = refused(
+            &args,
+            &lab,
+            &[
+                "error: p3 disagrees with p1 by ",
+                "x and y swapped? map x = 'p3_y', y = 'p3_x' in swapped.ron",
+                "hint: --allow-disagreement",
+            ],
+        );
+        assert!(!lab.join("bad.csv").exists(), "{msg}");
+    }
+    let args = apply("inverted.ron", "bad.csv", &[]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    refused(
+        &args,
+        &lab,
+        &[
+            "p3 disagrees with p1",
+            "z inverted? map z = '-p3_z' in inverted.ron",
+        ],
+    );
+
+    // The proposed mapping fixes it.
+    let msg = stderr(&run(&apply("swapped.ron", "bad.csv", &[])));
+    let mapping = msg
+        .split("map ")
+        .nth(1)
+        .and_then(|m| m.split(" in swapped.ron").next())
+        .unwrap();
+    let text = std::fs::read_to_string(lab.join("swapped.ron")).unwrap();
+    let fixed = mapping.split(", ").fold(text, |t, part| {
+        let (axis, column) = part.split_once(" = ").unwrap();
+        t.replace(
+            &format!("{axis}: \"p3_{axis}\""),
+            &format!("{axis}: \"{}\"", column.trim_matches('\'')),
+        )
+    });
+    std::fs::write(lab.join("swapped-fixed.ron"), fixed).unwrap();
+    let o = run(&apply("swapped-fixed.ron", "fixed.csv", &[]));
+    assert!(o.status.success(), "{mapping}: {}", stderr(&o));
+
+    // One probe: nothing to compare with.
+    spec_with(&lab, "one.ron", "swapped.csv", |t| {
+        let start = t.find("sensors: [").unwrap();
+        let end = t.find("    timing:").unwrap();
+        format!(
+            "{}sensors: [\n        (name: \"p3\", x: \"p3_x\", y: \"p3_y\", z: \"p3_z\"),\n    ],\n{}",
+            &t[..start],
+            &t[end..]
+        )
+    });
+    let o = fluxcal(
+        &[
+            "apply",
+            "c.json",
+            "--session",
+            "one.ron",
+            "--out",
+            "one.csv",
+        ],
+        &lab,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // A survey whose probes really differ that much: the flag writes it.
+    let o = run(&apply(
+        "swapped.ron",
+        "allowed.csv",
+        &["--allow-disagreement"],
+    ));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(lab.join("allowed.csv").exists());
+}
+
+#[test]
+fn apply_skips_the_agreement_check_for_unaligned_probes() {
+    let (_g, dir) = tmp();
+    let lab = lab(&dir);
+    swap_columns(&lab, "swapped.csv", "p3_x", "p3_y");
+    spec_with(&lab, "swapped.ron", "swapped.csv", |t| t);
+    // Unaligned (`--no-align`, applied with `--allow-unaligned`): the frames differ by the
+    // mountings, so the vectors are not compared.
+    let o = fluxcal(
+        &["calibrate", "session.ron", "--no-align", "--out", "c.json"],
+        &lab,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = fluxcal(
+        &[
+            "apply",
+            "c.json",
+            "--session",
+            "swapped.ron",
+            "--out",
+            "u.csv",
+            "--allow-unaligned",
+        ],
+        &lab,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -71,6 +71,11 @@ pub struct ApplyArgs {
     /// is then off by about |B| × the probes' relative mounting angle / baseline.
     #[arg(long)]
     pub allow_unaligned: bool,
+    /// Write the output even when a probe's corrected field disagrees with the reference probe's
+    /// by more than 20 % (median of the first 65 536 epochs): for a survey whose probes really
+    /// see fields that different. Without it such a probe (an axis swapped or inverted?) is refused.
+    #[arg(long)]
+    pub allow_disagreement: bool,
     /// How a Parquet output's columns are compressed (ignored for CSV).
     #[arg(long, value_enum, default_value_t = CompressionArg::Lz4)]
     pub compression: CompressionArg,
@@ -115,6 +120,9 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
         args.compression.into(),
     )?;
     let mut chunks = correction.chunks(&spec, &base_dir, args.chunk_rows)?;
+    if args.allow_disagreement {
+        chunks = chunks.without_agreement_check();
+    }
     let bar = crate::progress::Stage::new("applying", crate::progress::Unit::Rows);
 
     let mut chunk = CorrectedChunk::default();
