@@ -334,7 +334,7 @@ mod tests {
                 check.add(&raws, &[reference, chunk]);
             }
             assert_eq!(check.epochs(), 3_000);
-            check.fault(&[identity.clone(), correction.clone()])
+            check.fault(&[identity, correction])
         };
         assert_eq!(run(&raw), None);
         let swapped: Vec<Vec3> = raw.iter().map(|r| [r[1], r[0], r[2]]).collect();

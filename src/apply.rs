@@ -85,30 +85,9 @@ pub enum ApplyError {
     },
     /// After calibration and alignment a probe's field disagrees with the reference probe's by far
     /// more than a gradient explains: an axis swapped or inverted in the survey (docs/formats.md,
-    /// "Checks of the survey").
-    #[error("{}", disagreement_message(self))]
-    Disagreement {
-        /// The probe named.
-        probe: String,
-        /// The probe it was compared with.
-        reference: String,
-        /// Median over the epochs of `|B_probe − B_reference| / |B_reference|`.
-        median_ratio: f64,
-        /// Epochs the median was taken over (the first of the survey).
-        epochs: usize,
-        /// The bar it exceeds ([`crate::agreement::DISAGREEMENT_BAR`]).
-        bar: f64,
-        /// The session description the columns come from.
-        session: PathBuf,
-        /// The fault a rewiring undoes, in words ("x and y swapped"), when one does.
-        fault: Option<String>,
-        /// The new columns of the session description that undo it (`x = 'p3_y', y = 'p3_x'`).
-        mapping: Option<String>,
-        /// The median ratio with that rewiring.
-        fixed_ratio: Option<f64>,
-        /// Only two probes compared: either may be the miswired one.
-        two_probes: bool,
-    },
+    /// "Checks of the survey"). Boxed: it carries the message's numbers.
+    #[error(transparent)]
+    Disagreement(Box<Disagreement>),
     /// The session's vector file could not be read.
     #[cfg(feature = "session")]
     #[error(transparent)]
@@ -129,8 +108,34 @@ fn units_message(probe: &str, median_total_nt: f64, median_reading: f64) -> Stri
     }
 }
 
-fn disagreement_message(e: &ApplyError) -> String {
-    let ApplyError::Disagreement {
+/// A probe whose corrected field disagrees with the reference probe's ([`ApplyError::Disagreement`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", disagreement_message(self))]
+pub struct Disagreement {
+    /// The probe named.
+    pub probe: String,
+    /// The probe it was compared with.
+    pub reference: String,
+    /// Median over the epochs of `|B_probe − B_reference| / |B_reference|`.
+    pub median_ratio: f64,
+    /// Epochs the median was taken over (the first of the survey).
+    pub epochs: usize,
+    /// The bar it exceeds ([`crate::agreement::DISAGREEMENT_BAR`]).
+    pub bar: f64,
+    /// The session description the columns come from.
+    pub session: PathBuf,
+    /// The fault a rewiring undoes, in words ("x and y swapped"), when one does.
+    pub fault: Option<String>,
+    /// The new columns of the session description that undo it (`x = 'p3_y', y = 'p3_x'`).
+    pub mapping: Option<String>,
+    /// The median ratio with that rewiring.
+    pub fixed_ratio: Option<f64>,
+    /// Only two probes compared: either may be the miswired one.
+    pub two_probes: bool,
+}
+
+fn disagreement_message(e: &Disagreement) -> String {
+    let Disagreement {
         probe,
         reference,
         median_ratio,
@@ -141,10 +146,7 @@ fn disagreement_message(e: &ApplyError) -> String {
         mapping,
         fixed_ratio,
         two_probes,
-    } = e
-    else {
-        return String::new();
-    };
+    } = e;
     let file = session.file_name().map_or_else(
         || session.display().to_string(),
         |f| f.to_string_lossy().into_owned(),
@@ -337,7 +339,7 @@ impl SurveyCorrection {
             let columns = self.columns.as_ref()?.get(blame.probe)?;
             Some(crate::wiring::mapping(columns, &r.fix))
         });
-        Err(ApplyError::Disagreement {
+        Err(ApplyError::Disagreement(Box::new(Disagreement {
             probe: name(blame.probe),
             reference: name(blame.against),
             median_ratio: blame.median_ratio,
@@ -348,7 +350,7 @@ impl SurveyCorrection {
             fixed_ratio: mapping.as_ref().and(rewiring.map(|r| r.median_ratio)),
             mapping,
             two_probes: self.names.len() == 2,
-        })
+        })))
     }
 
     /// The probes, in order along the bar.

@@ -57,7 +57,7 @@ pub mod wiring;
 
 pub use error::{Error, Result};
 
-pub use apply::{ApplyError, ChunkBuffers, SurveyCorrection};
+pub use apply::{ApplyError, ChunkBuffers, Disagreement, SurveyCorrection};
 #[cfg(feature = "session")]
 pub use apply::{CorrectedChunk, CorrectedChunks, apply_session};
 pub use calibration::calibration_entry;

@@ -99,7 +99,7 @@ fn apply(e: &ApplyError, advice: &mut Advice) {
             "calibrate without --no-align aligns the probes".to_string(),
             "--allow-unaligned writes the gradients anyway, marked UNALIGNED".to_string(),
         ]),
-        ApplyError::Disagreement { .. } => advice.hints.push(
+        ApplyError::Disagreement(_) => advice.hints.push(
             "--allow-disagreement writes the output anyway, if the probes really see fields that different"
                 .into(),
         ),
