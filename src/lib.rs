@@ -42,6 +42,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod agreement;
 pub mod apply;
 mod calibration;
 pub mod clock_check;
@@ -57,7 +58,7 @@ pub mod wiring;
 
 pub use error::{Error, Result};
 
-pub use apply::{ApplyError, ChunkBuffers, SurveyCorrection};
+pub use apply::{ApplyError, ChunkBuffers, Disagreement, SurveyCorrection};
 #[cfg(feature = "session")]
 pub use apply::{CorrectedChunk, CorrectedChunks, apply_session};
 pub use calibration::calibration_entry;

@@ -125,6 +125,10 @@ fn apply(e: &ApplyError, door: Door, advice: &mut Advice) {
             "calibrate without --no-align aligns the probes".to_string(),
             "--allow-unaligned writes the gradients anyway, marked UNALIGNED".to_string(),
         ]),
+        ApplyError::Disagreement(_) => advice.hints.push(
+            "--allow-disagreement writes the output anyway, if the probes really see fields that different"
+                .into(),
+        ),
         _ => {}
     }
 }
