@@ -9,7 +9,7 @@ use fluxcal::calfile::CalfileError;
 use fluxcal::pipeline::PipelineError;
 use fluxcal::prep::PrepareError;
 use fluxcal::read::SessionError;
-use fluxcal::solve::{Degeneracy, Fit, ModelKind, SolveError};
+use fluxcal::solve::{Degeneracy, Fit, MAX_CONDITION, ModelKind, SolveError};
 use fluxcal::wiring::WiringFault;
 use fluxcal::{ApplyError, Error};
 
@@ -161,11 +161,14 @@ fn solve(e: &SolveError, door: Door, advice: &mut Advice) {
         ));
     }
     match e {
+        // Offered only where the offsets-only problem is itself determined (not, for example,
+        // for samples that are all the same reading).
         SolveError::Unidentifiable {
             reason: Degeneracy::OneDirection | Degeneracy::IllConditioned,
             model: ModelKind::Full,
+            offsets_condition_number,
             ..
-        } => advice
+        } if !(*offsets_condition_number > MAX_CONDITION) => advice
             .hints
             .push("--model offsets fits the offsets-only model".into()),
         SolveError::PoorFit {

@@ -190,16 +190,28 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
         "predicted 1-σ standard errors of `fluxcal calibrate` (default: {})",
         planned.baseline_name
     );
+    // The plan lowers the worst parameter, not each one: say so before the table, which
+    // shows others rising.
+    println!(
+        "the plan minimises the worst σ as a field error (σ of k and θ × the field, σ of b; \
+         nT), marked *; other parameters may rise"
+    );
     print!("{:<10} {:<9}", "sensor", "parameter");
     for (name, _) in &columns {
         print!(" {name:>12}");
     }
     println!("  unit");
+    let worst: Vec<_> = columns.iter().map(|(_, p)| p.worst()).collect();
     for (i, probe) in planned.prediction.probes.iter().enumerate() {
         for j in 0..9 {
             print!("{:<10} {:<9}", probe.name, PARAMETER_NAMES[j]);
-            for (_, p) in &columns {
-                print!(" {:>12.3e}", p.probes[i].std_error[j]);
+            for ((_, p), w) in columns.iter().zip(&worst) {
+                let mark = if w.probe == i && w.parameter == j {
+                    "*"
+                } else {
+                    " "
+                };
+                print!(" {:>11.3e}{mark}", p.probes[i].std_error[j]);
             }
             println!("  {}", PARAMETER_UNITS[j]);
         }
@@ -207,7 +219,7 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
             print!("{:<10} {:<9}", probe.name, "rotation");
             for (_, p) in &columns {
                 print!(
-                    " {:>12.3e}",
+                    " {:>11.3e} ",
                     p.probes[i].rotation_sigma_rad.unwrap_or(f64::NAN)
                 );
             }
