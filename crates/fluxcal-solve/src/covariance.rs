@@ -164,6 +164,7 @@ fn singular(n: usize, p: usize) -> SolveError {
         condition_number: f64::NAN,
         offsets_condition_number: f64::NAN,
         design_ratio: f64::NAN,
+        direction_design_ratio: f64::NAN,
     }
 }
 

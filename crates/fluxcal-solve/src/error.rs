@@ -13,6 +13,11 @@ pub enum Degeneracy {
     /// The field directions stay near one direction (or along one arc): two eigenvalues of the
     /// direction covariance are near zero. Only the offsets-only model is supported.
     OneDirection,
+    /// The field directions lie on two cones (two tilts of a turntable axis, or a sweep and the
+    /// same sweep turned over): besides the ellipsoid they lie on the product of the two cones'
+    /// planes, a second quadric, so the ellipsoid through them, and the nine parameters, are not
+    /// unique. The offsets-only model is still determined.
+    TwoCones,
     /// The column-scaled problem is so ill-conditioned that the estimates would be noise.
     IllConditioned,
 }
@@ -26,6 +31,7 @@ impl Degeneracy {
                 "attitudes span one cone (rotation about a single axis) or one plane"
             }
             Degeneracy::OneDirection => "all samples point near one direction",
+            Degeneracy::TwoCones => "attitudes span two cones (two tilts of the turntable axis)",
             Degeneracy::IllConditioned => "the calibration problem is hopelessly ill-conditioned",
         }
     }
@@ -148,6 +154,7 @@ fn unidentifiable_line(
     condition_number: f64,
     offsets_condition_number: f64,
     design_ratio: f64,
+    direction_design_ratio: f64,
 ) -> String {
     use crate::ModelKind;
     use crate::gate::{MAX_CONDITION, MIN_SAMPLES, MIN_SAMPLES_OFFSETS};
@@ -162,6 +169,10 @@ fn unidentifiable_line(
         ),
         (ModelKind::Full, Degeneracy::OneDirection) => "all samples point near one direction, so scale and angles cannot be fitted: record more headings and tilts, or fit the offsets-only model".into(),
         (ModelKind::Full, Degeneracy::SingleCone) => "the attitudes span one cone or plane (rotation about a single axis): tilt the turntable axis and add attitudes about a second axis".into(),
+        (ModelKind::Full, Degeneracy::TwoCones) => format!(
+            "the attitudes lie on two cones (two turntable tilts): the nine parameters are not determined (design σ9/σ1 {}); add attitudes at a third tilt",
+            short(direction_design_ratio)
+        ),
         (ModelKind::Full, Degeneracy::IllConditioned) => {
             let measured = if condition_number.is_finite() {
                 format!("condition number {}, limit {MAX_CONDITION:.0e}", short(condition_number))
@@ -254,7 +265,7 @@ pub enum SolveError {
     },
     /// The attitudes do not determine the model (the identifiability gate refused). The numbers
     /// are those [`crate::Identifiability`] measured; NaN where a check did not get that far.
-    #[error("{}", unidentifiable_line(*reason, *model, *n_samples, *condition_number, *offsets_condition_number, *design_ratio))]
+    #[error("{}", unidentifiable_line(*reason, *model, *n_samples, *condition_number, *offsets_condition_number, *design_ratio, *direction_design_ratio))]
     Unidentifiable {
         /// The kind of degeneracy.
         reason: Degeneracy,
@@ -275,6 +286,9 @@ pub enum SolveError {
         offsets_condition_number: f64,
         /// `σ9/σ1` of the scaled quadric design (NaN when not measured).
         design_ratio: f64,
+        /// `σ9/σ1` of the quadric design on the whitened directions
+        /// ([`crate::Identifiability::direction_design_ratio`]; NaN when not measured).
+        direction_design_ratio: f64,
     },
     /// One component of the readings is the same at every sample: a dead or disconnected channel.
     #[error(
@@ -376,7 +390,8 @@ impl SolveError {
     /// The numbers behind the verdict, for a verbose report (`None` when the first line says all).
     pub fn details(&self) -> Option<String> {
         use crate::gate::{
-            CONE_EIGENVALUE, MAX_CONDITION, MIN_DESIGN_RATIO, ONE_DIRECTION_EIGENVALUE,
+            CONE_EIGENVALUE, MAX_CONDITION, MIN_DESIGN_RATIO, MIN_DIRECTION_DESIGN_RATIO,
+            ONE_DIRECTION_EIGENVALUE,
         };
         match self {
             SolveError::Unidentifiable {
@@ -386,9 +401,10 @@ impl SolveError {
                 condition_number,
                 offsets_condition_number,
                 design_ratio,
+                direction_design_ratio,
                 ..
             } => Some(format!(
-                "offset-corrected direction-covariance eigenvalues {l1:.2e}, {l2:.2e}, {l3:.2e} (one-direction limit {ONE_DIRECTION_EIGENVALUE:.0e} on the second, cone limit {CONE_EIGENVALUE:.0e} on the smallest); reading spread {s1:.2e}, {s2:.2e}, {s3:.2e}; raw directions {r1:.2e}, {r2:.2e}, {r3:.2e}; condition number {condition_number:.3e} (offsets only {offsets_condition_number:.3e}; limit {MAX_CONDITION:.0e}); design σ9/σ1 {design_ratio:.3e} (limit {MIN_DESIGN_RATIO:.0e})"
+                "offset-corrected direction-covariance eigenvalues {l1:.2e}, {l2:.2e}, {l3:.2e} (one-direction limit {ONE_DIRECTION_EIGENVALUE:.0e} on the second, cone limit {CONE_EIGENVALUE:.0e} on the smallest); reading spread {s1:.2e}, {s2:.2e}, {s3:.2e}; raw directions {r1:.2e}, {r2:.2e}, {r3:.2e}; condition number {condition_number:.3e} (offsets only {offsets_condition_number:.3e}; limit {MAX_CONDITION:.0e}); design σ9/σ1 {design_ratio:.3e} (limit {MIN_DESIGN_RATIO:.0e}); on the whitened directions {direction_design_ratio:.3e} (two-cone limit {MIN_DIRECTION_DESIGN_RATIO:.0e})"
             )),
             SolveError::NotConverged {
                 last_step,

@@ -7,8 +7,11 @@
 //!   their squared distance from that centre (translation invariant: offsets cannot hide it).
 //!   One near zero: one cone or plane; two near zero: one direction or one arc;
 //! - `σ9/σ1` of the scaled quadric design (the attitudes must fix nine of its ten directions);
+//! - `σ9/σ1` of the same design on the whitened directions `Bm/B0` (two cones: the directions lie
+//!   on a second quadric, the product of two planes);
 //! - the condition number of the column-scaled Jacobian at the linear estimate.
 
+use faer::Mat;
 use fluxcal_model::ErrorModel;
 use fluxcal_model::linalg::norm;
 use serde::{Deserialize, Serialize};
@@ -16,7 +19,9 @@ use serde::{Deserialize, Serialize};
 use rayon::prelude::*;
 
 use crate::data::{Data, median};
-use crate::dense::{cholesky, cholesky_solve, scaled_condition, symmetric_eigenvalues3};
+use crate::dense::{
+    cholesky, cholesky_solve, scaled_condition, symmetric_eigenvalues3, tall_r, thin_svd,
+};
 use crate::error::{Degeneracy, SolveError};
 use crate::gauss_newton::{Evaluation, evaluate_normal};
 use crate::kernel::{FullKernel, Kernel};
@@ -41,6 +46,14 @@ pub const MAX_CONDITION: f64 = 1e6;
 /// The smallest `σ9/σ1` of the scaled quadric design: below it the design has lost a second
 /// direction (the first, σ10, is lost by construction with a constant reference).
 pub const MIN_DESIGN_RATIO: f64 = 1e-7;
+
+/// The smallest `σ9/σ1` of the quadric design on the whitened directions (see
+/// [`Identifiability::direction_design_ratio`]): below it the directions lie, besides the
+/// ellipsoid, on a second quadric of rank ≤ 2 (two cones: the product of their two planes), and
+/// the ellipsoid through them is not unique. Measured (test `gate_two_cones.rs`): noise-free
+/// two-cone data give rounding (≤ 5e-16), 0.1 nT noise at 50 000 nT 3e-6 to 8e-6, 1 nT 3e-5
+/// (the noise over the field); well-spread attitudes 0.12 to 0.5, about geometric mean apart.
+pub const MIN_DIRECTION_DESIGN_RATIO: f64 = 1e-3;
 
 /// What the condition number was computed from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -81,6 +94,12 @@ pub struct Identifiability {
     pub offsets_condition_number: f64,
     /// Singular values of the scaled quadric design, descending (empty below ten samples).
     pub design_singular_values: Vec<f64>,
+    /// `σ9/σ1` of the column-scaled quadric design `φ(z)` on the whitened directions
+    /// `z = W (Bm/B0 − mean)` (`W` makes their covariance the identity; an affine map, so the
+    /// quadrics through the data stay quadrics). σ10 is the ellipsoid itself; a small σ9 is a
+    /// second quadric through the directions: two cones (two tilts of a turntable axis). NaN when
+    /// not measured (below ten samples, or the directions already refused).
+    pub direction_design_ratio: f64,
     /// Why the full model would be refused, if it would.
     pub verdict: Option<Degeneracy>,
     /// Why the offsets-only model would be refused, if it would.
@@ -104,6 +123,7 @@ impl Identifiability {
             condition_number: self.condition_number,
             offsets_condition_number: self.offsets_condition_number,
             design_ratio: self.design_ratio(),
+            direction_design_ratio: self.direction_design_ratio,
         })
     }
 
@@ -547,6 +567,7 @@ pub(crate) fn measure_with(
         condition_source: ConditionSource::Unavailable,
         offsets_condition_number: f64::INFINITY,
         design_singular_values,
+        direction_design_ratio: f64::NAN,
         verdict: None,
         offsets_verdict: None,
     };
@@ -566,6 +587,10 @@ pub(crate) fn measure_with(
     // Decide on the smaller of the corrected directions' and the readings' spreads: a wrong centre
     // can invent direction spread, but it only lowers the readings' spread relative to it.
     let lam: [f64; 3] = std::array::from_fn(|i| centred[i].min(spread[i]));
+    let directions_spread = lam[1] >= ONE_DIRECTION_EIGENVALUE && lam[0] >= CONE_EIGENVALUE;
+    if n >= MIN_SAMPLES && directions_spread {
+        ident.direction_design_ratio = direction_design_ratio(data);
+    }
     ident.verdict = if n < MIN_SAMPLES {
         Some(Degeneracy::TooFewSamples)
     } else if lam[1] < ONE_DIRECTION_EIGENVALUE || lam[0] < CONE_EIGENVALUE {
@@ -580,6 +605,8 @@ pub(crate) fn measure_with(
                 Degeneracy::OneDirection
             },
         )
+    } else if !(ident.direction_design_ratio >= MIN_DIRECTION_DESIGN_RATIO) {
+        Some(Degeneracy::TwoCones)
     } else if !(ident.design_ratio().is_nan() || ident.design_ratio() >= MIN_DESIGN_RATIO)
         || !(ident.condition_number <= MAX_CONDITION)
     {
@@ -595,4 +622,114 @@ pub(crate) fn measure_with(
         None
     };
     (ident, evaluation)
+}
+
+/// `σ9/σ1` of the quadric design on the whitened directions, on every sample, or on about
+/// [`SUBSAMPLED_START_ROWS`] evenly spaced ones above [`SUBSAMPLED_START_ABOVE`] samples when
+/// that subsample clears [`MIN_DIRECTION_DESIGN_RATIO`] by the subsampled start's margin (a
+/// refusal is always decided on every sample). 0 when the directions' covariance is singular.
+fn direction_design_ratio(data: &Data) -> f64 {
+    let n = data.len();
+    if n > SUBSAMPLED_START_ABOVE {
+        let step = n.div_ceil(SUBSAMPLED_START_ROWS);
+        let bm: Vec<[f64; 3]> = data.bm.iter().step_by(step).copied().collect();
+        let b0: Vec<f64> = data.b0.iter().step_by(step).copied().collect();
+        let sub = Data {
+            bm: &bm,
+            b0: std::borrow::Cow::Owned(b0),
+            cluster: None,
+        };
+        let r = whitened_design_ratio(&sub);
+        if r >= SUBSAMPLED_START_MARGIN * MIN_DIRECTION_DESIGN_RATIO {
+            return r;
+        }
+    }
+    whitened_design_ratio(data)
+}
+
+/// `σ9/σ1` of the column-scaled `[φ(z)]`, `z = Rᵀ⁻¹ (x − x̄)` with `x = Bm/B0` and `RᵀR` the
+/// covariance of `x`: offsets, gains and the field's size drop out (an affine map sends the
+/// ellipsoid to a sphere-like quadric and two planes to two planes), so the number is geometry.
+fn whitened_design_ratio(data: &Data) -> f64 {
+    let n = data.len();
+    if n < MIN_SAMPLES {
+        return f64::NAN;
+    }
+    let x = |i: usize| {
+        let (bm, b0) = (&data.bm[i], data.b0[i]);
+        [bm[0] / b0, bm[1] / b0, bm[2] / b0]
+    };
+    // The mean first, then the covariance about it (no cancellation with large offsets).
+    let sums = map_chunks(n, |range| {
+        let mut s = [0.0; 3];
+        for i in range {
+            let v = x(i);
+            for k in 0..3 {
+                s[k] += v[k];
+            }
+        }
+        s
+    });
+    let mean: [f64; 3] =
+        std::array::from_fn(|k| sums.iter().map(|s| s[k]).sum::<f64>() / n as f64);
+    let seconds = map_chunks(n, |range| {
+        let mut c = [[0.0; 3]; 3];
+        for i in range {
+            let v = x(i);
+            let d = [v[0] - mean[0], v[1] - mean[1], v[2] - mean[2]];
+            for a in 0..3 {
+                for b in a..3 {
+                    c[a][b] += d[a] * d[b];
+                }
+            }
+        }
+        c
+    });
+    let cov: [[f64; 3]; 3] = std::array::from_fn(|a| {
+        std::array::from_fn(|b| {
+            let (a, b) = (a.min(b), a.max(b));
+            seconds.iter().map(|c| c[a][b]).sum::<f64>() / n as f64
+        })
+    });
+    let Some(r) = cholesky(&cov) else {
+        return 0.0;
+    };
+    // z = R⁻ᵀ d by forward substitution (R upper triangular).
+    let whiten = |d: [f64; 3]| {
+        let z0 = d[0] / r[0][0];
+        let z1 = (d[1] - r[0][1] * z0) / r[1][1];
+        let z2 = (d[2] - r[0][2] * z0 - r[1][2] * z1) / r[2][2];
+        [z0, z1, z2]
+    };
+    let tri = tall_r::<10>(n, |start, cols| {
+        let rows = cols[0].len();
+        let [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9] = cols;
+        for k in 0..rows {
+            let v = x(start + k);
+            let [a, b, c] = whiten([v[0] - mean[0], v[1] - mean[1], v[2] - mean[2]]);
+            c0[k] = a * a;
+            c1[k] = b * b;
+            c2[k] = c * c;
+            c3[k] = a * b;
+            c4[k] = a * c;
+            c5[k] = b * c;
+            c6[k] = a;
+            c7[k] = b;
+            c8[k] = c;
+            c9[k] = 1.0;
+        }
+    });
+    let scaled = Mat::<f64>::from_fn(10, 10, |i, j| {
+        let norm = (0..=j).map(|k| tri[k][j] * tri[k][j]).sum::<f64>().sqrt();
+        if norm > 0.0 && norm.is_finite() {
+            tri[i][j] / norm
+        } else {
+            0.0
+        }
+    });
+    match thin_svd(scaled.as_ref()) {
+        Some(svd) if svd.s[0] > 0.0 => svd.s[8] / svd.s[0],
+        Some(_) => 0.0,
+        None => f64::NAN,
+    }
 }

@@ -138,6 +138,7 @@ impl Design {
                 condition_number: f64::NAN,
                 offsets_condition_number: f64::NAN,
                 design_ratio: ratio,
+                direction_design_ratio: f64::NAN,
             });
         }
 

@@ -191,8 +191,12 @@ fn airborne_pattern_is_judged_honestly() {
     let bm = readings(&truth, &dirs, 1.0, 5);
     let a = assess(&samples(&bm)).unwrap();
     println!(
-        "airborne ±20°: corrected {:?}, spread {:?}, κ {:.3e}, verdict {:?}",
-        a.direction_eigenvalues, a.spread_eigenvalues, a.condition_number, a.verdict
+        "airborne ±20°: corrected {:?}, spread {:?}, κ {:.3e}, whitened design σ9/σ1 {:.3e}, verdict {:?}",
+        a.direction_eigenvalues,
+        a.spread_eigenvalues,
+        a.condition_number,
+        a.direction_design_ratio,
+        a.verdict
     );
     assert_eq!(a.verdict, None, "{a:?}");
     // Accepted: the σ say what the pattern determines. Over fixed seeds the errors stay within
