@@ -135,6 +135,14 @@ fn solve(e: &SolveError, advice: &mut Advice) {
         } => advice
             .hints
             .push("--model offsets fits the offsets-only model".into()),
+        // Two cones still fix the three offsets (tests `gate_two_cones.rs`); not more iterations.
+        SolveError::Unidentifiable {
+            reason: Degeneracy::TwoCones,
+            model: ModelKind::Full,
+            ..
+        } => advice.hints.push(
+            "--model offsets fits the offsets-only model, which two cones still determine".into(),
+        ),
         SolveError::PoorFit {
             robust_scale_nt: Some(_),
             ..

@@ -170,8 +170,7 @@ fn unidentifiable_line(
         (ModelKind::Full, Degeneracy::OneDirection) => "all samples point near one direction, so scale and angles cannot be fitted: record more headings and tilts, or fit the offsets-only model".into(),
         (ModelKind::Full, Degeneracy::SingleCone) => "the attitudes span one cone or plane (rotation about a single axis): tilt the turntable axis and add attitudes about a second axis".into(),
         (ModelKind::Full, Degeneracy::TwoCones) => format!(
-            "the attitudes lie on two cones (two turntable tilts): the nine parameters are not determined (design σ9/σ1 {}); add attitudes at a third tilt",
-            short(direction_design_ratio)
+            "the attitudes lie on two cones (two tilts), which do not fix the nine parameters (σ9/σ1 {direction_design_ratio:.1e}): add a third tilt"
         ),
         (ModelKind::Full, Degeneracy::IllConditioned) => {
             let measured = if condition_number.is_finite() {

@@ -88,7 +88,7 @@ fn two_cones_are_refused_before_gauss_newton_with_the_cause() {
                     );
                     assert_eq!(a.verdict, Some(Degeneracy::TwoCones));
                     assert!(message.contains("two cones") && message.contains("third tilt"));
-                    assert!(message.chars().count() <= 150, "{message}");
+                    assert!(message.chars().count() <= 120, "{message}");
                     assert!(!message.contains("iterations"), "{message}");
                 }
             }
