@@ -38,10 +38,12 @@ fn assert_two_cones_advice(msg: &str) {
         first.contains("two cones") && first.contains("third tilt"),
         "{msg}"
     );
-    assert!(!msg.contains("converge") && !msg.contains("--max-iterations"), "{msg}");
     assert!(
-        msg.lines()
-            .any(|l| l.starts_with("hint: --model offsets")),
+        !msg.contains("converge") && !msg.contains("--max-iterations"),
+        "{msg}"
+    );
+    assert!(
+        msg.lines().any(|l| l.starts_with("hint: --model offsets")),
         "{msg}"
     );
 }
@@ -67,7 +69,15 @@ fn fit_refuses_two_cones_naming_them_and_the_third_tilt() {
         assert_two_cones_advice(&msg);
         // The offsets-only model is determined on two cones.
         let o = fluxcal(
-            &["fit", name, "--out", "offsets.json", "--model", "offsets", "--force"],
+            &[
+                "fit",
+                name,
+                "--out",
+                "offsets.json",
+                "--model",
+                "offsets",
+                "--force",
+            ],
             &dir,
         );
         assert!(o.status.success(), "{}", stderr(&o));

@@ -670,8 +670,7 @@ fn whitened_design_ratio(data: &Data) -> f64 {
         }
         s
     });
-    let mean: [f64; 3] =
-        std::array::from_fn(|k| sums.iter().map(|s| s[k]).sum::<f64>() / n as f64);
+    let mean: [f64; 3] = std::array::from_fn(|k| sums.iter().map(|s| s[k]).sum::<f64>() / n as f64);
     let seconds = map_chunks(n, |range| {
         let mut c = [[0.0; 3]; 3];
         for i in range {

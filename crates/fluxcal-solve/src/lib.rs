@@ -55,9 +55,8 @@ pub use error::{Degeneracy, Result, SolveError};
 pub use fit::{assess, field_error, fit, fit_checked, linear_fit, refine, refine_checked};
 pub use gate::{
     CONE_EIGENVALUE, ConditionSource, Identifiability, MAX_CONDITION, MIN_DESIGN_RATIO,
-    MIN_DIRECTION_DESIGN_RATIO,
-    MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE, SUBSAMPLED_START_ABOVE,
-    SUBSAMPLED_START_ROWS,
+    MIN_DIRECTION_DESIGN_RATIO, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE,
+    SUBSAMPLED_START_ABOVE, SUBSAMPLED_START_ROWS,
 };
 pub use row_noise::{RowNoise, SigmaSource, with_row_noise};
 pub use types::{

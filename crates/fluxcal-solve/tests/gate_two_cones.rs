@@ -28,7 +28,11 @@ fn sweeps(tilts_deg: &[f64], steps: usize, inclination_deg: f64) -> Vec<[f64; 3]
         for k in 0..steps {
             let (sa, ca) = (2.0 * std::f64::consts::PI * k as f64 / steps as f64).sin_cos();
             // Rz(az)ᵀ F
-            let v = [ca * field[0] + sa * field[1], -sa * field[0] + ca * field[1], field[2]];
+            let v = [
+                ca * field[0] + sa * field[1],
+                -sa * field[0] + ca * field[1],
+                field[2],
+            ];
             // Ry(tilt)ᵀ v
             out.push([ct * v[0] - st * v[2], v[1], st * v[0] + ct * v[2]]);
         }
@@ -139,7 +143,10 @@ fn the_offsets_only_model_is_determined_on_two_cones() {
         );
         for i in 0..3 {
             let err = f.model.offset[i] - truth.offset[i];
-            assert!(err.abs() < 5.0 * sigma[6 + i] && sigma[6 + i] < 0.5, "{err}");
+            assert!(
+                err.abs() < 5.0 * sigma[6 + i] && sigma[6 + i] < 0.5,
+                "{err}"
+            );
         }
     }
 }
@@ -150,12 +157,42 @@ fn three_tilts_and_spread_attitudes_pass_by_orders_of_magnitude() {
     let cases: Vec<(&str, ErrorModel, Vec<[f64; 3]>, f64)> = vec![
         ("lab grid (5 tilts × 10)", table1(), lab_grid, 0.1),
         ("paper Eq. 18 (32)", table1(), eq18_directions(), 0.1),
-        ("three tilts 0/90/180 × 12", table1(), sweeps(&[0.0, 90.0, 180.0], 12, 60.0), 0.1),
-        ("three tilts 0/45/90 × 12", table1(), sweeps(&[0.0, 45.0, 90.0], 12, 65.0), 0.1),
-        ("three tilts 30/120/210 × 36", table1(), sweeps(&[30.0, 120.0, 210.0], 36, 65.0), 0.1),
-        ("random sphere (200)", table1(), random_directions(200, 17), 1.0),
-        ("random sphere (30)", table1(), random_directions(30, 3), 0.1),
-        ("MEMS tumble, offsets 10× field", mems(10.0), random_directions(200, 17), 1.0),
+        (
+            "three tilts 0/90/180 × 12",
+            table1(),
+            sweeps(&[0.0, 90.0, 180.0], 12, 60.0),
+            0.1,
+        ),
+        (
+            "three tilts 0/45/90 × 12",
+            table1(),
+            sweeps(&[0.0, 45.0, 90.0], 12, 65.0),
+            0.1,
+        ),
+        (
+            "three tilts 30/120/210 × 36",
+            table1(),
+            sweeps(&[30.0, 120.0, 210.0], 36, 65.0),
+            0.1,
+        ),
+        (
+            "random sphere (200)",
+            table1(),
+            random_directions(200, 17),
+            1.0,
+        ),
+        (
+            "random sphere (30)",
+            table1(),
+            random_directions(30, 3),
+            0.1,
+        ),
+        (
+            "MEMS tumble, offsets 10× field",
+            mems(10.0),
+            random_directions(200, 17),
+            1.0,
+        ),
     ];
     let mut least = f64::INFINITY;
     for (name, truth, dirs, sigma) in cases {
