@@ -171,6 +171,14 @@ fn solve(e: &SolveError, door: Door, advice: &mut Advice) {
         } if !(*offsets_condition_number > MAX_CONDITION) => advice
             .hints
             .push("--model offsets fits the offsets-only model".into()),
+        // Two cones still fix the three offsets (tests `gate_two_cones.rs`); not more iterations.
+        SolveError::Unidentifiable {
+            reason: Degeneracy::TwoCones,
+            model: ModelKind::Full,
+            ..
+        } => advice.hints.push(
+            "--model offsets fits the offsets-only model, which two cones still determine".into(),
+        ),
         SolveError::PoorFit {
             robust_scale_nt: Some(_),
             ..
