@@ -78,7 +78,7 @@ pub struct Rewiring {
 
 /// Among the 47 signed permutations `P` other than the identity, the one for which the probe's
 /// correction of `P · raw` agrees best with `reference` (corrected, same epochs), when it brings
-/// the median disagreement below [`DISAGREEMENT_BAR`] and at least [`FIX_GAIN`]× below `as_wired`.
+/// the median disagreement below [`DISAGREEMENT_BAR`] and at least 3× below `as_wired`.
 pub fn find_rewiring(
     correction: &Correction,
     raw: &[Vec3],
@@ -106,7 +106,7 @@ pub fn find_rewiring(
 
 /// The streaming statistic: fed chunk by chunk ([`AgreementCheck::add`]) until
 /// [`AGREEMENT_WINDOW`] epochs are in, then judged ([`AgreementCheck::verdicts`]). Memory: one
-/// `f32` per checked probe and epoch of the window, and [`FIX_SAMPLE`] raw and corrected vectors
+/// `f32` per checked probe and epoch of the window, and 2 048 raw and corrected vectors
 /// per probe.
 #[derive(Clone, Debug)]
 pub struct AgreementCheck {

@@ -168,9 +168,11 @@ fn solve(e: &SolveError, door: Door, advice: &mut Advice) {
             model: ModelKind::Full,
             offsets_condition_number,
             ..
-        } if !(*offsets_condition_number > MAX_CONDITION) => advice
-            .hints
-            .push("--model offsets fits the offsets-only model".into()),
+        } if offsets_condition_number.is_nan() || *offsets_condition_number <= MAX_CONDITION => {
+            advice
+                .hints
+                .push("--model offsets fits the offsets-only model".into())
+        }
         // Two cones still fix the three offsets (tests `gate_two_cones.rs`); not more iterations.
         SolveError::Unidentifiable {
             reason: Degeneracy::TwoCones,

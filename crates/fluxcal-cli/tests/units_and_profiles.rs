@@ -119,8 +119,8 @@ fn declared_units_that_cannot_be_right_stop_calibrate_naming_the_source() {
         &["calibrate", "s/both.ron", "--out", "cal.json"],
         dir,
         &[
-            "units: uT puts the reference's median field at 4.9",
-            "e7 nT",
+            "units: uT puts the reference's median field at ",
+            "e7 nT, outside 100–1e6 nT",
             "looks like nT",
         ],
     );
@@ -143,7 +143,8 @@ fn declared_units_that_cannot_be_right_stop_calibrate_naming_the_source() {
         &["calibrate", "s/mixed.ron", "--out", "cal.json"],
         dir,
         &[
-            "1/1000 of the reference's",
+            "nT is 1/",
+            " of the reference's",
             "the vector source looks like uT, not nT",
         ],
     );

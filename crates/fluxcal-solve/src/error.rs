@@ -167,6 +167,9 @@ fn unidentifiable_line(
             "{}, at least {MIN_SAMPLES_OFFSETS} needed for the offsets-only model: record more samples",
             plural(n_samples, "sample")
         ),
+        // The offsets-only model is offered only where it is itself determined (not, for
+        // example, for samples that are all one reading).
+        (ModelKind::Full, Degeneracy::OneDirection) if offsets_condition_number > MAX_CONDITION => "all samples point near one direction, so neither scale and angles nor the offsets can be fitted: record more headings and tilts".into(),
         (ModelKind::Full, Degeneracy::OneDirection) => "all samples point near one direction, so scale and angles cannot be fitted: record more headings and tilts, or fit the offsets-only model".into(),
         (ModelKind::Full, Degeneracy::SingleCone) => "the attitudes span one cone or plane (rotation about a single axis): tilt the turntable axis and add attitudes about a second axis".into(),
         (ModelKind::Full, Degeneracy::TwoCones) => format!(
