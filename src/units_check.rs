@@ -79,7 +79,7 @@ pub fn check_units(session: &Session) -> Result<(), UnitsFault> {
     if declared_scalar == Some(Units::Counts) {
         return Ok(());
     }
-    let reference_nt = subsampled_median(reference.field_nt.iter().copied());
+    let reference_nt = subsampled_median(reference.field_nt.len(), |i| reference.field_nt[i]);
     if !reference_nt.is_finite() {
         return Ok(());
     }
@@ -109,12 +109,10 @@ pub fn check_units(session: &Session) -> Result<(), UnitsFault> {
         return Ok(());
     }
     for probe in &session.vector.probes {
-        let probe_nt = subsampled_median(
-            probe
-                .field_nt
-                .iter()
-                .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()),
-        );
+        let probe_nt = subsampled_median(probe.field_nt.len(), |i| {
+            let v = probe.field_nt[i];
+            (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+        });
         let ratio = probe_nt / reference_nt;
         if !ratio.is_finite() || ratio == 0.0 {
             continue;
@@ -152,10 +150,15 @@ fn nearest_unit(as_read: f64, target_nt: f64) -> Units {
         .unwrap_or(Units::NanoTesla)
 }
 
-/// The median of at most [`MEDIAN_SAMPLES`] evenly spaced finite values; NaN for none.
-fn subsampled_median(values: impl ExactSizeIterator<Item = f64>) -> f64 {
-    let step = values.len().div_ceil(MEDIAN_SAMPLES).max(1);
-    let mut kept: Vec<f64> = values.step_by(step).filter(|v| v.is_finite()).collect();
+/// The median of `value(i)` at most [`MEDIAN_SAMPLES`] evenly spaced `i < len` (only those are
+/// computed), finite values only; NaN for none.
+fn subsampled_median(len: usize, value: impl Fn(usize) -> f64) -> f64 {
+    let step = len.div_ceil(MEDIAN_SAMPLES).max(1);
+    let mut kept: Vec<f64> = (0..len)
+        .step_by(step)
+        .map(value)
+        .filter(|v| v.is_finite())
+        .collect();
     fluxcal_model::median(&mut kept)
 }
 
@@ -173,8 +176,8 @@ mod tests {
     #[test]
     fn a_median_of_a_long_series_uses_a_subsample_but_the_right_value() {
         let values: Vec<f64> = (0..1_000_001).map(f64::from).collect();
-        let m = subsampled_median(values.iter().copied());
+        let m = subsampled_median(values.len(), |i| values[i]);
         assert!((m - 500_000.0).abs() < 100.0, "{m}");
-        assert!(subsampled_median(std::iter::empty()).is_nan());
+        assert!(subsampled_median(0, |_| 1.0).is_nan());
     }
 }
