@@ -58,6 +58,11 @@ pub fn ron_error_words(code: &ron::Error, sections: &[(&str, &str)]) -> String {
         E::ExpectedInteger => "expected a whole number".into(),
         E::ExpectedBoolean => "expected true or false".into(),
         E::ExpectedString => "expected a string in double quotes".into(),
+        // Most often a quoted value where a name belongs: `units: "uT"` for `units: uT`.
+        E::ExpectedIdentifier => {
+            "expected a name: values such as uT, nT, mems or Plateaus are written without quotes"
+                .into()
+        }
         E::ExpectedOption => "expected a value, Some( … ) or None".into(),
         E::Eof => "the file ends early: a closing bracket is missing".into(),
         E::ExceededRecursionLimit => "the groups are nested too deeply".into(),
@@ -183,5 +188,7 @@ mod tests {
         let text = serde_words("invalid type: map, expected enum Model", SECTIONS);
         no_type_names(&text);
         no_type_names(&ron_error_words(&ron::Error::ExpectedFloat, SECTIONS));
+        let text = ron_error_words(&ron::Error::ExpectedIdentifier, SECTIONS);
+        assert!(text.contains("without quotes"), "{text}");
     }
 }
