@@ -217,7 +217,14 @@ fn bad_requests_are_refused_and_write_nothing() {
     .unwrap();
     std::fs::write(dir.join("cal.json"), "{\"sensors\": []}").unwrap();
     std::fs::write(dir.join("bad.json"), "{\"sensors\": [}").unwrap();
+    // A session description where the lab configuration belongs.
+    let o = fluxcal(&["simulate", "lab", "--out-dir", "s"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
     for (command, needle) in [
+        (
+            "plan s/session.ron --attitudes 20 --out p.ron",
+            "is a session description",
+        ),
         ("plan lab.ron --attitudes 8 --out p.ron", "--attitudes 8"),
         (
             "plan lab.ron --attitudes 501 --out p.ron",

@@ -43,7 +43,7 @@ pub struct PlanArgs {
 /// Runs `fluxcal plan`.
 pub fn run(args: &PlanArgs) -> Result<()> {
     check_outputs(args)?;
-    let config = LabConfig::from_ron_file(&args.config)?;
+    let config = crate::cmd::simulate::lab_config(&args.config)?;
     let calibration = match &args.from {
         Some(path) => Some(CalibrationFile::load(path)?),
         None => None,

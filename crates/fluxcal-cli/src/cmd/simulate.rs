@@ -105,7 +105,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             force,
         } => {
             let mut cfg = match config {
-                Some(path) => LabConfig::from_ron_file(path)?,
+                Some(path) => lab_config(path)?,
                 None => LabConfig::from_ron_str(fluxcal::sim::LAB_GRADIOMETER_RON)?,
             };
             if let Some(s) = seed {
@@ -133,4 +133,19 @@ pub fn write_lab(
         write_lab_session(staging.path(), &sim, VectorFormat::Csv)
     })?;
     Ok((staging.commit()?, sim))
+}
+
+/// A lab configuration from `path`; a session description given in its place (a common mix-up:
+/// both are RON files of a lab session) is named as such.
+pub fn lab_config(path: &std::path::Path) -> anyhow::Result<LabConfig> {
+    LabConfig::from_ron_file(path).map_err(|err| {
+        if fluxcal::read::read_spec(path).is_ok() {
+            anyhow::anyhow!(
+                "{} is a session description (what calibrate reads), not a lab configuration: give one such as configs/lab-gradiometer.ron",
+                path.display()
+            )
+        } else {
+            err.into()
+        }
+    })
 }
