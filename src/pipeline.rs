@@ -29,7 +29,9 @@ use fluxcal_prep::{
     Session, TimingSpec, WithinPlateauNoise, estimate_clock_offset, median_step, plural,
     prepare_fit_samples, series_spikes, vector_spikes, without_reference_spikes,
 };
-use fluxcal_solve::{CheckedFitOptions, Fit, FitOptions, Reference, Samples, fit_checked};
+use fluxcal_solve::{
+    BirgeRule, CheckedFitOptions, Fit, FitOptions, Reference, Samples, fit_checked,
+};
 use rayon::prelude::*;
 
 pub mod alignment_sigma;
@@ -150,6 +152,9 @@ pub struct CalibrateOptions {
     /// `Plateaus` mode the σ is propagated, not resampled: any count above 0 asks for it and the
     /// count itself is not used.
     pub bootstrap_replicates: usize,
+    /// When a `Plateaus`-mode fit's σ from the within-plateau noise is scaled by its residuals'
+    /// χ²/ν (default: only when they fail the χ² test; docs/plateaus.md).
+    pub birge_rule: BirgeRule,
     /// Seed of the bootstrap (default 0). Replicate `b` draws from a generator seeded by
     /// `(bootstrap_seed, b)` alone, so results do not depend on the number of threads. Not used in
     /// `Plateaus` mode (nothing is drawn).
@@ -196,6 +201,7 @@ impl Default for CalibrateOptions {
             timing: None,
             plateaus: None,
             bootstrap_replicates: DEFAULT_BOOTSTRAP_REPLICATES,
+            birge_rule: BirgeRule::default(),
             bootstrap_seed: 0,
         }
     }
@@ -386,7 +392,7 @@ pub fn calibrate_session_with_steps(
         warnings.extend(check_clock(&samples, &timing, true)?);
     }
 
-    let within_plateau_noise = row_noise::apply(&samples, &mut fits);
+    let within_plateau_noise = row_noise::apply(&samples, &mut fits, options.birge_rule);
 
     // Without plateaus (`All` mode) the probes are compared sample by sample.
     let every_sample = samples.report.mode == SampleMode::All;
@@ -472,6 +478,8 @@ pub fn calibrate_session_with_steps(
     for (entry, fit) in file.sensors.iter_mut().zip(&fits) {
         entry.sigma_source = Some(row_noise::sigma_source_entry(fit, &within_plateau_noise));
     }
+    let names: Vec<&str> = file.sensors.iter().map(|s| s.name.as_str()).collect();
+    warnings.extend(row_noise::model_error_warnings(&fits, &names));
     Ok(SessionCalibration {
         file,
         fits,

@@ -15,7 +15,7 @@ use fluxcal::plan::{
 };
 use fluxcal::prep::{PlateauSpec, SampleMode};
 use fluxcal::sim::{Attitude, LabConfig, LabSimulation, simulate_lab};
-use fluxcal::solve::SigmaSource;
+use fluxcal::solve::{BirgeRule, SigmaSource};
 use fluxcal::{FitOptions, Reference, Samples};
 
 fn seeds(default: u64) -> u64 {
@@ -41,8 +41,26 @@ fn run_in_mode(
     bootstrap_replicates: usize,
     mode: Option<SampleMode>,
 ) -> (LabSimulation, SessionCalibration) {
+    run_with(
+        config,
+        seed,
+        bootstrap_replicates,
+        mode,
+        BirgeRule::default(),
+    )
+}
+
+/// [`run_in_mode`] with `--sigma-scaling` given.
+fn run_with(
+    config: &LabConfig,
+    seed: u64,
+    bootstrap_replicates: usize,
+    mode: Option<SampleMode>,
+    birge_rule: BirgeRule,
+) -> (LabSimulation, SessionCalibration) {
     let sim = simulate_lab(&config.clone().with_seed(seed)).expect("a valid configuration");
     let options = CalibrateOptions {
+        birge_rule,
         bootstrap_replicates,
         plateaus: mode.map(|mode| PlateauSpec {
             mode,
@@ -132,8 +150,9 @@ fn planned_sessions_calibrate_as_predicted() {
                     PARAMETER_NAMES[j]
                 );
                 let sigma = fit.std_error.to_array()[j];
+                // Scaled up only where the residuals fail the χ² test, and then never below σ̂.
                 assert!(
-                    sigma >= plain.std_error.to_array()[j] * (1.0 - 1e-9),
+                    birge_factor == 1.0 || sigma >= plain.std_error.to_array()[j] * (1.0 - 1e-9),
                     "seed {seed} {} {}: {sigma:e} below the residual σ",
                     p.name,
                     PARAMETER_NAMES[j]
@@ -167,18 +186,38 @@ fn planned_sessions_calibrate_as_predicted() {
          mean ((est − truth) / predicted σ)² = {mean_z2:.3}",
         ratios.len()
     );
-    // Never below 0.8 of the prediction (the residual σ̂ alone is for 15 % of fits); above 1.25
-    // only where the residuals scatter more than the measured noise (the Birge factor).
-    assert!(ratios.iter().all(|&r| r >= 0.8), "{ratios:?}");
+    // Never below 0.8 of the prediction (the residual σ̂ alone is for 15 % of fits), nor above
+    // 1.25: none of these residuals fails the χ² test.
+    assert!(
+        ratios.iter().all(|r| (0.8..=1.25).contains(r)),
+        "{ratios:?}"
+    );
     assert!((0.3..=2.0).contains(&mean_z2), "{mean_z2}");
 }
 
-/// Model error the within-plateau noise cannot see: every plateau's reference shifted by its
-/// own random offset, 2× the row noise (seeds 11–13). The Birge factor grows to about
-/// 1 + 2² and the reported σ stays honest against the truth; the measured-noise σ alone would
-/// be √5 too small.
-#[test]
-fn model_error_raises_the_birge_factor_and_the_sigma_stays_honest() {
+/// What the fits of sessions with model error the within-plateau noise cannot see report: every
+/// plateau's reference shifted by its own random offset, `multiple` × the row noise.
+struct ModelError {
+    /// Per fit, its Birge factor (1 where the residuals pass the χ² test).
+    birge: Vec<f64>,
+    /// Per fit and parameter, ((estimate − truth) / σ)², with the reported σ, with the
+    /// measured-noise σ alone, and with it scaled by max(1, χ²/ν) whatever the test says.
+    z2: Vec<f64>,
+    z2_measured: Vec<f64>,
+    z2_always_scaled: Vec<f64>,
+}
+
+impl ModelError {
+    fn caught(&self) -> usize {
+        self.birge.iter().filter(|&&b| b > 1.0).count()
+    }
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+fn with_model_error(multiple: f64, seeds: impl Iterator<Item = u64>) -> ModelError {
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
     let config = LabConfig::default_gradiometer();
@@ -187,10 +226,15 @@ fn model_error_raises_the_birge_factor_and_the_sigma_stays_honest() {
     let planned_config = planned_config(&config, &prediction.attitudes);
     let row_sigma =
         prediction.row_sigma_nt.iter().sum::<f64>() / prediction.row_sigma_nt.len() as f64;
-    let offsets = Normal::new(0.0, 2.0 * row_sigma).expect("a positive σ");
+    let offsets = Normal::new(0.0, multiple * row_sigma).expect("a positive σ");
     let mut rng = rand::rngs::StdRng::seed_from_u64(14);
-    let (mut z2, mut z2_measured, mut birge) = (Vec::new(), Vec::new(), Vec::new());
-    for seed in [11, 12, 13] {
+    let mut out = ModelError {
+        birge: Vec::new(),
+        z2: Vec::new(),
+        z2_measured: Vec::new(),
+        z2_always_scaled: Vec::new(),
+    };
+    for seed in seeds {
         let (mut sim, clean) = run(&planned_config, seed, 0);
         let clock = sim.session.spec.timing.clock_offset_s;
         let reference = sim.session.reference.as_mut().expect("a reference");
@@ -211,29 +255,79 @@ fn model_error_raises_the_birge_factor_and_the_sigma_stays_honest() {
         )
         .expect("the shifted session calibrates");
         for (fit, truth) in cal.fits.iter().zip(&sim.truth.probes) {
-            let SigmaSource::RowNoise { birge_factor, .. } = fit.sigma_source else {
+            let SigmaSource::RowNoise {
+                birge_factor,
+                chi2_per_dof,
+                ..
+            } = fit.sigma_source
+            else {
                 panic!("seed {seed}: {:?}", fit.sigma_source)
             };
-            birge.push(birge_factor);
+            out.birge.push(birge_factor);
             let (est, want) = (fit.model.to_params(), truth.model.to_params());
             for j in 0..9 {
                 let sigma = fit.std_error.to_array()[j];
-                z2.push(((est[j] - want[j]) / sigma).powi(2));
-                z2_measured.push(((est[j] - want[j]) * birge_factor.sqrt() / sigma).powi(2));
+                out.z2.push(((est[j] - want[j]) / sigma).powi(2));
+                let measured = ((est[j] - want[j]) * birge_factor.sqrt() / sigma).powi(2);
+                out.z2_measured.push(measured);
+                out.z2_always_scaled.push(measured / chi2_per_dof.max(1.0));
             }
         }
     }
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    out
+}
+
+/// Model error of 2× the row noise (seeds 11–13): the χ² test catches the fits, whose Birge
+/// factor grows to about 1 + 2², and the reported σ stays honest against the truth; the
+/// measured-noise σ alone would be √5 too small.
+#[test]
+fn model_error_raises_the_birge_factor_and_the_sigma_stays_honest() {
+    let m = with_model_error(2.0, 11..14);
     println!(
-        "with per-plateau offsets of 2× the row noise: mean Birge factor {:.2}; mean z² {:.2} \
-         (reported σ), {:.2} (measured-noise σ alone)",
-        mean(&birge),
-        mean(&z2),
-        mean(&z2_measured)
+        "with per-plateau offsets of 2× the row noise: {} of {} fits fail the χ² test; mean \
+         Birge factor {:.2}; mean z² {:.2} (reported σ), {:.2} (measured-noise σ alone)",
+        m.caught(),
+        m.birge.len(),
+        mean(&m.birge),
+        mean(&m.z2),
+        mean(&m.z2_measured)
     );
-    assert!(mean(&birge) > 2.5, "{birge:?}");
-    assert!((0.3..=2.0).contains(&mean(&z2)), "{}", mean(&z2));
-    assert!(mean(&z2_measured) > 2.0, "{}", mean(&z2_measured));
+    assert!(m.caught() * 4 >= m.birge.len() * 3, "{:?}", m.birge);
+    assert!(mean(&m.birge) > 2.5, "{:?}", m.birge);
+    assert!((0.3..=2.0).contains(&mean(&m.z2)), "{}", mean(&m.z2));
+    assert!(mean(&m.z2_measured) > 2.0, "{}", mean(&m.z2_measured));
+}
+
+/// docs/planning.md, "Model error": how much model error the χ² test catches, and how honest
+/// the σ stays where it does not, for per-plateau offsets of 0.5, 1, 1.5 and 2× the row noise
+/// (seeds 2000 + s; `FLUXCAL_MC_SEEDS`, default 100 sessions per size).
+#[test]
+#[ignore = "Monte Carlo of docs/planning.md: run with --ignored --nocapture"]
+fn model_error_monte_carlo() {
+    let sessions = seeds(100);
+    println!(
+        "| offsets ÷ row noise | expected χ²/ν | fits failing the χ² test | mean Birge factor | \
+         mean z², reported σ | mean z², measured-noise σ alone | mean z², scaled by max(1, χ²/ν) \
+         always |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for multiple in [0.5, 1.0, 1.5, 2.0] {
+        let m = with_model_error(multiple, 2000..2000 + sessions);
+        println!(
+            "| {multiple} | {:.2} | {} of {} ({:.0} %) | {:.2} | {:.2} | {:.2} | {:.2} |",
+            1.0 + multiple * multiple,
+            m.caught(),
+            m.birge.len(),
+            100.0 * m.caught() as f64 / m.birge.len() as f64,
+            mean(&m.birge),
+            mean(&m.z2),
+            mean(&m.z2_measured),
+            mean(&m.z2_always_scaled)
+        );
+        // The σ is never worse than the measured noise's alone, and the test catches more as
+        // the error grows.
+        assert!(mean(&m.z2) <= mean(&m.z2_measured) + 1e-9);
+    }
 }
 
 /// `fluxcal calibrate`'s rotation σ (propagated from the calibrations) against the planner's, at
@@ -441,27 +535,43 @@ fn the_prediction_is_honest_over_many_sessions() {
         h.session_ratios.len(),
         100.0 * within as f64 / h.session_ratios.len() as f64
     );
-    // A fit's σ is the measured noise's (about exact) scaled by √max(1, χ²_ν/ν), ν = N − 9:
-    // the share within 0.8–1.25 of the prediction that an exact measured noise gives, by
-    // simulation (the residual σ̂ alone gives 69 %).
+    // A fit's σ is the measured noise's, its level known from ν_e degrees of freedom (the
+    // reference's, which dominates the rows), scaled by F = χ²_ν/ν ÷ χ²_νe/νe only where the
+    // F test fails at 1 %, ν = N − 9: the share within 0.8–1.25 of the prediction that this
+    // gives, by simulation (the residual σ̂ alone gives 69 %, max(1, F) always 90 %).
+    let (_, first) = run(&planned_config, 1000, 0);
+    let noise_dof = first
+        .within_plateau_noise
+        .as_ref()
+        .expect("the noise is measured")
+        .reference_dof as f64;
     let dof = (planned.prediction.attitudes.len() - 9) as f64;
+    let critical = statrs::distribution::ContinuousCDF::inverse_cdf(
+        &statrs::distribution::FisherSnedecor::new(dof, noise_dof).expect("positive dof"),
+        1.0 - fluxcal::solve::CONSISTENCY_LEVEL,
+    );
     let chi2 = rand_distr::ChiSquared::new(dof).expect("positive degrees of freedom");
+    let chi2_noise = rand_distr::ChiSquared::new(noise_dof).expect("positive degrees of freedom");
     let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(9);
     let draws = 200_000;
     let expected = (0..draws)
         .filter(|_| {
-            let x = rand_distr::Distribution::sample(&chi2, &mut rng) / dof;
-            (0.8..=1.25).contains(&x.max(1.0).sqrt())
+            let residual = rand_distr::Distribution::sample(&chi2, &mut rng) / dof;
+            let noise = rand_distr::Distribution::sample(&chi2_noise, &mut rng) / noise_dof;
+            let f = residual / noise;
+            let scale = if f > critical { f } else { 1.0 };
+            (0.8..=1.25).contains(&(noise * scale).sqrt())
         })
         .count() as f64
         / draws as f64;
     let measured = within as f64 / h.session_ratios.len() as f64;
     println!(
-        "expected for an exact measured noise ({dof} degrees of freedom): {:.1} %",
+        "expected under the noise model ({dof} and {noise_dof} degrees of freedom, F test's \
+         critical χ²/ν {critical:.2}): {:.1} %",
         100.0 * expected
     );
     assert!(
-        (measured - expected).abs() < 0.08 && measured >= 0.8,
+        (measured - expected).abs() < 0.02 && measured >= 0.95,
         "{measured} vs {expected}"
     );
     assert!(lo >= 0.85 && hi <= 1.15, "spread / predicted {lo}–{hi}");
@@ -651,23 +761,33 @@ fn within_plateau_noise_sigma_monte_carlo() {
     let sessions = seeds(200);
     let truth: Vec<[f64; 9]> = config.probes.iter().map(|p| p.model.to_params()).collect();
     let probes = truth.len();
-    const NAMES: [&str; 3] = [
-        "reported (within-plateau noise, Birge)",
+    const NAMES: [&str; 4] = [
+        "reported (plateau noise, Birge if χ² fails)",
         "residual σ̂ alone",
         "measured noise alone",
+        "--sigma-scaling always",
     ];
     // Per σ: Σ σ², covered, in band; per probe and parameter: Σ err².
     let mut err2 = vec![[0.0; 9]; probes];
-    let mut var = vec![[[0.0; 9]; 3]; probes];
-    let mut covered = [0usize; 3];
-    let mut band = [0usize; 3];
+    let mut var = vec![[[0.0; 9]; 4]; probes];
+    let mut covered = [0usize; 4];
+    let mut band = [0usize; 4];
+    let mut always_birge = Vec::new();
     let mut birge = Vec::new();
     let mut chi2 = Vec::new();
     let mut count = 0usize;
     for s in 0..sessions {
         let (_, cal) = run(&planned_config, 1000 + s, 0);
+        let (_, always) = run_with(&planned_config, 1000 + s, 0, None, BirgeRule::Always);
         for i in 0..probes {
             let fit = &cal.fits[i];
+            assert_eq!(
+                always.fits[i].model, fit.model,
+                "the rule changes only the σ"
+            );
+            if let SigmaSource::RowNoise { birge_factor, .. } = always.fits[i].sigma_source {
+                always_birge.push(birge_factor);
+            }
             let SigmaSource::RowNoise {
                 birge_factor,
                 chi2_per_dof,
@@ -682,9 +802,15 @@ fn within_plateau_noise_sigma_monte_carlo() {
             let est = fit.model.to_params();
             let reported = fit.std_error.to_array();
             let measured = reported.map(|x| x / birge_factor.sqrt());
-            for (k, sigma) in [reported, plain.std_error.to_array(), measured]
-                .iter()
-                .enumerate()
+            let scaled_always = always.fits[i].std_error.to_array();
+            for (k, sigma) in [
+                reported,
+                plain.std_error.to_array(),
+                measured,
+                scaled_always,
+            ]
+            .iter()
+            .enumerate()
             {
                 for j in 0..9 {
                     let d = est[j] - truth[i][j];
@@ -706,7 +832,7 @@ fn within_plateau_noise_sigma_monte_carlo() {
         999 + sessions,
         birge.len()
     );
-    let mut spread = [(0.0, 0.0); 3];
+    let mut spread = [(0.0, 0.0); 4];
     for (k, name) in NAMES.iter().enumerate() {
         let ratios: Vec<f64> = (0..probes)
             .flat_map(|i| (0..9).map(move |j| (i, j)))
@@ -724,6 +850,11 @@ fn within_plateau_noise_sigma_monte_carlo() {
             100.0 * band[k] as f64 / count as f64
         );
     }
+    let always_mean = always_birge.iter().sum::<f64>() / always_birge.len() as f64;
+    println!(
+        "  with --sigma-scaling always: Birge factor above 1 in {} fits, mean {always_mean:.3}",
+        always_birge.iter().filter(|&&b| b > 1.0).count()
+    );
     let mean_birge = birge.iter().sum::<f64>() / birge.len() as f64;
     let raised = birge.iter().filter(|&&b| b > 1.0).count();
     println!(
@@ -733,12 +864,13 @@ fn within_plateau_noise_sigma_monte_carlo() {
         birge.iter().fold(0.0f64, |a, &b| a.max(b)),
         chi2.iter().sum::<f64>() / chi2.len() as f64
     );
-    // The Birge factor only ever raises the σ: the reported σ is conservative on these sessions
-    // (about √(mean factor)), never more than 10 % too small for any parameter.
+    // The σ is the measured noise's but where the χ² test fails: about exact on these
+    // sessions, never more than 10 % too small or large for any parameter.
     let (lo, hi) = spread[0];
-    assert!(lo >= 0.8 && hi <= 1.1, "{}: {lo}–{hi}", NAMES[0]);
-    assert!(covered[0] as f64 / count as f64 >= 0.94);
-    // Under the model a fit's factor is max(1, χ²₁₁/11): about 90 % of single σ in the band.
+    assert!(lo >= 0.9 && hi <= 1.1, "{}: {lo}–{hi}", NAMES[0]);
+    assert!(covered[0] as f64 / count as f64 >= 0.935);
+    // The measured noise's level is known from ~60 degrees of freedom (±9 %) and 1 % of fits
+    // fail the test: about 97 % of single σ in the band.
     let share = band[0] as f64 / count as f64;
-    assert!((0.85..=0.95).contains(&share), "{share}");
+    assert!(share >= 0.95, "{share}");
 }

@@ -29,15 +29,17 @@
 //! share. Scaling each probe's `C_ii` by its own Birge factor would break the cancellation of the
 //! shared reference noise between `C_ii`, `C_00` and `C_i0` (a 5 % excess on one fit became a 3×
 //! rotation σ on the planned sessions), so the Birge rule is applied to the rotation as a whole:
-//! the measured-noise rotation covariance is scaled by `max(1, tr cov_scatter / tr cov_measured)`,
-//! `cov_scatter` the residual-scatter one above. The rotation σ is then never below the
-//! residual-scatter one, as each parameter's σ is never below its σ̂.
+//! where the probe's or the reference probe's residuals fail the solver's consistency test (their
+//! fit's σ was scaled up), the measured-noise rotation covariance is scaled by
+//! `max(1, tr cov_scatter / tr cov_measured)`, `cov_scatter` the residual-scatter one above. The
+//! rotation σ is then never below the residual-scatter one, as each such parameter's σ is never
+//! below its σ̂; where both fits' residuals agree with the measured noise it is the measured one.
 
 use fluxcal_align::{Alignment, rotation_vector};
 use fluxcal_model::linalg::{mat_mul, norm, transpose};
 use fluxcal_model::{Mat3, Vec3};
 use fluxcal_prep::{FitSamples, WithinPlateauNoise};
-use fluxcal_solve::{CheckedFitOptions, Fit, ModelKind, SigmaSource};
+use fluxcal_solve::{BirgeRule, CheckedFitOptions, Fit, ModelKind, SigmaSource};
 
 use super::SessionCalibration;
 
@@ -458,8 +460,14 @@ pub(crate) fn propagate(
                         &noise.row_reference_variance_nt2,
                     );
                     let from_noise = rotation(i, own, &c_i0);
-                    // The rotation's own Birge factor: never below the residual-scatter σ.
-                    let factor = (trace(&from_scatter) / trace(&from_noise)).max(1.0);
+                    // The rotation's own Birge factor, where either fit's residuals showed more
+                    // than the measured noise: never below the residual-scatter σ then.
+                    let factor =
+                        if shows_model_error(&fits[i]) || shows_model_error(&fits[reference]) {
+                            (trace(&from_scatter) / trace(&from_noise)).max(1.0)
+                        } else {
+                            1.0
+                        };
                     if factor.is_finite() {
                         from_noise.map(|row| row.map(|v| v * factor))
                     } else {
@@ -475,6 +483,19 @@ pub(crate) fn propagate(
         })
         .collect::<Option<_>>()?;
     Some(RotationSigma::from_covariance(covariance))
+}
+
+/// Whether the rotations that involve `fit` take the Birge rule: its σ is scaled always, or was
+/// scaled up because its residuals scatter more than the measured noise.
+fn shows_model_error(fit: &Fit) -> bool {
+    match fit.sigma_source {
+        SigmaSource::RowNoise {
+            rule: BirgeRule::Always,
+            ..
+        } => true,
+        SigmaSource::RowNoise { birge_factor, .. } => birge_factor > 1.0,
+        SigmaSource::RowScatter => false,
+    }
 }
 
 fn trace(m: &Mat3) -> f64 {
@@ -507,32 +528,43 @@ mod tests {
         assert!(spd_inverse(vec![vec![1.0, 1.0], vec![1.0, 1.0]]).is_none());
     }
 
-    /// With the within-plateau noise, every rotation σ is at least its residual-scatter value and
-    /// the fits' part is the measured-noise one scaled by at least 1 (seeds 3 and 4, 20 attitudes).
+    /// With the within-plateau noise scaled always (`--sigma-scaling always`), every rotation σ
+    /// is at least its residual-scatter value; by default, where both fits pass the χ² test, it
+    /// is the measured-noise one, which may be below (seeds 3 and 4, 20 attitudes).
     #[test]
-    fn the_rotation_sigma_is_never_below_the_residual_scatter_one() {
+    fn the_rotation_sigma_is_below_the_residual_scatter_one_only_where_the_fits_pass() {
         for seed in [3, 4] {
             let config = LabConfig::default_gradiometer()
                 .with_attitude_count(20)
                 .with_seed(seed);
             let sim = simulate_lab(&config).unwrap();
-            let options = CalibrateOptions {
-                bootstrap_replicates: 0,
-                ..CalibrateOptions::default()
-            };
-            let cal = calibrate_session(&sim.session, &options).unwrap();
-            let noise = cal.within_plateau_noise.as_ref().expect("measured");
-            let a = cal.alignment.as_ref().unwrap();
-            let zero = vec![[[0.0; 3]; 3]; a.rotations.len()];
-            let with = propagate(&cal.samples, &cal.fits, a, &zero, Some(noise)).unwrap();
-            let without = propagate(&cal.samples, &cal.fits, a, &zero, None).unwrap();
-            for i in 1..a.rotations.len() {
-                let (w, s) = (with.sigma_rad[i], without.sigma_rad[i]);
-                assert!(
-                    w >= s * (1.0 - 1e-12),
-                    "seed {seed} probe {i}: {w:e} < {s:e}"
-                );
-                assert!(w < 2.0 * s, "seed {seed} probe {i}: {w:e} against {s:e}");
+            for rule in [BirgeRule::Always, BirgeRule::WhenInconsistent] {
+                let options = CalibrateOptions {
+                    bootstrap_replicates: 0,
+                    birge_rule: rule,
+                    ..CalibrateOptions::default()
+                };
+                let cal = calibrate_session(&sim.session, &options).unwrap();
+                let noise = cal.within_plateau_noise.as_ref().expect("measured");
+                let a = cal.alignment.as_ref().unwrap();
+                let zero = vec![[[0.0; 3]; 3]; a.rotations.len()];
+                let with = propagate(&cal.samples, &cal.fits, a, &zero, Some(noise)).unwrap();
+                let without = propagate(&cal.samples, &cal.fits, a, &zero, None).unwrap();
+                for i in 1..a.rotations.len() {
+                    let (w, s) = (with.sigma_rad[i], without.sigma_rad[i]);
+                    let scaled = shows_model_error(&cal.fits[i]) || shows_model_error(&cal.fits[0]);
+                    assert_eq!(scaled, rule == BirgeRule::Always, "seed {seed} probe {i}");
+                    if scaled {
+                        assert!(
+                            w >= s * (1.0 - 1e-12),
+                            "seed {seed} probe {i}: {w:e} < {s:e}"
+                        );
+                    }
+                    assert!(
+                        (0.5 * s..2.0 * s).contains(&w),
+                        "seed {seed} probe {i}: {w:e} against {s:e}"
+                    );
+                }
             }
         }
     }

@@ -4,15 +4,18 @@
 //! measurement (other modes, too few raw reference values in the plateaus) or for a robust fit,
 //! the fit keeps its residual σ̂.
 
-use fluxcal_calfile::{SigmaFrom, SigmaSourceEntry};
+use fluxcal_calfile::{SigmaFrom, SigmaScaling, SigmaSourceEntry};
 use fluxcal_prep::{FitSamples, NoNoiseEstimate, WithinPlateauNoise, within_plateau_noise};
-use fluxcal_solve::{Fit, Reference, RowNoise, Samples, SigmaSource, with_row_noise};
+use fluxcal_solve::{
+    BirgeRule, CONSISTENCY_LEVEL, Fit, Reference, RowNoise, Samples, SigmaSource, with_row_noise,
+};
 
 /// Replaces each fit's covariance by the one from the within-plateau noise where it can be
 /// measured; returns the measurement, or why there is none.
 pub(crate) fn apply(
     samples: &FitSamples,
     fits: &mut [Fit],
+    rule: BirgeRule,
 ) -> Result<WithinPlateauNoise, NoNoiseEstimate> {
     let noise = within_plateau_noise(samples)?;
     for (i, (fit, probe)) in fits.iter_mut().zip(&samples.probes).enumerate() {
@@ -24,9 +27,11 @@ pub(crate) fn apply(
         let row_noise = RowNoise {
             reference_variance_nt2: &noise.row_reference_variance_nt2,
             vector_variance_nt2: &noise.row_vector_variance_nt2[i],
+            reference_dof: noise.reference_dof as f64,
+            vector_dof: noise.vector_dof as f64,
         };
         // A robust fit (or a design singular at the solution) keeps its own covariance.
-        if let Ok(with_noise) = with_row_noise(fit, &rows, &row_noise) {
+        if let Ok(with_noise) = with_row_noise(fit, &rows, &row_noise, rule) {
             *fit = with_noise;
         }
     }
@@ -44,6 +49,8 @@ pub(crate) fn sigma_source_entry(
             SigmaSource::RowNoise {
                 noise_sigma_nt,
                 chi2_per_dof,
+                p_value,
+                rule,
                 birge_factor,
             },
             _,
@@ -51,6 +58,11 @@ pub(crate) fn sigma_source_entry(
             from: SigmaFrom::WithinPlateauNoise,
             within_plateau_sigma_nt: Some(noise_sigma_nt),
             chi2_per_dof: Some(chi2_per_dof),
+            chi2_p_value: Some(p_value),
+            sigma_scaling: Some(match rule {
+                BirgeRule::WhenInconsistent => SigmaScaling::WhenInconsistent,
+                BirgeRule::Always => SigmaScaling::Always,
+            }),
             birge_factor: Some(birge_factor),
             reason: None,
         },
@@ -64,11 +76,36 @@ pub(crate) fn sigma_source_entry(
     }
 }
 
+/// One warning per fit whose plateau residuals scatter significantly more than the noise
+/// measured inside the plateaus: something the noise does not see is in the rows.
+pub(crate) fn model_error_warnings(fits: &[Fit], names: &[&str]) -> Vec<String> {
+    fits.iter()
+        .zip(names)
+        .filter_map(|(f, name)| match f.sigma_source {
+            SigmaSource::RowNoise {
+                chi2_per_dof,
+                p_value,
+                birge_factor,
+                ..
+            } if birge_factor > 1.0 => Some(format!(
+                "{name}'s plateau means scatter {:.2}× more than the noise inside the plateaus \
+                 explains (χ²/ν {chi2_per_dof:.2}, p = {p_value:.1e}): its σ is scaled up by \
+                 that; look for a field gradient across the turntable, temperature drift, or a \
+                 probe loose in its mount",
+                chi2_per_dof.sqrt()
+            )),
+            _ => None,
+        })
+        .collect()
+}
+
 fn row_scatter(reason: String) -> SigmaSourceEntry {
     SigmaSourceEntry {
         from: SigmaFrom::RowScatter,
         within_plateau_sigma_nt: None,
         chi2_per_dof: None,
+        chi2_p_value: None,
+        sigma_scaling: None,
         birge_factor: None,
         reason: Some(reason),
     }
@@ -89,36 +126,63 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
             ));
         }
     };
-    let factors: Vec<f64> = cal
+    let tests: Vec<(&str, f64, f64, f64)> = cal
         .fits
         .iter()
-        .filter_map(|f| match f.sigma_source {
-            SigmaSource::RowNoise { birge_factor, .. } => Some(birge_factor),
+        .zip(&cal.file.sensors)
+        .filter_map(|(f, entry)| match f.sigma_source {
+            SigmaSource::RowNoise {
+                chi2_per_dof,
+                p_value,
+                birge_factor,
+                ..
+            } => Some((entry.name.as_str(), chi2_per_dof, p_value, birge_factor)),
             SigmaSource::RowScatter => None,
         })
         .collect();
-    if factors.is_empty() {
+    if tests.is_empty() {
         return Some("σ from the residuals' scatter (σ̂): a robust fit keeps its own".into());
     }
-    let (lo, hi) = factors
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
-    // Below 1.005 the factor only evens out unequal row weights (module docs of the solver's
-    // `with_row_noise`): not worth a clause.
-    let raised = if hi >= 1.005 {
-        format!(
-            "; the plateau residuals' χ²/ν (Birge factor) {lo:.2}–{hi:.2}: where above 1, they \
-             scatter more than that noise explains and the σ grew by √(χ²/ν), up to {:.2}×",
-            hi.sqrt()
-        )
-    } else {
-        "; the plateau residuals' χ²/ν (Birge factor) at most 1: they scatter no more than \
-         that noise explains"
-            .into()
+    let (raised, agree): (Vec<&(&str, f64, f64, f64)>, Vec<_>) =
+        tests.iter().partition(|t| t.3 > 1.0);
+    let range = |set: &[&(&str, f64, f64, f64)]| {
+        let (lo, hi) = set.iter().fold((f64::INFINITY, 0.0f64), |(a, b), t| {
+            (a.min(t.1), b.max(t.1))
+        });
+        if set.len() == 1 {
+            format!("χ²/ν {lo:.2}")
+        } else {
+            format!("χ²/ν {lo:.2}–{hi:.2}")
+        }
     };
+    let mut verdict = String::new();
+    if !raised.is_empty() {
+        let names: Vec<&str> = raised.iter().map(|t| t.0).collect();
+        let largest = raised.iter().fold(0.0f64, |a, t| a.max(t.3));
+        verdict += &format!(
+            "; the plateau residuals of {} scatter more than that noise explains ({}, p < {}): \
+             their σ grew by √(χ²/ν), up to {:.2}×",
+            names.join(", "),
+            range(&raised),
+            CONSISTENCY_LEVEL,
+            largest.sqrt()
+        );
+    }
+    if !agree.is_empty() {
+        verdict += &format!(
+            "; {} agree with that noise ({}, p ≥ {})",
+            if raised.is_empty() {
+                "the plateau residuals"
+            } else {
+                "the others'"
+            },
+            range(&agree),
+            CONSISTENCY_LEVEL
+        );
+    }
     Some(format!(
         "σ from the noise inside the plateaus (reference {:.3} nT per value, {} degrees of \
-         freedom; probes' vector noise pooled over {} per axis){raised}",
+         freedom; probes' vector noise pooled over {} per axis){verdict}",
         noise.reference_variance_nt2.sqrt(),
         noise.reference_dof,
         noise.vector_dof

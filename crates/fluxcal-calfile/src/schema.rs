@@ -88,9 +88,19 @@ pub struct SigmaSourceEntry {
     /// residuals (`within_plateau_noise` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chi2_per_dof: Option<f64>,
-    /// The factor (≥ 1) the measured-noise covariance was multiplied by: `max(1, chi2_per_dof)`,
-    /// so no σ is below the residual scatter's; the σ grew by its square root
-    /// (`within_plateau_noise` only).
+    /// The probability of a `chi2_per_dof` at least this large were the measured noise the rows'
+    /// whole noise (F test; `within_plateau_noise` only, absent in files written before it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chi2_p_value: Option<f64>,
+    /// When the σ is scaled by the Birge factor: `when_inconsistent` (only when `chi2_p_value`
+    /// is below 0.01) or `always` (`within_plateau_noise` only; absent in files written before
+    /// it, which scaled always).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_scaling: Option<SigmaScaling>,
+    /// The factor (≥ 1) the measured-noise covariance was multiplied by: with
+    /// `when_inconsistent`, 1 while `chi2_p_value` is at least 0.01; otherwise (or always) at
+    /// least `max(1, chi2_per_dof)`, so no σ is below the residual scatter's; the σ grew by its
+    /// square root (`within_plateau_noise` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub birge_factor: Option<f64>,
     /// Why the within-plateau noise was not used (`row_scatter` only).
@@ -98,12 +108,23 @@ pub struct SigmaSourceEntry {
     pub reason: Option<String>,
 }
 
+/// When a calibration's measured-noise σ is scaled by its residuals' χ²/ν (docs/plateaus.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SigmaScaling {
+    /// Only when the residuals fail the χ² test at 1 % (`fluxcal calibrate`'s default).
+    WhenInconsistent,
+    /// Always by `max(1, χ²/ν)` (`--sigma-scaling always`).
+    Always,
+}
+
 /// The noise level behind a calibration's σ.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SigmaFrom {
     /// Each plateau row's noise, measured inside the plateau (the reference's and the probe's
-    /// scatter about the drift), scaled up by the Birge factor when the residuals scatter more.
+    /// scatter about the drift), scaled up by the Birge factor when the residuals scatter
+    /// significantly more.
     WithinPlateauNoise,
     /// The residuals' scatter σ̂ (`sigma_nt`): `σ̂ √((JᵀJ)⁻¹)`, or its cluster-robust or robust
     /// form.

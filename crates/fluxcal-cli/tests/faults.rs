@@ -956,3 +956,119 @@ fn report_and_calibration_are_written_together() {
         .collect();
     assert!(temporaries.is_empty(), "{temporaries:?}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Model error the noise inside the plateaus cannot see.
+
+/// The scalar file with its field stepped while the turntable moves: plateau `k` (12 s dwells, 4 s
+/// moves, the reference 0.4 s behind) shifted by its own 0.6 sin(2.4 k) nT, about 4× a row's noise.
+fn scalar_stepped_between_plateaus(lab: &Path) {
+    let text = std::fs::read_to_string(lab.join("scalar.csv")).unwrap();
+    let mut lines = text.lines();
+    let mut out = format!("{}\n", lines.next().unwrap());
+    for line in lines {
+        let (t, f) = line.split_once(',').unwrap();
+        let (t, f): (f64, f64) = (t.parse().unwrap(), f.parse().unwrap());
+        let k = ((t + 2.0) / 16.0).floor();
+        out += &format!("{t},{}\n", f + 0.6 * (2.4 * k).sin());
+    }
+    std::fs::write(lab.join("scalar_steps.csv"), out).unwrap();
+    let spec = std::fs::read_to_string(lab.join("session.ron")).unwrap();
+    std::fs::write(
+        lab.join("steps.ron"),
+        spec.replace("\"scalar.csv\"", "\"scalar_steps.csv\""),
+    )
+    .unwrap();
+}
+
+/// Per probe: (χ²/ν, its p-value, the Birge factor, the scaling rule, the offsets' σ).
+fn sigma_sources(lab: &Path, file: &str) -> Vec<(f64, f64, f64, String, [f64; 3])> {
+    calibration(lab, file)
+        .sensors
+        .iter()
+        .map(|s| {
+            let src = s.sigma_source.as_ref().expect("a session calibration");
+            (
+                src.chi2_per_dof.unwrap(),
+                src.chi2_p_value.unwrap(),
+                src.birge_factor.unwrap(),
+                serde_json::to_string(&src.sigma_scaling.unwrap()).unwrap(),
+                s.std_error.offset,
+            )
+        })
+        .collect()
+}
+
+/// A reference that steps between plateaus (a disturbance while the turntable moves, which the
+/// scatter inside the plateaus cannot see) fails the χ² test: `calibrate` warns, naming every
+/// probe and what to look for, and scales each σ by √(χ²/ν). The clean session passes the test and
+/// keeps the measured-noise σ, unless `--sigma-scaling always` asks for the scaling regardless.
+#[test]
+fn a_reference_that_steps_between_plateaus_warns_and_scales_the_sigma() {
+    let (_t, dir) = tmp();
+    let lab = lab(&dir);
+    let o = fluxcal(&["calibrate", "session.ron", "--out", "clean.json"], &lab);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("scatter"), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("agree with that noise"),
+        "{}",
+        stdout(&o)
+    );
+    let clean = sigma_sources(&lab, "clean.json");
+    for (chi2, p, birge, rule, _) in &clean {
+        assert!(*p >= 0.01 && *birge == 1.0, "{chi2} {p} {birge}");
+        assert_eq!(rule, "\"when_inconsistent\"");
+    }
+
+    scalar_stepped_between_plateaus(&lab);
+    let o = fluxcal(&["calibrate", "steps.ron", "--out", "steps.json"], &lab);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    for name in ["p1", "p2", "p3", "p4"] {
+        assert!(
+            err.contains(&format!("warning: {name}'s plateau means scatter")),
+            "{err}"
+        );
+    }
+    assert!(err.contains("look for a field gradient"), "{err}");
+    common::assert_user_words(&err);
+    assert!(
+        stdout(&o).contains("the plateau residuals of p1, p2, p3, p4 scatter more than that noise"),
+        "{}",
+        stdout(&o)
+    );
+    for ((chi2, p, birge, _, offset), clean) in sigma_sources(&lab, "steps.json").iter().zip(&clean)
+    {
+        assert!(
+            *p < 1e-6 && *birge >= *chi2 && *chi2 > 4.0,
+            "{chi2} {p} {birge}"
+        );
+        for (now, before) in offset.iter().zip(&clean.4) {
+            let grown = now / before;
+            assert!(grown > 0.8 * chi2.sqrt(), "{grown} against √{chi2}");
+        }
+    }
+
+    let o = fluxcal(
+        &[
+            "calibrate",
+            "session.ron",
+            "--sigma-scaling",
+            "always",
+            "--out",
+            "always.json",
+        ],
+        &lab,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    for ((chi2, _, birge, rule, offset), clean) in
+        sigma_sources(&lab, "always.json").iter().zip(&clean)
+    {
+        assert_eq!(rule, "\"always\"");
+        assert!(*birge >= chi2.max(1.0), "{chi2} {birge}");
+        for (now, before) in offset.iter().zip(&clean.4) {
+            assert!(*now >= before * (1.0 - 1e-12), "{now} {before}");
+        }
+    }
+}

@@ -58,7 +58,7 @@ pub use gate::{
     MIN_DIRECTION_DESIGN_RATIO, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE,
     SUBSAMPLED_START_ABOVE, SUBSAMPLED_START_ROWS,
 };
-pub use row_noise::{RowNoise, SigmaSource, with_row_noise};
+pub use row_noise::{BirgeRule, CONSISTENCY_LEVEL, RowNoise, SigmaSource, with_row_noise};
 pub use types::{
     Convergence, Fit, FitOptions, GnSolver, LinearFit, ModelKind, Plausibility, Reference,
     ResidualStats, Robust, RobustReport, Samples, SensorProfile, StopReason,

@@ -9,16 +9,21 @@
 //! ```text
 //! σ_k² = var(B0_k) + Σ_c (Lᵀû_k)_c² var(Bm_k,c)          (δ|L Bm − b| = ûᵀ L δBm)
 //! Σ    = S · P (Σ_k σ_k² x_k x_kᵀ) P,   P = (Σ_k x_k x_kᵀ)⁻¹,   x_k = ∂r_k/∂p
-//! S    = max(1, χ²/(N − p)),            χ² = Σ_k r_k² / σ_k²
+//! χ²   = Σ_k r_k² / σ_k²,               F = χ² / (N − p)
+//! S    = 1 when the residuals are consistent with the measured noise (F test, below),
+//!        F otherwise (the Birge ratio squared, the Particle Data Group's scale factor)
 //! ```
 //!
-//! (`S` is raised further, where needed, so that no parameter's σ is below its `σ̂ √P_jj`: with
-//! unequal `σ_k` the weighted χ² and the plain σ̂ differ slightly.)
-//!
-//! `S` is the Birge ratio squared (the Particle Data Group's scale factor on the variance): when
-//! the residuals scatter more than the measured noise explains (model error, gradients,
-//! temperature, 1/f noise) the covariance grows with them, so the σ is never below the residual
-//! σ̂'s. With equal `σ_k = s` it is exactly `max(s², σ̂²) P`.
+//! **The consistency test.** Were the measured noise the rows' whole noise, `F` would follow the
+//! F distribution with `(N − p, ν)` degrees of freedom, `ν` the measured noise's own (its
+//! reference and vector parts combined by Welch–Satterthwaite). The residuals are taken to show
+//! more than that noise (model error, gradients, temperature, 1/f noise) when so large an `F` has
+//! a probability below [`CONSISTENCY_LEVEL`] (1 %); only then does the covariance grow with them,
+//! and then never below the residual σ̂'s (`S` is raised, where needed, so that no parameter's σ is
+//! below its `σ̂ √P_jj`). Scaling every fit by `max(1, F)` instead would make one fit's σ as noisy
+//! as σ̂ again: with 11 degrees of freedom, `F` exceeds 1.56 (σ × 1.25) in 10 % of fits that have
+//! no model error at all. The price: a model error below the test's reach (a row variance raised
+//! by less than about 2.5×) leaves the σ that much too small; docs/planning.md measures both.
 
 use fluxcal_model::ErrorModel;
 use fluxcal_model::linalg::{mat_t_vec, norm};
@@ -30,6 +35,22 @@ use crate::dense::spd_inverse;
 use crate::error::SolveError;
 use crate::types::{Fit, ModelKind, Samples};
 
+/// Below this probability of a χ²/ν at least as large under the measured noise, a fit's residuals
+/// are taken to show more than that noise and its σ is scaled by χ²/ν (module docs).
+pub const CONSISTENCY_LEVEL: f64 = 0.01;
+
+/// When a fit's measured-noise covariance is scaled by the Birge factor χ²/ν (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum BirgeRule {
+    /// Only when the residuals fail the χ² test at [`CONSISTENCY_LEVEL`]: one fit's σ is then
+    /// the measured noise's, as steady as that noise is well known.
+    #[default]
+    WhenInconsistent,
+    /// Always by `max(1, χ²/ν)`: never below the residual σ̂, conservative on average, and one
+    /// fit's σ scatters again as σ̂ does (±21 % at 20 plateaus).
+    Always,
+}
+
 /// The noise of each row of a fit, measured outside it (for plateau rows: inside the plateaus).
 #[derive(Clone, Copy, Debug)]
 pub struct RowNoise<'a> {
@@ -38,6 +59,11 @@ pub struct RowNoise<'a> {
     /// Per row, the variance of each component of its vector reading `Bm`, nT² (components
     /// independent).
     pub vector_variance_nt2: &'a [[f64; 3]],
+    /// Degrees of freedom of the noise level behind `reference_variance_nt2` (`f64::INFINITY`
+    /// when it is known exactly).
+    pub reference_dof: f64,
+    /// Degrees of freedom of the noise level behind `vector_variance_nt2`, per component.
+    pub vector_dof: f64,
 }
 
 /// Where a fit's covariance took its noise level from.
@@ -47,28 +73,40 @@ pub enum SigmaSource {
     #[default]
     RowScatter,
     /// Each row's measured noise ([`with_row_noise`]), scaled up by the Birge factor when the
-    /// residuals scatter more than it explains.
+    /// residuals scatter significantly more than it explains.
     RowNoise {
         /// RMS over the rows of the measured row σ `σ_k`, nT: what σ̂ is expected to be.
         noise_sigma_nt: f64,
         /// `χ² / (N − p)`, `χ² = Σ r_k² / σ_k²` (near 1 when the noise explains the residuals).
         chi2_per_dof: f64,
-        /// The factor applied to the covariance (the σ grow by its square root): the Birge
-        /// factor `max(1, chi2_per_dof)`, raised where needed so that no parameter's σ falls
-        /// below its residual-scatter value `σ̂ √((JᵀJ)⁻¹)ⱼⱼ` (the same when the `σ_k` are
-        /// equal, and within a few per cent of it otherwise).
+        /// The probability of a `chi2_per_dof` at least this large were the measured noise the
+        /// rows' whole noise (F distribution on `N − p` and the noise's degrees of freedom).
+        p_value: f64,
+        /// When the covariance is scaled.
+        rule: BirgeRule,
+        /// The factor applied to the covariance (the σ grow by its square root): with
+        /// [`BirgeRule::WhenInconsistent`], 1 when `p_value` ≥ [`CONSISTENCY_LEVEL`]; otherwise
+        /// (or always, with [`BirgeRule::Always`]) the Birge factor `max(1, chi2_per_dof)`,
+        /// raised where needed so that no parameter's σ falls below its residual-scatter value
+        /// `σ̂ √((JᵀJ)⁻¹)ⱼⱼ` (the same when the `σ_k` are equal, and within a few per cent of it
+        /// otherwise).
         birge_factor: f64,
     },
 }
 
 /// `fit` with its covariance, standard errors and correlation recomputed from the measured row
-/// noise (module docs); everything else (estimate, σ̂, residuals) unchanged. `samples` are the
-/// rows `fit` was fitted on.
+/// noise (module docs), scaled by the Birge factor as `rule` says; everything else (estimate,
+/// σ̂, residuals) unchanged. `samples` are the rows `fit` was fitted on.
 ///
 /// Refused with the reason: a robust or clustered fit (its rows are not independent with
 /// Gaussian noise), lengths that differ from the rows, a variance that is not positive and
-/// finite, or a singular design.
-pub fn with_row_noise(fit: &Fit, samples: &Samples, noise: &RowNoise) -> Result<Fit, SolveError> {
+/// finite, degrees of freedom that are not positive, or a singular design.
+pub fn with_row_noise(
+    fit: &Fit,
+    samples: &Samples,
+    noise: &RowNoise,
+    rule: BirgeRule,
+) -> Result<Fit, SolveError> {
     let invalid = |reason: String| SolveError::InvalidOption {
         option: crate::FitOption::RowNoise,
         reason,
@@ -102,6 +140,12 @@ pub fn with_row_noise(fit: &Fit, samples: &Samples, noise: &RowNoise) -> Result<
             "row {k} (0-based): a noise variance is negative or not finite"
         )));
     }
+    if !(noise.reference_dof > 0.0 && noise.vector_dof > 0.0) {
+        return Err(invalid(format!(
+            "the noise's degrees of freedom must be positive (reference {}, vector {})",
+            noise.reference_dof, noise.vector_dof
+        )));
+    }
     let free: Vec<usize> = match fit.model_kind {
         ModelKind::Full => (0..9).collect(),
         ModelKind::OffsetsOnly => (6..9).collect(),
@@ -131,13 +175,23 @@ pub fn with_row_noise(fit: &Fit, samples: &Samples, noise: &RowNoise) -> Result<
     }
     .ok_or_else(singular)?;
     let chi2_per_dof = chi2 / (n - p) as f64;
-    // With unequal σ_k the weighted χ² and the plain σ̂ differ a little: the factor is raised
-    // where needed so that no parameter's σ falls below its residual-scatter σ̂ √P_jj.
-    let sigma2 = fit.sigma_nt * fit.sigma_nt;
-    let floor = (0..p)
-        .map(|a| sigma2 * inverse_diagonal[a] / sandwich[a][a])
-        .fold(1.0, f64::max);
-    let birge_factor = chi2_per_dof.max(floor);
+    let reference_share = rows
+        .iter()
+        .map(|r| r.reference_variance / r.variance)
+        .sum::<f64>()
+        / n as f64;
+    let noise_dof = combined_dof(reference_share, noise.reference_dof, noise.vector_dof);
+    let p_value = excess_probability(chi2_per_dof, (n - p) as f64, noise_dof);
+    let birge_factor = if rule == BirgeRule::WhenInconsistent && p_value >= CONSISTENCY_LEVEL {
+        1.0
+    } else {
+        // With unequal σ_k the weighted χ² and the plain σ̂ differ a little: the factor is
+        // raised where needed so that no parameter's σ falls below its residual-scatter σ̂ √P_jj.
+        let sigma2 = fit.sigma_nt * fit.sigma_nt;
+        (0..p)
+            .map(|a| sigma2 * inverse_diagonal[a] / sandwich[a][a])
+            .fold(chi2_per_dof.max(1.0), f64::max)
+    };
     let mut covariance = [[0.0; 9]; 9];
     for (a, &ja) in free.iter().enumerate() {
         for (b, &jb) in free.iter().enumerate() {
@@ -159,17 +213,43 @@ pub fn with_row_noise(fit: &Fit, samples: &Samples, noise: &RowNoise) -> Result<
         sigma_source: SigmaSource::RowNoise {
             noise_sigma_nt: (variance_sum / n as f64).sqrt(),
             chi2_per_dof,
+            p_value,
+            rule,
             birge_factor,
         },
         ..fit.clone()
     })
 }
 
-/// One row at the solution: residual, gradient `∂r/∂p` and noise variance `σ_k²`.
+/// Welch–Satterthwaite: the degrees of freedom of a noise level whose variance is the share
+/// `reference_share` from one of `reference_dof` and the rest from one of `vector_dof`.
+fn combined_dof(reference_share: f64, reference_dof: f64, vector_dof: f64) -> f64 {
+    let vector_share = 1.0 - reference_share;
+    1.0 / (reference_share * reference_share / reference_dof
+        + vector_share * vector_share / vector_dof)
+}
+
+/// `P(F ≥ chi2_per_dof)` for `F` on `(dof, noise_dof)` degrees of freedom (χ²/dof when the noise
+/// is known exactly). A distribution that cannot be formed counts as inconsistent: the σ is then
+/// scaled, the safe side.
+fn excess_probability(chi2_per_dof: f64, dof: f64, noise_dof: f64) -> f64 {
+    use statrs::distribution::{ChiSquared, ContinuousCDF, FisherSnedecor};
+    // Beyond this the F distribution is the χ² one to far better than the test needs.
+    const EXACT_NOISE_DOF: f64 = 1e7;
+    if noise_dof >= EXACT_NOISE_DOF {
+        ChiSquared::new(dof).map_or(0.0, |d| d.sf(chi2_per_dof * dof))
+    } else {
+        FisherSnedecor::new(dof, noise_dof).map_or(0.0, |d| d.sf(chi2_per_dof))
+    }
+}
+
+/// One row at the solution: residual, gradient `∂r/∂p`, noise variance `σ_k²` and its
+/// reference part.
 struct RowTerm {
     residual: f64,
     gradient: [f64; 9],
     variance: f64,
+    reference_variance: f64,
 }
 
 fn row_terms(model: &ErrorModel, bm: &[[f64; 3]], b0: &[f64], noise: &RowNoise) -> Vec<RowTerm> {
@@ -189,6 +269,7 @@ fn row_terms(model: &ErrorModel, bm: &[[f64; 3]], b0: &[f64], noise: &RowNoise) 
                 residual: size - b0,
                 gradient: std::array::from_fn(|j| (0..3).map(|a| u[a] * g[a][j]).sum()),
                 variance: noise.reference_variance_nt2[k] + vector,
+                reference_variance: noise.reference_variance_nt2[k],
             }
         })
         .collect()
@@ -253,9 +334,10 @@ mod tests {
         ErrorModel::from_params(&[1.01, 0.99, 1.002, 1e-3, -2e-3, 5e-4, 30.0, -12.0, 7.0])
     }
 
-    /// Equal row variances: the covariance is `max(s², σ̂²) (JᵀJ)⁻¹`, the solver's own scaled.
+    /// Equal row variances far from the residuals' (χ²/ν 11 and 0.16, 15 degrees of freedom):
+    /// the covariance is `max(s², σ̂²) (JᵀJ)⁻¹`, the solver's own scaled.
     #[test]
-    fn equal_variances_give_the_larger_of_the_two_sigmas() {
+    fn equal_variances_far_from_the_residuals_give_the_larger_of_the_two_sigmas() {
         let model = truth();
         let (bm, b0) = rows(&model, |k| 0.3 * ((k * 7919) % 13) as f64 / 13.0 - 0.15);
         let samples = Samples {
@@ -271,8 +353,10 @@ mod tests {
             let noise = RowNoise {
                 reference_variance_nt2: &reference,
                 vector_variance_nt2: &vector,
+                reference_dof: f64::INFINITY,
+                vector_dof: f64::INFINITY,
             };
-            let got = with_row_noise(&fit, &samples, &noise).unwrap();
+            let got = with_row_noise(&fit, &samples, &noise, BirgeRule::WhenInconsistent).unwrap();
             let ratio = s.max(fit.sigma_nt) / fit.sigma_nt;
             for (a, b) in got
                 .std_error
@@ -286,6 +370,7 @@ mod tests {
                 noise_sigma_nt,
                 chi2_per_dof,
                 birge_factor,
+                ..
             } = got.sigma_source
             else {
                 panic!("{:?}", got.sigma_source)
@@ -300,6 +385,85 @@ mod tests {
             assert_eq!(got.model, fit.model);
             assert_eq!(got.sigma_nt.to_bits(), fit.sigma_nt.to_bits());
         }
+    }
+
+    /// A χ²/ν of 1.44 on 15 degrees of freedom (p ≈ 0.12) is what noise alone gives often: the σ
+    /// stays the measured noise's, below the residual σ̂'s; the same χ²/ν against a noise level
+    /// known from only 2 degrees of freedom is further from significant still.
+    #[test]
+    fn a_chi2_within_what_the_noise_gives_keeps_the_measured_sigma() {
+        let model = truth();
+        let (bm, b0) = rows(&model, |k| 0.3 * ((k * 7919) % 13) as f64 / 13.0 - 0.15);
+        let samples = Samples {
+            vector_nt: &bm,
+            reference: Reference::PerSample(&b0),
+            cluster: None,
+        };
+        let fit = crate::fit(&samples, &FitOptions::default()).unwrap();
+        let s = fit.sigma_nt / 1.2;
+        let reference = vec![s * s; bm.len()];
+        let vector = vec![[0.0; 3]; bm.len()];
+        let mut last_p = 0.0;
+        for dof in [f64::INFINITY, 2.0] {
+            let noise = RowNoise {
+                reference_variance_nt2: &reference,
+                vector_variance_nt2: &vector,
+                reference_dof: dof,
+                vector_dof: 100.0,
+            };
+            let got = with_row_noise(&fit, &samples, &noise, BirgeRule::WhenInconsistent).unwrap();
+            let SigmaSource::RowNoise {
+                chi2_per_dof,
+                p_value,
+                birge_factor,
+                ..
+            } = got.sigma_source
+            else {
+                panic!("{:?}", got.sigma_source)
+            };
+            assert!((chi2_per_dof - 1.44).abs() < 1e-6, "{chi2_per_dof}");
+            assert!(p_value > last_p && p_value > CONSISTENCY_LEVEL, "{p_value}");
+            last_p = p_value;
+            assert_eq!(birge_factor.to_bits(), 1.0f64.to_bits(), "exactly unscaled");
+            for (a, b) in got
+                .std_error
+                .to_array()
+                .iter()
+                .zip(fit.std_error.to_array())
+            {
+                assert!((a / b - 1.0 / 1.2).abs() < 1e-6, "{a} {b}");
+            }
+        }
+        // Scaled whatever the test says: the residual σ̂'s again.
+        let noise = RowNoise {
+            reference_variance_nt2: &reference,
+            vector_variance_nt2: &vector,
+            reference_dof: f64::INFINITY,
+            vector_dof: 100.0,
+        };
+        let always = with_row_noise(&fit, &samples, &noise, BirgeRule::Always).unwrap();
+        let SigmaSource::RowNoise { birge_factor, .. } = always.sigma_source else {
+            panic!("{:?}", always.sigma_source)
+        };
+        assert!((birge_factor - 1.44).abs() < 1e-6, "{birge_factor}");
+        for (a, b) in always
+            .std_error
+            .to_array()
+            .iter()
+            .zip(fit.std_error.to_array())
+        {
+            assert!((a / b - 1.0).abs() < 1e-6, "{a} {b}");
+        }
+    }
+
+    /// The test's tails against printed tables: F₀.₉₉(10, 60) = 2.632, χ²₀.₉₉(15) = 30.578.
+    #[test]
+    fn the_excess_probability_matches_the_tables() {
+        assert!((excess_probability(2.632, 10.0, 60.0) - 0.01).abs() < 2e-4);
+        assert!((excess_probability(30.578 / 15.0, 15.0, f64::INFINITY) - 0.01).abs() < 2e-5);
+        assert!((combined_dof(1.0, 60.0, 4000.0) - 60.0).abs() < 1e-9);
+        // Half from each of two equally known levels: twice the degrees of freedom.
+        assert!((combined_dof(0.5, 60.0, 60.0) - 120.0).abs() < 1e-9);
     }
 
     /// Vector noise enters through `|Lᵀû|²`: isotropic component variance v gives
@@ -319,8 +483,10 @@ mod tests {
         let noise = RowNoise {
             reference_variance_nt2: &reference,
             vector_variance_nt2: &vector,
+            reference_dof: f64::INFINITY,
+            vector_dof: f64::INFINITY,
         };
-        let got = with_row_noise(&fit, &samples, &noise).unwrap();
+        let got = with_row_noise(&fit, &samples, &noise, BirgeRule::WhenInconsistent).unwrap();
         let SigmaSource::RowNoise { noise_sigma_nt, .. } = got.sigma_source else {
             panic!()
         };
@@ -346,9 +512,11 @@ mod tests {
         let noise = RowNoise {
             reference_variance_nt2: &short,
             vector_variance_nt2: &vector,
+            reference_dof: f64::INFINITY,
+            vector_dof: f64::INFINITY,
         };
         assert!(matches!(
-            with_row_noise(&fit, &samples, &noise),
+            with_row_noise(&fit, &samples, &noise, BirgeRule::WhenInconsistent),
             Err(SolveError::LengthMismatch { .. })
         ));
         let mut zero = vec![1.0; bm.len()];
@@ -356,16 +524,29 @@ mod tests {
         let noise = RowNoise {
             reference_variance_nt2: &zero,
             vector_variance_nt2: &vector,
+            reference_dof: f64::INFINITY,
+            vector_dof: f64::INFINITY,
         };
-        let err = with_row_noise(&fit, &samples, &noise).unwrap_err();
+        let err = with_row_noise(&fit, &samples, &noise, BirgeRule::WhenInconsistent).unwrap_err();
         assert!(err.to_string().contains("row 4"), "{err}");
         let mut nan = vec![1.0; bm.len()];
         nan[2] = f64::NAN;
         let noise = RowNoise {
             reference_variance_nt2: &nan,
             vector_variance_nt2: &vector,
+            reference_dof: f64::INFINITY,
+            vector_dof: f64::INFINITY,
         };
-        assert!(with_row_noise(&fit, &samples, &noise).is_err());
+        assert!(with_row_noise(&fit, &samples, &noise, BirgeRule::WhenInconsistent).is_err());
+        let ones = vec![1.0; bm.len()];
+        let noise = RowNoise {
+            reference_variance_nt2: &ones,
+            vector_variance_nt2: &vector,
+            reference_dof: 0.0,
+            vector_dof: f64::NAN,
+        };
+        let err = with_row_noise(&fit, &samples, &noise, BirgeRule::WhenInconsistent).unwrap_err();
+        assert!(err.to_string().contains("degrees of freedom"), "{err}");
         let robust = crate::fit(
             &samples,
             &FitOptions {
@@ -378,7 +559,9 @@ mod tests {
         let noise = RowNoise {
             reference_variance_nt2: &ones,
             vector_variance_nt2: &vector,
+            reference_dof: f64::INFINITY,
+            vector_dof: f64::INFINITY,
         };
-        assert!(with_row_noise(&robust, &samples, &noise).is_err());
+        assert!(with_row_noise(&robust, &samples, &noise, BirgeRule::WhenInconsistent).is_err());
     }
 }

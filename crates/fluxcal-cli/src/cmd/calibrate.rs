@@ -10,7 +10,7 @@ use fluxcal::model::Units;
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration};
 use fluxcal::prep::{SampleMode, SensorClass, Session, SessionSpec};
 use fluxcal::read::{LoadReport, load_session_from_spec, read_spec};
-use fluxcal::solve::SensorProfile;
+use fluxcal::solve::{BirgeRule, SensorProfile};
 
 use crate::output::{self, SolverArgs};
 use crate::progress::{self, Stage, Unit};
@@ -27,6 +27,16 @@ pub enum ModeArg {
     Static,
     /// Every sample with a reference (cluster-robust σ).
     All,
+}
+
+/// When a plateau fit's σ is scaled by its residuals' χ²/ν.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SigmaScalingArg {
+    /// Only when the residuals fail the χ² test at 1 %: they scatter more than the noise inside
+    /// the plateaus explains (default).
+    WhenInconsistent,
+    /// Always by max(1, χ²/ν): never below the residuals' own σ̂, and as noisy as it.
+    Always,
 }
 
 /// Arguments of `fluxcal calibrate`.
@@ -46,6 +56,12 @@ pub struct CalibrateArgs {
     /// Samples to fit (default: the session file's `plateaus.mode`, itself `Auto` by default).
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
+    /// When a plateau fit's σ (from the noise measured inside the plateaus) is scaled by its
+    /// residuals' χ²/ν: `when-inconsistent` only when they fail the χ² test at 1 %; `always` by
+    /// max(1, χ²/ν), never below the residuals' σ̂ (one fit's σ then scatters ±21 % at 20
+    /// plateaus).
+    #[arg(long, value_enum, default_value_t = SigmaScalingArg::WhenInconsistent)]
+    pub sigma_scaling: SigmaScalingArg,
     /// Estimate the clock offset between the vector logger and the reference from the data.
     #[arg(long)]
     pub estimate_clock_offset: bool,
@@ -96,6 +112,10 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     let mut options = CalibrateOptions {
         fit: *args.solver.options_for(declared)?.get(),
         no_align: args.no_align,
+        birge_rule: match args.sigma_scaling {
+            SigmaScalingArg::WhenInconsistent => BirgeRule::WhenInconsistent,
+            SigmaScalingArg::Always => BirgeRule::Always,
+        },
         ..Default::default()
     };
     if let Some(mode) = args.mode {
