@@ -377,13 +377,25 @@ pub fn calibrate_session_with_steps(
     let mut clock_offset = None;
     if timing.estimate_clock_offset {
         on_step(Step::ClockOffset);
-        let estimate = estimate_offset(
+        let estimate = match estimate_offset(
             session,
             reference_index,
             &fits[reference_index].model,
             &timing,
             &plateaus,
-        )?;
+        ) {
+            // The estimate searches a few reference periods around the declared offset; the check
+            // scans the whole session, so a declared offset far off is refused naming one that fits.
+            Err(
+                boundary @ PipelineError::ClockOffset(
+                    fluxcal_prep::ClockOffsetError::AtSearchBoundary { .. },
+                ),
+            ) => {
+                check_clock(&samples, &timing, false)?;
+                return Err(boundary);
+            }
+            other => other?,
+        };
         timing.clock_offset_s = estimate.offset_s;
         samples = prepare_fit_samples(session, &timing, &plateaus)?;
         fits = fit_all(&samples, fit_options)

@@ -243,6 +243,20 @@ fn a_clock_offset_300_s_wrong_is_refused_with_one_that_fits() {
     );
     assert!(first_line(&msg).chars().count() <= 160, "{msg}");
     let suggested = suggested_offset_s(&msg);
+    // Asking for the estimate instead: its search around 300 s cannot reach the truth, and the
+    // refusal names the offset that fits rather than the search interval.
+    let estimated = refused(
+        &[
+            "calibrate",
+            "wrong.ron",
+            "--estimate-clock-offset",
+            "--out",
+            "c.json",
+        ],
+        &lab,
+        &["timing.clock_offset_s = 300 s does not fit the data"],
+    );
+    assert_eq!(suggested_offset_s(&estimated), suggested, "{estimated}");
     with_offset(&lab, "right.ron", &format!("{suggested:?}"));
     let o = fluxcal(
         &["calibrate", "right.ron", "--no-align", "--out", "c.json"],

@@ -25,7 +25,7 @@ use crate::dense::{
 use crate::error::{Degeneracy, SolveError};
 use crate::gauss_newton::{Evaluation, evaluate_normal};
 use crate::kernel::{FullKernel, Kernel};
-use crate::linear::Design;
+use crate::linear::{Design, quadric_terms};
 use crate::par::{CHUNK, map_chunks};
 use crate::types::{LinearFit, ModelKind, ResidualStats};
 
@@ -473,20 +473,39 @@ fn subsampled_linear(
     if n <= SUBSAMPLED_START_ABOVE {
         return None;
     }
-    let step = n.div_ceil(SUBSAMPLED_START_ROWS);
-    let bm: Vec<[f64; 3]> = data.bm.iter().step_by(step).copied().collect();
-    let b0: Vec<f64> = data.b0.iter().step_by(step).copied().collect();
-    let sub = Data {
-        bm: &bm,
-        b0: std::borrow::Cow::Owned(b0),
-        cluster: None,
-    };
+    let subsample = Subsample::of(data);
+    let sub = subsample.data();
     let design = Design::new(&sub, median_magnitude).ok()?;
     if !(design.ratio() >= SUBSAMPLED_START_MARGIN * MIN_DESIGN_RATIO) {
         return None;
     }
     let linear = design.solve(&sub).ok()?;
     Some((Ok(linear), design.sv.to_vec()))
+}
+
+/// Every k-th sample, about [`SUBSAMPLED_START_ROWS`] of them: what the subsampled start and the
+/// two-cone measure decide on when it clears their limit by a wide margin.
+struct Subsample {
+    bm: Vec<[f64; 3]>,
+    b0: Vec<f64>,
+}
+
+impl Subsample {
+    fn of(data: &Data) -> Subsample {
+        let step = data.len().div_ceil(SUBSAMPLED_START_ROWS);
+        Subsample {
+            bm: data.bm.iter().step_by(step).copied().collect(),
+            b0: data.b0.iter().step_by(step).copied().collect(),
+        }
+    }
+
+    fn data(&self) -> Data<'_> {
+        Data {
+            bm: &self.bm,
+            b0: std::borrow::Cow::Borrowed(&self.b0),
+            cluster: None,
+        }
+    }
 }
 
 /// The measurements with the centre and Jacobian taken from `start` (when given); also returns
@@ -631,15 +650,7 @@ pub(crate) fn measure_with(
 fn direction_design_ratio(data: &Data) -> f64 {
     let n = data.len();
     if n > SUBSAMPLED_START_ABOVE {
-        let step = n.div_ceil(SUBSAMPLED_START_ROWS);
-        let bm: Vec<[f64; 3]> = data.bm.iter().step_by(step).copied().collect();
-        let b0: Vec<f64> = data.b0.iter().step_by(step).copied().collect();
-        let sub = Data {
-            bm: &bm,
-            b0: std::borrow::Cow::Owned(b0),
-            cluster: None,
-        };
-        let r = whitened_design_ratio(&sub);
+        let r = whitened_design_ratio(&Subsample::of(data).data());
         if r >= SUBSAMPLED_START_MARGIN * MIN_DIRECTION_DESIGN_RATIO {
             return r;
         }
@@ -702,20 +713,12 @@ fn whitened_design_ratio(data: &Data) -> f64 {
     };
     let tri = tall_r::<10>(n, |start, cols| {
         let rows = cols[0].len();
-        let [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9] = cols;
         for k in 0..rows {
             let v = x(start + k);
-            let [a, b, c] = whiten([v[0] - mean[0], v[1] - mean[1], v[2] - mean[2]]);
-            c0[k] = a * a;
-            c1[k] = b * b;
-            c2[k] = c * c;
-            c3[k] = a * b;
-            c4[k] = a * c;
-            c5[k] = b * c;
-            c6[k] = a;
-            c7[k] = b;
-            c8[k] = c;
-            c9[k] = 1.0;
+            let z = whiten([v[0] - mean[0], v[1] - mean[1], v[2] - mean[2]]);
+            for (col, value) in cols.iter_mut().zip(quadric_terms(z)) {
+                col[k] = value;
+            }
         }
     });
     let scaled = Mat::<f64>::from_fn(10, 10, |i, j| {

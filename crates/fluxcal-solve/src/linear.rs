@@ -19,6 +19,12 @@ use fluxcal_model::{ErrorModel, Quadric};
 
 use crate::data::{Data, median, median_magnitude};
 use crate::dense::{tall_r, thin_svd};
+
+/// `φ(v)`: the ten terms of a quadric in `v`, `[x², y², z², xy, xz, yz, x, y, z, 1]`, the columns
+/// of the linear step's design (and of the gate's two-cone measure).
+pub(crate) fn quadric_terms([x, y, z]: [f64; 3]) -> [f64; 10] {
+    [x * x, y * y, z * z, x * y, x * z, y * z, x, y, z, 1.0]
+}
 use crate::error::{Degeneracy, SolveError};
 use crate::gate::MIN_DESIGN_RATIO;
 use crate::poly;
@@ -64,21 +70,13 @@ impl Design {
             let rows = cols[0].len();
             let bm = &data.bm[start..start + rows];
             let b0 = &data.b0[start..start + rows];
-            let [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10] = cols;
             for (k, (bm, &b0)) in bm.iter().zip(b0).enumerate() {
-                let (x, y, z) = (bm[0] * inv_s, bm[1] * inv_s, bm[2] * inv_s);
+                let terms = quadric_terms(bm.map(|v| v * inv_s));
+                for (col, value) in cols.iter_mut().zip(terms) {
+                    col[k] = value;
+                }
                 let t = b0 * inv_s;
-                c0[k] = x * x;
-                c1[k] = y * y;
-                c2[k] = z * z;
-                c3[k] = x * y;
-                c4[k] = x * z;
-                c5[k] = y * z;
-                c6[k] = x;
-                c7[k] = y;
-                c8[k] = z;
-                c9[k] = 1.0;
-                c10[k] = t * t;
+                cols[10][k] = t * t;
             }
         });
         // Unit-norm columns: ‖D e_j‖ = ‖R e_j‖, and R diag(1/‖D_j‖) is the triangle of the
