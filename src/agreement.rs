@@ -8,7 +8,9 @@
 //! attitudes. [`AgreementCheck`] takes, for each probe, the median over the first
 //! [`AGREEMENT_WINDOW`] epochs of `|B_p − B_ref| / |B_ref|` against the reference probe, and refuses
 //! a probe above [`DISAGREEMENT_BAR`]; it then tries the 48 signed permutations of the probe's
-//! raw axes on a sample of the epochs and names the one that brings it into agreement.
+//! raw axes on a sample of the epochs and names the one that brings it into agreement. `apply`
+//! judges each later window of the survey the same way (a probe that failed during it), without
+//! the rewiring.
 
 use fluxcal_align::SignedPermutation;
 use fluxcal_model::linalg::mat_vec;
@@ -20,7 +22,8 @@ use fluxcal_model::{Correction, Vec3};
 /// 86 % and 128 % on the simulated lab session, whose probes wired right agree within 10⁻⁵).
 pub const DISAGREEMENT_BAR: f64 = 0.2;
 
-/// Epochs the median is taken over: the first of the survey (at most this many).
+/// Epochs the median is taken over: the first of the survey, then each later window (at most this
+/// many).
 pub const AGREEMENT_WINDOW: usize = 65_536;
 
 /// Epochs kept (raw and corrected) to look for the rewiring of a refused probe.

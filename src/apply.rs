@@ -84,8 +84,9 @@ pub enum ApplyError {
         probes: Vec<String>,
     },
     /// After calibration and alignment a probe's field disagrees with the reference probe's by far
-    /// more than a gradient explains: an axis swapped or inverted in the survey (docs/formats.md,
-    /// "Checks of the survey"). Boxed: it carries the message's numbers.
+    /// more than a gradient explains: an axis swapped or inverted in the survey, or a probe that
+    /// failed during it (docs/formats.md, "Checks of the survey"). Boxed: it carries the
+    /// message's numbers.
     #[error(transparent)]
     Disagreement(Box<Disagreement>),
     /// The session's vector file could not be read.
@@ -118,7 +119,7 @@ pub struct Disagreement {
     pub reference: String,
     /// Median over the epochs of `|B_probe − B_reference| / |B_reference|`.
     pub median_ratio: f64,
-    /// Epochs the median was taken over (the first of the survey).
+    /// Epochs the median was taken over (the survey's first, or from `from_time_s` on).
     pub epochs: usize,
     /// The bar it exceeds ([`crate::agreement::DISAGREEMENT_BAR`]).
     pub bar: f64,
@@ -132,6 +133,10 @@ pub struct Disagreement {
     pub fixed_ratio: Option<f64>,
     /// Only two probes compared: either may be the miswired one.
     pub two_probes: bool,
+    /// Where a later window of the survey disagrees after the first agreed: the time of its
+    /// first epoch, s (a probe or cable that failed during the survey, not a wiring mistake).
+    /// `None` for the survey's first window.
+    pub from_time_s: Option<f64>,
 }
 
 fn disagreement_message(e: &Disagreement) -> String {
@@ -146,11 +151,22 @@ fn disagreement_message(e: &Disagreement) -> String {
         mapping,
         fixed_ratio,
         two_probes,
+        from_time_s,
     } = e;
     let file = session.file_name().map_or_else(
         || session.display().to_string(),
         |f| f.to_string_lossy().into_owned(),
     );
+    if let Some(t) = from_time_s {
+        return format!(
+            "{probe} disagrees with {reference} by {:.0} % of the field from t = {t} s on: did \
+             a probe or its cable fail? end the vector file before t = {t} s\n  (they agreed \
+             before; median of {epochs} epochs of |B_{probe} − B_{reference}| / |B_{reference}| \
+             from there; refused above {:.0} %)",
+            100.0 * median_ratio,
+            100.0 * bar
+        );
+    }
     let fix = match (fault, mapping) {
         (Some(fault), Some(mapping)) => format!("{fault}? map {mapping} in {file}"),
         _ => format!("check {probe}'s columns in {file} (a swapped or inverted axis?)"),
@@ -329,11 +345,17 @@ impl SurveyCorrection {
     }
 
     /// The verdict of a check fed with this survey's chunks: the probe that disagrees, with the
-    /// rewiring of its columns that fixes it when one does.
-    pub fn check_agreement(&self, check: &AgreementCheck) -> Result<(), ApplyError> {
+    /// rewiring of its columns that fixes it when one does. `from_time_s`: the window's first
+    /// epoch, for a window after the survey's first (which agreed); no rewiring is proposed then.
+    pub fn check_agreement(
+        &self,
+        check: &AgreementCheck,
+        from_time_s: Option<f64>,
+    ) -> Result<(), ApplyError> {
         let Some((blame, rewiring)) = check.fault(&self.correctors) else {
             return Ok(());
         };
+        let rewiring = rewiring.filter(|_| from_time_s.is_none());
         let name = |i: usize| self.names.get(i).cloned().unwrap_or_default();
         let mapping = rewiring.and_then(|r| {
             let columns = self.columns.as_ref()?.get(blame.probe)?;
@@ -350,6 +372,7 @@ impl SurveyCorrection {
             fixed_ratio: mapping.as_ref().and(rewiring.map(|r| r.median_ratio)),
             mapping,
             two_probes: self.names.len() == 2,
+            from_time_s,
         })))
     }
 
@@ -560,8 +583,14 @@ mod session {
         chunks: VectorChunks,
         /// Whether the first chunk still has to show a field in nT (units not declared).
         check_units: bool,
-        /// The agreement of the probes, until its window is judged.
+        /// The agreement of the probes over the current window, until it is judged.
         agreement: Option<AgreementCheck>,
+        /// The current window's first epoch, s, once the survey's first window has agreed.
+        later_window_from_s: Option<f64>,
+        /// Whether the agreement is checked at all (not with `--allow-disagreement`).
+        check_agreement: bool,
+        /// Whether a full window has been judged and agreed: later ones then follow.
+        first_window_judged: bool,
     }
 
     /// Applies `calibration` (read from `calibration_path`) to the session described by the RON
@@ -605,6 +634,9 @@ mod session {
                 chunks: vector_chunks(spec, base_dir, chunk_rows)?,
                 check_units: spec.vector.units.is_none() && !self.in_counts,
                 agreement: self.agreement_check(),
+                later_window_from_s: None,
+                check_agreement: true,
+                first_window_judged: false,
                 correction: self,
             })
         }
@@ -625,27 +657,51 @@ mod session {
         /// fields that different).
         pub fn without_agreement_check(mut self) -> Self {
             self.agreement = None;
+            self.check_agreement = false;
             self
         }
 
-        /// Judges the agreement check, once: its window is full or the survey ended.
-        fn judge_agreement(&mut self) -> Result<(), ApplyError> {
-            match self.agreement.take() {
-                Some(check) => self.correction.check_agreement(&check),
-                None => Ok(()),
+        /// Judges the current window's agreement: it is full, or the survey ended (a later
+        /// window is judged then only when it holds a quarter of a window: a short tail where
+        /// probes are being unplugged is not the survey).
+        fn judge_agreement(&mut self, ended: bool) -> Result<(), ApplyError> {
+            let Some(check) = self.agreement.take() else {
+                return Ok(());
+            };
+            let from = self.later_window_from_s;
+            if ended && from.is_some() && check.epochs() < crate::agreement::AGREEMENT_WINDOW / 4 {
+                return Ok(());
+            }
+            self.correction.check_agreement(&check, from)
+        }
+
+        /// Starts a window after the first at the chunk that begins at `time_s`.
+        fn start_later_window(&mut self, time_s: Option<f64>) {
+            if self.check_agreement
+                && self.agreement.is_none()
+                && let Some(t) = time_s
+                && let Some(check) = self.correction.agreement_check()
+            {
+                self.agreement = Some(check);
+                self.later_window_from_s = Some(t);
             }
         }
 
         /// The next chunk into `chunk`, reusing its buffers; `None` at the end. The probes'
-        /// agreement ([`crate::agreement`]) is judged over the first
-        /// [`crate::agreement::AGREEMENT_WINDOW`] epochs: its refusal comes with the chunk that
-        /// fills the window, or in place of the end when the survey is shorter.
+        /// agreement ([`crate::agreement`]) is judged over windows of
+        /// [`crate::agreement::AGREEMENT_WINDOW`] epochs: the first's refusal (a wiring fault)
+        /// comes with the chunk that fills it, or in place of the end when the survey is
+        /// shorter; each later window, begun at the next chunk, is judged likewise (a probe that
+        /// failed during the survey).
         pub fn next_into(&mut self, chunk: &mut CorrectedChunk) -> Option<Result<(), ApplyError>> {
             let raw = match self.chunks.next() {
                 Some(Ok(raw)) => raw,
                 Some(Err(e)) => return Some(Err(e.into())),
-                None => return self.judge_agreement().err().map(Err),
+                None => return self.judge_agreement(true).err().map(Err),
             };
+            if self.first_window_judged {
+                self.start_later_window(raw.time_s.first().copied());
+            }
             if chunk.data.corrected.len() != self.correction.names.len() {
                 chunk.data = self.correction.buffers();
             }
@@ -665,10 +721,11 @@ mod session {
             }
             if let Some(check) = &mut self.agreement {
                 check.add(&raw.field_nt, &chunk.data.corrected);
-                if check.is_full()
-                    && let Err(e) = self.judge_agreement()
-                {
-                    return Some(Err(e));
+                if check.is_full() {
+                    if let Err(e) = self.judge_agreement(false) {
+                        return Some(Err(e));
+                    }
+                    self.first_window_judged = true;
                 }
             }
             Some(Ok(()))

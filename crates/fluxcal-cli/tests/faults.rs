@@ -348,7 +348,17 @@ fn a_clock_offset_a_few_seconds_wrong_warns_and_the_true_one_does_not() {
 fn the_estimate_names_the_field_that_widens_its_search_and_the_field_exists() {
     let (_g, dir) = tmp();
     let lab = lab(&dir);
+    // With the declared offset's check on, the estimate ending at its search's edge gives way to
+    // the check's refusal naming 0.6 s (the 300 s test above); with it off, the estimate's own
+    // message names the field that widens the search.
     with_offset(&lab, "far.ron", "30");
+    let far = std::fs::read_to_string(lab.join("far.ron")).unwrap();
+    assert!(far.contains("check_clock_offset: true"), "{far}");
+    std::fs::write(
+        lab.join("far.ron"),
+        far.replace("check_clock_offset: true", "check_clock_offset: false"),
+    )
+    .unwrap();
     refused(
         &[
             "calibrate",
@@ -597,6 +607,77 @@ fn apply_refuses_a_survey_probe_with_an_axis_swapped_or_inverted_naming_the_fix(
     ));
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(lab.join("allowed.csv").exists());
+}
+
+/// The lab's vector file repeated five times end to end (99 500 epochs, 796 s each), with probe
+/// p3's x axis reading 0 from epoch `dead_from` on (`None`: never).
+fn long_survey(lab: &Path, file: &str, dead_from: Option<usize>) {
+    let rows = vector_rows(lab);
+    let column = rows[0].iter().position(|h| h == "p3_x").unwrap();
+    let data = &rows[1..];
+    let period_s = 0.04 * data.len() as f64;
+    let mut out = vec![rows[0].clone()];
+    for repeat in 0..5 {
+        for row in data {
+            let mut row = row.clone();
+            let t: f64 = row[0].parse().unwrap();
+            row[0] = format!("{}", t + repeat as f64 * period_s);
+            if dead_from.is_some_and(|d| out.len() > d) {
+                row[column] = "0".into();
+            }
+            out.push(row);
+        }
+    }
+    write_rows(&lab.join(file), &out);
+}
+
+/// A probe that fails during the survey — its x axis reads 0 from epoch 70 000 on, after a first
+/// window of 65 536 epochs that agreed — is refused naming when, not a wiring fault, and nothing
+/// is written; the same survey without the failure is written, and so is the failed one with
+/// `--allow-disagreement`.
+#[test]
+fn apply_refuses_a_probe_that_fails_during_the_survey_naming_when() {
+    let (_g, dir) = tmp();
+    let lab = lab(&dir);
+    let o = fluxcal(&["calibrate", "session.ron", "--out", "c.json"], &lab);
+    assert!(o.status.success(), "{}", stderr(&o));
+    long_survey(&lab, "long.csv", None);
+    spec_with(&lab, "long.ron", "long.csv", |t| t);
+    long_survey(&lab, "failed.csv", Some(70_000));
+    spec_with(&lab, "failed.ron", "failed.csv", |t| t);
+    let apply = |session: &'static str, extra: &[&'static str]| {
+        let mut args = vec!["apply", "c.json", "--session", session, "--out", "out.csv"];
+        args.extend(extra);
+        args
+    };
+
+    let o = fluxcal(&apply("long.ron", &[]), &lab);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::remove_file(lab.join("out.csv")).unwrap();
+    let msg = refused(
+        &apply("failed.ron", &[]),
+        &lab,
+        &[
+            "error: p3 disagrees with p1 by ",
+            "did a probe or its cable fail? end the vector file before t = ",
+            "they agreed before",
+            "hint: --allow-disagreement",
+        ],
+    );
+    println!("{msg}");
+    assert!(!lab.join("out.csv").exists(), "{msg}");
+    assert!(!msg.contains("swapped"), "{msg}");
+    // The window that failed begins with the second chunk (65 536 epochs of 0.04 s).
+    let from: f64 = msg
+        .split("from t = ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no time in: {msg}"));
+    assert!((from - 65_536.0 * 0.04).abs() < 0.5, "{from} s: {msg}");
+
+    let o = fluxcal(&apply("failed.ron", &["--allow-disagreement"]), &lab);
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 #[test]
