@@ -149,23 +149,35 @@ impl AgreementCheck {
         self.epochs >= AGREEMENT_WINDOW
     }
 
-    /// Takes in one chunk: `raw[probe]` the readings as read, `corrected[probe]` their correction
-    /// (same epochs); only up to the window's end.
-    pub fn add<R: AsRef<[Vec3]>, C: AsRef<[Vec3]>>(&mut self, raw: &[R], corrected: &[C]) {
+    /// Takes in one chunk's epochs from `from` on: `raw[probe]` the readings as read,
+    /// `corrected[probe]` their correction (same epochs); only up to the window's end. Returns
+    /// how many epochs it took (the rest belongs to the next window).
+    pub fn add<R: AsRef<[Vec3]>, C: AsRef<[Vec3]>>(
+        &mut self,
+        raw: &[R],
+        corrected: &[C],
+        from: usize,
+    ) -> usize {
         let rows = corrected.first().map_or(0, |c| c.as_ref().len());
-        let take = rows.min(AGREEMENT_WINDOW.saturating_sub(self.epochs));
+        let take = rows
+            .saturating_sub(from)
+            .min(AGREEMENT_WINDOW.saturating_sub(self.epochs));
         if take == 0 {
-            return;
+            return 0;
         }
-        let Some(reference) = corrected.get(self.reference).map(|c| &c.as_ref()[..take]) else {
-            return;
+        let span = from..from + take;
+        let Some(reference) = corrected
+            .get(self.reference)
+            .map(|c| &c.as_ref()[span.clone()])
+        else {
+            return 0;
         };
         for (ratios, &probe) in self.ratios.iter_mut().zip(&self.checked) {
             let Some(p) = corrected.get(probe) else {
                 continue;
             };
             ratios.extend(
-                p.as_ref()[..take]
+                p.as_ref()[span.clone()]
                     .iter()
                     .zip(reference)
                     .filter_map(|(p, r)| ratio(p, r)),
@@ -174,13 +186,14 @@ impl AgreementCheck {
         let keep = take.min(FIX_SAMPLE.saturating_sub(self.epochs));
         if keep > 0 {
             for (out, r) in self.raw.iter_mut().zip(raw) {
-                out.extend_from_slice(&r.as_ref()[..keep]);
+                out.extend_from_slice(&r.as_ref()[from..from + keep]);
             }
             for (out, c) in self.corrected.iter_mut().zip(corrected) {
-                out.extend_from_slice(&c.as_ref()[..keep]);
+                out.extend_from_slice(&c.as_ref()[from..from + keep]);
             }
         }
         self.epochs += take;
+        take
     }
 
     /// Each checked probe against the reference probe, over the epochs taken in.
@@ -202,9 +215,9 @@ impl AgreementCheck {
     }
 
     /// The probe to name, with the rewiring that fixes it if one does (`correctors[probe]` its
-    /// correction): the first refused probe, or the reference probe itself when every other probe
-    /// (two or more) is refused and the first two of them agree with each other. `None` when
-    /// every probe agrees.
+    /// correction; an empty `correctors` looks for none): the first refused probe, or the
+    /// reference probe itself when every other probe (two or more) is refused and the first two
+    /// of them agree with each other. `None` when every probe agrees.
     pub fn fault(&self, correctors: &[Correction]) -> Option<(ProbeAgreement, Option<Rewiring>)> {
         let verdicts = self.verdicts();
         let refused: Vec<&ProbeAgreement> = verdicts.iter().filter(|v| v.refused()).collect();
@@ -334,7 +347,7 @@ mod tests {
             for (k, chunk) in corrected.chunks(1_000).enumerate() {
                 let reference = &field[k * 1_000..k * 1_000 + chunk.len()];
                 let raws = [reference, &raw[k * 1_000..k * 1_000 + chunk.len()]];
-                check.add(&raws, &[reference, chunk]);
+                check.add(&raws, &[reference, chunk], 0);
             }
             assert_eq!(check.epochs(), 3_000);
             check.fault(&[identity, correction])

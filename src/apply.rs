@@ -119,7 +119,7 @@ pub struct Disagreement {
     pub reference: String,
     /// Median over the epochs of `|B_probe − B_reference| / |B_reference|`.
     pub median_ratio: f64,
-    /// Epochs the median was taken over (the survey's first, or from `from_time_s` on).
+    /// Epochs the median was taken over (the survey's first, or those of `later`).
     pub epochs: usize,
     /// The bar it exceeds ([`crate::agreement::DISAGREEMENT_BAR`]).
     pub bar: f64,
@@ -133,10 +133,19 @@ pub struct Disagreement {
     pub fixed_ratio: Option<f64>,
     /// Only two probes compared: either may be the miswired one.
     pub two_probes: bool,
-    /// Where a later window of the survey disagrees after the first agreed: the time of its
-    /// first epoch, s (a probe or cable that failed during the survey, not a wiring mistake).
-    /// `None` for the survey's first window.
-    pub from_time_s: Option<f64>,
+    /// A window after the survey's first, which agreed (a probe or cable that failed during the
+    /// survey, not a wiring mistake); `None` for the survey's first window.
+    pub later: Option<LaterWindow>,
+}
+
+/// Where in the survey a later window's disagreement lies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaterWindow {
+    /// The window's first epoch, s.
+    pub from_time_s: f64,
+    /// The middle epoch of the last window that agreed, s: a fault that persists began after it
+    /// (a window fails only when most of its epochs do).
+    pub agreed_until_s: f64,
 }
 
 fn disagreement_message(e: &Disagreement) -> String {
@@ -151,18 +160,23 @@ fn disagreement_message(e: &Disagreement) -> String {
         mapping,
         fixed_ratio,
         two_probes,
-        from_time_s,
+        later,
     } = e;
     let file = session.file_name().map_or_else(
         || session.display().to_string(),
         |f| f.to_string_lossy().into_owned(),
     );
-    if let Some(t) = from_time_s {
+    if let Some(LaterWindow {
+        from_time_s,
+        agreed_until_s,
+    }) = later
+    {
         return format!(
-            "{probe} disagrees with {reference} by {:.0} % of the field from t = {t} s on: did \
-             a probe or its cable fail? end the vector file before t = {t} s\n  (they agreed \
-             before; median of {epochs} epochs of |B_{probe} − B_{reference}| / |B_{reference}| \
-             from there; refused above {:.0} %)",
+            "{probe} disagrees with {reference} by {:.0} % of the field by t = {from_time_s:.2} s: \
+             did a probe or its cable fail? end the vector file before t = {agreed_until_s:.2} s\n  \
+             (they agreed until t = {agreed_until_s:.2} s at least; median of {epochs} epochs of \
+             |B_{probe} − B_{reference}| / |B_{reference}| from t = {from_time_s:.2} s on; refused \
+             above {:.0} %)",
             100.0 * median_ratio,
             100.0 * bar
         );
@@ -345,17 +359,21 @@ impl SurveyCorrection {
     }
 
     /// The verdict of a check fed with this survey's chunks: the probe that disagrees, with the
-    /// rewiring of its columns that fixes it when one does. `from_time_s`: the window's first
-    /// epoch, for a window after the survey's first (which agreed); no rewiring is proposed then.
+    /// rewiring of its columns that fixes it when one does. `later`: a window after the survey's
+    /// first (which agreed); no rewiring is looked for then (the wiring was right).
     pub fn check_agreement(
         &self,
         check: &AgreementCheck,
-        from_time_s: Option<f64>,
+        later: Option<LaterWindow>,
     ) -> Result<(), ApplyError> {
-        let Some((blame, rewiring)) = check.fault(&self.correctors) else {
+        let correctors: &[Correction] = if later.is_some() {
+            &[]
+        } else {
+            &self.correctors
+        };
+        let Some((blame, rewiring)) = check.fault(correctors) else {
             return Ok(());
         };
-        let rewiring = rewiring.filter(|_| from_time_s.is_none());
         let name = |i: usize| self.names.get(i).cloned().unwrap_or_default();
         let mapping = rewiring.and_then(|r| {
             let columns = self.columns.as_ref()?.get(blame.probe)?;
@@ -372,7 +390,7 @@ impl SurveyCorrection {
             fixed_ratio: mapping.as_ref().and(rewiring.map(|r| r.median_ratio)),
             mapping,
             two_probes: self.names.len() == 2,
-            from_time_s,
+            later,
         })))
     }
 
@@ -560,7 +578,9 @@ mod session {
     use fluxcal_prep::SessionSpec;
     use fluxcal_read::{SkipReport, VectorChunks, read_spec, vector_chunks};
 
-    use super::{AgreementCheck, ApplyError, ChunkBuffers, SurveyCorrection};
+    use super::{AgreementCheck, ApplyError, ChunkBuffers, LaterWindow, SurveyCorrection};
+    use crate::agreement::AGREEMENT_WINDOW;
+    use fluxcal_model::Vec3;
 
     /// One chunk of a session, calibrated.
     #[derive(Clone, Debug, Default)]
@@ -585,12 +605,13 @@ mod session {
         check_units: bool,
         /// The agreement of the probes over the current window, until it is judged.
         agreement: Option<AgreementCheck>,
-        /// The current window's first epoch, s, once the survey's first window has agreed.
-        later_window_from_s: Option<f64>,
         /// Whether the agreement is checked at all (not with `--allow-disagreement`).
-        check_agreement: bool,
-        /// Whether a full window has been judged and agreed: later ones then follow.
-        first_window_judged: bool,
+        agreement_enabled: bool,
+        /// The current window's first epoch and, once reached, its middle one, s.
+        window_from_s: f64,
+        window_middle_s: Option<f64>,
+        /// After a window agreed, its middle epoch, s: later windows are then judged as such.
+        agreed_until_s: Option<f64>,
     }
 
     /// Applies `calibration` (read from `calibration_path`) to the session described by the RON
@@ -634,9 +655,10 @@ mod session {
                 chunks: vector_chunks(spec, base_dir, chunk_rows)?,
                 check_units: spec.vector.units.is_none() && !self.in_counts,
                 agreement: self.agreement_check(),
-                later_window_from_s: None,
-                check_agreement: true,
-                first_window_judged: false,
+                agreement_enabled: true,
+                window_from_s: f64::NAN,
+                window_middle_s: None,
+                agreed_until_s: None,
                 correction: self,
             })
         }
@@ -657,7 +679,7 @@ mod session {
         /// fields that different).
         pub fn without_agreement_check(mut self) -> Self {
             self.agreement = None;
-            self.check_agreement = false;
+            self.agreement_enabled = false;
             self
         }
 
@@ -668,40 +690,67 @@ mod session {
             let Some(check) = self.agreement.take() else {
                 return Ok(());
             };
-            let from = self.later_window_from_s;
-            if ended && from.is_some() && check.epochs() < crate::agreement::AGREEMENT_WINDOW / 4 {
+            let later = self.agreed_until_s.map(|agreed_until_s| LaterWindow {
+                from_time_s: self.window_from_s,
+                agreed_until_s,
+            });
+            if ended && later.is_some() && check.epochs() < AGREEMENT_WINDOW / 4 {
                 return Ok(());
             }
-            self.correction.check_agreement(&check, from)
+            self.correction.check_agreement(&check, later)?;
+            self.agreed_until_s = Some(self.window_middle_s.unwrap_or(self.window_from_s));
+            Ok(())
         }
 
-        /// Starts a window after the first at the chunk that begins at `time_s`.
-        fn start_later_window(&mut self, time_s: Option<f64>) {
-            if self.check_agreement
-                && self.agreement.is_none()
-                && let Some(t) = time_s
-                && let Some(check) = self.correction.agreement_check()
-            {
-                self.agreement = Some(check);
-                self.later_window_from_s = Some(t);
+        /// Feeds one calibrated chunk to the agreement windows, judging each as it fills and
+        /// beginning the next within the same chunk, so no epoch goes unchecked.
+        fn feed_agreement(
+            &mut self,
+            time_s: &[f64],
+            raw: &[Vec<Vec3>],
+            corrected: &[Vec<Vec3>],
+        ) -> Result<(), ApplyError> {
+            let mut from = 0;
+            while from < time_s.len() {
+                if self.agreement.is_none() {
+                    if !self.agreement_enabled || self.agreed_until_s.is_none() {
+                        return Ok(());
+                    }
+                    self.agreement = self.correction.agreement_check();
+                    self.window_from_s = time_s[from];
+                    self.window_middle_s = None;
+                }
+                let Some(check) = self.agreement.as_mut() else {
+                    return Ok(());
+                };
+                let before = check.epochs();
+                let took = check.add(raw, corrected, from);
+                if took == 0 {
+                    return Ok(());
+                }
+                let middle = AGREEMENT_WINDOW / 2;
+                if before <= middle && before + took > middle {
+                    self.window_middle_s = time_s.get(from + middle - before).copied();
+                }
+                from += took;
+                if check.is_full() {
+                    self.judge_agreement(false)?;
+                }
             }
+            Ok(())
         }
 
         /// The next chunk into `chunk`, reusing its buffers; `None` at the end. The probes'
-        /// agreement ([`crate::agreement`]) is judged over windows of
-        /// [`crate::agreement::AGREEMENT_WINDOW`] epochs: the first's refusal (a wiring fault)
-        /// comes with the chunk that fills it, or in place of the end when the survey is
-        /// shorter; each later window, begun at the next chunk, is judged likewise (a probe that
-        /// failed during the survey).
+        /// agreement ([`crate::agreement`]) is judged over windows of [`AGREEMENT_WINDOW`]
+        /// epochs: the first's refusal (a wiring fault) comes with the chunk that fills it, or in
+        /// place of the end when the survey is shorter; each later one, begun where the last
+        /// ended, is judged likewise (a probe that failed during the survey).
         pub fn next_into(&mut self, chunk: &mut CorrectedChunk) -> Option<Result<(), ApplyError>> {
             let raw = match self.chunks.next() {
                 Some(Ok(raw)) => raw,
                 Some(Err(e)) => return Some(Err(e.into())),
                 None => return self.judge_agreement(true).err().map(Err),
             };
-            if self.first_window_judged {
-                self.start_later_window(raw.time_s.first().copied());
-            }
             if chunk.data.corrected.len() != self.correction.names.len() {
                 chunk.data = self.correction.buffers();
             }
@@ -719,14 +768,9 @@ mod session {
                     return Some(Err(e));
                 }
             }
-            if let Some(check) = &mut self.agreement {
-                check.add(&raw.field_nt, &chunk.data.corrected);
-                if check.is_full() {
-                    if let Err(e) = self.judge_agreement(false) {
-                        return Some(Err(e));
-                    }
-                    self.first_window_judged = true;
-                }
+            if let Err(e) = self.feed_agreement(&chunk.time_s, &raw.field_nt, &chunk.data.corrected)
+            {
+                return Some(Err(e));
             }
             Some(Ok(()))
         }

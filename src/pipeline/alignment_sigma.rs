@@ -462,12 +462,12 @@ pub(crate) fn propagate(
                     let from_noise = rotation(i, own, &c_i0);
                     // The rotation's own Birge factor, where either fit's residuals showed more
                     // than the measured noise: never below the residual-scatter σ then.
-                    let factor =
-                        if shows_model_error(&fits[i]) || shows_model_error(&fits[reference]) {
-                            (trace(&from_scatter) / trace(&from_noise)).max(1.0)
-                        } else {
-                            1.0
-                        };
+                    let factor = if takes_birge_rule(&fits[i]) || takes_birge_rule(&fits[reference])
+                    {
+                        (trace(&from_scatter) / trace(&from_noise)).max(1.0)
+                    } else {
+                        1.0
+                    };
                     if factor.is_finite() {
                         from_noise.map(|row| row.map(|v| v * factor))
                     } else {
@@ -487,7 +487,7 @@ pub(crate) fn propagate(
 
 /// Whether the rotations that involve `fit` take the Birge rule: its σ is scaled always, or was
 /// scaled up because its residuals scatter more than the measured noise.
-fn shows_model_error(fit: &Fit) -> bool {
+fn takes_birge_rule(fit: &Fit) -> bool {
     match fit.sigma_source {
         SigmaSource::RowNoise {
             rule: BirgeRule::Always,
@@ -552,7 +552,7 @@ mod tests {
                 let without = propagate(&cal.samples, &cal.fits, a, &zero, None).unwrap();
                 for i in 1..a.rotations.len() {
                     let (w, s) = (with.sigma_rad[i], without.sigma_rad[i]);
-                    let scaled = shows_model_error(&cal.fits[i]) || shows_model_error(&cal.fits[0]);
+                    let scaled = takes_birge_rule(&cal.fits[i]) || takes_birge_rule(&cal.fits[0]);
                     assert_eq!(scaled, rule == BirgeRule::Always, "seed {seed} probe {i}");
                     if scaled {
                         assert!(

@@ -85,9 +85,8 @@ pub(crate) fn model_error_warnings(fits: &[Fit], names: &[&str]) -> Vec<String> 
             SigmaSource::RowNoise {
                 chi2_per_dof,
                 p_value,
-                birge_factor,
                 ..
-            } if birge_factor > 1.0 => Some(format!(
+            } if p_value < CONSISTENCY_LEVEL => Some(format!(
                 "{name}'s plateau means scatter {:.2}× more than the noise inside the plateaus \
                  explains (χ²/ν {chi2_per_dof:.2}, p = {p_value:.1e}): its σ is scaled up by \
                  that; look for a field gradient across the turntable, temperature drift, or a \
@@ -97,6 +96,17 @@ pub(crate) fn model_error_warnings(fits: &[Fit], names: &[&str]) -> Vec<String> 
             _ => None,
         })
         .collect()
+}
+
+/// One fit's χ² test, for the summary line.
+struct ChiSquareTest<'a> {
+    probe: &'a str,
+    chi2_per_dof: f64,
+    /// Below [`CONSISTENCY_LEVEL`]: the residuals show more than the measured noise.
+    failed: bool,
+    /// Scaled whatever the test says (`--sigma-scaling always`).
+    always: bool,
+    birge_factor: f64,
 }
 
 fn row_scatter(reason: String) -> SigmaSourceEntry {
@@ -126,7 +136,7 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
             ));
         }
     };
-    let tests: Vec<(&str, f64, f64, f64)> = cal
+    let tests: Vec<ChiSquareTest> = cal
         .fits
         .iter()
         .zip(&cal.file.sensors)
@@ -134,20 +144,26 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
             SigmaSource::RowNoise {
                 chi2_per_dof,
                 p_value,
+                rule,
                 birge_factor,
                 ..
-            } => Some((entry.name.as_str(), chi2_per_dof, p_value, birge_factor)),
+            } => Some(ChiSquareTest {
+                probe: entry.name.as_str(),
+                chi2_per_dof,
+                failed: p_value < CONSISTENCY_LEVEL,
+                always: rule == BirgeRule::Always,
+                birge_factor,
+            }),
             SigmaSource::RowScatter => None,
         })
         .collect();
     if tests.is_empty() {
         return Some("σ from the residuals' scatter (σ̂): a robust fit keeps its own".into());
     }
-    let (raised, agree): (Vec<&(&str, f64, f64, f64)>, Vec<_>) =
-        tests.iter().partition(|t| t.3 > 1.0);
-    let range = |set: &[&(&str, f64, f64, f64)]| {
+    let (failed, agree): (Vec<&ChiSquareTest>, Vec<_>) = tests.iter().partition(|t| t.failed);
+    let range = |set: &[&ChiSquareTest]| {
         let (lo, hi) = set.iter().fold((f64::INFINITY, 0.0f64), |(a, b), t| {
-            (a.min(t.1), b.max(t.1))
+            (a.min(t.chi2_per_dof), b.max(t.chi2_per_dof))
         });
         if set.len() == 1 {
             format!("χ²/ν {lo:.2}")
@@ -155,23 +171,24 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
             format!("χ²/ν {lo:.2}–{hi:.2}")
         }
     };
+    let largest_growth =
+        |set: &[&ChiSquareTest]| set.iter().fold(1.0f64, |a, t| a.max(t.birge_factor)).sqrt();
     let mut verdict = String::new();
-    if !raised.is_empty() {
-        let names: Vec<&str> = raised.iter().map(|t| t.0).collect();
-        let largest = raised.iter().fold(0.0f64, |a, t| a.max(t.3));
+    if !failed.is_empty() {
+        let names: Vec<&str> = failed.iter().map(|t| t.probe).collect();
         verdict += &format!(
             "; the plateau residuals of {} scatter more than that noise explains ({}, p < {}): \
              their σ grew by √(χ²/ν), up to {:.2}×",
             names.join(", "),
-            range(&raised),
+            range(&failed),
             CONSISTENCY_LEVEL,
-            largest.sqrt()
+            largest_growth(&failed)
         );
     }
     if !agree.is_empty() {
         verdict += &format!(
             "; {} agree with that noise ({}, p ≥ {})",
-            if raised.is_empty() {
+            if failed.is_empty() {
                 "the plateau residuals"
             } else {
                 "the others'"
@@ -179,6 +196,13 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
             range(&agree),
             CONSISTENCY_LEVEL
         );
+        if agree.iter().any(|t| t.always) {
+            verdict += &format!(
+                ", and are scaled by max(1, χ²/ν) all the same (--sigma-scaling always), up to \
+                 {:.2}×",
+                largest_growth(&agree)
+            );
+        }
     }
     Some(format!(
         "σ from the noise inside the plateaus (reference {:.3} nT per value, {} degrees of \

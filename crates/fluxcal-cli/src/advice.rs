@@ -125,6 +125,9 @@ fn apply(e: &ApplyError, door: Door, advice: &mut Advice) {
             "calibrate without --no-align aligns the probes".to_string(),
             "--allow-unaligned writes the gradients anyway, marked UNALIGNED".to_string(),
         ]),
+        ApplyError::Disagreement(d) if d.later.is_some() => advice.hints.push(
+            "--allow-disagreement writes the whole survey anyway, the failed part included".into(),
+        ),
         ApplyError::Disagreement(_) => advice.hints.push(
             "--allow-disagreement writes the output anyway, if the probes really see fields that different"
                 .into(),

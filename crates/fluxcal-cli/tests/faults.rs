@@ -632,9 +632,9 @@ fn long_survey(lab: &Path, file: &str, dead_from: Option<usize>) {
 }
 
 /// A probe that fails during the survey — its x axis reads 0 from epoch 70 000 on, after a first
-/// window of 65 536 epochs that agreed — is refused naming when, not a wiring fault, and nothing
-/// is written; the same survey without the failure is written, and so is the failed one with
-/// `--allow-disagreement`.
+/// window of 65 536 epochs that agreed — is refused naming when (the middle of the last window that
+/// agreed as the last time known good), not a wiring fault, and nothing is written; the same survey
+/// without the failure is written, and so is the failed one with `--allow-disagreement`.
 #[test]
 fn apply_refuses_a_probe_that_fails_during_the_survey_naming_when() {
     let (_g, dir) = tmp();
@@ -654,27 +654,37 @@ fn apply_refuses_a_probe_that_fails_during_the_survey_naming_when() {
     let o = fluxcal(&apply("long.ron", &[]), &lab);
     assert!(o.status.success(), "{}", stderr(&o));
     std::fs::remove_file(lab.join("out.csv")).unwrap();
-    let msg = refused(
-        &apply("failed.ron", &[]),
-        &lab,
-        &[
-            "error: p3 disagrees with p1 by ",
-            "did a probe or its cable fail? end the vector file before t = ",
-            "they agreed before",
-            "hint: --allow-disagreement",
-        ],
-    );
-    println!("{msg}");
-    assert!(!lab.join("out.csv").exists(), "{msg}");
-    assert!(!msg.contains("swapped"), "{msg}");
-    // The window that failed begins with the second chunk (65 536 epochs of 0.04 s).
-    let from: f64 = msg
-        .split("from t = ")
-        .nth(1)
-        .and_then(|s| s.split_whitespace().next())
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| panic!("no time in: {msg}"));
-    assert!((from - 65_536.0 * 0.04).abs() < 0.5, "{from} s: {msg}");
+    let time_after = |msg: &str, before: &str| -> f64 {
+        msg.split(before)
+            .nth(1)
+            .and_then(|s| s.split_whitespace().next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("no time after {before:?} in: {msg}"))
+    };
+    // In chunks of the window's size, and in one chunk holding the whole survey (the second
+    // window then begins inside it).
+    for chunk_rows in [&[][..], &["--chunk-rows", "200000"][..]] {
+        let msg = refused(
+            &apply("failed.ron", chunk_rows),
+            &lab,
+            &[
+                "error: p3 disagrees with p1 by ",
+                "did a probe or its cable fail? end the vector file before t = ",
+                "they agreed until t = ",
+                "hint: --allow-disagreement writes the whole survey anyway",
+            ],
+        );
+        println!("{msg}");
+        assert!(!lab.join("out.csv").exists(), "{msg}");
+        assert!(!msg.contains("swapped"), "{msg}");
+        // The window that failed begins at epoch 65 536 (0.04 s apart); the one before agreed,
+        // so the failure began after its middle epoch, 32 768.
+        let from = time_after(&msg, "by t = ");
+        assert!((from - 65_536.0 * 0.04).abs() < 0.01, "{from} s: {msg}");
+        let until = time_after(&msg, "before t = ");
+        assert!((until - 32_768.0 * 0.04).abs() < 0.01, "{until} s: {msg}");
+        assert!(until < 70_000.0 * 0.04);
+    }
 
     let o = fluxcal(&apply("failed.ron", &["--allow-disagreement"]), &lab);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -1157,6 +1167,13 @@ fn a_reference_that_steps_between_plateaus_warns_and_scales_the_sigma() {
         &lab,
     );
     assert!(o.status.success(), "{}", stderr(&o));
+    // Scaled, but the residuals pass the test: no warning, and the line says why it grew.
+    assert!(!stderr(&o).contains("scatter"), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("scaled by max(1, χ²/ν) all the same (--sigma-scaling always)"),
+        "{}",
+        stdout(&o)
+    );
     for ((chi2, _, birge, rule, offset), clean) in
         sigma_sources(&lab, "always.json").iter().zip(&clean)
     {

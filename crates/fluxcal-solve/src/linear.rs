@@ -19,16 +19,16 @@ use fluxcal_model::{ErrorModel, Quadric};
 
 use crate::data::{Data, median, median_magnitude};
 use crate::dense::{tall_r, thin_svd};
+use crate::error::{Degeneracy, SolveError};
+use crate::gate::MIN_DESIGN_RATIO;
+use crate::poly;
+use crate::types::LinearFit;
 
 /// `φ(v)`: the ten terms of a quadric in `v`, `[x², y², z², xy, xz, yz, x, y, z, 1]`, the columns
 /// of the linear step's design (and of the gate's two-cone measure).
 pub(crate) fn quadric_terms([x, y, z]: [f64; 3]) -> [f64; 10] {
     [x * x, y * y, z * z, x * y, x * z, y * z, x, y, z, 1.0]
 }
-use crate::error::{Degeneracy, SolveError};
-use crate::gate::MIN_DESIGN_RATIO;
-use crate::poly;
-use crate::types::LinearFit;
 
 /// How closely a root must satisfy `c10 = |b|²` in the scaled coordinates (where `q(x) ≈ 1` on
 /// the data): polished roots reach rounding level, spurious ones miss by orders of magnitude.

@@ -16,14 +16,16 @@
 //!
 //! **The consistency test.** Were the measured noise the rows' whole noise, `F` would follow the
 //! F distribution with `(N − p, ν)` degrees of freedom, `ν` the measured noise's own (its
-//! reference and vector parts combined by Welch–Satterthwaite). The residuals are taken to show
+//! reference and vector parts combined by Welch–Satterthwaite, weighted by the reference's mean
+//! share of the row variances). The residuals are taken to show
 //! more than that noise (model error, gradients, temperature, 1/f noise) when so large an `F` has
 //! a probability below [`CONSISTENCY_LEVEL`] (1 %); only then does the covariance grow with them,
 //! and then never below the residual σ̂'s (`S` is raised, where needed, so that no parameter's σ is
 //! below its `σ̂ √P_jj`). Scaling every fit by `max(1, F)` instead would make one fit's σ as noisy
 //! as σ̂ again: with 11 degrees of freedom, `F` exceeds 1.56 (σ × 1.25) in 10 % of fits that have
-//! no model error at all. The price: a model error below the test's reach (a row variance raised
-//! by less than about 2.5×) leaves the σ that much too small; docs/planning.md measures both.
+//! no model error at all. The price: a model error the test misses leaves the σ that much too
+//! small, and at 20 plateaus it misses most small ones (a row variance raised 2× is caught in 28 %
+//! of fits, 3.25× in 65 %, 5× in 93 %: docs/planning.md, "Model error").
 
 use fluxcal_model::ErrorModel;
 use fluxcal_model::linalg::{mat_t_vec, norm};
@@ -175,6 +177,11 @@ pub fn with_row_noise(
     }
     .ok_or_else(singular)?;
     let chi2_per_dof = chi2 / (n - p) as f64;
+    if !chi2_per_dof.is_finite() {
+        return Err(SolveError::Numerical {
+            what: "the residuals at the solution are not finite".into(),
+        });
+    }
     let reference_share = rows
         .iter()
         .map(|r| r.reference_variance / r.variance)
@@ -230,10 +237,14 @@ fn combined_dof(reference_share: f64, reference_dof: f64, vector_dof: f64) -> f6
 }
 
 /// `P(F ≥ chi2_per_dof)` for `F` on `(dof, noise_dof)` degrees of freedom (χ²/dof when the noise
-/// is known exactly). A distribution that cannot be formed counts as inconsistent: the σ is then
-/// scaled, the safe side.
+/// is known exactly). A distribution that cannot be formed, or a χ²/ν that is not finite, counts
+/// as inconsistent: the σ is then scaled, the safe side.
 fn excess_probability(chi2_per_dof: f64, dof: f64, noise_dof: f64) -> f64 {
     use statrs::distribution::{ChiSquared, ContinuousCDF, FisherSnedecor};
+    // statrs panics on a NaN argument.
+    if !chi2_per_dof.is_finite() {
+        return 0.0;
+    }
     // Beyond this the F distribution is the χ² one to far better than the test needs.
     const EXACT_NOISE_DOF: f64 = 1e7;
     if noise_dof >= EXACT_NOISE_DOF {
@@ -461,6 +472,9 @@ mod tests {
     fn the_excess_probability_matches_the_tables() {
         assert!((excess_probability(2.632, 10.0, 60.0) - 0.01).abs() < 2e-4);
         assert!((excess_probability(30.578 / 15.0, 15.0, f64::INFINITY) - 0.01).abs() < 2e-5);
+        // Not finite: inconsistent (statrs itself would panic on NaN).
+        assert!(excess_probability(f64::NAN, 10.0, 60.0) <= 0.0);
+        assert!(excess_probability(f64::INFINITY, 10.0, f64::INFINITY) <= 0.0);
         assert!((combined_dof(1.0, 60.0, 4000.0) - 60.0).abs() < 1e-9);
         // Half from each of two equally known levels: twice the degrees of freedom.
         assert!((combined_dof(0.5, 60.0, 60.0) - 120.0).abs() < 1e-9);

@@ -72,8 +72,10 @@ pub struct ApplyArgs {
     #[arg(long)]
     pub allow_unaligned: bool,
     /// Write the output even when a probe's corrected field disagrees with the reference probe's
-    /// by more than 20 % (median of the first 65 536 epochs): for a survey whose probes really
-    /// see fields that different. Without it such a probe (an axis swapped or inverted?) is refused.
+    /// by more than 20 % (median over the first 65 536 epochs, then over each later window of as
+    /// many): for a survey whose probes really see fields that different, or one kept whole past a
+    /// probe that failed. Without it such a probe (an axis swapped or inverted, a failed probe or
+    /// cable?) is refused.
     #[arg(long)]
     pub allow_disagreement: bool,
     /// How a Parquet output's columns are compressed (ignored for CSV).
