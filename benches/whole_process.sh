@@ -86,6 +86,14 @@ if [ "${SCALE:-0}" = 1 ]; then
         done
     done
     uptime
+    echo "== fluxcal apply of the 16-probe session: the agreement check of every window against none"
+    for run in 1 2 3; do
+        for extra in "" --allow-disagreement; do
+            /usr/bin/time -f "apply lab16 ${extra:-(checked)}: %e s wall, %U s user" \
+                "$BIN" apply "$DIR/cal-lab16.json" --session "$DIR/lab16/session.ron" \
+                --out "$DIR/apply-lab16.parquet" --force $extra >/dev/null
+        done
+    done
     echo "== linearity: 4, 8, 16 probes x 10^5 and 10^6 samples"
     for probes in 4 8 16; do
         for n in 1e5 1e6; do
