@@ -68,7 +68,7 @@ pub(crate) fn sigma_source_entry(
         },
         (SigmaSource::RowScatter, Err(why)) => row_scatter(why.to_string()),
         (SigmaSource::RowScatter, Ok(_)) if fit.robust.is_some() => {
-            row_scatter("a robust fit (--robust) keeps its own σ".into())
+            row_scatter("a robust (Huber) fit keeps its own σ".into())
         }
         (SigmaSource::RowScatter, Ok(_)) => {
             row_scatter("the design was singular at the solution".into())
@@ -198,7 +198,7 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
         );
         if agree.iter().any(|t| t.always) {
             verdict += &format!(
-                ", and are scaled by max(1, χ²/ν) all the same (--sigma-scaling always), up to \
+                ", and are scaled by max(1, χ²/ν) all the same (sigma_scaling: always), up to \
                  {:.2}×",
                 largest_growth(&agree)
             );

@@ -43,7 +43,7 @@ pub struct WithinPlateauNoise {
 #[non_exhaustive]
 pub enum NoNoiseEstimate {
     /// The rows are not plateau means.
-    #[error("the rows are not plateau means (--mode {})", .0.name())]
+    #[error("the rows are {}, not plateau means", .0.rows_in_words())]
     NotPlateaus(SampleMode),
     /// Some rows' reference is interpolated (no raw reference value fell inside the plateau).
     #[error("{rows} of the plateau rows have no raw reference value inside the plateau")]

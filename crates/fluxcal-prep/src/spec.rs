@@ -213,6 +213,16 @@ impl SampleMode {
             SampleMode::All => "all",
         }
     }
+
+    /// What the fitted rows are in this mode, in words (a message's, not a flag's).
+    pub fn rows_in_words(self) -> &'static str {
+        match self {
+            SampleMode::Auto => "chosen by the number of plateaus",
+            SampleMode::Plateaus => "plateau means",
+            SampleMode::StaticSamples => "every sample inside a plateau",
+            SampleMode::All => "every sample that has a reference",
+        }
+    }
 }
 
 #[cfg(test)]

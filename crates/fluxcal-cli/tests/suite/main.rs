@@ -1,0 +1,16 @@
+//! The integration tests of this crate, in one binary: each file of tests/ linked once, not once per file.
+
+mod bad_input;
+mod cli;
+mod common;
+mod continuous;
+mod faults;
+mod messages;
+mod outputs;
+mod plan;
+mod plausibility;
+mod progress;
+mod real_recordings;
+mod report;
+mod two_cones;
+mod units_and_profiles;

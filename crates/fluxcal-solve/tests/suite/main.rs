@@ -1,0 +1,13 @@
+//! The integration tests of this crate, in one binary: each file of tests/ linked once, not once per file.
+
+mod common;
+mod determinism;
+mod exact_recovery;
+mod gate;
+mod gate_offsets;
+mod gate_two_cones;
+mod monte_carlo;
+mod no_panic;
+mod plausibility;
+mod robust;
+mod subsampled_start;

@@ -1,0 +1,10 @@
+//! The integration tests of this crate, in one binary: each file of tests/ linked once, not once per file.
+
+mod alignment;
+mod continuous;
+mod fuzz_readers;
+mod planning;
+mod real_recordings;
+mod sessions;
+mod spikes;
+mod wiring;
