@@ -111,6 +111,7 @@ fn main() {
             vector_nt: &bm,
             reference: Reference::PerSample(&b0),
             cluster: None,
+            temperature_c: None,
         };
         let start = linear_fit(&s).expect("well-spread attitudes").model;
         let cells = [

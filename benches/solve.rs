@@ -90,6 +90,7 @@ fn samples_of(d: &common::Paired) -> Samples<'_> {
         vector_nt: &d.vector_nt,
         reference: Reference::PerSample(&d.reference_nt),
         cluster: None,
+        temperature_c: None,
     }
 }
 

@@ -593,6 +593,9 @@ mod session {
         pub skipped: SkipReport,
         /// The corrected vectors, total fields and gradients.
         pub data: ChunkBuffers,
+        /// Per probe, each sample's own temperature, °C, when the survey gives them (`None`: the
+        /// survey names no temperature columns, as every survey does today).
+        pub temperature_c: Option<Vec<Vec<f64>>>,
     }
 
     /// The vector file of a session, calibrated chunk by chunk; see [`apply_session`]. After an
@@ -757,6 +760,8 @@ mod session {
             chunk.first_sample = raw.first_sample;
             chunk.skipped = raw.skipped;
             chunk.time_s = raw.time_s;
+            // Surveys do not name temperature columns yet.
+            chunk.temperature_c = None;
             if let Err(e) = self.correction.apply_into(&raw.field_nt, &mut chunk.data) {
                 return Some(Err(e));
             }
@@ -815,8 +820,8 @@ mod tests {
             name,
             model,
             ModelName::Full,
-            ParameterSigma::from_array(&[1e-6; 9]),
-            [[0.0; 9]; 9],
+            ParameterSigma::from_array(&[1e-6; ErrorModel::N_PARAMETERS]),
+            fluxcal_model::ParameterMatrix::zeros(ModelName::Full.kind().count()),
             40,
             stats,
             stats,

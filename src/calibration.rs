@@ -1,17 +1,14 @@
 //! From a solver result to a calibration file entry: the one place that knows both shapes.
 
 use fluxcal_calfile::{ConvergenceEntry, ErrorStats, ModelName, SensorCalibration};
-use fluxcal_solve::{Fit, ModelKind, ResidualStats};
+use fluxcal_solve::{Fit, ResidualStats};
 
 /// The calibration file entry of probe `name` for the solver result `fit`: the estimate, its
 /// standard errors and correlation, the total-field error before and after, σ̂, how the
 /// iteration stopped and (robust fits) the down-weighted fraction. Position and alignment are
 /// left for the caller (sessions only).
 pub fn calibration_entry(name: impl Into<String>, fit: &Fit) -> SensorCalibration {
-    let kind = match fit.model_kind {
-        ModelKind::Full => ModelName::Full,
-        ModelKind::OffsetsOnly => ModelName::OffsetsOnly,
-    };
+    let kind = ModelName::of(fit.model_kind);
     let stats = |r: ResidualStats| ErrorStats {
         rms_nt: r.rms_nt,
         max_nt: r.max_nt,
@@ -21,7 +18,7 @@ pub fn calibration_entry(name: impl Into<String>, fit: &Fit) -> SensorCalibratio
         &fit.model,
         kind,
         fit.std_error,
-        fit.correlation,
+        fit.correlation.clone(),
         fit.n_samples,
         stats(fit.before),
         stats(fit.after),

@@ -308,6 +308,7 @@ fn plateau_fit_sigma(
         vector_nt: &vector_nt,
         reference: Reference::PerSample(&reference_nt),
         cluster: None,
+        temperature_c: None,
     };
     let options = FitOptions {
         refine: false,

@@ -56,6 +56,7 @@ pub fn fit_columns(
         vector_nt: &vector_nt,
         reference: Reference::PerSample(f_nt),
         cluster: None,
+        temperature_c: None,
     };
     fit(&samples, options)
 }

@@ -36,7 +36,7 @@
 //!         readings.push(truth.measure(&bt));
 //!     }
 //! }
-//! let samples = Samples { vector_nt: &readings, reference: Reference::Constant(50_000.0), cluster: None };
+//! let samples = Samples { vector_nt: &readings, reference: Reference::Constant(50_000.0), cluster: None, temperature_c: None };
 //! let result = fit(&samples, &FitOptions::default()).expect("well-spread attitudes");
 //! assert!((result.model.scale[0] - 1.004).abs() < 1e-9);
 //! ```

@@ -590,6 +590,7 @@ fn replicate_rotations(
             vector_nt: &vector_nt,
             reference: Reference::PerSample(&reference_nt),
             cluster: None,
+            temperature_c: None,
         };
         let model = fit_checked(&s, fit_options).ok()?.model;
         calibrated.push(
@@ -665,6 +666,7 @@ fn fit_all(samples: &FitSamples, options: &CheckedFitOptions) -> Result<Vec<Fit>
                 vector_nt: &p.vector_nt,
                 reference: Reference::PerSample(&p.reference_nt),
                 cluster: p.cluster.as_deref(),
+                temperature_c: None,
             };
             fit_checked(&s, options).map_err(|error| PipelineError::Fit {
                 probe: p.name.clone(),

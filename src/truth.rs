@@ -2,7 +2,6 @@
 //! estimate is from its true value in units of its own σ, and how far each alignment rotation is
 //! from the true one. This is what `fluxcal demo` prints.
 
-use fluxcal_model::PARAMETER_NAMES;
 use fluxcal_sim::LabTruth;
 
 use crate::pipeline::SessionCalibration;
@@ -12,12 +11,13 @@ use crate::pipeline::SessionCalibration;
 pub struct ProbeVsTruth {
     /// The probe's name.
     pub name: String,
-    /// `(estimate − truth) / σ` per parameter, in the order of [`PARAMETER_NAMES`] (|z| ≤ 4
+    /// `(estimate − truth) / σ` per parameter, in the order of the fit's parameters
+    /// ([`fluxcal_model::ModelKind::parameters`]) (|z| ≤ 4
     /// expected).
     pub z: Vec<f64>,
     /// The largest |z|.
     pub max_abs_z: f64,
-    /// The parameter of the largest |z|, one of [`PARAMETER_NAMES`].
+    /// The parameter of the largest |z|, one of the fit's parameters.
     pub worst_parameter: &'static str,
 }
 
@@ -49,8 +49,9 @@ pub fn compare_with_truth(result: &SessionCalibration, truth: &LabTruth) -> Trut
     let mut probes = Vec::new();
     for (fit, probe) in result.fits.iter().zip(&truth.probes) {
         let (est, want) = (fit.model.to_params(), probe.model.to_params());
-        let z: Vec<f64> = (0..9)
-            .map(|j| (est[j] - want[j]) / fit.std_error.to_array()[j])
+        let sigma = fit.std_error.to_array();
+        let z: Vec<f64> = (0..est.len())
+            .map(|j| (est[j] - want[j]) / sigma[j])
             .collect();
         let (worst, zmax) = z
             .iter()
@@ -61,7 +62,7 @@ pub fn compare_with_truth(result: &SessionCalibration, truth: &LabTruth) -> Trut
             name: probe.name.clone(),
             z,
             max_abs_z: zmax,
-            worst_parameter: PARAMETER_NAMES[worst],
+            worst_parameter: fit.model_kind.parameters()[worst].name,
         });
     }
     let alignment = result.alignment.as_ref().map(|a| {

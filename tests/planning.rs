@@ -80,6 +80,7 @@ fn plain_fit(cal: &SessionCalibration, i: usize) -> fluxcal::Fit {
             vector_nt: &rows.vector_nt,
             reference: Reference::PerSample(&rows.reference_nt),
             cluster: None,
+            temperature_c: None,
         },
         &FitOptions::default(),
     )

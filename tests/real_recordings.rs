@@ -62,6 +62,7 @@ fn calibrate(r: &Recording, profile: SensorProfile) -> Result<Fit, SolveError> {
         vector_nt: &table.vector_nt,
         reference: Reference::Constant(reference[0]),
         cluster: None,
+        temperature_c: None,
     };
     let options = FitOptions {
         plausibility: Some(profile.plausibility()),
@@ -104,6 +105,7 @@ fn the_gate_judges_the_offset_corrected_directions_of_the_ck_file() {
         vector_nt: &table.vector_nt,
         reference: Reference::Constant(30_907.2),
         cluster: None,
+        temperature_c: None,
     };
     let a = fluxcal::solve::assess(&samples).unwrap();
     println!(

@@ -210,6 +210,7 @@ fn session_sigma_is_honest_monte_carlo() {
                     vector_nt: &p.vector_nt,
                     reference: Reference::PerSample(&p.reference_nt),
                     cluster: ids,
+                    temperature_c: None,
                 };
                 spread.add(&fit(&s, &options).expect("fit"), &truth);
             }

@@ -136,6 +136,7 @@ pub fn calibration_for(models: Vec<(String, ErrorModel, [f64; 3])>) -> fluxcal::
                 vector_nt: &data.vector_nt,
                 reference: Reference::PerSample(&data.reference_nt),
                 cluster: None,
+                temperature_c: None,
             };
             let f = fluxcal::fit(&samples, &FitOptions::default()).expect("a determined fit");
             let mut entry = fluxcal::calibration_entry(name, &f);

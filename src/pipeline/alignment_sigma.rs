@@ -3,7 +3,7 @@
 //!
 //! Each probe's calibration errors move its rotation without leaving a residual (a θ error turns
 //! the calibrated frame), so the aligner's own σ is too small. A bootstrap that draws plateaus
-//! with replacement refits nine parameters per probe on ~63 % distinct plateaus: at 20 plateaus
+//! with replacement refits every parameter of each probe on ~63 % distinct plateaus: at 20 plateaus
 //! those refits are far less determined than the fit itself and the spread comes out ~4.5× too
 //! large. [`propagated_rotation_sigma`] instead propagates the calibrations' covariances through
 //! the linearised Procrustes fit (the planner's formula, docs/planning.md):
@@ -37,9 +37,9 @@
 
 use fluxcal_align::{Alignment, rotation_vector};
 use fluxcal_model::linalg::{mat_mul, norm, transpose};
-use fluxcal_model::{Mat3, Vec3};
+use fluxcal_model::{ErrorModel, Mat3, Vec3};
 use fluxcal_prep::{FitSamples, WithinPlateauNoise};
-use fluxcal_solve::{BirgeRule, CheckedFitOptions, Fit, ModelKind, SigmaSource};
+use fluxcal_solve::{BirgeRule, CheckedFitOptions, Fit, SigmaSource};
 
 use super::SessionCalibration;
 
@@ -179,15 +179,20 @@ pub fn bootstrap_rotation_sigma(
     })
 }
 
-type Mat9 = [[f64; 9]; 9];
-type Mat39 = [[f64; 9]; 3];
+/// The parameters behind a rotation: the static model's, whose Jacobian
+/// `ErrorModel::correct_with_jacobian` gives.
+const P: usize = ErrorModel::N_PARAMETERS;
+/// A `P × P` matrix over one probe's parameters.
+type MatP = [[f64; P]; P];
+/// A `3 × P` sensitivity of a rotation vector to one probe's parameters.
+type Mat3P = [[f64; P]; 3];
 
 /// One probe's fitted rows: the residual gradients, the residuals and `P = (XᵀX)⁻¹` over its free
 /// parameters (zero rows and columns for the fixed ones, as in the fit's covariance).
 struct FittedRows {
-    x: Vec<[f64; 9]>,
+    x: Vec<[f64; P]>,
     residual: Vec<f64>,
-    p: Mat9,
+    p: MatP,
     free: usize,
 }
 
@@ -208,10 +213,10 @@ fn fitted_rows(samples: &FitSamples, fit: &Fit, probe: usize) -> Option<FittedRo
         }));
         residual.push(magnitude - reference.field_nt);
     }
-    let free: Vec<usize> = match fit.model_kind {
-        ModelKind::OffsetsOnly => (6..9).collect(),
-        _ => (0..9).collect(),
-    };
+    if fit.model_kind.count() != P {
+        return None;
+    }
+    let free: Vec<usize> = fit.model_kind.estimated().collect();
     let mut normal = vec![vec![0.0; free.len()]; free.len()];
     for row in &x {
         for (a, &ja) in free.iter().enumerate() {
@@ -221,7 +226,7 @@ fn fitted_rows(samples: &FitSamples, fit: &Fit, probe: usize) -> Option<FittedRo
         }
     }
     let inverse = spd_inverse(normal)?;
-    let mut p = [[0.0; 9]; 9];
+    let mut p = [[0.0; P]; P];
     for (a, &ja) in free.iter().enumerate() {
         for (b, &jb) in free.iter().enumerate() {
             p[ja][jb] = inverse[a][b];
@@ -274,17 +279,17 @@ fn spd_inverse(m: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>> {
     )
 }
 
-fn mul9(a: &Mat9, b: &Mat9) -> Mat9 {
-    std::array::from_fn(|i| std::array::from_fn(|j| (0..9).map(|k| a[i][k] * b[k][j]).sum()))
+fn mul_p(a: &MatP, b: &MatP) -> MatP {
+    std::array::from_fn(|i| std::array::from_fn(|j| (0..P).map(|k| a[i][k] * b[k][j]).sum()))
 }
 
-/// `A C Bᵀ` for 3×9 `A`, `B` and 9×9 `C`.
-fn sandwich(a: &Mat39, c: &Mat9, b: &Mat39) -> Mat3 {
+/// `A C Bᵀ` for 3×P `A`, `B` and P×P `C`.
+fn sandwich(a: &Mat3P, c: &MatP, b: &Mat3P) -> Mat3 {
     std::array::from_fn(|r| {
         std::array::from_fn(|s| {
             let mut sum = 0.0;
-            for i in 0..9 {
-                for j in 0..9 {
+            for i in 0..P {
+                for j in 0..P {
                     sum += a[r][i] * c[i][j] * b[s][j];
                 }
             }
@@ -294,7 +299,7 @@ fn sandwich(a: &Mat39, c: &Mat9, b: &Mat39) -> Mat3 {
 }
 
 /// `C_ij = ρ_ij σ_i σ_j P_i (X_iᵀ X_j) P_j` (module docs).
-fn cross_covariance(i: &FittedRows, j: &FittedRows, sigma_i: f64, sigma_j: f64) -> Mat9 {
+fn cross_covariance(i: &FittedRows, j: &FittedRows, sigma_i: f64, sigma_j: f64) -> MatP {
     let (pi_s, s_ij) = shared_row_variance(i, j);
     let own = |f: &FittedRows| {
         f.residual.iter().map(|r| r * r).sum::<f64>() / (f.x.len() - f.free) as f64
@@ -305,26 +310,26 @@ fn cross_covariance(i: &FittedRows, j: &FittedRows, sigma_i: f64, sigma_j: f64) 
         _ => 0.0,
     };
     let scale = rho * sigma_i * sigma_j;
-    mul9(&pi_s, &j.p).map(|row| row.map(|v| v * scale))
+    mul_p(&pi_s, &j.p).map(|row| row.map(|v| v * scale))
 }
 
 /// `P_i X_iᵀ X_j` and the row variance the two fits' residuals share,
 /// `s_ij = r_iᵀ r_j / tr(M_i M_j)` (`None` when the trace is not positive).
-fn shared_row_variance(i: &FittedRows, j: &FittedRows) -> (Mat9, Option<f64>) {
+fn shared_row_variance(i: &FittedRows, j: &FittedRows) -> (MatP, Option<f64>) {
     let n = i.x.len() as f64;
-    let mut s_ij = [[0.0; 9]; 9];
+    let mut s_ij = [[0.0; P]; P];
     for (xi, xj) in i.x.iter().zip(&j.x) {
-        for a in 0..9 {
-            for b in 0..9 {
+        for a in 0..P {
+            for b in 0..P {
                 s_ij[a][b] += xi[a] * xj[b];
             }
         }
     }
     // tr(M_i M_j) = n − p_i − p_j + tr(P_i S_ij P_j S_ji).
-    let pi_s = mul9(&i.p, &s_ij);
-    let pj_st = mul9(&j.p, &transpose9(&s_ij));
-    let trace_hh: f64 = (0..9)
-        .map(|a| (0..9).map(|b| pi_s[a][b] * pj_st[b][a]).sum::<f64>())
+    let pi_s = mul_p(&i.p, &s_ij);
+    let pj_st = mul_p(&j.p, &transpose_p(&s_ij));
+    let trace_hh: f64 = (0..P)
+        .map(|a| (0..P).map(|b| pi_s[a][b] * pj_st[b][a]).sum::<f64>())
         .sum();
     let trace_mm = n - (i.free + j.free) as f64 + trace_hh;
     let rr: f64 = i.residual.iter().zip(&j.residual).map(|(a, b)| a * b).sum();
@@ -333,19 +338,19 @@ fn shared_row_variance(i: &FittedRows, j: &FittedRows) -> (Mat9, Option<f64>) {
 
 /// `C_ij = P_i (Σ_k v_k x_ik x_jkᵀ) P_j` with `v_k` the row noise both fits share, measured (the
 /// reference's, module docs).
-fn measured_cross_covariance(i: &FittedRows, j: &FittedRows, shared_nt2: &[f64]) -> Mat9 {
-    let mut s_v = [[0.0; 9]; 9];
+fn measured_cross_covariance(i: &FittedRows, j: &FittedRows, shared_nt2: &[f64]) -> MatP {
+    let mut s_v = [[0.0; P]; P];
     for ((xi, xj), v) in i.x.iter().zip(&j.x).zip(shared_nt2) {
-        for a in 0..9 {
-            for b in 0..9 {
+        for a in 0..P {
+            for b in 0..P {
                 s_v[a][b] += v * xi[a] * xj[b];
             }
         }
     }
-    mul9(&mul9(&i.p, &s_v), &j.p)
+    mul_p(&mul_p(&i.p, &s_v), &j.p)
 }
 
-fn transpose9(m: &Mat9) -> Mat9 {
+fn transpose_p(m: &MatP) -> MatP {
     std::array::from_fn(|i| std::array::from_fn(|j| m[j][i]))
 }
 
@@ -355,7 +360,7 @@ pub(crate) fn sensitivities(
     samples: &FitSamples,
     fits: &[Fit],
     alignment: &Alignment,
-) -> Option<Vec<Mat39>> {
+) -> Option<Vec<Mat3P>> {
     let reference = alignment.reference;
     let means = &samples.plateau_means;
     let c: Vec<Vec3> = means
@@ -376,14 +381,14 @@ pub(crate) fn sensitivities(
         .enumerate()
         .map(|(i, fit)| {
             let r_i = alignment.rotations.get(i)?;
-            let mut sum = [[0.0; 9]; 3];
+            let mut sum = [[0.0; P]; 3];
             for (m, ck) in means.iter().zip(&c) {
                 let (_, g) = fit.model.correct_with_jacobian(m.vector_nt.get(i)?);
                 // [c]×ᵀ = −[c]×: row a of −[c]× R_i G.
-                let rg: Mat39 = std::array::from_fn(|a| {
+                let rg: Mat3P = std::array::from_fn(|a| {
                     std::array::from_fn(|p| (0..3).map(|b| r_i[a][b] * g[b][p]).sum())
                 });
-                for p in 0..9 {
+                for p in 0..P {
                     let v = [rg[0][p], rg[1][p], rg[2][p]];
                     // −c × v
                     sum[0][p] -= ck[1] * v[2] - ck[2] * v[1];
@@ -416,22 +421,24 @@ pub(crate) fn propagate(
     // The residual-scatter covariance of every fit, `σ̂² P`, and, when every fit took its σ from
     // the within-plateau noise, the measured one, `P (Σ σ_k² x xᵀ) P` (the fit's without its
     // Birge factor).
-    let scatter: Vec<Mat9> = fits
+    let scatter: Vec<MatP> = fits
         .iter()
         .zip(&rows)
         .map(|(f, r)| r.p.map(|row| row.map(|v| v * f.sigma_nt * f.sigma_nt)))
         .collect();
-    let measured: Option<Vec<Mat9>> = row_noise.and_then(|_| {
+    let measured: Option<Vec<MatP>> = row_noise.and_then(|_| {
         fits.iter()
             .map(|f| match f.sigma_source {
-                SigmaSource::RowNoise { birge_factor, .. } => {
-                    Some(f.covariance.map(|row| row.map(|v| v / birge_factor)))
-                }
+                SigmaSource::RowNoise { birge_factor, .. } => Some(
+                    f.covariance
+                        .to_array::<P>()?
+                        .map(|row| row.map(|v| v / birge_factor)),
+                ),
                 SigmaSource::RowScatter => None,
             })
             .collect()
     });
-    let rotation = |i: usize, own: &[Mat9], c_i0: &Mat9| -> Mat3 {
+    let rotation = |i: usize, own: &[MatP], c_i0: &MatP| -> Mat3 {
         let a0 = &a[reference];
         let mine = sandwich(&a[i], &own[i], &a[i]);
         let theirs = sandwich(a0, &own[reference], a0);
@@ -507,7 +514,6 @@ mod tests {
     use super::*;
     use crate::pipeline::{CalibrateOptions, calibrate_session};
     use fluxcal_align::{AlignOptions, align};
-    use fluxcal_model::ErrorModel;
     use fluxcal_sim::{LabConfig, simulate_lab};
 
     #[test]
@@ -584,7 +590,7 @@ mod tests {
         let cal = calibrate_session(&sim.session, &options).unwrap();
         let a = cal.alignment.as_ref().unwrap();
         let sens = sensitivities(&cal.samples, &cal.fits, a).unwrap();
-        let realign = |probe: usize, dp: &[f64; 9]| -> Vec<Mat3> {
+        let realign = |probe: usize, dp: &[f64; P]| -> Vec<Mat3> {
             let means: Vec<Vec<Vec3>> = cal
                 .fits
                 .iter()
@@ -611,7 +617,7 @@ mod tests {
         };
         for probe in [0, 2] {
             for parameter in [0, 4, 5, 7] {
-                let mut dp = [0.0; 9];
+                let mut dp = [0.0; P];
                 dp[parameter] = if parameter < 6 { 1e-5 } else { 0.5 };
                 let moved = realign(probe, &dp);
                 let other = if probe == 0 { 1 } else { probe };

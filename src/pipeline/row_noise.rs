@@ -23,6 +23,7 @@ pub(crate) fn apply(
             vector_nt: &probe.vector_nt,
             reference: Reference::PerSample(&probe.reference_nt),
             cluster: probe.cluster.as_deref(),
+            temperature_c: None,
         };
         let row_noise = RowNoise {
             reference_variance_nt2: &noise.row_reference_variance_nt2,
@@ -132,7 +133,9 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
         Err(why) => {
             return Some(format!(
                 "σ from the residuals' scatter (σ̂, {} degrees of freedom): {why}",
-                cal.prepare.samples_fitted.saturating_sub(9)
+                cal.prepare
+                    .samples_fitted
+                    .saturating_sub(estimated_count(&cal.fits))
             ));
         }
     };
@@ -211,4 +214,12 @@ pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
         noise.reference_dof,
         noise.vector_dof
     ))
+}
+
+/// The most parameters any of the fits estimated (the residuals' degrees of freedom lose them).
+fn estimated_count(fits: &[fluxcal_solve::Fit]) -> usize {
+    fits.iter()
+        .map(|f| f.model_kind.estimated_count())
+        .max()
+        .unwrap_or(fluxcal_solve::ModelKind::Full.estimated_count())
 }

@@ -10,7 +10,7 @@
 //! realigns them. Method and Monte Carlo: docs/alignment.md and docs/plateaus.md.
 
 use fluxcal_align::{AlignOptions, align, blocks_from_labels, resample_blocks, rotation_spread};
-use fluxcal_model::Mat3;
+use fluxcal_model::{ErrorModel, Mat3, ParameterMatrix};
 use fluxcal_prep::FitSamples;
 use fluxcal_solve::{CheckedFitOptions, Fit, Reference, Samples, fit_checked};
 use rayon::prelude::*;
@@ -27,9 +27,9 @@ pub struct SampleBootstrap {
     pub replicates_failed: usize,
     /// Blocks of rows drawn from (contiguous in time).
     pub blocks: usize,
-    /// Per probe, the bootstrap covariance of `[kx, ky, kz, θx, θy, θz, bx, by, bz]` about the
-    /// full-data fit (units 1, rad, nT).
-    pub parameter_covariance: Vec<[[f64; 9]; 9]>,
+    /// Per probe, the bootstrap covariance of the fit's parameters about the full-data fit, in
+    /// the order of its kind (`kx, ky, kz, θx, θy, θz, bx, by, bz`; units 1, rad, nT).
+    pub parameter_covariance: Vec<ParameterMatrix>,
     /// Per probe, the bootstrap covariance of the rotation vector, rad², common frame; empty when
     /// the probes were not aligned.
     pub rotation_covariance: Vec<Mat3>,
@@ -54,15 +54,12 @@ pub(crate) fn widen_cluster_covariance(fits: &mut [Fit], samples: &FitSamples) {
     let clusters = blocks_from_labels(labels, 1).len() as f64;
     let b = f64::from(fluxcal_prep::CLUSTER_INTERVALS);
     for f in fits {
-        let p = match f.model_kind {
-            fluxcal_solve::ModelKind::OffsetsOnly => 3.0,
-            _ => 9.0,
-        };
+        let p = f.model_kind.estimated_count() as f64;
         if clusters <= p + 1.0 {
             continue;
         }
         let factor = (clusters - 1.0) / (clusters - p) * b / (b - 0.5);
-        for row in f.covariance.iter_mut() {
+        for row in f.covariance.rows_mut() {
             for x in row.iter_mut() {
                 *x *= factor;
             }
@@ -108,10 +105,12 @@ pub(crate) fn block_bootstrap(
     let parameter_covariance = (0..fits.len())
         .map(|probe| {
             let centre = fits[probe].model.to_params();
-            let mut cov = [[0.0; 9]; 9];
+            let mut cov = ParameterMatrix::zeros(centre.len());
             for r in &done {
-                let d: [f64; 9] = std::array::from_fn(|j| r.parameters[probe][j] - centre[j]);
-                for (i, row) in cov.iter_mut().enumerate() {
+                let d: Vec<f64> = (0..centre.len())
+                    .map(|j| r.parameters[probe][j] - centre[j])
+                    .collect();
+                for (i, row) in cov.rows_mut().enumerate() {
                     for (j, x) in row.iter_mut().enumerate() {
                         *x += d[i] * d[j] / done.len() as f64;
                     }
@@ -141,7 +140,7 @@ pub(crate) fn block_bootstrap(
 
 /// One replicate's estimates.
 struct Replicate {
-    parameters: Vec<[f64; 9]>,
+    parameters: Vec<[f64; ErrorModel::N_PARAMETERS]>,
     rotations: Option<Vec<Mat3>>,
 }
 
@@ -162,6 +161,7 @@ fn replicate(
             vector_nt: &vector_nt,
             reference: Reference::PerSample(&reference_nt),
             cluster: None,
+            temperature_c: None,
         };
         let model = fit_checked(&s, fit_options).ok()?.model;
         parameters.push(model.to_params());

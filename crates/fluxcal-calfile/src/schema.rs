@@ -3,7 +3,8 @@
 use std::path::Path;
 
 use fluxcal_model::{
-    Correction, ErrorModel, Mat3, ModelError, ParameterSigma, Rotation, Units, Vec3,
+    Correction, ErrorModel, Mat3, ModelError, ModelKind, ParameterMatrix, ParameterSigma, Rotation,
+    Units, Vec3,
 };
 use serde::{Deserialize, Serialize};
 
@@ -32,8 +33,9 @@ pub struct SensorCalibration {
     pub offset: Vec3,
     /// One-σ standard errors of the parameters, same units.
     pub std_error: ParameterSigma,
-    /// Correlation matrix of the nine parameters in the order kx, ky, kz, θx, θy, θz, bx, by, bz.
-    pub correlation: [[f64; 9]; 9],
+    /// Correlation matrix of the model's parameters in their order ([`ModelName::kind`]): for
+    /// `full` and `offsets_only` the nine kx, ky, kz, θx, θy, θz, bx, by, bz.
+    pub correlation: ParameterMatrix,
     /// Total-field error after correction, `| |Bt| − B0 |` over the fitted samples.
     pub residual: ErrorStats,
     /// Total-field error of the raw readings, `| |Bm| − B0 |` over the fitted samples.
@@ -159,6 +161,32 @@ pub enum ModelName {
     OffsetsOnly,
 }
 
+impl ModelName {
+    /// The model kind this name stands for: its parameters size the correlation matrix.
+    pub fn kind(self) -> ModelKind {
+        match self {
+            ModelName::Full => ModelKind::Full,
+            ModelName::OffsetsOnly => ModelKind::OffsetsOnly,
+        }
+    }
+
+    /// The name as files spell it (`full`, `offsets_only`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelName::Full => "full",
+            ModelName::OffsetsOnly => "offsets_only",
+        }
+    }
+
+    /// The name of a model kind.
+    pub fn of(kind: ModelKind) -> Self {
+        match kind {
+            ModelKind::Full => ModelName::Full,
+            ModelKind::OffsetsOnly => ModelName::OffsetsOnly,
+        }
+    }
+}
+
 /// An entry of the alignment: rotation and its σ (a convenience view of two fields).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AlignmentEntry {
@@ -170,7 +198,7 @@ pub struct AlignmentEntry {
 
 impl SensorCalibration {
     /// The entry of one probe's estimate: the error model, which parameters were estimated, their
-    /// standard errors and correlation (order of `fluxcal_model::PARAMETER_NAMES`), the samples
+    /// standard errors and correlation (order of [`ModelName::kind`]'s parameters), the samples
     /// fitted and the total-field error before and after correction. The optional fields
     /// (`sigma_nt`, `convergence`, `position`, alignment, `downweighted_fraction`) start empty.
     #[allow(clippy::too_many_arguments)] // one argument per required field of the schema
@@ -179,7 +207,7 @@ impl SensorCalibration {
         model: &ErrorModel,
         kind: ModelName,
         std_error: ParameterSigma,
-        correlation: [[f64; 9]; 9],
+        correlation: ParameterMatrix,
         n_samples: usize,
         before: ErrorStats,
         residual: ErrorStats,
@@ -276,7 +304,18 @@ fn check_physical(s: &SensorCalibration) -> std::result::Result<(), String> {
     add("std_error.scale", &s.std_error.scale);
     add("std_error.theta", &s.std_error.theta);
     add("std_error.offset", &s.std_error.offset);
-    for (i, row) in s.correlation.iter().enumerate() {
+    let kind = s.model.kind();
+    if s.correlation.dim() != kind.count() {
+        let names: Vec<&str> = kind.names().collect();
+        return Err(format!(
+            "correlation is {n} × {n}; a {model} model's is {m} × {m} ({})",
+            names.join(", "),
+            n = s.correlation.dim(),
+            m = kind.count(),
+            model = s.model.as_str(),
+        ));
+    }
+    for (i, row) in s.correlation.rows().enumerate() {
         add(&format!("correlation[{i}]"), row);
     }
     add("residual.rms_nt", &[s.residual.rms_nt]);

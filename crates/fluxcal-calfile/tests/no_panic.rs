@@ -60,6 +60,38 @@ fn the_valid_fixture_parses() {
     assert!(CalibrationFile::from_text(VALID_JSON, Format::Json, Path::new("c.json")).is_ok());
 }
 
+/// The correlation matrix is sized by the model: a full model's 9 × 9 (RON files write it as
+/// tuples, and read back the same); another size is refused with both sizes and the names.
+#[test]
+fn the_correlation_follows_the_model() {
+    let file = CalibrationFile::from_text(VALID_JSON, Format::Json, Path::new("c.json")).unwrap();
+    let s = &file.sensors[0];
+    assert_eq!(s.correlation.dim(), s.model.kind().count());
+    let ron = file.to_text(Format::Ron).unwrap();
+    assert!(ron.contains("correlation: ((1.0, 0.0,"), "{ron}");
+    let back = CalibrationFile::from_text(&ron, Format::Ron, Path::new("c.ron")).unwrap();
+    assert_eq!(back, file);
+
+    let eight = "[[1,0,0,0,0,0,0,0],[0,1,0,0,0,0,0,0],[0,0,1,0,0,0,0,0],[0,0,0,1,0,0,0,0],\
+                 [0,0,0,0,1,0,0,0],[0,0,0,0,0,1,0,0],[0,0,0,0,0,0,1,0],[0,0,0,0,0,0,0,1]]";
+    let start = VALID_JSON.find("[[1,0").unwrap();
+    let end = start + VALID_JSON[start..].find("]],").unwrap() + 2;
+    let text = format!("{}{eight}{}", &VALID_JSON[..start], &VALID_JSON[end..]);
+    let e = CalibrationFile::from_text(&text, Format::Json, Path::new("c.json"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("c.json") && e.contains("correlation is 8 × 8"),
+        "{e}"
+    );
+    assert!(
+        e.contains("9 × 9 (kx, ky, kz, θx, θy, θz, bx, by, bz)"),
+        "{e}"
+    );
+    let ragged = text.replacen("[0,1,0,0,0,0,0,0]", "[0,1,0]", 1);
+    assert!(CalibrationFile::from_text(&ragged, Format::Json, Path::new("c.json")).is_err());
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(3000))]
 

@@ -4,7 +4,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Result, anyhow, bail};
 use clap::{Args, ValueEnum};
-use fluxcal::model::{PARAMETER_NAMES, PARAMETER_UNITS};
 use fluxcal::prep::plural;
 use fluxcal::solve::{
     CheckedFitOptions, Fit, FitOption, FitOptions, GnSolver, ModelKind, Robust, SensorProfile,
@@ -281,13 +280,14 @@ pub fn print_fit(name: &str, fit: &Fit, field_unit: &str) {
     );
     println!("  {:<4} {:>16} {:>12}  unit", "", "estimate", "± σ");
     let value = fit.model.to_params();
-    for i in 0..9 {
+    let sigma = fit.std_error.to_array();
+    for ((parameter, value), sigma) in fit.model_kind.parameters().iter().zip(value).zip(sigma) {
         println!(
             "  {:<4} {:>16.9} {:>12.3e}  {}",
-            PARAMETER_NAMES[i],
-            value[i],
-            fit.std_error.to_array()[i],
-            PARAMETER_UNITS[i].replace("nT", field_unit)
+            parameter.name,
+            value,
+            sigma,
+            parameter.unit.replace("nT", field_unit)
         );
     }
     let u = field_unit;

@@ -12,7 +12,8 @@
 //! This crate is pure arithmetic on `[f64; 3]` and `[[f64; 3]; 3]` (row-major): the forward and
 //! inverse model, the correction matrix `L` (the paper's l1..l6), the ten quadric coefficients
 //! c1..c10, the conversions between them and the analytic derivatives the solver needs; the
-//! shapes every crate shares: [`ParameterSigma`] (standard errors), [`Correction`] (the inverse
+//! shapes every crate shares: [`ModelKind`] (which parameters a model has, named and ordered
+//! once), [`ParameterMatrix`] (covariances over them), [`ParameterSigma`] (standard errors), [`Correction`] (the inverse
 //! model as one matrix and offset, for batches) and [`Rotation`] (proper rotations).
 //! It must not know about files, solvers, sessions or probes: it depends on serde only.
 //! The conventions are written down once, in `docs/model.md`.
@@ -22,7 +23,9 @@
 mod correction;
 mod error;
 mod mat3;
+mod matrix;
 mod model;
+mod parameters;
 mod quadric;
 pub mod rotation;
 mod sigma;
@@ -32,7 +35,9 @@ mod units;
 pub use correction::Correction;
 pub use error::{ModelError, Result};
 pub use mat3::{Mat3, Vec3};
-pub use model::{ErrorModel, PARAMETER_NAMES, PARAMETER_UNITS};
+pub use matrix::ParameterMatrix;
+pub use model::ErrorModel;
+pub use parameters::{ModelKind, PARAMETER_NAMES, PARAMETER_UNITS, Parameter, STATIC_PARAMETERS};
 pub use quadric::Quadric;
 pub use rotation::Rotation;
 pub use sigma::ParameterSigma;

@@ -6,10 +6,10 @@ use crate::error::ModelError;
 use crate::mat3::{Mat3, Vec3, mat_t_vec, mat_vec, upper_inverse};
 use crate::quadric::Quadric;
 
-/// Names of the nine parameters, in the order of [`ErrorModel::to_params`].
-pub const PARAMETER_NAMES: [&str; 9] = ["kx", "ky", "kz", "θx", "θy", "θz", "bx", "by", "bz"];
-/// Units of the nine parameters, in the order of [`ErrorModel::to_params`].
-pub const PARAMETER_UNITS: [&str; 9] = ["", "", "", "rad", "rad", "rad", "nT", "nT", "nT"];
+use crate::parameters::STATIC_PARAMETERS;
+
+/// The number of parameters of [`ErrorModel`] ([`STATIC_PARAMETERS`]).
+const N_PARAMETERS: usize = STATIC_PARAMETERS.len();
 
 /// The paper's error model of one three-axis fluxgate (Eq. 4–5).
 ///
@@ -37,6 +37,9 @@ impl Default for ErrorModel {
 }
 
 impl ErrorModel {
+    /// The number of parameters, [`STATIC_PARAMETERS`]: `k`, `θ`, `b`.
+    pub const N_PARAMETERS: usize = N_PARAMETERS;
+
     /// The ideal sensor: `K = I`, `θ = 0`, `b = 0`.
     pub const IDEAL: ErrorModel = ErrorModel {
         scale: [1.0; 3],
@@ -47,9 +50,9 @@ impl ErrorModel {
     /// Checks that the parameters describe a real sensor: finite, positive scale factors and
     /// angles inside (−π/2, π/2) rad.
     pub fn validate(&self) -> Result<(), ModelError> {
-        for (i, name) in crate::model::PARAMETER_NAMES.iter().enumerate() {
-            if !self.to_params()[i].is_finite() {
-                return Err(ModelError::NotFinite { parameter: name });
+        for (p, v) in STATIC_PARAMETERS.iter().zip(self.to_params()) {
+            if !v.is_finite() {
+                return Err(ModelError::NotFinite { parameter: p.name });
             }
         }
         for (axis, &k) in self.scale.iter().enumerate() {
@@ -69,13 +72,13 @@ impl ErrorModel {
     }
 
     /// The nine parameters as `[kx, ky, kz, θx, θy, θz, bx, by, bz]` (units: 1, rad, nT).
-    pub fn to_params(&self) -> [f64; 9] {
+    pub fn to_params(&self) -> [f64; N_PARAMETERS] {
         let (k, t, b) = (self.scale, self.theta, self.offset);
         [k[0], k[1], k[2], t[0], t[1], t[2], b[0], b[1], b[2]]
     }
 
     /// The inverse of [`ErrorModel::to_params`].
-    pub fn from_params(p: &[f64; 9]) -> Self {
+    pub fn from_params(p: &[f64; N_PARAMETERS]) -> Self {
         ErrorModel {
             scale: [p[0], p[1], p[2]],
             theta: [p[3], p[4], p[5]],
@@ -219,7 +222,7 @@ impl ErrorModel {
 
     /// The corrected field `Bt = L Bm − b` and its derivatives with respect to the nine parameters
     /// (order of [`ErrorModel::to_params`]): `jac[i][j] = ∂Bt_i / ∂p_j`.
-    pub fn correct_with_jacobian(&self, bm: &Vec3) -> (Vec3, [[f64; 9]; 3]) {
+    pub fn correct_with_jacobian(&self, bm: &Vec3) -> (Vec3, [[f64; N_PARAMETERS]; 3]) {
         let l = self.correction_matrix();
         let w = mat_vec(&l, bm); // = Bt + b
         let bt = [
@@ -227,7 +230,7 @@ impl ErrorModel {
             w[1] - self.offset[1],
             w[2] - self.offset[2],
         ];
-        let mut jac = [[0.0; 9]; 3];
+        let mut jac = [[0.0; N_PARAMETERS]; 3];
         // ∂L/∂k_j = −(1/k_j) E_jj L, so only component j of Bt moves.
         for j in 0..3 {
             jac[j][j] = -w[j] / self.scale[j];
@@ -312,7 +315,7 @@ mod tests {
         let bm = [31_000.0, -12_000.0, 40_500.0];
         let (_, jac) = m.correct_with_jacobian(&bm);
         let p = m.to_params();
-        for j in 0..9 {
+        for j in 0..N_PARAMETERS {
             let h = if j < 6 { 1e-7 } else { 1e-3 };
             let (mut up, mut dn) = (p, p);
             up[j] += h;

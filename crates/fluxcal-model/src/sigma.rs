@@ -1,8 +1,9 @@
-//! One-σ standard errors of the nine parameters, in the calibration file's shape.
+//! One-σ standard errors of the static model's parameters, in the calibration file's shape.
 
 use serde::{Deserialize, Serialize};
 
 use crate::mat3::Vec3;
+use crate::model::ErrorModel;
 
 /// One-σ standard errors of the error model's parameters, grouped and named as in the
 /// calibration file (`std_error: { scale, theta, offset }`, docs/formats.md).
@@ -17,20 +18,35 @@ pub struct ParameterSigma {
 }
 
 impl ParameterSigma {
-    /// The nine standard errors in the order of [`crate::PARAMETER_NAMES`]
+    /// The standard errors in the order of [`crate::STATIC_PARAMETERS`]
     /// (`kx, ky, kz, θx, θy, θz, bx, by, bz`; units 1, rad, nT).
-    pub fn to_array(&self) -> [f64; 9] {
-        let (k, t, b) = (self.scale, self.theta, self.offset);
-        [k[0], k[1], k[2], t[0], t[1], t[2], b[0], b[1], b[2]]
+    pub fn to_array(&self) -> [f64; ErrorModel::N_PARAMETERS] {
+        ErrorModel {
+            scale: self.scale,
+            theta: self.theta,
+            offset: self.offset,
+        }
+        .to_params()
     }
 
     /// The inverse of [`ParameterSigma::to_array`].
-    pub fn from_array(s: &[f64; 9]) -> Self {
+    pub fn from_array(s: &[f64; ErrorModel::N_PARAMETERS]) -> Self {
+        let m = ErrorModel::from_params(s);
         ParameterSigma {
-            scale: [s[0], s[1], s[2]],
-            theta: [s[3], s[4], s[5]],
-            offset: [s[6], s[7], s[8]],
+            scale: m.scale,
+            theta: m.theta,
+            offset: m.offset,
         }
+    }
+
+    /// The standard errors of a result's parameters, in the order of its kind
+    /// ([`crate::ModelKind::parameters`]): the first [`ErrorModel::N_PARAMETERS`] are the
+    /// static model's (those of further parameters are not kept here). `None` when there are
+    /// fewer.
+    pub fn from_slice(s: &[f64]) -> Option<Self> {
+        Some(Self::from_array(
+            s.get(..ErrorModel::N_PARAMETERS)?.try_into().ok()?,
+        ))
     }
 }
 
@@ -42,7 +58,7 @@ mod tests {
     // Exact values copied, not computed: equality is the point.
     #[allow(clippy::float_cmp)]
     fn array_order_is_the_parameter_order() {
-        let a: [f64; 9] = std::array::from_fn(|i| i as f64 + 0.5);
+        let a: [f64; ErrorModel::N_PARAMETERS] = std::array::from_fn(|i| i as f64 + 0.5);
         let s = ParameterSigma::from_array(&a);
         assert_eq!(s.theta, [3.5, 4.5, 5.5]);
         assert_eq!(s.offset, [6.5, 7.5, 8.5]);

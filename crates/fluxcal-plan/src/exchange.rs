@@ -7,14 +7,16 @@
 //! `Φ = Σ_i Σ_j (C_i,jj / τ)^Q` with `Q` large: a smooth maximum of the diagonals (minimising it
 //! lowers the worst σ while still rewarding the others), `τ` the current largest diagonal so the
 //! powers neither overflow nor vanish together. Adding a row, removing one or swapping one for a
-//! candidate changes `C_i` by rank-one updates (Sherman–Morrison), so a trial costs O(9) per probe.
+//! candidate changes `C_i` by rank-one updates (Sherman–Morrison), so a trial costs O(p) per probe
+//! (p parameters).
 //! Everything is deterministic: candidates are tried in index order and ties keep the earlier one.
 
 use crate::linalg::{add_outer, mat_vec, spd_inverse};
 
 /// The power of the smooth maximum.
 const Q: i32 = 8;
-/// Regularisation of the information before the design holds nine rows (relative to one row's).
+/// Regularisation of the information before the design holds as many rows as parameters
+/// (relative to one row's).
 const RIDGE: f64 = 1e-9;
 /// Exchange passes at most (each pass tries every design row against every candidate).
 const MAX_PASSES: usize = 30;
@@ -22,25 +24,25 @@ const MAX_PASSES: usize = 30;
 const MIN_GAIN: f64 = 1e-9;
 
 /// The rows each candidate would add, per probe, in scaled parameters.
-pub(crate) struct Problem<'a> {
+pub(crate) struct Problem<'a, const P: usize> {
     /// `candidates[i][c]`: probe i's row at candidate c.
-    pub(crate) candidates: &'a [Vec<[f64; 9]>],
+    pub(crate) candidates: &'a [Vec<[f64; P]>],
     /// `fixed[i]`: probe i's rows already recorded (a continued session), kept in every design.
-    pub(crate) fixed: &'a [Vec<[f64; 9]>],
+    pub(crate) fixed: &'a [Vec<[f64; P]>],
     /// Candidates that may not be chosen.
     pub(crate) forbidden: &'a [bool],
 }
 
-struct State {
+struct State<const P: usize> {
     chosen: Vec<usize>,
     used: Vec<bool>,
     /// Per probe, `M_i⁻¹`.
-    inverse: Vec<[[f64; 9]; 9]>,
+    inverse: Vec<[[f64; P]; P]>,
     /// Per probe and candidate, `M_i⁻¹ x'_c`.
-    projected: Vec<Vec<[f64; 9]>>,
+    projected: Vec<Vec<[f64; P]>>,
 }
 
-impl Problem<'_> {
+impl<const P: usize> Problem<'_, P> {
     fn probes(&self) -> usize {
         self.candidates.len()
     }
@@ -49,7 +51,7 @@ impl Problem<'_> {
         self.candidates.first().map_or(0, Vec::len)
     }
 
-    fn state(&self, chosen: Vec<usize>) -> Option<State> {
+    fn state(&self, chosen: Vec<usize>) -> Option<State<P>> {
         let mut used = vec![false; self.count()];
         for &c in &chosen {
             used[c] = true;
@@ -65,11 +67,11 @@ impl Problem<'_> {
     }
 
     /// Recomputes every `M_i⁻¹` from the rows (no drift from repeated updates).
-    fn refresh(&self, state: &mut State) -> Option<()> {
+    fn refresh(&self, state: &mut State<P>) -> Option<()> {
         state.inverse.clear();
         state.projected.clear();
         for i in 0..self.probes() {
-            let mut m = [[0.0; 9]; 9];
+            let mut m = [[0.0; P]; P];
             for x in &self.fixed[i] {
                 add_outer(&mut m, 1.0, x, x);
             }
@@ -93,30 +95,30 @@ impl Problem<'_> {
     }
 
     /// The largest diagonal over every probe: the scale τ of Φ.
-    fn scale(state: &State) -> f64 {
+    fn scale(state: &State<P>) -> f64 {
         state
             .inverse
             .iter()
-            .flat_map(|c| (0..9).map(move |j| c[j][j]))
+            .flat_map(|c| (0..P).map(move |j| c[j][j]))
             .fold(f64::MIN_POSITIVE, f64::max)
     }
 
-    fn phi(state: &State, tau: f64) -> f64 {
+    fn phi(state: &State<P>, tau: f64) -> f64 {
         state
             .inverse
             .iter()
-            .flat_map(|c| (0..9).map(move |j| (c[j][j] / tau).powi(Q)))
+            .flat_map(|c| (0..P).map(move |j| (c[j][j] / tau).powi(Q)))
             .sum()
     }
 
     /// Φ after adding candidate `c`.
-    fn phi_added(&self, state: &State, c: usize, tau: f64) -> f64 {
+    fn phi_added(&self, state: &State<P>, c: usize, tau: f64) -> f64 {
         let mut phi = 0.0;
         for i in 0..self.probes() {
             let v = &state.projected[i][c];
             let x = &self.candidates[i][c];
             let den = 1.0 + dot(x, v);
-            for j in 0..9 {
+            for j in 0..P {
                 phi += ((state.inverse[i][j][j] - v[j] * v[j] / den) / tau).powi(Q);
             }
         }
@@ -124,7 +126,7 @@ impl Problem<'_> {
     }
 
     /// Φ after replacing the design's candidate `a` by candidate `c` (add, then remove).
-    fn phi_swapped(&self, state: &State, a: usize, c: usize, tau: f64) -> f64 {
+    fn phi_swapped(&self, state: &State<P>, a: usize, c: usize, tau: f64) -> f64 {
         let mut phi = 0.0;
         for i in 0..self.probes() {
             let (xa, xc) = (&self.candidates[i][a], &self.candidates[i][c]);
@@ -136,7 +138,7 @@ impl Problem<'_> {
             if !(den_remove > 1e-12) {
                 return f64::INFINITY;
             }
-            for j in 0..9 {
+            for j in 0..P {
                 let added = state.inverse[i][j][j] - vc[j] * vc[j] / den_add;
                 let w = va[j] - vc[j] * d_ac / den_add;
                 phi += ((added + w * w / den_remove) / tau).powi(Q);
@@ -186,7 +188,7 @@ impl Problem<'_> {
     }
 }
 
-fn dot(a: &[f64; 9], b: &[f64; 9]) -> f64 {
+fn dot<const P: usize>(a: &[f64; P], b: &[f64; P]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 

@@ -1,4 +1,4 @@
-//! Small dense matrices as fixed-size arrays (9×9 at most): products, a Cholesky inverse, the
+//! Small dense matrices as fixed-size arrays (p × p, p a model's parameters): products, a Cholesky inverse, the
 //! skew matrix. faer is not needed at these sizes.
 
 /// `a b`.

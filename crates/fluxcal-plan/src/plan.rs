@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{PlanError, Result};
 use crate::exchange::Problem;
 use crate::experiment::Experiment;
-use crate::predict::{MIN_ATTITUDES, Prediction, field_scale, gradient, predict};
+use crate::predict::{MIN_ATTITUDES, P, Prediction, field_scale, gradient, predict};
 
 /// How the candidates are laid out.
 #[derive(Clone, Debug, PartialEq)]
@@ -73,17 +73,10 @@ impl Prediction {
             sensors: self
                 .probes
                 .iter()
-                .map(|p| {
-                    let s = p.std_error;
-                    PredictedSensor {
-                        name: p.name.clone(),
-                        std_error: ParameterSigma {
-                            scale: [s[0], s[1], s[2]],
-                            theta: [s[3], s[4], s[5]],
-                            offset: [s[6], s[7], s[8]],
-                        },
-                        alignment_sigma_rad: p.rotation_sigma_rad,
-                    }
+                .map(|p| PredictedSensor {
+                    name: p.name.clone(),
+                    std_error: ParameterSigma::from_slice(&p.std_error).unwrap_or_default(),
+                    alignment_sigma_rad: p.rotation_sigma_rad,
                 })
                 .collect(),
         }
@@ -238,7 +231,7 @@ pub fn planned_config_ron(
          the field ({} of {}), against {:.4} nT for {}.\n",
         plan.attitudes.len(),
         worst.sigma_nt,
-        fluxcal_model::PARAMETER_NAMES[worst.parameter],
+        plan.prediction.kind.parameters()[worst.parameter].name,
         plan.prediction
             .probes
             .get(worst.probe)
@@ -281,7 +274,7 @@ pub fn candidate_attitudes(step_deg: f64) -> Result<Vec<Attitude>> {
 }
 
 /// Each probe's residual gradient at `attitude`, nominal field, in parameters scaled to nT.
-fn scaled_rows(experiment: &Experiment, attitudes: &[Attitude]) -> Vec<Vec<[f64; 9]>> {
+fn scaled_rows(experiment: &Experiment, attitudes: &[Attitude]) -> Vec<Vec<[f64; P]>> {
     let field = experiment.ambient.field_nt;
     let s = field_scale(field);
     (0..experiment.probes.len())

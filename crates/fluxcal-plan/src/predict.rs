@@ -10,7 +10,7 @@
 //! shared reference noise) and from the plateau means' own noise.
 
 use fluxcal_model::linalg::{mat_mul, mat_t_vec, norm, transpose};
-use fluxcal_model::{ErrorModel, Mat3, Vec3};
+use fluxcal_model::{ErrorModel, Mat3, ModelKind, ParameterMatrix, Vec3};
 use fluxcal_sim::Attitude;
 
 use crate::error::{PlanError, Result};
@@ -20,15 +20,22 @@ use crate::linalg::{add_outer, mul, skew_t, spd_inverse};
 /// Fewest plateaus the nine-parameter fit accepts (`fluxcal_solve::MIN_SAMPLES`).
 pub const MIN_ATTITUDES: usize = 10;
 
+/// The model the planner predicts for: the static one, whose nine parameters `fluxcal calibrate`
+/// fits by default.
+pub const PLANNED_KIND: ModelKind = ModelKind::Full;
+/// The number of its parameters: the size of every per-row gradient and per-probe matrix.
+pub(crate) const P: usize = PLANNED_KIND.count();
+
 /// One probe's predicted uncertainty.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ProbePrediction {
     /// The probe's name.
     pub name: String,
-    /// Covariance of `kx, ky, kz, θx, θy, θz, bx, by, bz` (units 1, rad, nT).
-    pub covariance: [[f64; 9]; 9],
+    /// Covariance of the parameters of [`Prediction::kind`], in its order (for the static model
+    /// `kx, ky, kz, θx, θy, θz, bx, by, bz`; units 1, rad, nT).
+    pub covariance: ParameterMatrix,
     /// Standard errors, same order and units.
-    pub std_error: [f64; 9],
+    pub std_error: Vec<f64>,
     /// Covariance of the alignment's rotation vector, rad², common frame (gradiometers only;
     /// zero for the reference probe).
     pub rotation_covariance: Option<Mat3>,
@@ -39,6 +46,8 @@ pub struct ProbePrediction {
 /// The predicted uncertainty of a whole session.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Prediction {
+    /// The model predicted for: its parameters index each probe's covariance.
+    pub kind: ModelKind,
     /// The attitudes, in the order visited.
     pub attitudes: Vec<Attitude>,
     /// Per probe, in session order.
@@ -54,15 +63,23 @@ pub struct Prediction {
 pub struct Worst {
     /// Probe index.
     pub probe: usize,
-    /// Parameter index (`kx … bz`).
+    /// Parameter index (into [`Prediction::kind`]'s parameters).
     pub parameter: usize,
     /// The σ in nT at the field.
     pub sigma_nt: f64,
 }
 
-/// Each parameter's scale: the field error (nT) one unit of it makes at field `field_nt`.
-pub fn field_scale(field_nt: f64) -> [f64; 9] {
-    std::array::from_fn(|j| if j < 6 { field_nt } else { 1.0 })
+/// Each parameter's scale: the field error (nT) one unit of it makes at field `field_nt` (a
+/// relative or angular parameter times the field, an offset in nT as it is).
+pub fn field_scale(field_nt: f64) -> [f64; P] {
+    let parameters = PLANNED_KIND.parameters();
+    std::array::from_fn(|j| {
+        if parameters[j].unit == "nT" {
+            1.0
+        } else {
+            field_nt
+        }
+    })
 }
 
 impl Prediction {
@@ -75,8 +92,8 @@ impl Prediction {
             sigma_nt: 0.0,
         };
         for (i, p) in self.probes.iter().enumerate() {
-            for j in 0..9 {
-                let v = p.std_error[j] * s[j];
+            for (j, (sigma, scale)) in p.std_error.iter().zip(s).enumerate() {
+                let v = sigma * scale;
                 if v > worst.sigma_nt {
                     worst = Worst {
                         probe: i,
@@ -101,15 +118,15 @@ impl Prediction {
 /// One plateau row of one probe: the residual's gradient, the calibrated field's Jacobian and
 /// the row's noise variance.
 pub(crate) struct Row {
-    pub(crate) x: [f64; 9],
-    pub(crate) jacobian: [[f64; 9]; 3],
+    pub(crate) x: [f64; P],
+    pub(crate) jacobian: [[f64; P]; 3],
     pub(crate) true_field_nt: Vec3,
     pub(crate) variance: f64,
     pub(crate) reference_variance: f64,
 }
 
 /// The residual's gradient `ûᵀ ∂Bt/∂p` and `∂Bt/∂p` at the reading of the true field `bt`.
-pub(crate) fn gradient(model: &ErrorModel, bt: &Vec3) -> ([f64; 9], [[f64; 9]; 3], f64) {
+pub(crate) fn gradient(model: &ErrorModel, bt: &Vec3) -> ([f64; P], [[f64; P]; 3], f64) {
     let bm = model.measure(bt);
     let (corrected, jacobian) = model.correct_with_jacobian(&bm);
     let magnitude = norm(&corrected);
@@ -172,9 +189,10 @@ pub fn predict(experiment: &Experiment, attitudes: &[Attitude]) -> Result<Predic
     let mut normal_inverse = Vec::with_capacity(all_rows.len());
     let mut probes = Vec::with_capacity(all_rows.len());
     let mut row_sigma_nt = Vec::with_capacity(all_rows.len());
+    let mut covariances = Vec::with_capacity(all_rows.len());
     for (i, rows) in all_rows.iter().enumerate() {
-        let mut normal = [[0.0; 9]; 9];
-        let mut meat = [[0.0; 9]; 9];
+        let mut normal = [[0.0; P]; P];
+        let mut meat = [[0.0; P]; P];
         for r in rows {
             add_outer(&mut normal, 1.0, &r.x, &r.x);
             add_outer(&mut meat, r.variance, &r.x, &r.x);
@@ -185,23 +203,29 @@ pub fn predict(experiment: &Experiment, attitudes: &[Attitude]) -> Result<Predic
         let covariance = mul(&mul(&inverse, &meat), &inverse);
         probes.push(ProbePrediction {
             name: experiment.probes[i].name.clone(),
-            covariance,
-            std_error: std::array::from_fn(|j| covariance[j][j].max(0.0).sqrt()),
+            covariance: ParameterMatrix::from_array(&covariance),
+            std_error: covariance
+                .iter()
+                .enumerate()
+                .map(|(j, row)| row[j].max(0.0).sqrt())
+                .collect(),
             rotation_covariance: None,
             rotation_sigma_rad: None,
         });
         row_sigma_nt.push((rows.iter().map(|r| r.variance).sum::<f64>() / n as f64).sqrt());
         normal_inverse.push(inverse);
+        covariances.push(covariance);
     }
     if experiment.probes.len() > 1 {
         let rotations =
-            rotation_covariances(experiment, &all_rows, &normal_inverse, &probes, &slots);
+            rotation_covariances(experiment, &all_rows, &normal_inverse, &covariances, &slots);
         for (p, cov) in probes.iter_mut().zip(rotations) {
             p.rotation_sigma_rad = Some((cov[0][0] + cov[1][1] + cov[2][2]).max(0.0).sqrt());
             p.rotation_covariance = Some(cov);
         }
     }
     Ok(Prediction {
+        kind: PLANNED_KIND,
         attitudes: attitudes.to_vec(),
         probes,
         field_nt: experiment.ambient.field_nt,
@@ -215,8 +239,8 @@ pub fn predict(experiment: &Experiment, attitudes: &[Attitude]) -> Result<Predic
 fn rotation_covariances(
     experiment: &Experiment,
     rows: &[Vec<Row>],
-    normal_inverse: &[[[f64; 9]; 9]],
-    probes: &[ProbePrediction],
+    normal_inverse: &[[[f64; P]; P]],
+    covariances: &[[[f64; P]; P]],
     slots: &[Slot],
 ) -> Vec<Mat3> {
     let reference = 0;
@@ -240,9 +264,9 @@ fn rotation_covariances(
         return vec![[[f64::INFINITY; 3]; 3]; rows.len()];
     };
     // A_i = J⁻¹ Σ_k [c_k]×ᵀ R_i G_ik, with R_0 = I.
-    let sensitivity = |probe: usize| -> [[f64; 9]; 3] {
+    let sensitivity = |probe: usize| -> [[f64; P]; 3] {
         let r_i = mat_mul(&q0t, &experiment.probes[probe].mounting);
-        let mut sum = [[0.0; 9]; 3];
+        let mut sum = [[0.0; P]; 3];
         for (r0, ri) in rows[reference].iter().zip(&rows[probe]) {
             let s = mul(&skew_t(&r0.true_field_nt), &mul(&r_i, &ri.jacobian));
             for (row, add) in sum.iter_mut().zip(&s) {
@@ -263,7 +287,7 @@ fn rotation_covariances(
             let ai = sensitivity(i);
             // Cross-covariance of probe i's and the reference probe's parameters: the shared
             // reference noise, C_i0 = N_i⁻¹ (Σ_k σ_ref,k² x_ik x_0kᵀ) N_0⁻¹.
-            let mut shared = [[0.0; 9]; 9];
+            let mut shared = [[0.0; P]; P];
             for (ri, r0) in rows[i].iter().zip(&rows[reference]) {
                 add_outer(&mut shared, ri.reference_variance, &ri.x, &r0.x);
             }
@@ -271,12 +295,9 @@ fn rotation_covariances(
                 &mul(&normal_inverse[i], &shared),
                 &normal_inverse[reference],
             );
-            let own = mul(
-                &mul(&ai, &probes[i].covariance),
-                &crate::linalg::transpose(&ai),
-            );
+            let own = mul(&mul(&ai, &covariances[i]), &crate::linalg::transpose(&ai));
             let theirs = mul(
-                &mul(&a0, &probes[reference].covariance),
+                &mul(&a0, &covariances[reference]),
                 &crate::linalg::transpose(&a0),
             );
             let cross = mul(&mul(&ai, &c_i0), &crate::linalg::transpose(&a0));

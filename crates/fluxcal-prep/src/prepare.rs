@@ -189,6 +189,9 @@ pub struct ProbeSamples {
     /// interpolated in, divided by [`CLUSTER_INTERVALS`] (rows of one cluster share reference
     /// noise, different clusters nearly do not). `None` in `Plateaus` mode: rows are independent.
     pub cluster: Option<Vec<u32>>,
+    /// The probe's own temperature for each row (the mean over the same samples as the vector,
+    /// in `Plateaus` mode), °C; `None` when the session gives no temperature for the probe.
+    pub temperature_c: Option<Vec<f64>>,
 }
 
 /// One static plateau with each probe's mean raw vector and the reference over it.
@@ -212,6 +215,9 @@ pub struct PlateauMean {
     /// straight line in time (the drift), nT²; `matched_count − 2` degrees of freedom, 0 with
     /// fewer than three samples. The within-plateau vector noise ([`crate::within_plateau_noise`]).
     pub matched_detrended_ss_nt2: Vec<[f64; 3]>,
+    /// Each probe's mean temperature over the same samples as `matched_vector_nt`, °C, in
+    /// session order; `None` when the session gives no temperatures.
+    pub matched_temperature_c: Option<Vec<f64>>,
     /// The reference over the plateau, nT, and where it came from; `None` if it has none.
     pub reference: Option<PlateauReference>,
 }
@@ -390,6 +396,8 @@ pub fn prepare_fit_samples(
             vector_nt,
             reference_nt: rows.reference_nt.clone(),
             cluster: rows.cluster.clone(),
+            // Sessions do not name temperature columns yet.
+            temperature_c: None,
         })
         .collect();
     Ok(FitSamples {
@@ -557,6 +565,8 @@ fn plateau_mean(
         matched_vector_nt,
         matched_count: matched.len(),
         matched_detrended_ss_nt2,
+        // Sessions do not name temperature columns yet.
+        matched_temperature_c: None,
         reference,
     }
 }

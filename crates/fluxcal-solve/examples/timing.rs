@@ -78,6 +78,7 @@ fn main() {
             vector_nt: &bm,
             reference: Reference::Constant(50_000.0),
             cluster: None,
+            temperature_c: None,
         };
         let runs = (3_000_000 / n).clamp(5, 200);
         let normal = FitOptions::default();

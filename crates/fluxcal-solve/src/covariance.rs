@@ -7,6 +7,8 @@
 
 use std::collections::HashMap;
 
+use fluxcal_model::ParameterMatrix;
+
 use crate::data::Data;
 use crate::dense::{spd_inverse, symmetrize};
 use crate::error::{Degeneracy, SolveError};
@@ -187,17 +189,15 @@ fn sandwich<const P: usize>(a_inv: &[[f64; P]; P], b: &[[f64; P]; P], f: f64) ->
     out
 }
 
-/// Standard errors and correlations of a 9×9 covariance (zero rows stay zero).
-pub(crate) fn std_and_correlation(cov: &[[f64; 9]; 9]) -> ([f64; 9], [[f64; 9]; 9]) {
-    let std: [f64; 9] = std::array::from_fn(|i| cov[i][i].max(0.0).sqrt());
-    let corr = std::array::from_fn(|i| {
-        std::array::from_fn(|j| {
-            if std[i] > 0.0 && std[j] > 0.0 {
-                cov[i][j] / (std[i] * std[j])
-            } else {
-                0.0
-            }
-        })
+/// Standard errors and correlations of a covariance (zero rows stay zero).
+pub(crate) fn std_and_correlation(cov: &ParameterMatrix) -> (Vec<f64>, ParameterMatrix) {
+    let std: Vec<f64> = cov.diagonal().iter().map(|v| v.max(0.0).sqrt()).collect();
+    let corr = ParameterMatrix::from_fn(cov.dim(), |i, j| {
+        if std[i] > 0.0 && std[j] > 0.0 {
+            cov[i][j] / (std[i] * std[j])
+        } else {
+            0.0
+        }
     });
     (std, corr)
 }

@@ -16,6 +16,9 @@ pub(crate) struct Data<'a> {
     /// `B0(n)`, one per sample (borrowed for a per-sample reference).
     pub b0: Cow<'a, [f64]>,
     pub cluster: Option<&'a [u32]>,
+    /// The probe's temperature per sample, °C, when given (length checked).
+    #[allow(dead_code)] // read by the temperature-dependent model
+    pub temperature_c: Option<&'a [f64]>,
 }
 
 impl Data<'_> {
@@ -103,6 +106,15 @@ pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError
             found: c.len(),
         });
     }
+    if let Some(t) = samples.temperature_c
+        && t.len() != n
+    {
+        return Err(SolveError::LengthMismatch {
+            what: "temperature".into(),
+            expected: n,
+            found: t.len(),
+        });
+    }
     if let Some((axis, value_nt)) = dead_channel(samples.vector_nt) {
         return Err(SolveError::DeadChannel { axis, value_nt });
     }
@@ -110,6 +122,7 @@ pub(crate) fn validate<'a>(samples: &Samples<'a>) -> Result<Data<'a>, SolveError
         bm: samples.vector_nt,
         b0,
         cluster: samples.cluster,
+        temperature_c: samples.temperature_c,
     })
 }
 
@@ -167,6 +180,7 @@ mod tests {
             vector_nt: &v,
             reference: Reference::Constant(1.0),
             cluster: None,
+            temperature_c: None,
         };
         assert!(matches!(
             validate(&s),
@@ -177,6 +191,7 @@ mod tests {
             vector_nt: &v,
             reference: Reference::PerSample(&[]),
             cluster: None,
+            temperature_c: None,
         };
         assert!(matches!(
             validate(&s),
@@ -186,6 +201,7 @@ mod tests {
             vector_nt: &v,
             reference: Reference::Constant(-1.0),
             cluster: None,
+            temperature_c: None,
         };
         assert!(matches!(
             validate(&s),
@@ -196,6 +212,7 @@ mod tests {
             vector_nt: &v,
             reference: Reference::Constant(1.0),
             cluster: None,
+            temperature_c: None,
         };
         assert!(matches!(
             validate(&s),

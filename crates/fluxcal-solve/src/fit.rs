@@ -1,7 +1,7 @@
 //! The public entry points: validation, gate, linear step, refinement, uncertainty.
 
-use fluxcal_model::ErrorModel;
 use fluxcal_model::linalg::norm;
+use fluxcal_model::{ErrorModel, ParameterMatrix};
 
 use crate::checked::CheckedFitOptions;
 use crate::covariance::{std_and_correlation, uncertainty};
@@ -11,7 +11,7 @@ use crate::gate::{
     Identifiability, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, RawPass, measure, measure_with, raw_pass,
 };
 use crate::gauss_newton::{Evaluation, evaluate, levenberg_marquardt};
-use crate::kernel::{FullKernel, Kernel, OffsetsKernel};
+use crate::kernel::{FULL, FullKernel, Kernel, OffsetsKernel};
 use crate::linear::linear_step;
 use crate::plausibility::{self, Outcome};
 use crate::robust::huber;
@@ -192,15 +192,15 @@ fn finish_full(
     start: ErrorModel,
     ident: Identifiability,
     options: &FitOptions,
-    at_start: Option<Evaluation<9>>,
+    at_start: Option<Evaluation<FULL>>,
     raw: &RawPass,
 ) -> Result<Fit, SolveError> {
     let solved =
-        solve::<FullKernel, 9>(data, start.to_params(), options, options.refine, at_start)?;
+        solve::<FullKernel, FULL>(data, start.to_params(), options, options.refine, at_start)?;
     let model = ErrorModel::from_params(&solved.params);
     check(data, &model, ModelKind::Full, &solved, options)?;
     let before = (raw.before, plausibility::robust_scale(data, &model));
-    let covariance = solved.covariance;
+    let covariance = ParameterMatrix::from_array(&solved.covariance);
     Ok(assemble(
         model,
         start,
@@ -227,10 +227,11 @@ fn finish_offsets(
     check(data, &model, ModelKind::OffsetsOnly, &solved, options)?;
     let before = (raw.before, plausibility::robust_scale(data, &model));
     // K and θ are held fixed: their rows and columns stay zero.
-    let mut covariance = [[0.0; 9]; 9];
-    for i in 0..3 {
-        for j in 0..3 {
-            covariance[6 + i][6 + j] = solved.covariance[i][j];
+    let kind = ModelKind::OffsetsOnly;
+    let mut covariance = ParameterMatrix::zeros(kind.count());
+    for (i, pi) in kind.estimated().enumerate() {
+        for (j, pj) in kind.estimated().enumerate() {
+            covariance[pi][pj] = solved.covariance[i][j];
         }
     }
     let linear = ErrorModel {
@@ -354,7 +355,7 @@ fn solve<K: Kernel<P>, const P: usize>(
 fn assemble<const P: usize>(
     model: ErrorModel,
     linear: ErrorModel,
-    covariance: [[f64; 9]; 9],
+    covariance: ParameterMatrix,
     solved: Solved<P>,
     identifiability: Identifiability,
     model_kind: ModelKind,
@@ -364,7 +365,7 @@ fn assemble<const P: usize>(
     Fit {
         model,
         linear,
-        std_error: fluxcal_model::ParameterSigma::from_array(&std_error),
+        std_error: fluxcal_model::ParameterSigma::from_slice(&std_error).unwrap_or_default(),
         covariance,
         correlation,
         sigma_nt: solved.sigma_nt,

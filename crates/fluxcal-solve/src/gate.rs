@@ -24,7 +24,7 @@ use crate::dense::{
 };
 use crate::error::{Degeneracy, SolveError};
 use crate::gauss_newton::{Evaluation, evaluate_normal};
-use crate::kernel::{FullKernel, Kernel};
+use crate::kernel::{FULL, FullKernel, Kernel};
 use crate::linear::{Design, quadric_terms};
 use crate::par::{CHUNK, map_chunks};
 use crate::types::{LinearFit, ModelKind, ResidualStats};
@@ -419,7 +419,7 @@ fn spaced_median(values: &[f64]) -> f64 {
 pub(crate) type Measured = (
     Identifiability,
     Option<Result<LinearFit, SolveError>>,
-    Option<Evaluation<9>>,
+    Option<Evaluation<FULL>>,
 );
 
 /// Above this many samples, the linear step that starts Gauss-Newton may run on a subsample
@@ -504,6 +504,7 @@ impl Subsample {
             bm: &self.bm,
             b0: std::borrow::Cow::Borrowed(&self.b0),
             cluster: None,
+            temperature_c: None,
         }
     }
 }
@@ -515,7 +516,7 @@ pub(crate) fn measure_with(
     start: Option<&ErrorModel>,
     design_singular_values: Vec<f64>,
     raw: &RawPass,
-) -> (Identifiability, Option<Evaluation<9>>) {
+) -> (Identifiability, Option<Evaluation<FULL>>) {
     let n = data.len();
     // The centre the fit sees: the linear step's (or, for the offsets-only model, the sphere
     // fit's), however far from zero. Large offsets are normal for MEMS sensors; a wrong centre is
@@ -573,7 +574,7 @@ pub(crate) fn measure_with(
 
     let evaluation = start
         .and_then(|m| FullKernel::new(&m.to_params()))
-        .map(|k| evaluate_normal::<FullKernel, 9>(&k, data, None));
+        .map(|k| evaluate_normal::<FullKernel, FULL>(&k, data, None));
     let jacobian_condition = evaluation.as_ref().map(|e| scaled_condition(&e.jtj));
     let mut ident = Identifiability {
         n_samples: n,

@@ -40,6 +40,9 @@ pub(crate) trait Kernel<const P: usize>: Sized + Sync {
     fn evaluate_qr(&self, data: &Data, weights: Option<&[f64]>) -> Evaluation<P>;
 }
 
+/// The number of parameters of [`FullKernel`]: the static model's ([`ErrorModel::N_PARAMETERS`]).
+pub(crate) const FULL: usize = ErrorModel::N_PARAMETERS;
+
 /// The nine-parameter model, parameters in the order of `ErrorModel::to_params`.
 pub(crate) struct FullKernel {
     l: [[f64; 3]; 3],
@@ -50,8 +53,8 @@ pub(crate) struct FullKernel {
     dtheta: [[f64; 3]; 3],
 }
 
-impl Kernel<9> for FullKernel {
-    fn new(p: &[f64; 9]) -> Option<Self> {
+impl Kernel<FULL> for FullKernel {
+    fn new(p: &[f64; FULL]) -> Option<Self> {
         let model = ErrorModel::from_params(p);
         model.validate().ok()?;
         let l = model.correction_matrix();
@@ -76,7 +79,7 @@ impl Kernel<9> for FullKernel {
     }
 
     #[inline(always)]
-    fn eval(&self, bm: &[f64; 3], b0: f64) -> (f64, [f64; 9]) {
+    fn eval(&self, bm: &[f64; 3], b0: f64) -> (f64, [f64; FULL]) {
         let w = mat_vec(&self.l, bm); // Bt + b
         let bt = [w[0] - self.b[0], w[1] - self.b[1], w[2] - self.b[2]];
         let mag = norm(&bt);
@@ -119,7 +122,7 @@ impl Kernel<9> for FullKernel {
         bm: &[[f64; 3]],
         b0: &[f64],
         r: &mut [f64; BLOCK],
-        g: &mut [[f64; BLOCK]; 9],
+        g: &mut [[f64; BLOCK]; FULL],
     ) {
         let mut x = [[0.0; BLOCK]; 3];
         let mut t = [0.0; BLOCK];
@@ -161,8 +164,8 @@ impl Kernel<9> for FullKernel {
         }
     }
 
-    fn evaluate_qr(&self, data: &Data, weights: Option<&[f64]>) -> Evaluation<9> {
-        evaluate_qr::<Self, 9, 10>(self, data, weights)
+    fn evaluate_qr(&self, data: &Data, weights: Option<&[f64]>) -> Evaluation<FULL> {
+        evaluate_qr::<Self, FULL, { FULL + 1 }>(self, data, weights)
     }
 }
 
@@ -213,14 +216,14 @@ mod tests {
             let mag = norm(&bt);
             let (r, g) = k.eval(&bm, 1000.0);
             assert!((r - (mag - 1000.0)).abs() < 1e-9);
-            let (mut rb, mut gb) = ([0.0; BLOCK], [[0.0; BLOCK]; 9]);
+            let (mut rb, mut gb) = ([0.0; BLOCK], [[0.0; BLOCK]; FULL]);
             k.eval_block(&[bm], &[1000.0], &mut rb, &mut gb);
             assert!((rb[0] - r).abs() < 1e-9);
-            for j in 0..9 {
+            for j in 0..FULL {
                 assert!((gb[j][0] - g[j]).abs() < 1e-12 * g[j].abs().max(1.0));
             }
             assert!((k.residual(&bm, 1000.0) - r).abs() < 1e-9);
-            for j in 0..9 {
+            for j in 0..FULL {
                 let want: f64 = (0..3).map(|i| bt[i] / mag * jac[i][j]).sum();
                 assert!(
                     (g[j] - want).abs() < 1e-9 * want.abs().max(1.0),

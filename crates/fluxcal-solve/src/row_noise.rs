@@ -27,8 +27,8 @@
 //! small, and at 20 plateaus it misses most small ones (a row variance raised 2× is caught in 28 %
 //! of fits, 3.25× in 65 %, 5× in 93 %: docs/planning.md, "Model error").
 
-use fluxcal_model::ErrorModel;
 use fluxcal_model::linalg::{mat_t_vec, norm};
+use fluxcal_model::{ErrorModel, ParameterMatrix};
 use serde::{Deserialize, Serialize};
 
 use crate::covariance::std_and_correlation;
@@ -148,10 +148,8 @@ pub fn with_row_noise(
             noise.reference_dof, noise.vector_dof
         )));
     }
-    let free: Vec<usize> = match fit.model_kind {
-        ModelKind::Full => (0..9).collect(),
-        ModelKind::OffsetsOnly => (6..9).collect(),
-    };
+    let kind = fit.model_kind;
+    let free = kind.estimated();
     let p = free.len();
     if n <= p {
         return Err(SolveError::TooFewSamples { n, needed: p + 1 });
@@ -171,11 +169,7 @@ pub fn with_row_noise(
     let singular = || SolveError::Numerical {
         what: "the design of the rows is singular at the solution".into(),
     };
-    let (inverse_diagonal, sandwich) = match fit.model_kind {
-        ModelKind::Full => parts(&rows, &[0, 1, 2, 3, 4, 5, 6, 7, 8]),
-        ModelKind::OffsetsOnly => parts(&rows, &[6, 7, 8]),
-    }
-    .ok_or_else(singular)?;
+    let (inverse_diagonal, sandwich) = parts_of(&rows, kind).ok_or_else(singular)?;
     let chi2_per_dof = chi2 / (n - p) as f64;
     if !chi2_per_dof.is_finite() {
         return Err(SolveError::Numerical {
@@ -199,13 +193,13 @@ pub fn with_row_noise(
             .map(|a| sigma2 * inverse_diagonal[a] / sandwich[a][a])
             .fold(chi2_per_dof.max(1.0), f64::max)
     };
-    let mut covariance = [[0.0; 9]; 9];
-    for (a, &ja) in free.iter().enumerate() {
-        for (b, &jb) in free.iter().enumerate() {
+    let mut covariance = ParameterMatrix::zeros(kind.count());
+    for (a, ja) in free.clone().enumerate() {
+        for (b, jb) in free.clone().enumerate() {
             covariance[ja][jb] = birge_factor * sandwich[a][b];
         }
     }
-    for a in 0..9 {
+    for a in 0..kind.count() {
         for b in 0..a {
             let v = 0.5 * (covariance[a][b] + covariance[b][a]);
             covariance[a][b] = v;
@@ -214,7 +208,7 @@ pub fn with_row_noise(
     }
     let (std_error, correlation) = std_and_correlation(&covariance);
     Ok(Fit {
-        std_error: fluxcal_model::ParameterSigma::from_array(&std_error),
+        std_error: fluxcal_model::ParameterSigma::from_slice(&std_error).unwrap_or_default(),
         covariance,
         correlation,
         sigma_source: SigmaSource::RowNoise {
@@ -258,7 +252,7 @@ fn excess_probability(chi2_per_dof: f64, dof: f64, noise_dof: f64) -> f64 {
 /// reference part.
 struct RowTerm {
     residual: f64,
-    gradient: [f64; 9],
+    gradient: [f64; ErrorModel::N_PARAMETERS],
     variance: f64,
     reference_variance: f64,
 }
@@ -284,6 +278,18 @@ fn row_terms(model: &ErrorModel, bm: &[[f64; 3]], b0: &[f64], noise: &RowNoise) 
             }
         })
         .collect()
+}
+
+/// [`parts`] over the parameters `kind` estimates (the dense algebra is sized at compile time:
+/// one arm per kind).
+fn parts_of(rows: &[RowTerm], kind: ModelKind) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
+    const FULL: usize = ModelKind::Full.estimated_count();
+    const OFFSETS: usize = ModelKind::OffsetsOnly.estimated_count();
+    let first = kind.estimated().start;
+    match kind {
+        ModelKind::Full => parts::<FULL>(rows, &std::array::from_fn(|a| first + a)),
+        ModelKind::OffsetsOnly => parts::<OFFSETS>(rows, &std::array::from_fn(|a| first + a)),
+    }
 }
 
 /// Over the free parameters `free`: the diagonal of `P = (Σ x xᵀ)⁻¹` and the sandwich
@@ -355,6 +361,7 @@ mod tests {
             vector_nt: &bm,
             reference: Reference::PerSample(&b0),
             cluster: None,
+            temperature_c: None,
         };
         let fit = crate::fit(&samples, &FitOptions::default()).unwrap();
         assert_eq!(fit.sigma_source, SigmaSource::RowScatter);
@@ -409,6 +416,7 @@ mod tests {
             vector_nt: &bm,
             reference: Reference::PerSample(&b0),
             cluster: None,
+            temperature_c: None,
         };
         let fit = crate::fit(&samples, &FitOptions::default()).unwrap();
         let s = fit.sigma_nt / 1.2;
@@ -490,6 +498,7 @@ mod tests {
             vector_nt: &bm,
             reference: Reference::PerSample(&b0),
             cluster: None,
+            temperature_c: None,
         };
         let fit = crate::fit(&samples, &FitOptions::default()).unwrap();
         let reference = vec![0.0; bm.len()];
@@ -519,6 +528,7 @@ mod tests {
             vector_nt: &bm,
             reference: Reference::PerSample(&b0),
             cluster: None,
+            temperature_c: None,
         };
         let fit = crate::fit(&samples, &FitOptions::default()).unwrap();
         let vector = vec![[0.0; 3]; bm.len()];

@@ -1,6 +1,7 @@
 //! The inputs, options and results of a fit.
 
-use fluxcal_model::{ErrorModel, ParameterSigma, Quadric};
+pub use fluxcal_model::ModelKind;
+use fluxcal_model::{ErrorModel, ParameterMatrix, ParameterSigma, Quadric};
 use serde::{Deserialize, Serialize};
 
 use crate::gate::Identifiability;
@@ -30,17 +31,9 @@ pub struct Samples<'a> {
     /// small-sample factor `G/(G−1)·(N−1)/(N−p)`), so the standard errors stay honest when many
     /// vector samples share one reference sample.
     pub cluster: Option<&'a [u32]>,
-}
-
-/// Which error model to fit.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum ModelKind {
-    /// The nine-parameter model: scale factors, non-orthogonality angles, offsets.
-    #[default]
-    Full,
-    /// Offsets only (`K = 1`, `θ = 0`, three parameters): the reduced model for nearly
-    /// single-axis data, such as straight survey lines.
-    OffsetsOnly,
+    /// Optional covariate per sample: the probe's own temperature, °C. The models of today do not
+    /// use it; a temperature-dependent model does.
+    pub temperature_c: Option<&'a [f64]>,
 }
 
 /// Robust re-weighting of the residuals.
@@ -288,13 +281,15 @@ pub struct Fit {
     /// step on an evenly spaced subsample of about `SUBSAMPLED_START_ROWS` (docs/solver.md).
     pub linear: ErrorModel,
     /// One-σ standard errors of the parameters (units 1, rad, nT; `to_array()` gives them in the
-    /// order of `fluxcal_model::PARAMETER_NAMES`). For the offsets-only model those of K and θ are
+    /// order of `fluxcal_model::STATIC_PARAMETERS`). For the offsets-only model those of K and θ are
     /// 0: they are held fixed.
     pub std_error: ParameterSigma,
-    /// Covariance of the nine parameters; rows and columns of held-fixed parameters are 0.
-    pub covariance: [[f64; 9]; 9],
-    /// Correlation matrix of the nine parameters; rows and columns of held-fixed parameters are 0.
-    pub correlation: [[f64; 9]; 9],
+    /// Covariance of the parameters of `model_kind` ([`ModelKind::parameters`], in that order);
+    /// rows and columns of held-fixed parameters are 0.
+    pub covariance: ParameterMatrix,
+    /// Correlation matrix of the parameters of `model_kind`; rows and columns of held-fixed
+    /// parameters are 0.
+    pub correlation: ParameterMatrix,
     /// Residual standard deviation σ̂ (nT): `sqrt(Σ r²/(N − p))`, with Huber's ψ(r) for robust fits.
     pub sigma_nt: f64,
     /// The robust scale 1.4826·MAD (nT) of the residuals `|L Bm − b| − B0` at the estimate

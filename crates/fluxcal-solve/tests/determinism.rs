@@ -33,6 +33,7 @@ fn one_and_two_threads_give_identical_fits() {
         vector_nt: &s.vector_nt,
         reference: Reference::PerSample(&s.reference_nt),
         cluster: None,
+        temperature_c: None,
     };
     let clustered = Samples {
         cluster: Some(&cluster),

@@ -48,6 +48,7 @@ fn linear(
         vector_nt: &s.vector_nt,
         reference,
         cluster: None,
+        temperature_c: None,
     };
     (
         linear_fit(&samples).expect("linear fit"),
@@ -138,6 +139,7 @@ fn full_fit_is_exact_and_stops_at_once_both_solvers() {
         vector_nt: &s.vector_nt,
         reference: Reference::Constant(5000.0),
         cluster: None,
+        temperature_c: None,
     };
     for gn_solver in [GnSolver::NormalEquations, GnSolver::Qr] {
         let f = fit(
@@ -183,6 +185,7 @@ fn raw_worst_case_error_of_the_preset() {
         vector_nt: &s.vector_nt,
         reference: Reference::Constant(5000.0),
         cluster: None,
+        temperature_c: None,
     };
     let f = fit(&samples, &FitOptions::default()).unwrap();
     println!(

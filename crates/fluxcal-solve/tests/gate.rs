@@ -17,6 +17,7 @@ fn refusal(bm: &[[f64; 3]]) -> (Degeneracy, String) {
         vector_nt: bm,
         reference: Reference::Constant(50_000.0),
         cluster: None,
+        temperature_c: None,
     };
     match fit(&samples, &FitOptions::default()) {
         Err(e @ SolveError::Unidentifiable { reason, .. }) => (reason, e.to_string()),
@@ -33,6 +34,7 @@ fn good_attitudes_pass() {
             vector_nt: &bm,
             reference: Reference::Constant(50_000.0),
             cluster: None,
+            temperature_c: None,
         };
         let a = assess(&samples).unwrap();
         println!(
@@ -51,6 +53,7 @@ fn nine_samples_are_too_few() {
         vector_nt: &bm,
         reference: Reference::Constant(50_000.0),
         cluster: None,
+        temperature_c: None,
     };
     let e = fit(&samples, &FitOptions::default()).unwrap_err();
     assert!(
@@ -134,6 +137,7 @@ fn nearly_single_axis_survey_data_are_refused_and_fit_by_the_offsets_model() {
         vector_nt: &bm,
         reference: Reference::Constant(50_000.0),
         cluster: None,
+        temperature_c: None,
     };
     let a = assess(&samples).unwrap();
     println!(

@@ -49,6 +49,7 @@ fn samples(bm: &[[f64; 3]]) -> Samples<'_> {
         vector_nt: bm,
         reference: Reference::Constant(FIELD_NT),
         cluster: None,
+        temperature_c: None,
     }
 }
 

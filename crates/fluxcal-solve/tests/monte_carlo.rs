@@ -26,6 +26,7 @@ fn run(trials: usize, n: usize, sigma_v: f64, sigma_r: f64, seed: u64) -> Summar
             vector_nt: &s.vector_nt,
             reference: Reference::PerSample(&s.reference_nt),
             cluster: None,
+            temperature_c: None,
         };
         let f = fit(&samples, &FitOptions::default()).expect("fit");
         est[t] = f.model.to_params();
@@ -96,6 +97,7 @@ fn every_parameter_within_four_sigma_at_0p1_nt() {
             vector_nt: &s.vector_nt,
             reference: Reference::Constant(50_000.0),
             cluster: None,
+            temperature_c: None,
         };
         let f = fit(&samples, &FitOptions::default()).expect("fit");
         let p = f.model.to_params();
@@ -142,6 +144,7 @@ fn cluster_robust_sigma_is_honest_when_samples_share_reference_noise() {
             vector_nt: &s.vector_nt,
             reference: Reference::PerSample(&reference),
             cluster: None,
+            temperature_c: None,
         };
         let plain = fit(&samples, &FitOptions::default()).expect("fit");
         samples.cluster = Some(&cluster);

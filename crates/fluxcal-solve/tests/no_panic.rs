@@ -28,6 +28,7 @@ fn run_all(v: &[[f64; 3]], reference: Reference, cluster: Option<&[u32]>) {
         vector_nt: v,
         reference,
         cluster,
+        temperature_c: None,
     };
     for options in [
         FitOptions::default(),
@@ -100,6 +101,7 @@ fn degenerate_sessions_return_errors() {
         vector_nt: &s.vector_nt,
         reference: Reference::Constant(5000.0),
         cluster: Some(&[0u32; 32]),
+        temperature_c: None,
     };
     assert!(
         fit(&samples, &FitOptions::default()).is_err(),
@@ -111,7 +113,8 @@ fn degenerate_sessions_return_errors() {
             &Samples {
                 vector_nt: &[],
                 reference: Reference::Constant(1.0),
-                cluster: None
+                cluster: None,
+                temperature_c: None,
             }
         )
         .rms_nt
@@ -133,6 +136,7 @@ fn results_are_reproducible_bit_for_bit() {
         vector_nt: &s.vector_nt,
         reference: Reference::PerSample(&s.reference_nt),
         cluster: None,
+        temperature_c: None,
     };
     for options in [
         FitOptions::default(),

@@ -45,6 +45,7 @@ fn random_vectors_against_a_constant_field_are_refused() {
             vector_nt: &v,
             reference: Reference::Constant(50_000.0),
             cluster: None,
+            temperature_c: None,
         };
         let err = fit(&samples, &FitOptions::default()).unwrap_err();
         let msg = err.to_string();
@@ -80,6 +81,7 @@ fn an_outlier_in_the_paper_data_is_refused_and_huber_recovers() {
         vector_nt: &v,
         reference: Reference::PerSample(&r),
         cluster: None,
+        temperature_c: None,
     };
     let err = fit(&samples, &FitOptions::default()).unwrap_err();
     let msg = err.to_string();
@@ -112,6 +114,7 @@ fn an_outlier_in_the_paper_data_is_refused_and_huber_recovers() {
         vector_nt: &v,
         reference: Reference::PerSample(&r),
         cluster: None,
+        temperature_c: None,
     };
     assert!(fit(&samples, &FitOptions::default()).is_err());
     let huber = FitOptions {
@@ -140,6 +143,7 @@ fn a_wrong_field_or_unit_is_refused_with_the_common_factor() {
         vector_nt: &v,
         reference: Reference::Constant(50_000.0),
         cluster: None,
+        temperature_c: None,
     };
     let err = fit(&samples, &FitOptions::default()).unwrap_err();
     let msg = err.to_string();
@@ -160,6 +164,7 @@ fn a_wrong_field_or_unit_is_refused_with_the_common_factor() {
         vector_nt: &pt,
         reference: Reference::Constant(5000.0),
         cluster: None,
+        temperature_c: None,
     };
     let err = fit(&samples, &FitOptions::default()).unwrap_err();
     let msg = err.to_string();
@@ -179,6 +184,7 @@ fn a_fit_that_stops_at_max_iterations_is_refused() {
         vector_nt: &v,
         reference: Reference::Constant(50_000.0),
         cluster: None,
+        temperature_c: None,
     };
     let few = FitOptions {
         max_iterations: 2,
@@ -225,6 +231,7 @@ fn offsets_only_checks_offsets_and_residual_only() {
         vector_nt: &v,
         reference: Reference::PerSample(&r),
         cluster: None,
+        temperature_c: None,
     };
     // Table 1's K and θ (up to 0.026 rad) leave about 0.5 % of the field: accepted.
     let f = fit(&samples, &offsets).unwrap();
@@ -235,6 +242,7 @@ fn offsets_only_checks_offsets_and_residual_only() {
         vector_nt: &shifted,
         reference: Reference::PerSample(&r),
         cluster: None,
+        temperature_c: None,
     };
     let msg = fit(&samples, &offsets).unwrap_err().to_string();
     assert!(msg.contains("|b| = ") && msg.contains("nT"), "{msg}");
@@ -247,6 +255,7 @@ fn the_thresholds_are_validated() {
         vector_nt: &v,
         reference: Reference::PerSample(&r),
         cluster: None,
+        temperature_c: None,
     };
     let bad = FitOptions {
         plausibility: Some(Plausibility {

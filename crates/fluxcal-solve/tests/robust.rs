@@ -24,6 +24,7 @@ fn huber_resists_two_percent_spikes() {
         vector_nt: &s.vector_nt,
         reference: Reference::PerSample(&s.reference_nt),
         cluster: None,
+        temperature_c: None,
     };
     let plain = fit(&samples, &FitOptions::default()).unwrap();
     let options = FitOptions {

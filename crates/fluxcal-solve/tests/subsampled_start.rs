@@ -18,6 +18,7 @@ fn samples<'a>(vector_nt: &'a [[f64; 3]], reference_nt: &'a [f64]) -> Samples<'a
         vector_nt,
         reference: Reference::PerSample(reference_nt),
         cluster: None,
+        temperature_c: None,
     }
 }
 
@@ -116,6 +117,7 @@ fn the_gate_decides_on_every_sample() {
             vector_nt: &s.vector_nt,
             reference: Reference::Constant(50_000.0),
             cluster: None,
+            temperature_c: None,
         };
         let verdict = assess(&samples).expect("assessed").verdict;
         let decided = match fit(&samples, &FitOptions::default()) {

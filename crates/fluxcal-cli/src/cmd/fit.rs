@@ -149,6 +149,7 @@ pub fn run(args: &FitArgs) -> Result<()> {
         vector_nt: &table.vector_nt,
         reference,
         cluster: None,
+        temperature_c: None,
     };
     let options = args.solver.options()?;
     let result = crate::progress::spin("fitting", || fit_checked(&samples, &options))

@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use fluxcal::calfile::{CalibrationFile, persist, temp_file_beside};
-use fluxcal::model::{PARAMETER_NAMES, PARAMETER_UNITS};
 use fluxcal::plan::{Plan, PlanError, PlanOptions, Prediction, plan, plan_continuation};
 use fluxcal::prep::AUTO_MIN_PLATEAUS;
 use fluxcal::sim::LabConfig;
@@ -203,8 +202,8 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
     println!("  unit");
     let worst: Vec<_> = columns.iter().map(|(_, p)| p.worst()).collect();
     for (i, probe) in planned.prediction.probes.iter().enumerate() {
-        for j in 0..9 {
-            print!("{:<10} {:<9}", probe.name, PARAMETER_NAMES[j]);
+        for (j, parameter) in planned.prediction.kind.parameters().iter().enumerate() {
+            print!("{:<10} {:<9}", probe.name, parameter.name);
             for ((_, p), w) in columns.iter().zip(&worst) {
                 let mark = if w.probe == i && w.parameter == j {
                     "*"
@@ -213,7 +212,7 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
                 };
                 print!(" {:>11.3e}{mark}", p.probes[i].std_error[j]);
             }
-            println!("  {}", PARAMETER_UNITS[j]);
+            println!("  {}", parameter.unit);
         }
         if probe.rotation_sigma_rad.is_some() {
             print!("{:<10} {:<9}", probe.name, "rotation");
@@ -231,7 +230,7 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
         println!(
             "worst σ, {name}: {:.4} nT at the field ({} of {}); row σ {:.4} nT; worst rotation σ {:.3e} rad",
             w.sigma_nt,
-            PARAMETER_NAMES[w.parameter],
+            p.kind.parameters()[w.parameter].name,
             p.probes
                 .get(w.probe)
                 .map_or("no probe", |p| p.name.as_str()),

@@ -156,7 +156,7 @@ pub fn identity_sensor(name: &str) -> SensorCalibration {
             theta: [0.0; 3],
             offset: [0.0; 3],
         },
-        correlation: std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j))),
+        correlation: fluxcal::model::ParameterMatrix::from_fn(9, |i, j| f64::from(i == j)),
         residual: ErrorStats {
             rms_nt: 0.0,
             max_nt: 0.0,

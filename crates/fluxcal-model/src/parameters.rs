@@ -1,0 +1,127 @@
+//! Which parameters each kind of error model has: their names, units and order, in one table.
+//!
+//! Everything sized by the parameters (covariance, correlation, the gate's counts, the planner,
+//! the alignment's σ, the calibration file) asks the [`ModelKind`] for them instead of writing
+//! their number down: a new kind of model adds a table here, not a count in every crate.
+
+use serde::{Deserialize, Serialize};
+
+/// One parameter of an error model, as the files and reports name it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Parameter {
+    /// The short name (`kx`, `θy`, `bz`).
+    pub name: &'static str,
+    /// The unit (empty for dimensionless scale factors).
+    pub unit: &'static str,
+}
+
+const fn parameter(name: &'static str, unit: &'static str) -> Parameter {
+    Parameter { name, unit }
+}
+
+/// The nine parameters of the constant-temperature model `Bm = A(θ) K (Bt + b)`, in the order of
+/// [`crate::ErrorModel::to_params`]: scale factors `k` (1), angles `θ` (rad), offsets `b` (nT).
+pub const STATIC_PARAMETERS: [Parameter; 9] = [
+    parameter("kx", ""),
+    parameter("ky", ""),
+    parameter("kz", ""),
+    parameter("θx", "rad"),
+    parameter("θy", "rad"),
+    parameter("θz", "rad"),
+    parameter("bx", "nT"),
+    parameter("by", "nT"),
+    parameter("bz", "nT"),
+];
+
+/// The names of [`STATIC_PARAMETERS`], in order (`kx … bz`).
+pub const PARAMETER_NAMES: [&str; STATIC_PARAMETERS.len()] = fields(&STATIC_PARAMETERS, false);
+/// The units of [`STATIC_PARAMETERS`], in order.
+pub const PARAMETER_UNITS: [&str; STATIC_PARAMETERS.len()] = fields(&STATIC_PARAMETERS, true);
+
+/// The names (or units) of a table, as an array.
+const fn fields<const N: usize>(table: &[Parameter; N], units: bool) -> [&'static str; N] {
+    let mut out = [""; N];
+    let mut i = 0;
+    while i < N {
+        out[i] = if units { table[i].unit } else { table[i].name };
+        i += 1;
+    }
+    out
+}
+
+/// Which error model a fit estimates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ModelKind {
+    /// The nine-parameter model: scale factors, non-orthogonality angles, offsets.
+    #[default]
+    Full,
+    /// Offsets only (`K = 1`, `θ = 0`, three parameters): the reduced model for nearly
+    /// single-axis data, such as straight survey lines. Its results carry the nine parameters of
+    /// the full model, with `K` and `θ` held fixed.
+    OffsetsOnly,
+}
+
+impl ModelKind {
+    /// The parameters a result of this kind carries, in order (covariance, correlation and
+    /// standard errors are indexed by it).
+    pub const fn parameters(self) -> &'static [Parameter] {
+        match self {
+            ModelKind::Full | ModelKind::OffsetsOnly => &STATIC_PARAMETERS,
+        }
+    }
+
+    /// How many parameters a result of this kind carries.
+    pub const fn count(self) -> usize {
+        self.parameters().len()
+    }
+
+    /// The indices (into [`ModelKind::parameters`]) of the parameters the fit estimates; the
+    /// others are held fixed, with zero rows and columns in the covariance.
+    pub const fn estimated(self) -> std::ops::Range<usize> {
+        match self {
+            ModelKind::Full => 0..STATIC_PARAMETERS.len(),
+            // The offsets are the last three of the static model.
+            ModelKind::OffsetsOnly => 6..STATIC_PARAMETERS.len(),
+        }
+    }
+
+    /// How many parameters the fit estimates.
+    pub const fn estimated_count(self) -> usize {
+        let r = self.estimated();
+        r.end - r.start
+    }
+
+    /// The parameters' names, in order.
+    pub fn names(self) -> impl Iterator<Item = &'static str> {
+        self.parameters().iter().map(|p| p.name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_static_kinds_carry_k_theta_b() {
+        for kind in [ModelKind::Full, ModelKind::OffsetsOnly] {
+            assert_eq!(kind.count(), 9);
+            let names: Vec<_> = kind.names().collect();
+            assert_eq!(
+                names,
+                ["kx", "ky", "kz", "θx", "θy", "θz", "bx", "by", "bz"]
+            );
+            let units: Vec<_> = kind.parameters().iter().map(|p| p.unit).collect();
+            assert_eq!(units, ["", "", "", "rad", "rad", "rad", "nT", "nT", "nT"]);
+        }
+        assert_eq!(
+            PARAMETER_NAMES,
+            ModelKind::Full.names().collect::<Vec<_>>()[..]
+        );
+        assert_eq!(PARAMETER_UNITS[8], "nT");
+        assert_eq!(ModelKind::Full.estimated(), 0..9);
+        assert_eq!(ModelKind::OffsetsOnly.estimated(), 6..9);
+        assert_eq!(ModelKind::OffsetsOnly.estimated_count(), 3);
+        let offsets = &ModelKind::OffsetsOnly.parameters()[ModelKind::OffsetsOnly.estimated()];
+        assert!(offsets.iter().all(|p| p.unit == "nT"));
+    }
+}
