@@ -15,6 +15,8 @@
 //! shapes every crate shares: [`ModelKind`] (which parameters a model has, named and ordered
 //! once), [`ParameterMatrix`] (covariances over them), [`ParameterSigma`] (standard errors), [`Correction`] (the inverse
 //! model as one matrix and offset, for batches) and [`Rotation`] (proper rotations).
+//! The temperature-dependent model `Bm = A(θ(T)) K(T) (Bt + b(T))` is [`ThermalModel`], its
+//! kinds [`ThermalKind`].
 //! It must not know about files, solvers, sessions or probes: it depends on serde only.
 //! The conventions are written down once, in `docs/model.md`.
 #![warn(missing_docs)]
@@ -30,6 +32,7 @@ mod quadric;
 pub mod rotation;
 mod sigma;
 mod stats;
+mod thermal;
 mod units;
 
 pub use correction::Correction;
@@ -37,11 +40,15 @@ pub use error::{ModelError, Result};
 pub use mat3::{Mat3, Vec3};
 pub use matrix::ParameterMatrix;
 pub use model::ErrorModel;
-pub use parameters::{ModelKind, PARAMETER_NAMES, PARAMETER_UNITS, Parameter, STATIC_PARAMETERS};
+pub use parameters::{
+    ModelKind, PARAMETER_NAMES, PARAMETER_UNITS, Parameter, STATIC_PARAMETERS,
+    THERMAL_FULL_PARAMETERS, THERMAL_PARAMETERS, ThermalKind,
+};
 pub use quadric::Quadric;
 pub use rotation::Rotation;
 pub use sigma::ParameterSigma;
 pub use stats::median;
+pub use thermal::ThermalModel;
 pub use units::{PLAUSIBLE_FIELD_NT, Units};
 
 /// The largest magnitude a reading can have, nT (1e12 nT = 1000 T): anything beyond is not a

@@ -19,9 +19,10 @@ const fn parameter(name: &'static str, unit: &'static str) -> Parameter {
     Parameter { name, unit }
 }
 
-/// The nine parameters of the constant-temperature model `Bm = A(θ) K (Bt + b)`, in the order of
-/// [`crate::ErrorModel::to_params`]: scale factors `k` (1), angles `θ` (rad), offsets `b` (nT).
-pub const STATIC_PARAMETERS: [Parameter; 9] = [
+/// Every parameter of every kind, in the one order all kinds share: scale factors `k` (1),
+/// angles `θ` (rad), offsets `b` (nT), then the temperature terms `α` (1/°C, relative change of
+/// `k`), `β` (nT/°C) and `γ` (rad/°C). Each kind's parameters are a prefix of it.
+const ALL_PARAMETERS: [Parameter; 18] = [
     parameter("kx", ""),
     parameter("ky", ""),
     parameter("kz", ""),
@@ -31,7 +32,38 @@ pub const STATIC_PARAMETERS: [Parameter; 9] = [
     parameter("bx", "nT"),
     parameter("by", "nT"),
     parameter("bz", "nT"),
+    parameter("αx", "1/°C"),
+    parameter("αy", "1/°C"),
+    parameter("αz", "1/°C"),
+    parameter("βx", "nT/°C"),
+    parameter("βy", "nT/°C"),
+    parameter("βz", "nT/°C"),
+    parameter("γx", "rad/°C"),
+    parameter("γy", "rad/°C"),
+    parameter("γz", "rad/°C"),
 ];
+
+/// The first `N` entries of `table`.
+const fn prefix<const N: usize, const M: usize>(table: &[Parameter; M]) -> [Parameter; N] {
+    let mut out = [parameter("", ""); N];
+    let mut i = 0;
+    while i < N {
+        out[i] = table[i];
+        i += 1;
+    }
+    out
+}
+
+/// The nine parameters of the constant-temperature model `Bm = A(θ) K (Bt + b)`, in the order of
+/// [`crate::ErrorModel::to_params`]: scale factors `k` (1), angles `θ` (rad), offsets `b` (nT).
+pub const STATIC_PARAMETERS: [Parameter; 9] = prefix(&ALL_PARAMETERS);
+
+/// The fifteen parameters of the `thermal` kind: the static nine (their values at T0), `α`
+/// (1/°C) and `β` (nT/°C).
+pub const THERMAL_PARAMETERS: [Parameter; 15] = prefix(&ALL_PARAMETERS);
+
+/// The eighteen parameters of the `thermal-full` kind: `thermal`'s and `γ` (rad/°C).
+pub const THERMAL_FULL_PARAMETERS: [Parameter; 18] = ALL_PARAMETERS;
 
 /// The names of [`STATIC_PARAMETERS`], in order (`kx … bz`).
 pub const PARAMETER_NAMES: [&str; STATIC_PARAMETERS.len()] = fields(&STATIC_PARAMETERS, false);
@@ -97,6 +129,50 @@ impl ModelKind {
     }
 }
 
+/// A model whose parameters move with the probe's own temperature (docs/model.md,
+/// "Temperature"): `Bm = A(θ(T)) K(T) (Bt + b(T))`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ThermalKind {
+    /// `K(T)` and `b(T)`: fifteen parameters, [`THERMAL_PARAMETERS`].
+    Thermal,
+    /// `K(T)`, `b(T)` and `θ(T)`: eighteen parameters, [`THERMAL_FULL_PARAMETERS`].
+    ThermalFull,
+}
+
+impl ThermalKind {
+    /// The parameters, in order (`k, θ, b, α, β`, then `γ` for `thermal-full`).
+    pub const fn parameters(self) -> &'static [Parameter] {
+        match self {
+            ThermalKind::Thermal => &THERMAL_PARAMETERS,
+            ThermalKind::ThermalFull => &THERMAL_FULL_PARAMETERS,
+        }
+    }
+
+    /// How many parameters the kind has (all of them estimated).
+    pub const fn count(self) -> usize {
+        self.parameters().len()
+    }
+
+    /// Whether the angles move with temperature (`γ`).
+    pub const fn has_angle_terms(self) -> bool {
+        matches!(self, ThermalKind::ThermalFull)
+    }
+
+    /// The name as the command line spells it (`thermal`, `thermal-full`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            ThermalKind::Thermal => "thermal",
+            ThermalKind::ThermalFull => "thermal-full",
+        }
+    }
+
+    /// The parameters' names, in order.
+    pub fn names(self) -> impl Iterator<Item = &'static str> {
+        self.parameters().iter().map(|p| p.name)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -123,5 +199,31 @@ mod tests {
         assert_eq!(ModelKind::OffsetsOnly.estimated_count(), 3);
         let offsets = &ModelKind::OffsetsOnly.parameters()[ModelKind::OffsetsOnly.estimated()];
         assert!(offsets.iter().all(|p| p.unit == "nT"));
+    }
+
+    #[test]
+    fn the_thermal_kinds_add_alpha_beta_gamma_after_the_static_nine() {
+        assert_eq!(ThermalKind::Thermal.count(), 15);
+        assert_eq!(ThermalKind::ThermalFull.count(), 18);
+        for kind in [ThermalKind::Thermal, ThermalKind::ThermalFull] {
+            assert_eq!(&kind.parameters()[..9], &STATIC_PARAMETERS[..]);
+        }
+        let names: Vec<_> = ThermalKind::ThermalFull.names().skip(9).collect();
+        assert_eq!(
+            names,
+            ["αx", "αy", "αz", "βx", "βy", "βz", "γx", "γy", "γz"]
+        );
+        let units: Vec<_> = ThermalKind::ThermalFull.parameters()[9..]
+            .iter()
+            .map(|p| p.unit)
+            .collect();
+        assert_eq!(
+            units,
+            [
+                "1/°C", "1/°C", "1/°C", "nT/°C", "nT/°C", "nT/°C", "rad/°C", "rad/°C", "rad/°C"
+            ]
+        );
+        assert!(!ThermalKind::Thermal.has_angle_terms());
+        assert_eq!(ThermalKind::ThermalFull.name(), "thermal-full");
     }
 }

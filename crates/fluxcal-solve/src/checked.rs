@@ -31,6 +31,10 @@ pub enum FitOption {
     Cluster,
     /// The measured noise of the rows, [`crate::RowNoise`].
     RowNoise,
+    /// The probe's temperature per sample, [`crate::Samples::temperature_c`].
+    Temperature,
+    /// Robust re-weighting, [`FitOptions::robust`].
+    Robust,
 }
 
 impl FitOption {
@@ -46,6 +50,8 @@ impl FitOption {
             FitOption::MaxResidualOverField => "plausibility max_residual_over_field",
             FitOption::Cluster => "cluster",
             FitOption::RowNoise => "row noise",
+            FitOption::Temperature => "temperature",
+            FitOption::Robust => "robust",
         }
     }
 }

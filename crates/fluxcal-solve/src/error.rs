@@ -225,6 +225,22 @@ pub enum SolveError {
         /// The length found.
         found: usize,
     },
+    /// The temperatures cannot determine the thermal model's terms (the reason and the fix).
+    #[error("{reason}")]
+    ThermalUndetermined {
+        /// What the temperatures lack, and what to do.
+        reason: String,
+    },
+    /// A probe temperature outside what a thermometer can report.
+    #[error(
+        "sample {index} (0-based): the temperature {value_c} °C is outside −80…150 °C; check the temperature column's units (°C) or drop that sample"
+    )]
+    InvalidTemperature {
+        /// The sample.
+        index: usize,
+        /// Its temperature, °C.
+        value_c: f64,
+    },
     /// A sample is NaN or infinite.
     #[error("sample {index} (0-based): {what} is not a finite number; drop or repair that sample")]
     NonFiniteSample {

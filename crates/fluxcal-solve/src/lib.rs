@@ -20,6 +20,10 @@
 //!    scale factors, angles or offsets no real fluxgate has, or whose residual is above 1 % of the
 //!    field is refused, with the parameter, its value, the accepted range and the likely causes.
 //!
+//! [`fit_thermal`] fits the temperature-dependent kinds (`K(T)`, `b(T)`, optionally `θ(T)`) from
+//! each sample's probe temperature, started from the nine-parameter fit, behind a gate that
+//! refuses temperatures that cannot determine them ([`ThermalGate`]).
+//!
 //! This crate must not know about files, command lines, sessions, probes or data frames (no
 //! polars): it takes slices and returns plain, serialisable structs. It uses faer for the tall
 //! least-squares problems (a blocked tall-skinny QR, block by block in cache) and the small
@@ -48,6 +52,7 @@ mod plausibility;
 mod poly;
 mod robust;
 mod row_noise;
+mod thermal;
 mod types;
 
 pub use checked::{CheckedFitOptions, FitOption};
@@ -59,6 +64,10 @@ pub use gate::{
     SUBSAMPLED_START_ABOVE, SUBSAMPLED_START_ROWS,
 };
 pub use row_noise::{BirgeRule, CONSISTENCY_LEVEL, RowNoise, SigmaSource, with_row_noise};
+pub use thermal::{
+    MIN_SPAN_C, MIN_THERMAL_SHARE, TEMPERATURE_RANGE_C, ThermalFit, ThermalGate, ThermalOptions,
+    fit_thermal,
+};
 pub use types::{
     Convergence, Fit, FitOptions, GnSolver, LinearFit, ModelKind, Plausibility, Reference,
     ResidualStats, Robust, RobustReport, Samples, SensorProfile, StopReason,
