@@ -43,6 +43,26 @@ pub enum ApplyError {
         #[source]
         source: AlignError,
     },
+    /// Gradients were asked of probes whose calibration holds no position, and none were given.
+    #[error(
+        "the calibration holds no position for probe {probe}: gradients need every probe's position; give the positions, m"
+    )]
+    NoPosition {
+        /// The probe without a position.
+        probe: String,
+    },
+    /// A position given for a probe is not the one its calibration holds.
+    #[error(
+        "probe {probe} is given at {given_m:?} m, its calibration says {calibrated_m:?} m: give the positions the probes were calibrated at"
+    )]
+    PositionMismatch {
+        /// The probe.
+        probe: String,
+        /// The position given, m.
+        given_m: Vec3,
+        /// The position in the calibration file, m.
+        calibrated_m: Vec3,
+    },
     /// The readings given are not one series per probe of the survey.
     #[error("readings of {given} probes given, the survey has {expected}")]
     Probes {
@@ -318,6 +338,63 @@ impl SurveyCorrection {
         })
     }
 
+    /// Every probe of `calibration`, in the file's order (along the bar), at the positions the
+    /// file holds: a calibration in memory, with no file to name in errors. A probe without a
+    /// position is refused when there are several ([`ApplyError::NoPosition`]).
+    pub fn from_calibration(calibration: &CalibrationFile) -> Result<SurveyCorrection, ApplyError> {
+        let names: Vec<&str> = calibration
+            .sensors
+            .iter()
+            .map(|s| s.name.as_str())
+            .collect();
+        SurveyCorrection::from_calibration_for(calibration, &names, None)
+    }
+
+    /// The probes `names` of `calibration` (in order along the bar), at `positions_m` (m, common
+    /// frame) or, when `None`, at the positions the file holds. A position that disagrees with the
+    /// file's by more than a nanometre is refused ([`ApplyError::PositionMismatch`]).
+    pub fn from_calibration_for(
+        calibration: &CalibrationFile,
+        names: &[&str],
+        positions_m: Option<&[Vec3]>,
+    ) -> Result<SurveyCorrection, ApplyError> {
+        const SAME_PLACE_M: f64 = 1e-9;
+        let source = Path::new(IN_MEMORY);
+        if let Some(given) = positions_m
+            && given.len() != names.len()
+        {
+            return Err(ApplyError::Probes {
+                given: given.len(),
+                expected: names.len(),
+            });
+        }
+        let mut positions = Vec::with_capacity(names.len());
+        for (i, name) in names.iter().enumerate() {
+            let calibrated = calibration.require(name, source)?.position;
+            let position = match (positions_m.map(|p| p[i]), calibrated) {
+                (Some(given), Some(calibrated))
+                    if (0..3).any(|k| (given[k] - calibrated[k]).abs() > SAME_PLACE_M) =>
+                {
+                    return Err(ApplyError::PositionMismatch {
+                        probe: name.to_string(),
+                        given_m: given,
+                        calibrated_m: calibrated,
+                    });
+                }
+                (Some(given), _) => given,
+                (None, Some(calibrated)) => calibrated,
+                (None, None) if names.len() > 1 => {
+                    return Err(ApplyError::NoPosition {
+                        probe: name.to_string(),
+                    });
+                }
+                (None, None) => [0.0; 3],
+            };
+            positions.push(position);
+        }
+        SurveyCorrection::new(calibration, source, names, &positions, source)
+    }
+
     /// [`SurveyCorrection::new`] for the sensors of a session description read from
     /// `session_path`.
     pub fn for_session(
@@ -455,6 +532,9 @@ impl SurveyCorrection {
         buffers.fill(field_nt, &self.correctors, self.baselines.as_ref())
     }
 }
+
+/// What errors of a calibration in memory name in place of a file.
+const IN_MEMORY: &str = "the calibration";
 
 /// "probe p2 is", "probes p1, p2 are" or, for a long list, "probes p1, p2, p3 and 13 more are".
 fn probes_are(names: &[String]) -> String {
@@ -949,6 +1029,65 @@ mod tests {
         let single =
             SurveyCorrection::new(&calibration, cal, &["p2"], &positions[..1], session).unwrap();
         assert!(single.require_aligned(cal).is_ok());
+    }
+
+    #[test]
+    fn a_calibration_in_memory_brings_its_positions_and_refuses_others() {
+        let model = ErrorModel {
+            scale: [1.0; 3],
+            theta: [0.0; 3],
+            offset: [0.0; 3],
+        };
+        let mut calibration = CalibrationFile {
+            sensors: vec![
+                entry("p1", &model, &Rotation::IDENTITY),
+                entry("p2", &model, &Rotation::IDENTITY),
+            ],
+            reference_sensor: Some("p1".into()),
+        };
+        let missing = SurveyCorrection::from_calibration(&calibration).unwrap_err();
+        assert!(
+            matches!(&missing, ApplyError::NoPosition { probe } if probe == "p1"),
+            "{missing}"
+        );
+        calibration.sensors[0].position = Some([0.0; 3]);
+        calibration.sensors[1].position = Some([0.5, 0.0, 0.0]);
+        let survey = SurveyCorrection::from_calibration(&calibration).unwrap();
+        let from_paths = SurveyCorrection::new(
+            &calibration,
+            Path::new("cal.json"),
+            &["p1", "p2"],
+            &[[0.0; 3], [0.5, 0.0, 0.0]],
+            Path::new("s.ron"),
+        )
+        .unwrap();
+        let readings = vec![vec![[1e4, 2e4, 4e4]; 3], vec![[1.1e4, 2e4, 4e4]; 3]];
+        let (a, b) = (
+            survey.apply(&readings).unwrap(),
+            from_paths.apply(&readings).unwrap(),
+        );
+        assert_eq!(a.gradient_nt_per_m(0), b.gradient_nt_per_m(0));
+        assert_eq!(a.gradient_nt_per_m(0)[0][0], 2e3);
+        let same = SurveyCorrection::from_calibration_for(
+            &calibration,
+            &["p1", "p2"],
+            Some(&[[0.0; 3], [0.5, 0.0, 0.0]]),
+        );
+        assert!(same.is_ok());
+        let moved = SurveyCorrection::from_calibration_for(
+            &calibration,
+            &["p1", "p2"],
+            Some(&[[0.0; 3], [0.6, 0.0, 0.0]]),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&moved, ApplyError::PositionMismatch { probe, .. } if probe == "p2"),
+            "{moved}"
+        );
+        let unknown = SurveyCorrection::from_calibration_for(&calibration, &["p9"], None)
+            .unwrap_err()
+            .to_string();
+        assert!(unknown.starts_with("the calibration"), "{unknown}");
     }
 
     #[test]

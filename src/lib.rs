@@ -2,7 +2,8 @@
 //! inline gradiometer.
 //!
 //! This facade is what a survey-processing crate depends on, and the only door the CLI uses. It
-//! owns every pipeline — [`fit_columns`] (one probe from x/y/z/F columns), [`calibrate_session`]
+//! owns every pipeline — [`fit_columns`] (one probe from x/y/z/F columns), [`paired`] (what a
+//! paired fit's file holds: a constant reference, the units guess, the profile checked), [`calibrate_session`]
 //! ([`pipeline`]), [`apply`] (a calibration to arrays, or to a session chunk by chunk: corrected
 //! vectors, total fields, gradients), [`truth`] (a calibration against a simulation's truth) and,
 //! with the feature `report`, `report_data` (the report's numbers) — and re-exports the crates
@@ -48,6 +49,7 @@ mod calibration;
 pub mod clock_check;
 mod columns;
 mod error;
+pub mod paired;
 pub mod pipeline;
 #[cfg(feature = "report")]
 pub mod report_data;
@@ -74,6 +76,7 @@ pub use fluxcal_prep::Session;
 pub use fluxcal_read::load_session;
 #[doc(no_inline)]
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
+pub use paired::{column_reference, guess_reference_units, paired_calibration};
 pub use pipeline::{
     CalibrateOptions, PipelineError, SessionCalibration, Step, calibrate_session,
     calibrate_session_checked, calibrate_session_with_steps,

@@ -489,6 +489,7 @@ pub fn calibrate_session_with_steps(
     );
     for (entry, fit) in file.sensors.iter_mut().zip(&fits) {
         entry.sigma_source = Some(row_noise::sigma_source_entry(fit, &within_plateau_noise));
+        crate::paired::mark_entry(entry, &options.fit, session.spec.vector.units);
     }
     let names: Vec<&str> = file.sensors.iter().map(|s| s.name.as_str()).collect();
     warnings.extend(row_noise::model_error_warnings(&fits, &names));

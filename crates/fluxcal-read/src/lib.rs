@@ -28,7 +28,7 @@ pub use chunks::{VectorChunk, VectorChunks, vector_chunks, vector_chunks_from_fi
 pub use error::{Place, Result, SessionError};
 pub use load::{
     LoadReport, load_session, load_session_from_spec, load_session_with_progress,
-    load_session_with_report, read_spec,
+    load_session_with_report, read_spec, spec_from_str,
 };
 pub use paired::{PairedColumns, PairedTable, read_paired, read_paired_in};
 pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns};

@@ -254,6 +254,15 @@ pub fn read_spec(spec_path: &Path) -> Result<SessionSpec> {
     Ok(spec)
 }
 
+/// Parses and checks a session description held in memory (RON text, as in a file): `origin`
+/// names it in errors. Its paths are relative to whatever directory the caller loads it from
+/// ([`load_session_from_spec`]).
+pub fn spec_from_str(text: &str, origin: &Path) -> Result<SessionSpec> {
+    let spec = parse_spec(origin, text.as_bytes())?;
+    check_spec(&spec, origin)?;
+    Ok(spec)
+}
+
 /// RON bytes to a description, errors carrying the line and column.
 pub(crate) fn parse_spec(spec_path: &Path, bytes: &[u8]) -> Result<SessionSpec> {
     let file = spec_path.to_path_buf();
@@ -398,9 +407,7 @@ mod tests {
 )"#;
 
     fn parse(text: &str) -> Result<SessionSpec> {
-        let spec = parse_spec(Path::new("s.ron"), text.as_bytes())?;
-        check_spec(&spec, Path::new("s.ron"))?;
-        Ok(spec)
+        spec_from_str(text, Path::new("s.ron"))
     }
 
     #[test]

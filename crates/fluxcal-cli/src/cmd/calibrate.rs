@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use fluxcal::calfile::{persist, temp_file_beside};
-use fluxcal::model::Units;
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration};
 use fluxcal::prep::{SampleMode, SensorClass, Session, SessionSpec};
 use fluxcal::read::{LoadReport, load_session_from_spec, read_spec};
@@ -133,16 +132,8 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         timing.estimate_clock_offset = true;
         options.timing = Some(timing);
     }
-    let mut result = progress::calibrate(&session, &options)
+    let result = progress::calibrate(&session, &options)
         .with_context(|| args.session.display().to_string())?;
-    let counts = session.spec.vector.units == Some(Units::Counts);
-    for entry in &mut result.file.sensors {
-        entry.sensor = args
-            .solver
-            .checked_profile(declared)
-            .map(|p| p.name().to_string());
-        entry.units = counts.then_some(Units::Counts);
-    }
     print_summary(&result);
     commit(args, &session, &result)
 }

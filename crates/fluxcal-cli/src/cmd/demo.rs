@@ -11,7 +11,6 @@ use fluxcal::sim::{
     LabConfig, LabTruth, SCALAR_FILE, SESSION_FILE, TRUTH_FILE, VECTOR_FILE, VectorFormat,
     simulate_lab, write_lab_session,
 };
-use fluxcal::solve::SensorProfile;
 use fluxcal::truth::compare_with_truth;
 
 use crate::cmd::calibrate::{load_with_bar, print_summary};
@@ -77,12 +76,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
 
     let session_path = staging.path().join(SESSION_FILE);
     let session = load_with_bar(&session_path)?;
-    let mut result = crate::progress::calibrate(&session, &CalibrateOptions::default())
-        .with_context(|| args.out_dir.join(SESSION_FILE).display().to_string())?;
     // The default options check the fluxgate profile's limits: the file says so, as calibrate's do.
-    for entry in &mut result.file.sensors {
-        entry.sensor = Some(SensorProfile::Fluxgate.name().to_string());
-    }
+    let result = crate::progress::calibrate(&session, &CalibrateOptions::default())
+        .with_context(|| args.out_dir.join(SESSION_FILE).display().to_string())?;
     print_summary(&result);
     print_truth_comparison(&result, &truth);
     // The report names the session file where it will be once the staging directory is moved.

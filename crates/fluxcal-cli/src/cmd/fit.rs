@@ -4,10 +4,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use fluxcal::calfile::CalibrationFile;
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
+use fluxcal::paired::ReferenceOrigin;
 use fluxcal::read::{PairedColumns, read_paired_in};
-use fluxcal::solve::{Reference, Samples, SensorProfile, fit_checked};
+use fluxcal::solve::{Reference, Samples, fit_checked};
 
 use crate::output;
 
@@ -125,18 +125,18 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let factor = units.unwrap_or_default().factor_to_nt();
     let reference = match (&table.reference_nt, args.field) {
         (_, Some(f)) => Reference::Constant(f * factor),
-        (Some(r), None) => match fluxcal::constant_column(r) {
+        (Some(r), None) => {
+            let reference = fluxcal::column_reference(r);
             // A constant column is one known field, and is fitted as such (docs/mems.md).
-            Some(c) => {
+            if let Reference::Constant(c) = reference {
                 println!(
                     "reference column {} is constant ({c} {}): fitting with one known field magnitude",
                     args.reference,
                     units.unwrap_or_default()
                 );
-                Reference::Constant(c)
             }
-            None => Reference::PerSample(r),
-        },
+            reference
+        }
         (None, None) => bail!(
             "{}: no reference column; give --reference NAME or --field VALUE",
             args.file.display()
@@ -160,16 +160,7 @@ pub fn run(args: &FitArgs) -> Result<()> {
         "nT"
     };
     output::print_fit(&name, &result, field_unit);
-    let mut entry = fluxcal::calibration_entry(name, &result);
-    entry.sensor = args
-        .solver
-        .checked_profile(SensorProfile::Fluxgate)
-        .map(|p| p.name().to_string());
-    entry.units = (units == Some(Units::Counts)).then_some(Units::Counts);
-    let file = CalibrationFile {
-        sensors: vec![entry],
-        reference_sensor: None,
-    };
+    let file = fluxcal::paired_calibration(name, &result, options.get(), units);
     file.save(&args.out, args.force)?;
     println!("wrote {}", args.out.display());
     Ok(())
@@ -178,23 +169,21 @@ pub fn run(args: &FitArgs) -> Result<()> {
 /// Stops a run whose undeclared units are not nT: the reference field (its median, or the
 /// `--field` value) outside 1 000–100 000 nT names the unit it looks like.
 fn check_units(file: &Path, reference: &Reference, from_flag: bool) -> Result<()> {
-    let (what, found) = match reference {
-        Reference::Constant(c) if from_flag => ("--field", Units::guess_from_series(&[*c])),
-        Reference::Constant(c) => ("the reference column", Units::guess_from_series(&[*c])),
-        Reference::PerSample(r) => ("the reference column's median", Units::guess_from_series(r)),
-    };
-    let Some((value, guess)) = found else {
+    let Some(guess) = fluxcal::guess_reference_units(reference, from_flag) else {
         return Ok(());
     };
-    let (lo, hi) = PLAUSIBLE_FIELD_NT;
-    let looks = match guess {
-        Units::MicroTesla => "µT".to_string(),
-        Units::Gauss => "gauss".to_string(),
-        _ => "raw counts (or another unit)".to_string(),
+    let what = match guess.origin {
+        ReferenceOrigin::Field => "--field",
+        ReferenceOrigin::ConstantColumn => "the reference column",
+        ReferenceOrigin::ColumnMedian => "the reference column's median",
     };
+    let (lo, hi) = PLAUSIBLE_FIELD_NT;
     bail!(
-        "{}: {what} {value:.4} is outside {lo}–{hi} nT; it looks like {looks}: add --units {guess} (or --units nT if it is)",
-        file.display()
+        "{}: {what} {:.4} is outside {lo}–{hi} nT; it looks like {}: add --units {} (or --units nT if it is)",
+        file.display(),
+        guess.value,
+        guess.looks_like_words(),
+        guess.looks_like
     )
 }
 
