@@ -7,10 +7,9 @@ gives a calibration; applying it gives corrected vectors (nT, in the common fram
 (nT) and gradients along the bar (nT/m). The numbers come from the Rust ``fluxcal`` library, the
 same code as the ``fluxcal`` command line, so the files and arrays are the CLI's, bit for bit.
 
->>> import numpy as np, fluxcal
->>> result = fluxcal.fit(readings_nt, 50_000.0)           # (N, 3) readings, a known field
->>> cal = result.to_calibration("probe")
->>> out = cal.apply({"probe": survey_nt})                 # {"corrected", "total", "gradient"}
+    result = fluxcal.fit(readings_nt, 50_000.0)      # (N, 3) readings, a known field
+    cal = result.to_calibration("probe")
+    out = cal.apply({"probe": survey_nt})            # {"corrected", "total", "gradient"}
 """
 
 from __future__ import annotations

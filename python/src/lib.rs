@@ -5,6 +5,7 @@
 //! anything the facade does not: the CLI, this module and a Rust caller write the same files.
 
 mod arrays;
+mod bench;
 mod calibration;
 mod errors;
 mod fit;
@@ -20,6 +21,7 @@ fn _fluxcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(session::apply_session, m)?)?;
     m.add_function(wrap_pyfunction!(session::simulate_lab, m)?)?;
     m.add_function(wrap_pyfunction!(session::plan, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::_rust_fit_seconds, m)?)?;
     m.add_class::<fit::PyFit>()?;
     m.add_class::<fit::Parameters>()?;
     m.add_class::<calibration::Calibration>()?;
