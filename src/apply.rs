@@ -43,6 +43,23 @@ pub enum ApplyError {
         #[source]
         source: AlignError,
     },
+    /// Two output columns would share a name (probes `a, b_c, a_b, c` both give
+    /// `grad_a_b_c_x`), which no table can hold.
+    #[error(
+        "{}: {first} and {second} both give the column {column}: rename the probes (sensors[].name, \
+         also in the calibration) so no two columns share a name; names without '_' never clash",
+        session.display()
+    )]
+    ColumnClash {
+        /// The session description (or whatever named the probes).
+        session: PathBuf,
+        /// The column both would be named.
+        column: String,
+        /// What gives it first (`probe a_b` or `the gradient a – b_c`).
+        first: String,
+        /// What gives it second.
+        second: String,
+    },
     /// The readings given are not one series per probe of the survey.
     #[error("readings of {given} probes given, the survey has {expected}")]
     Probes {
@@ -93,6 +110,43 @@ pub enum ApplyError {
     #[cfg(feature = "session")]
     #[error(transparent)]
     Read(#[from] fluxcal_read::SessionError),
+}
+
+/// The output columns of probes `names` after `t`, each with what gives it (for a clash's message).
+fn output_columns<S: AsRef<str>>(names: &[S]) -> Vec<(String, String)> {
+    let mut columns = Vec::new();
+    for n in names {
+        let n = n.as_ref();
+        columns.extend(["x", "y", "z", "f"].map(|c| (format!("{n}_{c}"), format!("probe {n}"))));
+    }
+    for pair in names.windows(2) {
+        let (a, b) = (pair[0].as_ref(), pair[1].as_ref());
+        columns.extend(["x", "y", "z"].map(|c| {
+            (
+                format!("grad_{a}_{b}_{c}"),
+                format!("the gradient {a} – {b}"),
+            )
+        }));
+    }
+    columns
+}
+
+/// Refuses probe names whose output columns clash ([`ApplyError::ColumnClash`]), before any work.
+fn refuse_column_clash(names: &[&str], session: &Path) -> Result<(), ApplyError> {
+    let mut seen: std::collections::HashMap<String, String> = std::collections::HashMap::new();
+    seen.insert("t".into(), "the time column".into());
+    for (column, source) in output_columns(names) {
+        if let Some(first) = seen.get(&column) {
+            return Err(ApplyError::ColumnClash {
+                session: session.to_path_buf(),
+                column,
+                first: first.clone(),
+                second: source,
+            });
+        }
+        seen.insert(column, source);
+    }
+    Ok(())
 }
 
 fn units_message(probe: &str, median_total_nt: f64, median_reading: f64) -> String {
@@ -246,6 +300,8 @@ pub struct SurveyCorrection {
     /// Whether any probe's calibration is in raw counts (then no field in nT is expected).
     in_counts: bool,
     unaligned: Vec<String>,
+    /// Doubts found before reading ([`SurveyCorrection::warnings`]).
+    warnings: Vec<String>,
     /// The probe the others are compared with: the calibration's reference probe, or the first.
     reference: usize,
     /// Where the probes' columns were named, and the columns (when from a session description).
@@ -264,6 +320,7 @@ impl SurveyCorrection {
         positions_m: &[[f64; 3]],
         positions_source: &Path,
     ) -> Result<SurveyCorrection, ApplyError> {
+        refuse_column_clash(names, positions_source)?;
         let correctors = names
             .iter()
             .map(|name| {
@@ -315,7 +372,14 @@ impl SurveyCorrection {
             reference,
             session: positions_source.to_path_buf(),
             columns: None,
+            warnings: crate::survey_checks::position_warnings(calibration, names, positions_m),
         })
+    }
+
+    /// Doubts about this survey found before any reading ([`crate::survey_checks`]): probe
+    /// positions that disagree with the calibration's.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     /// [`SurveyCorrection::new`] for the sensors of a session description read from
@@ -422,14 +486,10 @@ impl SurveyCorrection {
     /// names them: per probe `NAME_x, NAME_y, NAME_z` (nT, common frame) and `NAME_f` (total
     /// field, nT), then per consecutive pair `grad_A_B_x, _y, _z` (nT/m).
     pub fn column_names(&self) -> Vec<String> {
-        let mut columns = Vec::new();
-        for n in &self.names {
-            columns.extend(["x", "y", "z", "f"].map(|c| format!("{n}_{c}")));
-        }
-        for pair in self.names.windows(2) {
-            columns.extend(["x", "y", "z"].map(|c| format!("grad_{}_{}_{c}", pair[0], pair[1])));
-        }
-        columns
+        output_columns(&self.names)
+            .into_iter()
+            .map(|(column, _)| column)
+            .collect()
     }
 
     /// Applies the calibration to in-memory readings: `field_nt[i]` holds probe `i`'s (x, y, z)
@@ -603,6 +663,10 @@ mod session {
         chunks: VectorChunks,
         /// Whether the first chunk still has to show a field in nT (units not declared).
         check_units: bool,
+        /// Whether the first chunk's field is still to be compared with Earth's (nT surveys).
+        check_field: bool,
+        /// Doubts about the survey's field ([`CorrectedChunks::warnings`]).
+        warnings: Vec<String>,
         /// The agreement of the probes over the current window, until it is judged.
         agreement: Option<AgreementCheck>,
         /// Whether the agreement is checked at all (not with `--allow-disagreement`).
@@ -654,6 +718,8 @@ mod session {
             Ok(CorrectedChunks {
                 chunks: vector_chunks(spec, base_dir, chunk_rows)?,
                 check_units: spec.vector.units.is_none() && !self.in_counts,
+                check_field: !self.in_counts,
+                warnings: Vec::new(),
                 agreement: self.agreement_check(),
                 agreement_enabled: true,
                 window_from_s: f64::NAN,
@@ -668,6 +734,12 @@ mod session {
         /// The calibration applied.
         pub fn correction(&self) -> &SurveyCorrection {
             &self.correction
+        }
+
+        /// Doubts about the survey's field, known once the first chunk is read
+        /// ([`crate::survey_checks::field_warnings`]).
+        pub fn warnings(&self) -> &[String] {
+            &self.warnings
         }
 
         /// Bytes of the vector file read so far and its size, for a progress bar.
@@ -767,6 +839,11 @@ mod session {
                 {
                     return Some(Err(e));
                 }
+            }
+            if self.check_field && chunk.data.rows() > 0 {
+                self.check_field = false;
+                self.warnings =
+                    crate::survey_checks::field_warnings(&self.correction.names, &chunk.data);
             }
             if let Err(e) = self.feed_agreement(&chunk.time_s, &raw.field_nt, &chunk.data.corrected)
             {

@@ -36,6 +36,16 @@ pub enum Error {
     /// A session's units cannot be right ([`crate::units_check::UnitsFault`]).
     #[error(transparent)]
     Units(#[from] crate::units_check::UnitsFault),
+    /// Readings no working sensor gives ([`crate::readings_check::ReadingFault`]).
+    #[error(transparent)]
+    Readings(#[from] crate::readings_check::ReadingFault),
+    /// Scale factors that share a factor no fluxgate shows ([`crate::scale_check::CommonScale`]).
+    #[error(transparent)]
+    CommonScale(#[from] crate::scale_check::CommonScale),
+    /// A fit's rows are too correlated for an honest σ
+    /// ([`crate::correlated_rows::CorrelatedRowsError`]).
+    #[error(transparent)]
+    CorrelatedRows(#[from] crate::correlated_rows::CorrelatedRowsError),
     /// No plan could be made ([`fluxcal_plan::PlanError`]).
     #[error(transparent)]
     Plan(#[from] fluxcal_plan::PlanError),

@@ -47,11 +47,16 @@ pub mod apply;
 mod calibration;
 pub mod clock_check;
 mod columns;
+pub mod correlated_rows;
 mod error;
+pub mod overlap_check;
 pub mod pipeline;
+pub mod readings_check;
 #[cfg(feature = "report")]
 pub mod report_data;
 pub mod report_input;
+pub mod scale_check;
+pub mod survey_checks;
 pub mod truth;
 pub mod units_check;
 pub mod wiring;
@@ -78,6 +83,8 @@ pub use pipeline::{
     CalibrateOptions, PipelineError, SessionCalibration, Step, calibrate_session,
     calibrate_session_checked, calibrate_session_with_steps,
 };
+pub use readings_check::{ReadingFault, check_readings, check_session_readings};
+pub use scale_check::{CommonScale, check_common_scale};
 pub use truth::{TruthComparison, compare_with_truth};
 pub use units_check::{UnitsFault, check_units as check_session_units};
 

@@ -35,6 +35,7 @@ use fluxcal_solve::{
 use rayon::prelude::*;
 
 pub mod alignment_sigma;
+mod consistency;
 mod row_noise;
 pub use row_noise::sigma_source_line;
 mod synchronous;
@@ -370,6 +371,13 @@ pub fn calibrate_session_with_steps(
     // the reference that the fit would refuse them for their attitudes, not for the clock.
     if !timing.estimate_clock_offset {
         warnings.extend(check_clock(&samples, &timing, false)?);
+        if samples.report.mode == SampleMode::All && timing.check_clock_offset {
+            warnings.extend(crate::overlap_check::overlap_warning(
+                session,
+                &timing,
+                &samples.report,
+            ));
+        }
     }
     on_step(Step::Fitting);
     let mut fits =
@@ -425,6 +433,12 @@ pub fn calibrate_session_with_steps(
             reference_index,
         )
         .map_err(PipelineError::Wiring)?;
+        warnings.extend(crate::wiring::rotation_suspicions(
+            &session.spec.sensors,
+            &fits,
+            &calibrated_plateau_means,
+            reference_index,
+        ));
         let slices: Vec<&[[f64; 3]]> = calibrated_plateau_means.iter().map(Vec::as_slice).collect();
         Some(align(&slices, reference_index, &AlignOptions::default())?)
     } else {
@@ -492,6 +506,9 @@ pub fn calibrate_session_with_steps(
     }
     let names: Vec<&str> = file.sensors.iter().map(|s| s.name.as_str()).collect();
     warnings.extend(row_noise::model_error_warnings(&fits, &names));
+    if every_sample {
+        warnings.extend(consistency::all_mode_warnings(&fits, &names));
+    }
     Ok(SessionCalibration {
         file,
         fits,

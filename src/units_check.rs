@@ -36,7 +36,7 @@ pub enum UnitsFault {
     },
     /// The declared unit puts the reference's field outside [`DECLARED_FIELD_NT`].
     #[error(
-        "units: {declared} puts the reference's median field at {median_nt:.3e} nT, outside {lo}–{hi:e} nT: the scalar source looks like {looks_like}; correct its units:",
+        "units: {declared} puts the reference's median field at {median_nt:.3e} nT, outside {lo}–{hi:e} nT: the scalar source looks like {looks_like}: declare units: {looks_like} for it",
         lo = DECLARED_FIELD_NT.0, hi = DECLARED_FIELD_NT.1
     )]
     ReferenceImplausible {
@@ -49,7 +49,7 @@ pub enum UnitsFault {
     },
     /// A probe's readings and the reference differ by a unit's factor.
     #[error(
-        "probe {probe}'s median |B| {probe_nt:.3e} nT is {} the reference's {reference_nt:.3e} nT: the vector source looks like {looks_like}, not {declared}; correct its units:",
+        "probe {probe}'s median |B| {probe_nt:.3e} nT is {} the reference's {reference_nt:.3e} nT: the vector source looks like {looks_like}, not {declared}: declare units: {looks_like} for it",
         ratio_words(.ratio)
     )]
     ProbeDisagrees {

@@ -178,6 +178,40 @@ pub fn check_wiring(
     Err(Box::new(fault(sensors, first, others == 1)))
 }
 
+/// Probes that align only through a rotation that a signed permutation of their axes undoes (a
+/// cyclic permutation of x, y, z; x and y swapped with z inverted): a proper rotation, so no
+/// reflection is refused, but beyond 45° on a bar whose probes are mounted parallel it is a wiring
+/// mistake. One warning each, with the mapping of `sensors[]` that undoes it.
+pub fn rotation_suspicions(
+    sensors: &[SensorSpec],
+    fits: &[Fit],
+    means: &[Vec<Vec3>],
+    reference: usize,
+) -> Vec<String> {
+    let name = |i: usize| sensors.get(i).map_or(String::new(), |s| s.name.clone());
+    wiring_statistics(fits, means, reference)
+        .iter()
+        .filter(|w| !w.refused() && !w.diagnosis.improper && !w.diagnosis.fix.is_identity())
+        .map(|w| {
+            let columns = sensors
+                .get(w.probe)
+                .map(|s| [s.x.clone(), s.y.clone(), s.z.clone()])
+                .unwrap_or_default();
+            format!(
+                "probe {} aligns with {} only turned by more than 45°, as a probe wired with {} \
+                 would: if the probes are mounted parallel, map {} in the session description \
+                 ({:.1} mrad from {} then)",
+                name(w.probe),
+                name(w.against),
+                w.diagnosis.fix.fault(),
+                mapping(&columns, &w.diagnosis.fix),
+                1e3 * w.diagnosis.fixed_angle_rad,
+                name(w.against)
+            )
+        })
+        .collect()
+}
+
 fn fault(sensors: &[SensorSpec], w: &ProbeWiring, two_probes: bool) -> WiringFault {
     let name = |i: usize| sensors.get(i).map_or(String::new(), |s| s.name.clone());
     let d = &w.diagnosis;

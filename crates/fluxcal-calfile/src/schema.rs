@@ -309,6 +309,26 @@ fn check_physical(s: &SensorCalibration) -> std::result::Result<(), String> {
             ));
         }
     }
+    // What the file cannot hold: values in another unit (offsets and σ are nT, or counts for a
+    // fit of raw counts; `apply` would take µT or gauss for nT), and an offsets-only model whose
+    // K or θ moved (the model holds them at 1 and 0; a hand edit that changes them is a mistake).
+    if let Some(units) = s.units
+        && !matches!(units, Units::NanoTesla | Units::Counts)
+    {
+        return Err(format!(
+            "units \"{units}\": a calibration holds nT (units absent) or raw counts (\"counts\") \
+             only; convert its offsets and σ to nT and remove units"
+        ));
+    }
+    if s.model == ModelName::OffsetsOnly
+        && (s.scale.iter().any(|&k| k != 1.0) || s.theta.iter().any(|&t| t != 0.0))
+    {
+        return Err(
+            "model offsets_only with scale ≠ 1 or theta ≠ 0: an offsets-only calibration holds \
+             scale 1 and theta 0; restore them, or say model full"
+                .into(),
+        );
+    }
     for (axis, &t) in s.theta.iter().enumerate() {
         if t.abs() >= std::f64::consts::FRAC_PI_2 {
             return Err(format!(

@@ -20,8 +20,6 @@ pub struct Advice {
     pub hints: Vec<String>,
     /// Numbers and details behind the verdict (printed under `--verbose`).
     pub details: Vec<String>,
-    /// A whole first line that replaces the error chain (a full disk said plainly).
-    pub replace: Option<String>,
 }
 
 /// The command that failed: a hint names only flags that command has.
@@ -60,13 +58,10 @@ pub fn for_error(err: &anyhow::Error, door: Door) -> Advice {
             calfile(e, &mut advice);
         } else if let Some(e) = cause.downcast_ref::<ApplyError>() {
             apply(e, door, &mut advice);
+        } else if let Some(e) = cause.downcast_ref::<fluxcal::CommonScale>() {
+            common_scale(e, door, &mut advice);
         } else if let Some(e) = cause.downcast_ref::<Error>() {
             umbrella(e, door, &mut advice);
-        } else if let Some(io) = cause.downcast_ref::<std::io::Error>()
-            && io.kind() == std::io::ErrorKind::StorageFull
-            && advice.replace.is_none()
-        {
-            advice.replace = Some("error: the disk is full: free space and run again".into());
         }
     }
     advice.hints.dedup();
@@ -208,6 +203,22 @@ fn solve(e: &SolveError, door: Door, advice: &mut Advice) {
     }
 }
 
+fn common_scale(e: &fluxcal::CommonScale, door: Door, advice: &mut Advice) {
+    // A gain of 1.5 or 10 is a unit; a few per cent is the field given.
+    let unit_like = (e.factor - 1.0).abs() > 0.25;
+    match door {
+        Door::Fit | Door::Calibrate if !unit_like => {}
+        Door::Fit => advice
+            .hints
+            .push("--units counts fits raw counts as they are".into()),
+        Door::Calibrate => advice
+            .hints
+            .push("units: counts on the vector source fits raw counts as they are".into()),
+        Door::Apply | Door::Other => return,
+    }
+    plausibility_off(advice);
+}
+
 fn plausibility_off(advice: &mut Advice) {
     advice
         .hints
@@ -250,23 +261,5 @@ pub fn model_name(kind: ModelKind) -> &'static str {
     match kind {
         ModelKind::Full => "full",
         ModelKind::OffsetsOnly => "offsets",
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_full_disk_replaces_the_error_chain() {
-        // ENOSPC, as the operating system reports it, under a context naming the file.
-        let err = anyhow::Error::new(std::io::Error::from_raw_os_error(28)).context("out.csv");
-        let advice = for_error(&err, Door::Fit);
-        assert_eq!(
-            advice.replace.as_deref(),
-            Some("error: the disk is full: free space and run again")
-        );
-        let err = anyhow::Error::new(std::io::Error::from_raw_os_error(2)).context("out.csv");
-        assert!(for_error(&err, Door::Fit).replace.is_none());
     }
 }

@@ -4,12 +4,17 @@
 
 mod advice;
 mod cmd;
+mod collide;
 mod interrupt;
+mod os_words;
 mod output;
 mod progress;
 mod report;
 mod staging;
 mod stale;
+mod terminal;
+
+use terminal::tell;
 
 use std::process::ExitCode;
 
@@ -45,7 +50,10 @@ enum Command {
 fn main() -> ExitCode {
     restore_default_sigpipe();
     interrupt::install();
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return parse_failure(&e),
+    };
     let result = match &cli.command {
         Command::Fit(args) => cmd::fit::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
@@ -55,7 +63,23 @@ fn main() -> ExitCode {
         Command::Plan(args) => cmd::plan::run(args),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => {
+            if let Some(signal) = interrupt::signal() {
+                // Caught in a section that finished its writes: they are complete.
+                tell!(
+                    "error: interrupted by {}; the outputs were complete and are written",
+                    interrupt::signal_name(signal)
+                );
+                return ExitCode::from(u8::try_from(128 + signal).unwrap_or(2));
+            }
+            match terminal::late_failure() {
+                None => ExitCode::SUCCESS,
+                Some(line) => {
+                    tell!("{line}");
+                    ExitCode::from(2)
+                }
+            }
+        }
         Err(err) => {
             let door = match &cli.command {
                 Command::Fit(_) => advice::Door::Fit,
@@ -64,13 +88,13 @@ fn main() -> ExitCode {
                 Command::Simulate(_) | Command::Demo(_) | Command::Plan(_) => advice::Door::Other,
             };
             let advice = advice::for_error(&err, door);
-            eprintln!("{}", advice.replace.unwrap_or_else(|| one_line(&err)));
+            tell!("{}", one_line(&err));
             for hint in &advice.hints {
-                eprintln!("hint: {hint}");
+                tell!("hint: {hint}");
             }
             if cli.verbose {
                 for detail in &advice.details {
-                    eprintln!("  {detail}");
+                    tell!("  {detail}");
                 }
             }
             match interrupt::signal() {
@@ -82,18 +106,38 @@ fn main() -> ExitCode {
     }
 }
 
+/// Prints clap's help, version or usage error; help that cannot reach standard output (a full
+/// disk) is an error, not a silent success.
+fn parse_failure(e: &clap::Error) -> ExitCode {
+    match e.print() {
+        Err(io) if !e.use_stderr() => {
+            tell!(
+                "error: cannot print on standard output ({})",
+                os_words::kind_phrase(io.kind())
+            );
+            ExitCode::from(2)
+        }
+        _ => ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2)),
+    }
+}
+
 /// The error, then its causes on the same line; a cause whose text the message already holds
-/// (an error that displays its source) is not repeated.
+/// (an error that displays its source) is not repeated; OS errors in words ([`os_words`]).
 fn one_line(err: &anyhow::Error) -> String {
     let mut message = format!("error: {err}");
     for cause in err.chain().skip(1) {
+        if let Some(io) = cause.downcast_ref::<std::io::Error>()
+            && os_words::already_said(io.kind(), &message)
+        {
+            continue;
+        }
         let cause = cause.to_string();
         if !message.contains(&cause) {
             message.push_str(": ");
             message.push_str(&cause);
         }
     }
-    message
+    os_words::rewrite(&message, err)
 }
 
 /// `fluxcal calibrate … | head` must end quietly like any Unix tool, not panic in `println!`:
@@ -109,6 +153,17 @@ fn restore_default_sigpipe() {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_full_disk_keeps_the_path_of_the_file() {
+        // ENOSPC, as the operating system reports it, under a context naming the file: the
+        // chain (with its path) stays, its OS text said in words (`os_words`).
+        let err = anyhow::Error::new(std::io::Error::from_raw_os_error(28)).context("out.csv");
+        assert_eq!(
+            one_line(&err),
+            "error: out.csv: the disk is full: free space and run again"
+        );
+    }
 
     #[test]
     fn causes_are_joined_once() {

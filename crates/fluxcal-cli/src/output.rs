@@ -1,8 +1,9 @@
 //! What the subcommands share: solver options, output checks and the terminal tables.
 
+use crate::terminal::{say, tell};
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use fluxcal::model::{PARAMETER_NAMES, PARAMETER_UNITS};
 use fluxcal::prep::plural;
@@ -69,7 +70,7 @@ pub struct SolverArgs {
     #[arg(long, value_enum, default_value = "none")]
     pub robust: RobustArg,
     /// Huber threshold in units of the robust residual scale (with --robust huber; default 1.345).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub huber_k: Option<f64>,
     /// Stop after the linear (quadric) step; no Gauss-Newton refinement.
     #[arg(long)]
@@ -274,15 +275,15 @@ pub fn session_inputs(session: &Path, spec: &fluxcal::prep::SessionSpec) -> Vec<
 /// `field_unit` is what the offsets and field errors are in: nT, or `counts` for a sensor fitted
 /// in raw counts (`--units counts`).
 pub fn print_fit(name: &str, fit: &Fit, field_unit: &str) {
-    println!(
+    say!(
         "sensor {name}: {}, --model {}",
         plural(fit.n_samples, "sample"),
         crate::advice::model_name(fit.model_kind)
     );
-    println!("  {:<4} {:>16} {:>12}  unit", "", "estimate", "± σ");
+    say!("  {:<4} {:>16} {:>12}  unit", "", "estimate", "± σ");
     let value = fit.model.to_params();
     for i in 0..9 {
-        println!(
+        say!(
             "  {:<4} {:>16.9} {:>12.3e}  {}",
             PARAMETER_NAMES[i],
             value[i],
@@ -291,31 +292,34 @@ pub fn print_fit(name: &str, fit: &Fit, field_unit: &str) {
         );
     }
     let u = field_unit;
-    println!(
+    say!(
         "  total-field error  before: rms {:.3} {u}, max {:.3} {u}   after: rms {:.4} {u}, max {:.4} {u}",
-        fit.before.rms_nt, fit.before.max_nt, fit.after.rms_nt, fit.after.max_nt
+        fit.before.rms_nt,
+        fit.before.max_nt,
+        fit.after.rms_nt,
+        fit.after.max_nt
     );
-    println!(
+    say!(
         "  residual σ {:.4} {u}; {}: {}",
         fit.sigma_nt,
         plural(fit.convergence.iterations, "Gauss-Newton iteration"),
         fit.convergence.stop
     );
     if let Some(r) = &fit.robust {
-        println!(
+        say!(
             "  robust: {:.2} % of samples down-weighted",
             100.0 * r.downweighted_fraction
         );
     }
     for warning in crate::advice::fit_warnings(name, fit) {
-        eprintln!("{warning}");
+        tell!("{warning}");
     }
 }
 
 /// Says how many rows were dropped (missing values; malformed ones with `--skip-invalid`), and why.
 pub fn report_skipped(skipped: &fluxcal::read::SkipReport) {
     if skipped.total() > 0 {
-        eprintln!(
+        tell!(
             "skipped {}: {skipped}",
             plural(skipped.total(), "invalid row")
         );
@@ -325,10 +329,40 @@ pub fn report_skipped(skipped: &fluxcal::read::SkipReport) {
 /// [`report_skipped`] for one file of a session.
 pub fn report_skipped_in(file: &Path, skipped: &fluxcal::read::SkipReport) {
     if skipped.total() > 0 {
-        eprintln!(
+        tell!(
             "skipped {} of {}: {skipped}",
             plural(skipped.total(), "row"),
             file.display()
         );
     }
+}
+
+/// Writes `bytes` into a temporary file beside `path`, on disk (synced), so only its rename by
+/// [`commit_files`] remains: the `wrote` line can then be printed before it.
+pub fn stage_file(path: &Path, bytes: &[u8]) -> Result<tempfile::NamedTempFile> {
+    use std::io::Write;
+    let mut tmp = fluxcal::calfile::temp_file_beside(path)?;
+    tmp.write_all(bytes)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    sync_staged(&tmp, path)?;
+    Ok(tmp)
+}
+
+/// Syncs a temporary filled by a writer (a disk that fills only at the sync fails here).
+pub fn sync_staged(tmp: &tempfile::NamedTempFile, path: &Path) -> Result<()> {
+    tmp.as_file()
+        .sync_all()
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Renames staged temporaries into place, once the summary reached standard output
+/// ([`crate::terminal::printed`]) and no signal arrived; otherwise nothing is renamed and the
+/// temporaries are removed.
+pub fn commit_files(files: Vec<(tempfile::NamedTempFile, &Path)>, force: bool) -> Result<()> {
+    crate::terminal::printed()?;
+    crate::interrupt::check()?;
+    for (tmp, path) in files {
+        fluxcal::calfile::persist(tmp, path, force)?;
+    }
+    Ok(())
 }

@@ -48,7 +48,8 @@ pub fn check_destination(dir: &Path, force: bool) -> Result<()> {
     let existing = if index.exists() {
         Some(index)
     } else {
-        std::fs::read_dir(dir)?
+        std::fs::read_dir(dir)
+            .map_err(|e| anyhow::Error::new(e).context(format!("cannot read {}", dir.display())))?
             .filter_map(|e| e.ok())
             .map(|e| e.path())
             .find(|p| {

@@ -22,12 +22,19 @@ impl Staging {
         let parent = check_destination(destination)?;
         let graceful = crate::interrupt::Graceful::new();
         crate::stale::remove_stale(&parent);
-        let dir = tempfile::Builder::new()
-            .prefix(&crate::stale::staging_prefix())
-            .tempdir_in(&parent)
-            .with_context(|| {
-                format!("cannot create a staging directory in {}", parent.display())
-            })?;
+        let prefix = crate::stale::staging_prefix();
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(&prefix);
+        // Renamed into place, the staging directory becomes the output directory: it gets the
+        // permissions `mkdir` gives (0777 less the umask), not a temporary's 0700.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            builder.permissions(std::fs::Permissions::from_mode(0o777));
+        }
+        let dir = builder.tempdir_in(&parent).with_context(|| {
+            format!("cannot create a staging directory in {}", parent.display())
+        })?;
         Ok(Staging {
             dir,
             _graceful: graceful,
@@ -41,27 +48,49 @@ impl Staging {
         self.dir.path()
     }
 
-    /// Moves every staged file (recursively) into the destination. Refuses, before moving
-    /// anything, when a file exists there and `--force` was not given.
-    pub fn commit(self) -> Result<Vec<PathBuf>> {
-        crate::interrupt::check()?;
+    /// Where the staged files will be once committed; refuses, as [`Staging::commit`] would,
+    /// when one exists and `--force` was not given. For the `wrote` lines printed before the
+    /// commit.
+    pub fn planned(&self) -> Result<Vec<PathBuf>> {
+        Ok(self.moves()?.into_iter().map(|(_, to)| to).collect())
+    }
+
+    fn moves(&self) -> Result<Vec<(PathBuf, PathBuf)>> {
         let files = list_files(self.dir.path())?;
-        let targets: Vec<PathBuf> = files
-            .iter()
+        let moves: Vec<(PathBuf, PathBuf)> = files
+            .into_iter()
             .map(|f| {
-                self.destination
-                    .join(f.strip_prefix(self.dir.path()).unwrap_or(f))
+                let to = self
+                    .destination
+                    .join(f.strip_prefix(self.dir.path()).unwrap_or(&f));
+                (f, to)
             })
             .collect();
         if !self.force
-            && let Some(existing) = targets.iter().find(|t| t.exists())
+            && let Some((_, existing)) = moves.iter().find(|(_, t)| t.exists())
         {
             bail!(
                 "{} exists; pass --force to overwrite it",
                 existing.display()
             );
         }
-        for (from, to) in files.iter().zip(&targets) {
+        Ok(moves)
+    }
+
+    /// Moves every staged file (recursively) into the destination: a destination that does not
+    /// exist yet is the staging directory renamed, at once, so no kill leaves part of it. Refuses,
+    /// before moving anything, when a file exists there and `--force` was not given, when a signal
+    /// arrived, or when standard output lost the summary ([`crate::terminal::printed`]).
+    pub fn commit(self) -> Result<Vec<PathBuf>> {
+        crate::interrupt::check()?;
+        let moves = self.moves()?;
+        crate::terminal::printed()?;
+        let targets = moves.iter().map(|(_, to)| to.clone()).collect();
+        if !self.destination.exists() && std::fs::rename(self.dir.path(), &self.destination).is_ok()
+        {
+            return Ok(targets);
+        }
+        for (from, to) in &moves {
             if let Some(dir) = to.parent() {
                 std::fs::create_dir_all(dir)
                     .with_context(|| format!("cannot create {}", dir.display()))?;

@@ -1,7 +1,7 @@
 //! Planning a session, or its continuation, from a lab configuration.
 
 use fluxcal_calfile::{CalibrationFile, ModelName, ParameterSigma};
-use fluxcal_sim::{Attitude, AttitudeSchedule, LabConfig};
+use fluxcal_sim::{Attitude, AttitudeSchedule, LabConfig, Motion};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PlanError, Result};
@@ -106,9 +106,27 @@ pub fn default_attitudes(config: &LabConfig, count: usize) -> (Vec<Attitude>, St
     }
 }
 
+/// A plan is of turntable attitudes and predicts their stop-and-go session: a configuration whose
+/// bar moves continuously (`motion: Tumble(…)`, `Airborne(…)`) would run its motion, not the
+/// plan, so the prediction would be for a schedule that never runs.
+fn refuse_continuous(config: &LabConfig) -> Result<()> {
+    let motion = match config.motion {
+        Motion::Turntable => return Ok(()),
+        Motion::Tumble(_) => "Tumble",
+        Motion::Airborne(_) => "Airborne",
+    };
+    Err(PlanError::Unplannable {
+        parameter: format!("motion: {motion}"),
+        reason: "moves the bar continuously, which the planned turntable attitudes would not \
+                 change: plan from a configuration without motion (the turntable's stop and go)"
+            .into(),
+    })
+}
+
 /// Chooses `count` attitudes for a new session of `config` that minimise the worst predicted σ
 /// (docs/planning.md), and predicts it next to the default schedule of the same size.
 pub fn plan(config: &LabConfig, count: usize, options: &PlanOptions) -> Result<Plan> {
+    refuse_continuous(config)?;
     let experiment = Experiment::from_config(config)?;
     check_count(count)?;
     if count < MIN_ATTITUDES {
@@ -142,6 +160,7 @@ pub fn plan_continuation(
     count: usize,
     options: &PlanOptions,
 ) -> Result<Plan> {
+    refuse_continuous(config)?;
     let mut experiment = Experiment::from_config(config)?;
     for probe in &mut experiment.probes {
         let entry = calibration

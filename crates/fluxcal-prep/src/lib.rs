@@ -25,7 +25,7 @@ pub use despike::{
     SpikeError, reference_spikes, series_spikes, vector_spikes, without_reference_spikes,
 };
 pub use noise::{MIN_NOISE_DOF, NoNoiseEstimate, WithinPlateauNoise, within_plateau_noise};
-pub use numbers::{median_step, plural, short_number};
+pub use numbers::{median_step, plural, short_number, significant};
 pub use plateau::{
     Plateau, PlateauError, detect_plateaus, detect_plateaus_excluding, static_mask,
     static_mask_excluding,

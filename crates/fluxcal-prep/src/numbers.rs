@@ -23,6 +23,38 @@ pub fn short_number(value: f64) -> String {
     }
 }
 
+/// A computed number for a message, to `digits` significant digits, trailing zeros dropped:
+/// `0.03999999999999204` → `0.04` at 4 digits. For values derived from data (a median step, an
+/// offset found on a grid), whose last digits are rounding noise; a value the user typed is
+/// shown by [`short_number`] as typed.
+pub fn significant(value: f64, digits: usize) -> String {
+    if value == 0.0 || !value.is_finite() {
+        return format!("{value}");
+    }
+    let digits = digits.max(1);
+    let magnitude = value.abs().log10().floor() as i32;
+    if !(-4..7).contains(&magnitude) {
+        let text = format!("{:.*e}", digits - 1, value);
+        let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+        return format!("{}e{exponent}", trim_zeros(mantissa));
+    }
+    let excess = magnitude + 1 - digits as i32;
+    if excess > 0 {
+        let unit = 10f64.powi(excess);
+        return format!("{:.0}", (value / unit).round() * unit);
+    }
+    let decimals = (-excess) as usize;
+    trim_zeros(&format!("{value:.decimals$}")).to_string()
+}
+
+fn trim_zeros(text: &str) -> &str {
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        text
+    }
+}
+
 /// A count with its noun for a message, singular for one: `"1 plateau"`, `"2 plateaus"`.
 pub fn plural<N: std::fmt::Display + PartialEq + From<u8>>(n: N, noun: &str) -> String {
     if n == N::from(1) {
@@ -35,6 +67,20 @@ pub fn plural<N: std::fmt::Display + PartialEq + From<u8>>(n: N, noun: &str) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn computed_numbers_are_rounded() {
+        assert_eq!(significant(0.03999999999999204, 4), "0.04");
+        assert_eq!(significant(40.0, 4), "40");
+        assert_eq!(significant(299.99999999, 4), "300");
+        assert_eq!(significant(-2.345678, 3), "-2.35");
+        assert_eq!(significant(1.5e-7, 3), "1.5e-7");
+        assert_eq!(significant(0.0, 3), "0");
+        assert_eq!(significant(19983618.0, 2), "2e7");
+        assert_eq!(significant(74991.7, 5), "74992");
+        assert_eq!(significant(74991.7, 2), "75000");
+        assert_eq!(significant(1e11, 4), "1e11");
+    }
 
     #[test]
     fn one_is_singular() {

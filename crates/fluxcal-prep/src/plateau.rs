@@ -68,11 +68,9 @@ pub enum PlateauError {
         /// What it must satisfy.
         reason: &'static str,
     },
-    /// The window holds too few samples at this sampling rate.
-    #[error(
-        "plateau window_s = {window_s} s holds fewer than {MIN_WINDOW_SAMPLES} samples at the \
-         stream's median sample period of {sample_period_s} s; lengthen it"
-    )]
+    /// The window holds too few samples at this sampling rate (a stream whose times are
+    /// milliseconds, read as seconds, is named as such).
+    #[error("{}", window_too_short(*window_s, *sample_period_s))]
     WindowTooShort {
         /// The window, s.
         window_s: f64,
@@ -560,5 +558,25 @@ mod tests {
             detect_plateaus(&no_probe, &spec()),
             Err(PlateauError::NoProbes)
         );
+    }
+}
+
+/// The message of [`PlateauError::WindowTooShort`]: times whose step is a fluxgate's sample
+/// period in milliseconds (≥ 1 "s", and the window would hold enough samples at a thousandth of
+/// it) are named as milliseconds; otherwise the window is too short.
+fn window_too_short(window_s: f64, sample_period_s: f64) -> String {
+    let period = crate::significant(sample_period_s, 4);
+    let needed = (MIN_WINDOW_SAMPLES - 1) as f64;
+    if sample_period_s >= 1.0 && window_s >= needed * sample_period_s / 1000.0 {
+        format!(
+            "the vector times step by {period} (median), {period} s as seconds: milliseconds? \
+             write the time columns in seconds (÷ 1000)"
+        )
+    } else {
+        format!(
+            "plateau window_s = {} s holds fewer than {MIN_WINDOW_SAMPLES} samples at the \
+             stream's median sample period of {period} s; lengthen it",
+            crate::short_number(window_s)
+        )
     }
 }

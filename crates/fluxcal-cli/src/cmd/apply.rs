@@ -2,13 +2,14 @@
 //! a survey, corrected into the common frame, with total fields and gradients along the bar.
 //! Streams in chunks, so a survey larger than memory works.
 
+use crate::terminal::{say, tell};
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use fluxcal::CalibrationFile;
 use fluxcal::apply::{CorrectedChunk, SurveyCorrection};
-use fluxcal::calfile::{persist, temp_file_beside};
+use fluxcal::calfile::temp_file_beside;
 use fluxcal::read::{ParquetCodec, SkipReport, TableWriter, read_spec};
 
 use fluxcal::prep::plural;
@@ -110,13 +111,18 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     if !args.allow_unaligned {
         correction.require_aligned(&args.calibration)?;
     }
+    for warning in correction.warnings() {
+        tell!("warning: {warning}");
+    }
     let mut columns = vec!["t".to_string()];
     columns.extend(correction.column_names());
 
     let _graceful = crate::interrupt::Graceful::new();
     let tmp = temp_file_beside(&args.out)?;
     let mut writer = TableWriter::with_codec(
-        tmp.as_file().try_clone()?,
+        tmp.as_file()
+            .try_clone()
+            .with_context(|| format!("cannot write {}", args.out.display()))?,
         &args.out,
         &columns,
         args.compression.into(),
@@ -142,9 +148,11 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
         bar.inc(chunk.time_s.len() as u64);
     }
     drop(bar);
+    for warning in chunks.warnings() {
+        tell!("warning: {warning}");
+    }
     let rows = writer.finish()?;
-    crate::interrupt::check()?;
-    persist(tmp, &args.out, args.force)?;
+    output::sync_staged(&tmp, &args.out)?;
     output::report_skipped_in(&base_dir.join(&spec.vector.path), &skipped);
     let note = if unaligned == 0 {
         String::new()
@@ -154,11 +162,12 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
             probes = plural(probes, "probe")
         )
     };
-    println!(
+    say!(
         "wrote {} × {} to {}{note}",
         plural(rows, "sample"),
         plural(columns.len(), "column"),
         args.out.display()
     );
+    output::commit_files(vec![(tmp, args.out.as_path())], args.force)?;
     Ok(())
 }

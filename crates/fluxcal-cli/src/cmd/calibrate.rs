@@ -1,11 +1,10 @@
 //! `fluxcal calibrate SESSION.ron --out CAL.json`: every probe of a session, in parallel, aligned.
 
-use std::io::Write;
+use crate::terminal::{say, tell};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use fluxcal::calfile::{persist, temp_file_beside};
 use fluxcal::model::Units;
 use fluxcal::pipeline::{CalibrateOptions, SessionCalibration};
 use fluxcal::prep::{SampleMode, SensorClass, Session, SessionSpec};
@@ -81,6 +80,7 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     // Every output is checked before any work: not there (or --force), writable, not an input.
     output::check_calibration_output(&args.out, args.force)?;
     if let Some(dir) = &args.report {
+        crate::collide::refuse_same_outputs(&[("--out", &args.out), ("--report", dir)])?;
         crate::report::check_destination(dir, args.force)?;
     }
     let mut spec = read_spec(&args.session)?;
@@ -105,6 +105,8 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         output::report_skipped_in(file, &skipped.reference_skipped);
     }
     check_units(&args.session, &session)?;
+    fluxcal::check_session_readings(&session)
+        .with_context(|| args.session.display().to_string())?;
     let declared = match session.spec.sensor {
         Some(SensorClass::Mems) => SensorProfile::Mems,
         Some(SensorClass::Fluxgate) | None => SensorProfile::Fluxgate,
@@ -143,45 +145,49 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
             .map(|p| p.name().to_string());
         entry.units = counts.then_some(Units::Counts);
     }
+    if args.solver.checked_profile(declared) == Some(SensorProfile::Fluxgate) && !counts {
+        for (entry, fit) in result.file.sensors.iter().zip(&result.fits) {
+            fluxcal::check_common_scale(&entry.name, fit.model.scale)
+                .with_context(|| args.session.display().to_string())?;
+        }
+    }
     print_summary(&result);
     commit(args, &session, &result)
 }
 
 /// Writes the calibration and the report together: the calibration into a temporary file beside
-/// `--out` and the report into a staging directory first; the report is moved into place only
-/// when the calibration is complete, and removed again if the calibration cannot take its name.
+/// `--out` and the report into a staging directory first; once both are complete and the summary
+/// is printed, the calibration takes its name, then the report (a run stopped between the two
+/// leaves a calibration without its report, never a report without its calibration).
 fn commit(args: &CalibrateArgs, session: &Session, result: &SessionCalibration) -> Result<()> {
+    let _graceful = crate::interrupt::Graceful::new();
     let format = fluxcal::calfile::Format::from_path(&args.out)?;
     let text = result.file.to_text(format)?;
-    let mut tmp = temp_file_beside(&args.out)?;
-    tmp.write_all(text.as_bytes())
-        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    let tmp = output::stage_file(&args.out, text.as_bytes())?;
     let report = match &args.report {
         Some(dir) => {
             let session_file = std::path::absolute(&args.session).unwrap_or(args.session.clone());
             let staging = crate::report::stage(dir, &session_file, session, result, args.force)?;
+            say!(
+                "wrote report: {} files in {}",
+                staging.planned()?.len(),
+                dir.display()
+            );
             Some((dir, staging))
         }
         None => None,
     };
-    let committed = match report {
-        Some((dir, staging)) => Some((dir, staging.commit()?)),
-        None => None,
-    };
-    if let Err(e) = persist(tmp, &args.out, args.force) {
-        if let Some((_, files)) = &committed {
-            for f in files {
-                let _ = std::fs::remove_file(f);
-            }
-        }
-        return Err(
-            anyhow::Error::new(e).context("the report was not kept without its calibration")
-        );
+    say!("wrote {}", args.out.display());
+    output::commit_files(vec![(tmp, args.out.as_path())], args.force)?;
+    if let Some((dir, staging)) = report {
+        staging.commit().with_context(|| {
+            format!(
+                "{} is written, the report in {} is not",
+                args.out.display(),
+                dir.display()
+            )
+        })?;
     }
-    if let Some((dir, files)) = committed {
-        println!("wrote report: {} files in {}", files.len(), dir.display());
-    }
-    println!("wrote {}", args.out.display());
     Ok(())
 }
 
@@ -210,10 +216,10 @@ pub fn load_spec_with_bar(spec: SessionSpec, base_dir: &Path) -> Result<(Session
 /// One row per probe.
 pub fn print_summary(result: &SessionCalibration) {
     for warning in &result.warnings {
-        eprintln!("warning: {warning}");
+        tell!("warning: {warning}");
     }
     let r = &result.prepare;
-    println!(
+    say!(
         "samples read {}, dropped: {} outside the reference, {} in reference gaps, {} moving, \
          {} spikes ({} reference spikes removed); {} plateaus found; {} samples fitted per probe \
          (--mode {}); clock offset {:.3} s",
@@ -230,21 +236,22 @@ pub fn print_summary(result: &SessionCalibration) {
     );
     if let Some(choice) = &r.mode_choice {
         if choice.chosen == SampleMode::All {
-            println!("{}; --mode plateaus forces plateau rows", choice.reason());
+            say!("{}; --mode plateaus forces plateau rows", choice.reason());
         } else {
-            println!("{}", choice.reason());
+            say!("{}", choice.reason());
         }
     }
     if let Some(line) = fluxcal::pipeline::sigma_source_line(result) {
-        println!("{line}");
+        say!("{line}");
     }
     if let Some(c) = &result.clock_offset {
-        println!(
+        say!(
             "estimated clock offset {:.3} ± {:.3} s",
-            c.offset_s, c.std_error_s
+            c.offset_s,
+            c.std_error_s
         );
     }
-    println!(
+    say!(
         "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>24}",
         "sensor",
         "n",
@@ -256,9 +263,17 @@ pub fn print_summary(result: &SessionCalibration) {
         "iter",
         "alignment"
     );
-    println!(
+    say!(
         "{:<8} {:>6} {:>11} {:>11} {:>10} {:>10} {:>8} {:>5} {:>24}",
-        "", "", "nT", "nT", "nT", "nT", "nT", "", "angle ± σ (mrad)"
+        "",
+        "",
+        "nT",
+        "nT",
+        "nT",
+        "nT",
+        "nT",
+        "",
+        "angle ± σ (mrad)"
     );
     for (i, (entry, fit)) in result.file.sensors.iter().zip(&result.fits).enumerate() {
         // mrad, as in the report (docs/report.md); σ to two significant digits.
@@ -278,7 +293,7 @@ pub fn print_summary(result: &SessionCalibration) {
             Some(_) => "reference".into(),
             None => "-".into(),
         };
-        println!(
+        say!(
             "{:<8} {:>6} {:>11.3} {:>11.3} {:>10.4} {:>10.4} {:>8.4} {:>5} {:>24}",
             entry.name,
             fit.n_samples,
@@ -293,13 +308,13 @@ pub fn print_summary(result: &SessionCalibration) {
     }
     for (entry, fit) in result.file.sensors.iter().zip(&result.fits) {
         for warning in crate::advice::fit_warnings(&entry.name, fit) {
-            eprintln!("{warning}");
+            tell!("{warning}");
         }
     }
     if let Some(a) = &result.alignment {
         for (i, entry) in result.file.sensors.iter().enumerate() {
             if i != a.reference {
-                println!(
+                say!(
                     "  |{} − {}| before alignment: rms {:.2} nT, max {:.2} nT; after: rms {:.3} nT, max {:.3} nT",
                     entry.name,
                     result.file.sensors[a.reference].name,

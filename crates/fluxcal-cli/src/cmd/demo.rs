@@ -2,6 +2,7 @@
 //! session of configs/lab-gradiometer.ron, calibrate and align it, write the report, and compare
 //! every estimate with the simulation's truth.
 
+use crate::terminal::say;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -62,7 +63,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         crate::report::check_destination(&args.out_dir.join("report"), args.force)?;
     }
     let staging = Staging::new(&args.out_dir, args.force)?;
-    println!(
+    say!(
         "simulating {} probes, {} attitudes, {} samples per probe (configs/lab-gradiometer.ron) into {}",
         config.probes.len(),
         config.turntable.attitudes.len(),
@@ -95,25 +96,26 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         &result,
     )?;
     result.file.save(&staging.path().join(calibration), false)?;
-    let files = staging.commit()?;
+    let files = staging.planned()?;
     let out = args.out_dir.join(calibration);
-    println!(
+    say!(
         "wrote {} files in {} (the report in {})",
         files.len(),
         args.out_dir.display(),
         args.out_dir.join("report").display()
     );
-    println!("wrote {}", out.display());
+    say!("wrote {}", out.display());
+    staging.commit()?;
     Ok(())
 }
 
 /// How far each estimate is from the truth, in units of its own σ, and the alignment error.
 fn print_truth_comparison(result: &SessionCalibration, truth: &LabTruth) {
     let comparison = compare_with_truth(result, truth);
-    println!("estimate − truth, in units of the estimate's own σ (|z| ≤ 4 expected):");
+    say!("estimate − truth, in units of the estimate's own σ (|z| ≤ 4 expected):");
     for probe in &comparison.probes {
         let cells: Vec<String> = probe.z.iter().map(|v| format!("{v:+.2}")).collect();
-        println!(
+        say!(
             "  {:<6} z = [{}]  max |z| {:.2} ({})",
             probe.name,
             cells.join(" "),
@@ -122,10 +124,10 @@ fn print_truth_comparison(result: &SessionCalibration, truth: &LabTruth) {
         );
     }
     if let Some(alignment) = &comparison.alignment {
-        println!("alignment rotation error (true R = Q_refᵀ Q_i):");
+        say!("alignment rotation error (true R = Q_refᵀ Q_i):");
         for probe in alignment {
             // mrad, as every angle on the terminal and in the report (docs/report.md).
-            println!(
+            say!(
                 "  {:<6} true angle {:.5} mrad, error {:.2e} mrad (σ {:.2e} mrad)",
                 probe.name,
                 1e3 * probe.true_angle_rad,

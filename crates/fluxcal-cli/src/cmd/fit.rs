@@ -1,5 +1,6 @@
 //! `fluxcal fit FILE --out CAL.json`: one probe from paired samples.
 
+use crate::terminal::say;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -122,13 +123,15 @@ pub fn run(args: &FitArgs) -> Result<()> {
         )
     })?;
     output::report_skipped(&table.skipped);
+    fluxcal::check_readings([&args.x, &args.y, &args.z], &table.vector_nt)
+        .with_context(|| args.file.display().to_string())?;
     let factor = units.unwrap_or_default().factor_to_nt();
     let reference = match (&table.reference_nt, args.field) {
         (_, Some(f)) => Reference::Constant(f * factor),
         (Some(r), None) => match fluxcal::constant_column(r) {
             // A constant column is one known field, and is fitted as such (docs/mems.md).
             Some(c) => {
-                println!(
+                say!(
                     "reference column {} is constant ({c} {}): fitting with one known field magnitude",
                     args.reference,
                     units.unwrap_or_default()
@@ -153,7 +156,19 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let options = args.solver.options()?;
     let result = crate::progress::spin("fitting", || fit_checked(&samples, &options))
         .with_context(|| format!("{}", args.file.display()))?;
+    let (result, correlation) =
+        fluxcal::correlated_rows::with_honest_sigma(result, &samples, &options)
+            .with_context(|| format!("{}", args.file.display()))?;
+    if let Some(correlation) = correlation {
+        say!("{correlation}");
+    }
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
+    if args.solver.checked_profile(SensorProfile::Fluxgate) == Some(SensorProfile::Fluxgate)
+        && units != Some(Units::Counts)
+    {
+        fluxcal::check_common_scale(&name, result.model.scale)
+            .with_context(|| args.file.display().to_string())?;
+    }
     let field_unit = if units == Some(Units::Counts) {
         "counts"
     } else {
@@ -170,9 +185,11 @@ pub fn run(args: &FitArgs) -> Result<()> {
         sensors: vec![entry],
         reference_sensor: None,
     };
-    file.save(&args.out, args.force)?;
-    println!("wrote {}", args.out.display());
-    Ok(())
+    let text = file.to_text(fluxcal::calfile::Format::from_path(&args.out)?)?;
+    let _graceful = crate::interrupt::Graceful::new();
+    let tmp = output::stage_file(&args.out, text.as_bytes())?;
+    say!("wrote {}", args.out.display());
+    output::commit_files(vec![(tmp, args.out.as_path())], args.force)
 }
 
 /// Stops a run whose undeclared units are not nT: the reference field (its median, or the

@@ -1,11 +1,12 @@
 //! `fluxcal plan CONFIG.ron --attitudes N --out PLANNED.ron`: the attitudes that minimise the
 //! predicted σ, and the prediction next to the default schedule's (numerics in `fluxcal::plan`).
 
+use crate::terminal::{say, say_part};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use fluxcal::calfile::{CalibrationFile, persist, temp_file_beside};
+use fluxcal::calfile::CalibrationFile;
 use fluxcal::model::{PARAMETER_NAMES, PARAMETER_UNITS};
 use fluxcal::plan::{Plan, PlanError, PlanOptions, Prediction, plan, plan_continuation};
 use fluxcal::prep::AUTO_MIN_PLATEAUS;
@@ -33,7 +34,12 @@ pub struct PlanArgs {
     #[arg(long, value_name = "CAL.json")]
     pub from: Option<PathBuf>,
     /// Step of the candidate attitudes on both turntable axes, degrees.
-    #[arg(long, default_value_t = 10.0, value_name = "DEG")]
+    #[arg(
+        long,
+        default_value_t = 10.0,
+        value_name = "DEG",
+        allow_negative_numbers = true
+    )]
     pub step_deg: f64,
     /// Overwrite existing output files.
     #[arg(long)]
@@ -61,16 +67,19 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     let text =
         fluxcal::plan::planned_config_ron(&config, &planned, &args.config.display().to_string())
             .context("cannot write the planned configuration as RON")?;
-    let mut staged = vec![(stage(&args.out, text.as_bytes())?, args.out.as_path())];
+    let _graceful = crate::interrupt::Graceful::new();
+    let mut staged = vec![(
+        output::stage_file(&args.out, text.as_bytes())?,
+        args.out.as_path(),
+    )];
     if let Some(path) = &args.prediction {
         let json = serde_json::to_string_pretty(&planned.prediction.to_file())? + "\n";
-        staged.push((stage(path, json.as_bytes())?, path.as_path()));
+        staged.push((output::stage_file(path, json.as_bytes())?, path.as_path()));
     }
-    for (tmp, path) in staged {
-        persist(tmp, path, args.force)?;
-        println!("wrote {}", path.display());
+    for (_, path) in &staged {
+        say!("wrote {}", path.display());
     }
-    Ok(())
+    output::commit_files(staged, args.force)
 }
 
 fn check_outputs(args: &PlanArgs) -> Result<()> {
@@ -86,15 +95,25 @@ fn check_outputs(args: &PlanArgs) -> Result<()> {
         if !has_extension(path, "json") {
             bail!("{}: the prediction is JSON; name it *.json", path.display());
         }
-        if path == &args.out {
-            bail!("--prediction and --out name the same file; give two names");
-        }
+        crate::collide::refuse_same_outputs(&[("--out", &args.out), ("--prediction", path)])?;
     }
     if args.config.is_dir() {
         bail!(
             "{} is a directory; give a lab configuration (.ron) like configs/lab-gradiometer.ron",
             args.config.display()
         );
+    }
+    // Even with --force, no output replaces the configuration or calibration it is planned from.
+    let inputs: Vec<PathBuf> = std::iter::once(args.config.clone())
+        .chain(args.from.clone())
+        .collect();
+    output::refuse_input("--out", &args.out, &inputs)?;
+    if let Some(path) = &args.prediction {
+        output::refuse_input("--prediction", path, &inputs)?;
+    }
+    output::check_writable("--out", &args.out)?;
+    if let Some(path) = &args.prediction {
+        output::check_writable("--prediction", path)?;
     }
     Ok(())
 }
@@ -103,14 +122,6 @@ fn has_extension(path: &Path, extension: &str) -> bool {
     path.extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case(extension))
-}
-
-fn stage(path: &Path, bytes: &[u8]) -> Result<tempfile::NamedTempFile> {
-    use std::io::Write;
-    let mut tmp = temp_file_beside(path)?;
-    tmp.write_all(bytes)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(tmp)
 }
 
 /// The planner's refusals in the command line's words.
@@ -149,7 +160,7 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
     let t = &config.turntable;
     let duration = n as f64 * t.dwell_s + (n as f64 - 1.0) * t.move_s;
     match cal {
-        None => println!(
+        None => say!(
             "planned {n} attitudes for {} ({} probes; {n} × {} s dwell + {} × {} s moves = {duration} s)",
             args.config.display(),
             config.probes.len(),
@@ -158,14 +169,14 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
             t.move_s
         ),
         Some(cal) => {
-            println!(
+            say!(
                 "planned {} attitudes after the {} recorded ones of {} ({duration} s in all)",
                 n - planned.first_new,
                 planned.first_new,
                 args.config.display()
             );
             if cal.sensors.iter().any(|s| s.n_samples != planned.first_new) {
-                println!(
+                say!(
                     "note: the calibration fitted {} rows, the configuration has {} attitudes; the \
                      prediction takes the configuration's attitudes as the recorded ones",
                     cal.sensors.first().map_or(0, |s| s.n_samples),
@@ -175,7 +186,7 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
         }
     }
     if n < AUTO_MIN_PLATEAUS {
-        println!(
+        say!(
             "note: with fewer than {AUTO_MIN_PLATEAUS} plateaus `fluxcal calibrate` fits every sample \
              (mode auto); the prediction is for one row per plateau: calibrate with --mode plateaus"
         );
@@ -186,49 +197,49 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
     }
     columns.push(("planned", &planned.prediction));
     columns.push(("default", &planned.baseline));
-    println!(
+    say!(
         "predicted 1-σ standard errors of `fluxcal calibrate` (default: {})",
         planned.baseline_name
     );
     // The plan lowers the worst parameter, not each one: say so before the table, which
     // shows others rising.
-    println!(
+    say!(
         "the plan minimises the worst σ as a field error (σ of k and θ × the field, σ of b; \
          nT), marked *; other parameters may rise"
     );
-    print!("{:<10} {:<9}", "sensor", "parameter");
+    say_part!("{:<10} {:<9}", "sensor", "parameter");
     for (name, _) in &columns {
-        print!(" {name:>12}");
+        say_part!(" {name:>12}");
     }
-    println!("  unit");
+    say!("  unit");
     let worst: Vec<_> = columns.iter().map(|(_, p)| p.worst()).collect();
     for (i, probe) in planned.prediction.probes.iter().enumerate() {
         for j in 0..9 {
-            print!("{:<10} {:<9}", probe.name, PARAMETER_NAMES[j]);
+            say_part!("{:<10} {:<9}", probe.name, PARAMETER_NAMES[j]);
             for ((_, p), w) in columns.iter().zip(&worst) {
                 let mark = if w.probe == i && w.parameter == j {
                     "*"
                 } else {
                     " "
                 };
-                print!(" {:>11.3e}{mark}", p.probes[i].std_error[j]);
+                say_part!(" {:>11.3e}{mark}", p.probes[i].std_error[j]);
             }
-            println!("  {}", PARAMETER_UNITS[j]);
+            say!("  {}", PARAMETER_UNITS[j]);
         }
         if probe.rotation_sigma_rad.is_some() {
-            print!("{:<10} {:<9}", probe.name, "rotation");
+            say_part!("{:<10} {:<9}", probe.name, "rotation");
             for (_, p) in &columns {
-                print!(
+                say_part!(
                     " {:>11.3e} ",
                     p.probes[i].rotation_sigma_rad.unwrap_or(f64::NAN)
                 );
             }
-            println!("  rad");
+            say!("  rad");
         }
     }
     for (name, p) in &columns {
         let w = p.worst();
-        println!(
+        say!(
             "worst σ, {name}: {:.4} nT at the field ({} of {}); row σ {:.4} nT; worst rotation σ {:.3e} rad",
             w.sigma_nt,
             PARAMETER_NAMES[w.parameter],

@@ -1,12 +1,13 @@
 //! `fluxcal simulate paper|lab`: write simulated data with its truth.
 
+use crate::terminal::say;
 use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use fluxcal::sim::{
-    LabConfig, LabSimulation, PaperConfig, VectorFormat, simulate_lab, simulate_paper,
-    write_lab_session, write_paired_csv,
+    LabConfig, LabSimulation, PaperConfig, SCALAR_FILE, SESSION_FILE, TRUTH_FILE, VECTOR_FILE,
+    VectorFormat, simulate_lab, simulate_paper, write_lab_session, write_paired_csv,
 };
 
 use crate::staging::Staging;
@@ -28,10 +29,10 @@ pub enum Simulation {
         #[arg(long)]
         config: Option<PathBuf>,
         /// Gaussian noise on each vector axis, nT (overrides the config).
-        #[arg(long, value_name = "NT")]
+        #[arg(long, value_name = "NT", allow_negative_numbers = true)]
         vector_noise_nt: Option<f64>,
         /// Gaussian noise on the reference, nT (overrides the config).
-        #[arg(long, value_name = "NT")]
+        #[arg(long, value_name = "NT", allow_negative_numbers = true)]
         reference_noise_nt: Option<f64>,
         /// Random seed (overrides the config).
         #[arg(long)]
@@ -71,6 +72,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             out_dir,
             force,
         } => {
+            refuse_config_as_output(config.as_deref(), out_dir, &["paper.csv", TRUTH_FILE])?;
             let mut cfg = match config {
                 Some(path) => PaperConfig::from_ron_file(path)?,
                 None => PaperConfig::from_ron_str(fluxcal::sim::PAPER_TABLE1_RON)?,
@@ -87,16 +89,15 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             let sim = simulate_paper(&cfg)?;
             let staging = Staging::new(out_dir, *force)?;
             write_paired_csv(&staging.path().join("paper.csv"), &sim)?;
-            let files = staging.commit()?;
-            println!(
+            let files = staging.planned()?;
+            say!(
                 "{} attitudes at {} nT; worst | |Bm| − B0 | before calibration: {:.3} nT",
                 sim.vector_nt.len(),
                 cfg.field_nt,
                 sim.max_total_field_error_nt()
             );
-            for f in files {
-                println!("wrote {}", f.display());
-            }
+            announce(&files);
+            staging.commit()?;
         }
         Simulation::Lab {
             config,
@@ -104,6 +105,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             out_dir,
             force,
         } => {
+            refuse_config_as_output(
+                config.as_deref(),
+                out_dir,
+                &[SESSION_FILE, VECTOR_FILE, SCALAR_FILE, TRUTH_FILE],
+            )?;
             let mut cfg = match config {
                 Some(path) => lab_config(path)?,
                 None => LabConfig::from_ron_str(fluxcal::sim::LAB_GRADIOMETER_RON)?,
@@ -111,28 +117,54 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             if let Some(s) = seed {
                 cfg.seed = *s;
             }
-            let (files, _) = write_lab(&cfg, out_dir, *force)?;
-            for f in files {
-                println!("wrote {}", f.display());
-            }
+            let (staging, _) = write_lab(&cfg, out_dir, *force)?;
+            announce(&staging.planned()?);
+            staging.commit()?;
         }
     }
     Ok(())
 }
 
-/// Simulates a lab session and writes its files into `out_dir`; returns the files written and
-/// the simulation (with its truth).
+/// Refuses, even with `--force`, an `--out-dir` where one of the files written is the `--config`
+/// read.
+fn refuse_config_as_output(
+    config: Option<&std::path::Path>,
+    out_dir: &std::path::Path,
+    names: &[&str],
+) -> Result<()> {
+    let Some(config) = config else {
+        return Ok(());
+    };
+    for name in names {
+        crate::output::refuse_input(
+            "--out-dir",
+            &out_dir.join(name),
+            std::slice::from_ref(&config.to_path_buf()),
+        )?;
+    }
+    Ok(())
+}
+
+/// The `wrote` line of each file, printed before the files take their names.
+fn announce(files: &[PathBuf]) {
+    for f in files {
+        say!("wrote {}", f.display());
+    }
+}
+
+/// Simulates a lab session and stages its files for `out_dir`; returns the staging (to commit)
+/// and the simulation (with its truth).
 pub fn write_lab(
     cfg: &LabConfig,
     out_dir: &std::path::Path,
     force: bool,
-) -> Result<(Vec<PathBuf>, LabSimulation)> {
+) -> Result<(Staging, LabSimulation)> {
     let sim = crate::progress::spin("simulating", || simulate_lab(cfg))?;
     let staging = Staging::new(out_dir, force)?;
     crate::progress::spin("writing", || {
         write_lab_session(staging.path(), &sim, VectorFormat::Csv)
     })?;
-    Ok((staging.commit()?, sim))
+    Ok((staging, sim))
 }
 
 /// A lab configuration from `path`; a session description given in its place (a common mix-up:

@@ -76,8 +76,9 @@ pub enum ClockOffsetError {
     Input(#[from] TimeAlignError),
     /// The search interval is empty or not finite.
     #[error(
-        "the search interval ({min_s} s, {max_s} s) is empty; set timing.clock_offset_search_s \
-         to a positive number of seconds"
+        "the search interval ({} s, {} s) is empty; set timing.clock_offset_search_s \
+         to a positive number of seconds",
+        crate::significant(*min_s, 6), crate::significant(*max_s, 6)
     )]
     InvalidSearch {
         /// Lower end, s.
@@ -110,8 +111,9 @@ pub enum ClockOffsetError {
     },
     /// The best match is at an end of the search interval.
     #[error(
-        "the best clock offset, {offset_s} s, is at an end of the search interval; widen it with \
-         timing.clock_offset_search_s"
+        "the best clock offset, {} s, is at an end of the search interval; widen it with \
+         timing.clock_offset_search_s",
+        crate::significant(*offset_s, 6)
     )]
     AtSearchBoundary {
         /// The best offset on the grid, s.
@@ -119,9 +121,10 @@ pub enum ClockOffsetError {
     },
     /// The field changes so slowly that the fluxgate noise sets the match, not the field.
     #[error(
-        "the field changes by {field_slope_nt_per_s:.4} nT/s (rms) near the best offset {offset_s} s, \
+        "the field changes by {field_slope_nt_per_s:.4} nT/s (rms) near the best offset {} s, \
          not clearly more than the fluxgate noise's {noise_slope_nt_per_s:.4} nT/s after smoothing: \
-         the clock offset is not determined; give `clock_offset_s`"
+         the clock offset is not determined; give `clock_offset_s`",
+        crate::significant(*offset_s, 6)
     )]
     NoiseDominated {
         /// The best offset, s.
@@ -133,8 +136,9 @@ pub enum ClockOffsetError {
     },
     /// The uncertainty interval is not closed inside the search interval.
     #[error(
-        "the clock offset near {offset_s} s is not determined within the search interval (its \
-         one-sigma interval reaches an end); the field varies too slowly, give `clock_offset_s`"
+        "the clock offset near {} s is not determined within the search interval (its \
+         one-sigma interval reaches an end); the field varies too slowly, give `clock_offset_s`",
+        crate::significant(*offset_s, 6)
     )]
     Undetermined {
         /// The best offset, s.

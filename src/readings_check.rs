@@ -1,0 +1,151 @@
+//! Readings no working fluxgate gives, caught before a fit whose own refusal would name a symptom
+//! (it did not converge, the attitudes look degenerate) instead of the cause: an axis that reads
+//! zero in every row (dead or unconnected), and a value so far beyond every other
+//! reading that it is corrupt (one 1e11 among 5·10⁴ nT readings).
+
+use fluxcal_prep::{plural, significant};
+
+/// A reading this many times the median |B| of the readings is corrupt: offsets of a MEMS
+/// magnetometer move |Bm| by up to about 21× the field, never by 1000×.
+pub const CORRUPT_FACTOR: f64 = 1000.0;
+
+/// Rows needed before an axis reading zero in every row is called dead: fewer is too small
+/// a record to tell.
+pub const DEAD_AXIS_MIN_ROWS: usize = 10;
+
+/// A reading no working sensor gives.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReadingFault {
+    /// An axis reads zero in every row.
+    #[error(
+        "{column} reads {} in all {}: a dead or unconnected axis; check the probe and its cable",
+        significant(*value, 6), plural(*rows, "row")
+    )]
+    DeadAxis {
+        /// The column (or `probe p3's x`).
+        column: String,
+        /// The value it reads.
+        value: f64,
+        /// Rows read.
+        rows: usize,
+    },
+    /// One reading is far beyond all others.
+    #[error(
+        "{column} = {} in sample {} is {}× the median |B| of the readings ({}): a corrupt value; remove that row",
+        significant(*value, 4), sample + 1, significant(*factor, 2), significant(*median_nt, 4)
+    )]
+    Corrupt {
+        /// The column.
+        column: String,
+        /// Index of the sample (0-based).
+        sample: usize,
+        /// The value.
+        value: f64,
+        /// `|value| / median_nt`.
+        factor: f64,
+        /// The median |B| of all readings.
+        median_nt: f64,
+    },
+}
+
+/// Checks three-axis readings (columns named `names`) for a dead axis or a corrupt value; see the
+/// module doc.
+pub fn check_readings(names: [&str; 3], vector: &[[f64; 3]]) -> Result<(), ReadingFault> {
+    if vector.is_empty() {
+        return Ok(());
+    }
+    if vector.len() >= DEAD_AXIS_MIN_ROWS {
+        for (axis, name) in names.iter().enumerate() {
+            // Zero, exactly, in every row: no live axis reads that (its noise alone moves the
+            // last digits), an unconnected channel does. A constant other value may be a single
+            // cone of noise-free attitudes about that axis, which the fit's gate names.
+            if vector.iter().all(|v| v[axis] == 0.0) {
+                return Err(ReadingFault::DeadAxis {
+                    column: (*name).to_string(),
+                    value: 0.0,
+                    rows: vector.len(),
+                });
+            }
+        }
+    }
+    let mut magnitudes: Vec<f64> = vector
+        .iter()
+        .map(|v| v.iter().map(|c| c * c).sum::<f64>().sqrt())
+        .collect();
+    let mid = magnitudes.len() / 2;
+    let median_nt = *magnitudes.select_nth_unstable_by(mid, f64::total_cmp).1;
+    if !(median_nt > 0.0 && median_nt.is_finite()) {
+        return Ok(());
+    }
+    for (sample, v) in vector.iter().enumerate() {
+        for (axis, name) in names.iter().enumerate() {
+            let factor = v[axis].abs() / median_nt;
+            if factor > CORRUPT_FACTOR {
+                return Err(ReadingFault::Corrupt {
+                    column: (*name).to_string(),
+                    sample,
+                    value: v[axis],
+                    factor,
+                    median_nt,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks every probe of a session for an axis that reads zero in every row (spikes are
+/// left to the despiker), naming the probe and its column.
+pub fn check_session_readings(session: &fluxcal_prep::Session) -> Result<(), ReadingFault> {
+    for (probe, sensor) in session.vector.probes.iter().zip(&session.spec.sensors) {
+        let names =
+            [&sensor.x, &sensor.y, &sensor.z].map(|c| format!("probe {}'s column {c}", probe.name));
+        if let Err(fault @ ReadingFault::DeadAxis { .. }) =
+            check_readings([&names[0], &names[1], &names[2]], &probe.field_nt)
+        {
+            return Err(fault);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn readings() -> Vec<[f64; 3]> {
+        (0..32)
+            .map(|i| {
+                let a = f64::from(i) * 0.4;
+                [5e4 * a.cos(), 5e4 * a.sin() * 0.8, 3e4 * a.sin()]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_dead_axis_is_named() {
+        let mut v = readings();
+        assert_eq!(check_readings(["x", "y", "z"], &v), Ok(()));
+        for r in &mut v {
+            r[1] = 0.0;
+        }
+        let e = check_readings(["x", "y", "z"], &v).unwrap_err();
+        assert!(matches!(e, ReadingFault::DeadAxis { ref column, .. } if column == "y"));
+        assert!(e.to_string().starts_with("y reads 0 in all 32 rows"), "{e}");
+    }
+
+    #[test]
+    fn one_corrupt_value_is_named_with_its_sample() {
+        let mut v = readings();
+        v[16][2] = 1e11;
+        let e = check_readings(["x", "y", "z"], &v).unwrap_err();
+        assert!(e.to_string().starts_with("z = 1e11 in sample 17"), "{e}");
+        // A MEMS offset of 20× the field is no corrupt value.
+        let mems: Vec<[f64; 3]> = readings()
+            .iter()
+            .map(|r| [r[0] + 1e6, r[1], r[2]])
+            .collect();
+        assert_eq!(check_readings(["x", "y", "z"], &mems), Ok(()));
+    }
+}
