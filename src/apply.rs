@@ -46,8 +46,9 @@ pub enum ApplyError {
     /// Two output columns would share a name (probes `a, b_c, a_b, c` both give
     /// `grad_a_b_c_x`), which no table can hold.
     #[error(
-        "{}: {first} and {second} both give the column {column}: rename the probes (sensors[].name, \
-         also in the calibration) so no two columns share a name; names without '_' never clash",
+        "{}: {first} and {second} both give the column {column}: rename the probes\n  \
+         (sensors[].name, also in the calibration) so no two columns share a name; names \
+         without '_' never clash",
         session.display()
     )]
     ColumnClash {

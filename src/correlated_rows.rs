@@ -8,8 +8,9 @@
 //! `√((1 + 2 Σ_{j<k} ρ_j²) / n)`); that lag `K` is the length over which rows share their errors.
 //! The fit is then refitted with blocks of `4K` consecutive rows as clusters, so the
 //! solver's cluster-robust covariance (a sandwich over the blocks) gives σ from the blocks'
-//! scatter: the effective number of independent rows is the number of blocks. Fewer than
-//! [`MIN_BLOCKS`] blocks cannot give an honest σ, and the fit is refused.
+//! scatter: the effective number of independent rows is the number of blocks. When the
+//! correlation reaches further than [`MIN_BLOCKS`] blocks allow, σ is taken over that many blocks
+//! and a doubt is said: it may still be too small.
 
 use fluxcal_prep::{plural, significant};
 use fluxcal_solve::{CheckedFitOptions, Fit, Reference, Samples, SolveError, fit_checked};
@@ -45,6 +46,24 @@ pub struct RowCorrelation {
     pub blocks: usize,
     /// Rows fitted.
     pub rows: usize,
+    /// The autocorrelation was still above chance at the longest lag that leaves
+    /// [`MIN_BLOCKS`] blocks: σ is taken over those, and may still be too small.
+    pub reaches_further: bool,
+}
+
+impl RowCorrelation {
+    /// For [`RowCorrelation::reaches_further`]: what may be wrong, in words.
+    pub fn doubt(&self) -> Option<String> {
+        self.reaches_further.then(|| {
+            format!(
+                "the residuals stay correlated beyond {} of the {} rows, so σ (from {}) may \
+                 still be too small: does the reference (or --field) follow the field?",
+                self.correlated_over_rows,
+                self.rows,
+                plural(self.blocks, "block")
+            )
+        })
+    }
 }
 
 impl std::fmt::Display for RowCorrelation {
@@ -61,24 +80,6 @@ impl std::fmt::Display for RowCorrelation {
     }
 }
 
-/// The residuals' correlation stays over too many rows for an honest σ.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error(
-    "rows share their errors over {} of {rows} (lag-1 autocorrelation {}): no honest σ; does the \
-     reference (or --field) follow the field?\n  (fewer than {MIN_BLOCKS} independent blocks of \
-     {BLOCK_LAGS}× that many rows; record longer, or give a reference sampled as fast as the rows)",
-    correlated_over_rows,
-    significant(*lag1, 2)
-)]
-pub struct TooCorrelated {
-    /// The residuals' lag-1 autocorrelation.
-    pub lag1: f64,
-    /// The lag from which the autocorrelation is indistinguishable from zero (or the last one tried).
-    pub correlated_over_rows: usize,
-    /// Rows fitted.
-    pub rows: usize,
-}
-
 /// Why a fit could not be given an honest σ.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -86,9 +87,6 @@ pub enum CorrelatedRowsError {
     /// The refit with blocks failed.
     #[error(transparent)]
     Solve(#[from] SolveError),
-    /// Too few independent blocks.
-    #[error(transparent)]
-    TooCorrelated(#[from] TooCorrelated),
 }
 
 /// `|L Bm − b| − B0` of each row, in row order.
@@ -118,22 +116,22 @@ fn autocorrelation(r: &[f64], mean: f64, variance_sum: f64, lag: usize) -> f64 {
     sum / variance_sum
 }
 
-/// `Ok(None)` when the residuals are independent from row to row (lag-1 autocorrelation within
-/// chance), else the blocks σ is to be taken over; refused when fewer than [`MIN_BLOCKS`].
-pub fn row_correlation(r: &[f64]) -> Result<Option<RowCorrelation>, TooCorrelated> {
+/// `None` when the residuals are independent from row to row (lag-1 autocorrelation within
+/// chance), else the blocks σ is to be taken over (at least [`MIN_BLOCKS`] of them).
+pub fn row_correlation(r: &[f64]) -> Option<RowCorrelation> {
     let n = r.len();
     if n < 2 * MIN_BLOCKS {
-        return Ok(None);
+        return None;
     }
     let mean = r.iter().sum::<f64>() / n as f64;
     let variance_sum: f64 = r.iter().map(|x| (x - mean).powi(2)).sum();
     if !(variance_sum > 0.0 && variance_sum.is_finite()) {
-        return Ok(None);
+        return None;
     }
     let chance = 1.0 / (n as f64).sqrt();
     let lag1 = autocorrelation(r, mean, variance_sum, 1);
     if lag1 <= SIGNIFICANT_LAG1 * chance {
-        return Ok(None);
+        return None;
     }
     // Bartlett's variance of an autocorrelation estimate at lag k, (1 + 2 Σ_{j<k} ρ_j²) / n: the
     // sum is bounded from above by the last lag's ρ² over each gap of the power-of-two grid.
@@ -145,24 +143,30 @@ pub fn row_correlation(r: &[f64]) -> Result<Option<RowCorrelation>, TooCorrelate
         let rho = autocorrelation(r, mean, variance_sum, lag);
         let band = 2.0 * ((1.0 + 2.0 * squares) / n as f64).sqrt();
         if rho <= band {
-            let block_rows = BLOCK_LAGS * lag;
-            return Ok(Some(RowCorrelation {
-                lag1,
-                correlated_over_rows: lag,
-                block_rows,
-                blocks: n.div_ceil(block_rows),
-                rows: n,
-            }));
+            return Some(blocks_of(lag1, lag, n, false));
         }
         squares += rho * rho;
         (previous, previous_rho) = (lag, rho);
         lag *= 2;
     }
-    Err(TooCorrelated {
+    // The longest blocks that leave MIN_BLOCKS of them.
+    Some(blocks_of(lag1, (lag / 2).max(1), n, true))
+}
+
+fn blocks_of(lag1: f64, lag: usize, n: usize, reaches_further: bool) -> RowCorrelation {
+    let block_rows = if reaches_further {
+        n / MIN_BLOCKS
+    } else {
+        BLOCK_LAGS * lag
+    };
+    RowCorrelation {
         lag1,
         correlated_over_rows: lag,
+        block_rows,
+        blocks: n.div_ceil(block_rows),
         rows: n,
-    })
+        reaches_further,
+    }
 }
 
 /// `fit` (of `samples` with `options`) with σ the rows support: unchanged when its residuals are
@@ -183,7 +187,7 @@ pub fn with_honest_sigma(
     {
         return Ok((fit, None));
     }
-    let Some(correlation) = row_correlation(&residuals(&fit, samples))? else {
+    let Some(correlation) = row_correlation(&residuals(&fit, samples)) else {
         return Ok((fit, None));
     };
     let blocks: Vec<u32> = (0..samples.vector_nt.len())
@@ -213,7 +217,7 @@ mod tests {
     fn white_residuals_are_left_alone_and_interpolated_ones_are_blocked() {
         let mut s = 7;
         let white: Vec<f64> = (0..5000).map(|_| noise(&mut s)).collect();
-        assert_eq!(row_correlation(&white), Ok(None));
+        assert_eq!(row_correlation(&white), None);
         // A reference sampled every 50 rows and interpolated linearly.
         let knots: Vec<f64> = (0..=100).map(|_| noise(&mut s)).collect();
         let interpolated: Vec<f64> = (0..5000)
@@ -222,10 +226,13 @@ mod tests {
                 (1.0 - u) * knots[k] + u * knots[k + 1]
             })
             .collect();
-        let c = row_correlation(&interpolated).unwrap().unwrap();
+        let c = row_correlation(&interpolated).unwrap();
         assert!((64..=128).contains(&c.correlated_over_rows), "{c:?}");
-        // A drift over the whole record: refused.
+        assert!(!c.reaches_further);
+        // A drift over the whole record: the longest blocks that leave ten, and a doubt.
         let drift: Vec<f64> = (0..5000).map(|i| f64::from(i) * 1e-3).collect();
-        assert!(row_correlation(&drift).is_err());
+        let c = row_correlation(&drift).unwrap();
+        assert_eq!((c.blocks, c.block_rows), (10, 500));
+        assert!(c.doubt().is_some());
     }
 }

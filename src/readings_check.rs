@@ -1,34 +1,40 @@
 //! Readings no working fluxgate gives, caught before a fit whose own refusal would name a symptom
 //! (it did not converge, the attitudes look degenerate) instead of the cause: an axis that reads
-//! zero in every row (dead or unconnected), and a value so far beyond every other
+//! only noise about zero (dead or unconnected), and a value so far beyond every other
 //! reading that it is corrupt (one 1e11 among 5·10⁴ nT readings).
 
-use fluxcal_prep::{plural, significant};
+use fluxcal_prep::significant;
 
 /// A reading this many times the median |B| of the readings is corrupt: offsets of a MEMS
 /// magnetometer move |Bm| by up to about 21× the field, never by 1000×.
 pub const CORRUPT_FACTOR: f64 = 1000.0;
 
-/// Rows needed before an axis reading zero in every row is called dead: fewer is too small
-/// a record to tell.
+/// Rows needed before an axis is called dead: fewer is too small a record to tell.
 pub const DEAD_AXIS_MIN_ROWS: usize = 10;
+
+/// An axis whose mean and scatter both stay below this fraction of |B| reads only noise: a live
+/// axis of a turned sensor swings by |B|, and one at right angles to the field (a ring of
+/// attitudes about it) still reads its offset and cross-coupling, per mille of |B| and more.
+pub const DEAD_FRACTION: f64 = 1e-3;
 
 /// A reading no working sensor gives.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum ReadingFault {
-    /// An axis reads zero in every row.
+    /// An axis reads only noise about zero.
     #[error(
-        "{column} reads {} in all {}: a dead or unconnected axis; check the probe and its cable",
-        significant(*value, 6), plural(*rows, "row")
+        "the {column} channel reads only noise about 0 (std {} at |B| {}): dead or disconnected? check the probe and its cable",
+        significant(*std, 2), significant(*field, 3)
     )]
     DeadAxis {
-        /// The column (or `probe p3's x`).
+        /// The column (or `probe p3's column p3_x`).
         column: String,
-        /// The value it reads.
-        value: f64,
-        /// Rows read.
-        rows: usize,
+        /// Its mean reading.
+        mean: f64,
+        /// Its standard deviation.
+        std: f64,
+        /// The median |B| of the readings.
+        field: f64,
     },
     /// One reading is far beyond all others.
     #[error(
@@ -55,20 +61,6 @@ pub fn check_readings(names: [&str; 3], vector: &[[f64; 3]]) -> Result<(), Readi
     if vector.is_empty() {
         return Ok(());
     }
-    if vector.len() >= DEAD_AXIS_MIN_ROWS {
-        for (axis, name) in names.iter().enumerate() {
-            // Zero, exactly, in every row: no live axis reads that (its noise alone moves the
-            // last digits), an unconnected channel does. A constant other value may be a single
-            // cone of noise-free attitudes about that axis, which the fit's gate names.
-            if vector.iter().all(|v| v[axis] == 0.0) {
-                return Err(ReadingFault::DeadAxis {
-                    column: (*name).to_string(),
-                    value: 0.0,
-                    rows: vector.len(),
-                });
-            }
-        }
-    }
     let mut magnitudes: Vec<f64> = vector
         .iter()
         .map(|v| v.iter().map(|c| c * c).sum::<f64>().sqrt())
@@ -77,6 +69,26 @@ pub fn check_readings(names: [&str; 3], vector: &[[f64; 3]]) -> Result<(), Readi
     let median_nt = *magnitudes.select_nth_unstable_by(mid, f64::total_cmp).1;
     if !(median_nt > 0.0 && median_nt.is_finite()) {
         return Ok(());
+    }
+    if vector.len() >= DEAD_AXIS_MIN_ROWS {
+        let n = vector.len() as f64;
+        for (axis, name) in names.iter().enumerate() {
+            let first = vector[0][axis];
+            // A constant channel is the solver's (it names it); noise alone is this check's.
+            if vector.iter().all(|v| v[axis] == first) {
+                continue;
+            }
+            let mean = vector.iter().map(|v| v[axis]).sum::<f64>() / n;
+            let std = (vector.iter().map(|v| (v[axis] - mean).powi(2)).sum::<f64>() / n).sqrt();
+            if mean.abs() < DEAD_FRACTION * median_nt && std < DEAD_FRACTION * median_nt {
+                return Err(ReadingFault::DeadAxis {
+                    column: (*name).to_string(),
+                    mean,
+                    std,
+                    field: median_nt,
+                });
+            }
+        }
     }
     for (sample, v) in vector.iter().enumerate() {
         for (axis, name) in names.iter().enumerate() {
@@ -95,15 +107,12 @@ pub fn check_readings(names: [&str; 3], vector: &[[f64; 3]]) -> Result<(), Readi
     Ok(())
 }
 
-/// Checks every probe of a session for an axis that reads zero in every row (spikes are
+/// Checks every probe of a session for an axis that reads only noise about zero (spikes are
 /// left to the despiker), naming the probe and its column.
 pub fn check_session_readings(session: &fluxcal_prep::Session) -> Result<(), ReadingFault> {
     for (probe, sensor) in session.vector.probes.iter().zip(&session.spec.sensors) {
-        let names =
-            [&sensor.x, &sensor.y, &sensor.z].map(|c| format!("probe {}'s column {c}", probe.name));
-        if let Err(fault @ ReadingFault::DeadAxis { .. }) =
-            check_readings([&names[0], &names[1], &names[2]], &probe.field_nt)
-        {
+        let names = [sensor.x.as_str(), sensor.y.as_str(), sensor.z.as_str()];
+        if let Err(fault @ ReadingFault::DeadAxis { .. }) = check_readings(names, &probe.field_nt) {
             return Err(fault);
         }
     }
@@ -127,12 +136,21 @@ mod tests {
     fn a_dead_axis_is_named() {
         let mut v = readings();
         assert_eq!(check_readings(["x", "y", "z"], &v), Ok(()));
-        for r in &mut v {
-            r[1] = 0.0;
+        for (i, r) in v.iter_mut().enumerate() {
+            r[1] = 0.3 * (i as f64).sin();
         }
         let e = check_readings(["x", "y", "z"], &v).unwrap_err();
         assert!(matches!(e, ReadingFault::DeadAxis { ref column, .. } if column == "y"));
-        assert!(e.to_string().starts_with("y reads 0 in all 32 rows"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("the y channel reads only noise about 0"),
+            "{e}"
+        );
+        // Exactly constant: left to the solver, which names it.
+        for r in &mut v {
+            r[1] = 0.0;
+        }
+        assert_eq!(check_readings(["x", "y", "z"], &v), Ok(()));
     }
 
     #[test]

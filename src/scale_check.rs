@@ -25,20 +25,18 @@ pub struct CommonScale {
 
 fn common_scale_message(c: &CommonScale) -> String {
     let [kx, ky, kz] = c.scale.map(|k| significant(k, 4));
-    let factor = significant(c.factor, 4);
     let likely = if (c.factor - 1.0).abs() > 0.25 {
-        format!("the readings are {factor}× nT: raw counts or another gain range?")
+        "raw counts, or another gain range?".to_string()
     } else {
         format!(
-            "the total field given (the reference or --field) is {}× the one the readings show: \
-             check it, and the readings' units",
+            "is the field (reference or --field) {}× the readings'?",
             significant(1.0 / c.factor, 3)
         )
     };
     format!(
-        "sensor {}: the scale factors {kx}, {ky}, {kz} share a common factor {factor}, beyond the \
-         ±{}% of a fluxgate's: {likely}",
+        "sensor {}: scale factors {kx}, {ky}, {kz} share a factor {} (fluxgates: < {}%): {likely}",
         c.sensor,
+        significant(c.factor, 4),
         significant(100.0 * MAX_COMMON_SCALE_DEVIATION, 2)
     )
 }
@@ -68,9 +66,6 @@ mod tests {
         let e = check_common_scale("p1", [1.5, 1.503, 1.498]).unwrap_err();
         assert!(e.to_string().contains("raw counts"), "{e}");
         let e = check_common_scale("p1", [0.952, 0.953, 0.951]).unwrap_err();
-        assert!(
-            e.to_string().contains("1.05× the one the readings show"),
-            "{e}"
-        );
+        assert!(e.to_string().contains("1.05× the readings'?"), "{e}");
     }
 }

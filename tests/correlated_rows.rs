@@ -165,13 +165,10 @@ fn long_monte_carlo_of_correlated_rows() {
 }
 
 #[test]
-fn a_field_that_drifts_over_the_whole_record_is_refused() {
-    let mut drift: Vec<f64> = (0..6000)
-        .map(|i| 3.0 * (f64::from(i) / 6000.0 * 3.0).sin())
+fn a_field_that_drifts_over_the_whole_record_is_doubted() {
+    let drift: Vec<f64> = (0..6000)
+        .map(|i| 3.0 * (f64::from(i) / 6000.0 * 3.0).sin() + 1e-3 * f64::from((i * 7919) % 13))
         .collect();
-    drift
-        .iter_mut()
-        .enumerate()
-        .for_each(|(i, d)| *d += 1e-3 * ((i * 7919) % 13) as f64);
-    assert!(row_correlation(&drift).is_err());
+    let c = row_correlation(&drift).expect("correlated");
+    assert!(c.reaches_further && c.blocks == 10, "{c:?}");
 }

@@ -9,7 +9,7 @@ use fluxcal_prep::significant;
 use fluxcal_solve::Fit;
 
 /// A probe's σ̂ above this multiple of the session's smallest is named: probes of one kind
-/// against one reference scatter alike (within 10 % on the simulated continuous sessions).
+/// against one reference scatter alike.
 pub const MAX_SIGMA_RATIO: f64 = 3.0;
 
 /// One warning per probe whose residual σ̂ exceeds [`MAX_SIGMA_RATIO`] × the smallest of the

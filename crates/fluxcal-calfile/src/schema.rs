@@ -324,8 +324,8 @@ fn check_physical(s: &SensorCalibration) -> std::result::Result<(), String> {
         && (s.scale.iter().any(|&k| k != 1.0) || s.theta.iter().any(|&t| t != 0.0))
     {
         return Err(
-            "model offsets_only with scale ≠ 1 or theta ≠ 0: an offsets-only calibration holds \
-             scale 1 and theta 0; restore them, or say model full"
+            "model offsets_only with scale ≠ 1 or theta ≠ 0, which it holds at 1 and 0: restore \
+             them, or say model full"
                 .into(),
         );
     }

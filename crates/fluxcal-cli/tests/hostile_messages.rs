@@ -63,11 +63,17 @@ fn os_errors_are_said_in_words_with_the_path() {
 #[test]
 fn a_dead_axis_and_a_corrupt_value_are_named_not_the_solver() {
     let (_g, dir) = tmp();
-    edited_pairs(&dir.join("dead.csv"), |_, f| f[1] = "0".into());
+    // A dead channel reads its amplifier's noise about 0 (exactly 0 is the solver's to name).
+    edited_pairs(&dir.join("dead.csv"), |row, f| {
+        f[1] = format!("{:?}", 0.3 * (row as f64 * 1.7).sin())
+    });
     let msg = refused(
         &["fit", "dead.csv", "--out", "c.json"],
         &dir,
-        &["y reads 0 in all 32 rows", "dead"],
+        &[
+            "the y channel reads only noise about 0",
+            "dead or disconnected?",
+        ],
     );
     assert!(
         !msg.contains("--max-iterations") && !msg.contains("tilt"),
@@ -142,9 +148,9 @@ fn a_dead_axis_in_a_session_is_named_with_its_probe_and_column() {
     let header = lines.next().unwrap();
     let column = header.split(',').position(|c| c == "p3_z").unwrap();
     let mut out = format!("{header}\n");
-    for line in lines {
-        let mut fields: Vec<&str> = line.split(',').collect();
-        fields[column] = "0";
+    for (row, line) in lines.enumerate() {
+        let mut fields: Vec<String> = line.split(',').map(String::from).collect();
+        fields[column] = format!("{:?}", 0.2 * (row as f64 * 0.9).cos());
         out.push_str(&fields.join(","));
         out.push('\n');
     }
@@ -152,7 +158,7 @@ fn a_dead_axis_in_a_session_is_named_with_its_probe_and_column() {
     refused(
         &["calibrate", "session.ron", "--out", "c.json"],
         &lab,
-        &["probe p3's column p3_z reads 0 in all 19900 rows"],
+        &["the p3_z channel reads only noise about 0"],
     );
 }
 

@@ -123,6 +123,7 @@ fn survey_and_calibration_plausibility_through_apply() {
         &[
             "the gradient a – b_c and the gradient a_b – c both give the column grad_a_b_c_x",
             "names without '_' never clash",
+            "(sensors[].name, also in the calibration",
         ],
     );
 
@@ -155,7 +156,11 @@ fn survey_and_calibration_plausibility_through_apply() {
             "u.csv",
         ],
         &lab,
-        &["offsets.json", "p1", "model offsets_only with scale ≠ 1"],
+        &[
+            "offsets.json",
+            "p1",
+            "model offsets_only with scale ≠ 1 or theta ≠ 0",
+        ],
     );
 }
 
@@ -181,11 +186,7 @@ fn scale_factors_that_share_a_factor_are_refused_for_a_fluxgate() {
     refused(
         &["fit", "gain.csv", "--out", "c.json"],
         &dir,
-        &[
-            "share a common factor 1.5",
-            "raw counts",
-            "hint: --units counts",
-        ],
+        &["share a factor 1.5", "raw counts", "hint: --units counts"],
     );
     // Declared as counts, or a MEMS sensor: not judged.
     for extra in [&["--units", "counts"][..], &["--sensor", "mems"][..]] {
@@ -198,7 +199,7 @@ fn scale_factors_that_share_a_factor_are_refused_for_a_fluxgate() {
     let msg = refused(
         &["fit", "p.csv", "--field", "52500", "--out", "c.json"],
         &dir,
-        &["the total field given (the reference or --field) is 1.05× the one the readings show"],
+        &["is the field (reference or --field) 1.05× the readings'?"],
     );
     assert!(!msg.contains("--units counts"), "{msg}");
     // The right field: accepted.
@@ -219,7 +220,7 @@ fn a_session_read_at_another_gain_is_refused_by_calibrate() {
     refused(
         &["calibrate", "gain.ron", "--out", "c.json"],
         &lab,
-        &["sensor p1", "share a common factor 1.5", "units: counts"],
+        &["sensor p1", "share a factor 1.5", "units: counts"],
     );
 }
 
@@ -230,8 +231,9 @@ fn plan_refuses_a_configuration_whose_schedule_is_not_the_planned_one() {
         env!("CARGO_MANIFEST_DIR"),
         "/../../configs/lab-continuous.ron"
     );
+    std::fs::copy(config, dir.join("cont.ron")).unwrap();
     refused(
-        &["plan", config, "--attitudes", "24", "--out", "p.ron"],
+        &["plan", "cont.ron", "--attitudes", "24", "--out", "p.ron"],
         &dir,
         &["motion: Tumble moves the bar continuously"],
     );

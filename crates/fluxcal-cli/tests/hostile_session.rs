@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{fluxcal, refused, stderr, stdout, tmp};
+use common::{fluxcal, stderr, stdout, tmp};
 
 #[test]
 fn a_probe_wired_as_a_rotation_is_named_with_the_mapping_that_undoes_it() {
@@ -78,7 +78,7 @@ fn a_wrong_clock_offset_without_plateaus_is_named() {
     assert!(o.status.success(), "{msg}");
     println!("{msg}");
     assert!(
-        msg.contains("warning: timing.clock_offset_s = 100 s leaves 50% of the vector samples outside the reference, 0.4")
+        msg.contains("warning: timing.clock_offset_s = 100 s leaves 49% of the vector samples outside the reference, 0.55 s would leave 0%")
             && msg.contains("no plateaus"),
         "{msg}"
     );
@@ -157,18 +157,22 @@ fn fit_takes_sigma_from_blocks_of_rows_that_share_their_reference_errors() {
             && out.contains("consecutive rows"),
         "{out}"
     );
-    // The field drifts by 3 nT over the record while --field says it is constant: refused.
+    // The field drifts by 3 nT over the record while --field says it is constant: σ from the
+    // longest blocks that leave ten, and a warning that it may still be too small.
     rows(
         &dir.join("drift.csv"),
         |_| 0.0,
         |i| 3.0 * (i as f64 / 6000.0 * 3.0).sin(),
     );
-    refused(
+    let o = fluxcal(
         &["fit", "drift.csv", "--field", "50000", "--out", "d.json"],
         &dir,
-        &[
-            "rows share their errors over",
-            "does the reference (or --field) follow the field?",
-        ],
+    );
+    let msg = stderr(&o);
+    assert!(o.status.success(), "{msg}");
+    assert!(
+        msg.contains("warning: the residuals stay correlated beyond")
+            && msg.contains("does the reference (or --field) follow the field?"),
+        "{msg}"
     );
 }

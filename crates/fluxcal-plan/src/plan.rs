@@ -117,8 +117,8 @@ fn refuse_continuous(config: &LabConfig) -> Result<()> {
     };
     Err(PlanError::Unplannable {
         parameter: format!("motion: {motion}"),
-        reason: "moves the bar continuously, which the planned turntable attitudes would not \
-                 change: plan from a configuration without motion (the turntable's stop and go)"
+        reason: "moves the bar continuously, not through the planned attitudes: plan a \
+                 configuration without motion (the turntable's stop and go)"
             .into(),
     })
 }

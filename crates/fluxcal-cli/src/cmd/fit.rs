@@ -1,6 +1,6 @@
 //! `fluxcal fit FILE --out CAL.json`: one probe from paired samples.
 
-use crate::terminal::say;
+use crate::terminal::{say, tell};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -161,6 +161,9 @@ pub fn run(args: &FitArgs) -> Result<()> {
             .with_context(|| format!("{}", args.file.display()))?;
     if let Some(correlation) = correlation {
         say!("{correlation}");
+        if let Some(doubt) = correlation.doubt() {
+            tell!("warning: {doubt}");
+        }
     }
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
     if args.solver.checked_profile(SensorProfile::Fluxgate) == Some(SensorProfile::Fluxgate)
