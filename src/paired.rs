@@ -174,6 +174,7 @@ mod tests {
             vector_nt: &readings,
             reference: Reference::Constant(5e4),
             cluster: None,
+            temperature_c: None,
         };
         let options = FitOptions::default();
         let result = fit(&samples, &options).unwrap();

@@ -3,6 +3,7 @@
 
 use std::borrow::Cow;
 
+use fluxcal::model::ParameterMatrix;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -136,18 +137,20 @@ pub fn rows_out<'py>(py: Python<'py>, rows: &[[f64; 3]]) -> PyResult<Bound<'py, 
 }
 
 /// An (n, n) array of a square matrix given row by row (the fit's correlation, whatever its size).
-pub fn matrix_out<'py, R: AsRef<[f64]>>(
+pub fn matrix_out<'py>(
     py: Python<'py>,
-    rows: &[R],
+    matrix: &ParameterMatrix,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let n = rows.len();
-    let flat: Vec<f64> = rows
-        .iter()
-        .flat_map(|r| r.as_ref().iter().copied())
-        .collect();
-    let matrix = Array2::from_shape_vec((n, flat.len() / n.max(1)), flat)
+    let n = matrix.dim();
+    let flat: Vec<f64> = matrix.rows().flat_map(|r| r.iter().copied()).collect();
+    let matrix = Array2::from_shape_vec((n, n), flat)
         .map_err(|e| PyValueError::new_err(format!("matrix: {e}")))?;
     Ok(matrix.into_pyarray(py))
+}
+
+/// A (3, 3) array from a row-major 3 × 3 matrix (an alignment rotation).
+pub fn mat3_out<'py>(py: Python<'py>, m: &[[f64; 3]; 3]) -> Bound<'py, PyArray2<f64>> {
+    numpy::ndarray::arr2(m).into_pyarray(py)
 }
 
 /// A (3,) array.

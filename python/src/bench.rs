@@ -29,6 +29,7 @@ pub fn _rust_fit_seconds(
                 vector_nt: &owned,
                 reference: Reference::PerSample(&column),
                 cluster: None,
+                temperature_c: None,
             };
             let started = Instant::now();
             let result = fit(&samples, &options);

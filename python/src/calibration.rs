@@ -119,12 +119,7 @@ impl Calibration {
             )?;
             d.set_item("correlation", arrays::matrix_out(py, &s.correlation)?)?;
             d.set_item("sigma_nt", s.sigma_nt)?;
-            d.set_item(
-                "alignment",
-                s.alignment
-                    .map(|m| arrays::matrix_out(py, &m))
-                    .transpose()?,
-            )?;
+            d.set_item("alignment", s.alignment.map(|m| arrays::mat3_out(py, &m)))?;
             d.set_item("alignment_sigma_rad", s.alignment_sigma_rad)?;
             d.set_item("position", s.position.map(|p| PyArray1::from_slice(py, &p)))?;
             d.set_item(

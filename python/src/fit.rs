@@ -318,6 +318,7 @@ pub fn fit(
         vector_nt: &readings,
         reference,
         cluster: None,
+        temperature_c: None,
     };
     let result = py
         .detach(|| fit_checked(&samples, &checked))

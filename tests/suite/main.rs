@@ -2,6 +2,7 @@
 
 mod alignment;
 mod continuous;
+mod correlated_rows;
 mod fuzz_readers;
 mod planning;
 mod real_recordings;

@@ -1,5 +1,6 @@
 //! `fluxcal fit FILE --out CAL.json`: one probe from paired samples.
 
+use crate::terminal::{say, tell};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -7,7 +8,7 @@ use clap::{Args, ValueEnum};
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
 use fluxcal::paired::ReferenceOrigin;
 use fluxcal::read::{PairedColumns, read_paired_in};
-use fluxcal::solve::{Reference, Samples, fit_checked};
+use fluxcal::solve::{Reference, Samples, SensorProfile, fit_checked};
 
 use crate::output;
 
@@ -122,6 +123,8 @@ pub fn run(args: &FitArgs) -> Result<()> {
         )
     })?;
     output::report_skipped(&table.skipped);
+    fluxcal::check_readings([&args.x, &args.y, &args.z], &table.vector_nt)
+        .with_context(|| args.file.display().to_string())?;
     let factor = units.unwrap_or_default().factor_to_nt();
     let reference = match (&table.reference_nt, args.field) {
         (_, Some(f)) => Reference::Constant(f * factor),
@@ -129,7 +132,7 @@ pub fn run(args: &FitArgs) -> Result<()> {
             let reference = fluxcal::column_reference(r);
             // A constant column is one known field, and is fitted as such (docs/mems.md).
             if let Reference::Constant(c) = reference {
-                println!(
+                say!(
                     "reference column {} is constant ({c} {}): fitting with one known field magnitude",
                     args.reference,
                     units.unwrap_or_default()
@@ -154,7 +157,22 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let options = args.solver.options()?;
     let result = crate::progress::spin("fitting", || fit_checked(&samples, &options))
         .with_context(|| format!("{}", args.file.display()))?;
+    let (result, correlation) =
+        fluxcal::correlated_rows::with_honest_sigma(result, &samples, &options)
+            .with_context(|| format!("{}", args.file.display()))?;
+    if let Some(correlation) = correlation {
+        say!("{correlation}");
+        if let Some(doubt) = correlation.doubt() {
+            tell!("warning: {doubt}");
+        }
+    }
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
+    if args.solver.checked_profile(SensorProfile::Fluxgate) == Some(SensorProfile::Fluxgate)
+        && units != Some(Units::Counts)
+    {
+        fluxcal::check_common_scale(&name, result.model.scale)
+            .with_context(|| args.file.display().to_string())?;
+    }
     let field_unit = if units == Some(Units::Counts) {
         "counts"
     } else {
@@ -162,9 +180,11 @@ pub fn run(args: &FitArgs) -> Result<()> {
     };
     output::print_fit(&name, &result, field_unit);
     let file = fluxcal::paired_calibration(name, &result, options.get(), units);
-    file.save(&args.out, args.force)?;
-    println!("wrote {}", args.out.display());
-    Ok(())
+    let text = file.to_text(fluxcal::calfile::Format::from_path(&args.out)?)?;
+    let _graceful = crate::interrupt::Graceful::new();
+    let tmp = output::stage_file(&args.out, text.as_bytes())?;
+    say!("wrote {}", args.out.display());
+    output::commit_files(vec![(tmp, args.out.as_path())], args.force)
 }
 
 /// Stops a run whose undeclared units are not nT: the reference field (its median, or the

@@ -8,6 +8,8 @@ mod gate_offsets;
 mod gate_two_cones;
 mod monte_carlo;
 mod no_panic;
+mod parameter_shape;
 mod plausibility;
 mod robust;
 mod subsampled_start;
+mod thermal;

@@ -1,8 +1,7 @@
 //! The parameters belong to the model kind: a fit's covariance, correlation and standard errors
 //! are sized and ordered by its kind's table, and held-fixed parameters have zero rows.
 
-mod common;
-use common::*;
+use crate::common::*;
 use fluxcal_model::ModelKind;
 use fluxcal_solve::{FitOptions, Reference, Samples, fit};
 

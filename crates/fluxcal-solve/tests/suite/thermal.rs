@@ -1,8 +1,7 @@
 //! The temperature-dependent fit: exact recovery on noise-free sessions spanning 45 °C with the
 //! attitudes repeated at four temperatures, honest σ on a noisy one, and the gate's refusals.
 
-mod common;
-use common::*;
+use crate::common::*;
 use fluxcal_model::{ErrorModel, ThermalKind, ThermalModel};
 use fluxcal_solve::{Reference, Samples, SolveError, ThermalOptions, fit_thermal};
 use rand_distr::{Distribution, Normal};
