@@ -183,7 +183,8 @@ pub fn with_honest_sigma(
     };
     if samples.cluster.is_some()
         || samples.vector_nt.len() < MIN_ROWS
-        || !(fit.sigma_nt > ROUNDING_FRACTION * field_nt.abs())
+        || fit.sigma_nt.is_nan()
+        || fit.sigma_nt <= ROUNDING_FRACTION * field_nt.abs()
     {
         return Ok((fit, None));
     }

@@ -321,7 +321,8 @@ fn check_physical(s: &SensorCalibration) -> std::result::Result<(), String> {
         ));
     }
     if s.model == ModelName::OffsetsOnly
-        && (s.scale.iter().any(|&k| k != 1.0) || s.theta.iter().any(|&t| t != 0.0))
+        && (s.scale.iter().any(|&k| (k - 1.0).abs() > 1e-12)
+            || s.theta.iter().any(|&t| t.abs() > 1e-12))
     {
         return Err(
             "model offsets_only with scale ≠ 1 or theta ≠ 0, which it holds at 1 and 0: restore \

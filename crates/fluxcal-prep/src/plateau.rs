@@ -438,6 +438,26 @@ fn check_stream(vector: &VectorStream) -> Result<(), PlateauError> {
     }
 }
 
+/// The message of [`PlateauError::WindowTooShort`]: times whose step is a fluxgate's sample
+/// period in milliseconds (≥ 1 "s", and the window would hold enough samples at a thousandth of
+/// it) are named as milliseconds; otherwise the window is too short.
+fn window_too_short(window_s: f64, sample_period_s: f64) -> String {
+    let period = crate::significant(sample_period_s, 4);
+    let needed = (MIN_WINDOW_SAMPLES - 1) as f64;
+    if sample_period_s >= 1.0 && window_s >= needed * sample_period_s / 1000.0 {
+        format!(
+            "the vector times step by {period} (median), {period} s as seconds: milliseconds? \
+             write the time columns in seconds (÷ 1000)"
+        )
+    } else {
+        format!(
+            "plateau window_s = {} s holds fewer than {MIN_WINDOW_SAMPLES} samples at the \
+             stream's median sample period of {period} s; lengthen it",
+            crate::short_number(window_s)
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -558,25 +578,5 @@ mod tests {
             detect_plateaus(&no_probe, &spec()),
             Err(PlateauError::NoProbes)
         );
-    }
-}
-
-/// The message of [`PlateauError::WindowTooShort`]: times whose step is a fluxgate's sample
-/// period in milliseconds (≥ 1 "s", and the window would hold enough samples at a thousandth of
-/// it) are named as milliseconds; otherwise the window is too short.
-fn window_too_short(window_s: f64, sample_period_s: f64) -> String {
-    let period = crate::significant(sample_period_s, 4);
-    let needed = (MIN_WINDOW_SAMPLES - 1) as f64;
-    if sample_period_s >= 1.0 && window_s >= needed * sample_period_s / 1000.0 {
-        format!(
-            "the vector times step by {period} (median), {period} s as seconds: milliseconds? \
-             write the time columns in seconds (÷ 1000)"
-        )
-    } else {
-        format!(
-            "plateau window_s = {} s holds fewer than {MIN_WINDOW_SAMPLES} samples at the \
-             stream's median sample period of {period} s; lengthen it",
-            crate::short_number(window_s)
-        )
     }
 }
