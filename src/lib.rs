@@ -81,7 +81,9 @@ pub use fluxcal_prep::Session;
 pub use fluxcal_read::load_session;
 #[doc(no_inline)]
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
-pub use paired::{column_reference, guess_reference_units, paired_calibration};
+pub use paired::{
+    PairedFit, column_reference, fit_paired, guess_reference_units, paired_calibration,
+};
 pub use pipeline::{
     CalibrateOptions, PipelineError, SessionCalibration, Step, calibrate_session,
     calibrate_session_checked, calibrate_session_with_steps,

@@ -5,7 +5,9 @@
 
 use fluxcal_calfile::CalibrationFile;
 use fluxcal_model::Units;
-use fluxcal_solve::{Fit, FitOptions, Reference, SensorProfile};
+use fluxcal_solve::{CheckedFitOptions, Fit, FitOptions, Reference, Samples, SensorProfile};
+
+use crate::correlated_rows::{RowCorrelation, with_honest_sigma};
 
 /// The reference of a paired fit from a column of total fields, nT: a column whose every entry is
 /// the same (bit for bit) is one known field and is fitted as [`Reference::Constant`]
@@ -106,6 +108,39 @@ pub fn paired_calibration(
         sensors: vec![entry],
         reference_sensor: None,
     }
+}
+
+/// A paired fit as [`fit_paired`] makes it: the estimate, and how its rows correlate where they
+/// do (σ was then taken over blocks of rows; [`RowCorrelation::doubt`] says when even that may
+/// be too small).
+#[derive(Clone, Debug)]
+pub struct PairedFit {
+    /// The estimate, its σ and correlation.
+    pub fit: Fit,
+    /// The residuals' correlation from row to row, when it widened σ.
+    pub correlation: Option<RowCorrelation>,
+}
+
+/// One probe `name` fitted from paired samples as `fluxcal fit` does it: the readings checked
+/// (a dead axis, a corrupt value; `axis_names` name the x, y, z columns in its message), the fit,
+/// σ widened where the rows are correlated, and, for the fluxgate profile on readings in nT, the
+/// check that the three scale factors share no common factor (a units or field mistake).
+pub fn fit_paired(
+    name: &str,
+    axis_names: [&str; 3],
+    samples: &Samples,
+    options: &CheckedFitOptions,
+    units: Option<Units>,
+) -> crate::Result<PairedFit> {
+    crate::check_readings(axis_names, samples.vector_nt)?;
+    let fit = fluxcal_solve::fit_checked(samples, options)?;
+    let (fit, correlation) = with_honest_sigma(fit, samples, options)?;
+    if checked_profile(options.get()) == Some(SensorProfile::Fluxgate)
+        && units != Some(Units::Counts)
+    {
+        crate::check_common_scale(name, fit.model.scale)?;
+    }
+    Ok(PairedFit { fit, correlation })
 }
 
 #[cfg(test)]

@@ -3,9 +3,7 @@
 
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
 use fluxcal::paired::ReferenceOrigin;
-use fluxcal::solve::{
-    FitOptions, GnSolver, ModelKind, Reference, Robust, Samples, SensorProfile, fit_checked,
-};
+use fluxcal::solve::{FitOptions, GnSolver, ModelKind, Reference, Robust, Samples, SensorProfile};
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -320,9 +318,19 @@ pub fn fit(
         cluster: None,
         temperature_c: None,
     };
-    let result = py
-        .detach(|| fit_checked(&samples, &checked))
+    // As `fluxcal fit` fits: readings checked, σ widened on correlated rows, common scale refused.
+    let paired = py
+        .detach(|| fluxcal::fit_paired("vectors", ["x", "y", "z"], &samples, &checked, declared))
         .map_err(|e| to_py(py, e, None))?;
+    if let Some(doubt) = paired.correlation.and_then(|c| c.doubt()) {
+        PyErr::warn(
+            py,
+            &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+            &std::ffi::CString::new(doubt).unwrap_or_default(),
+            1,
+        )?;
+    }
+    let result = paired.fit;
     Ok(PyFit {
         fit: result,
         options,

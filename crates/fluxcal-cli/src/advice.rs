@@ -77,6 +77,7 @@ fn umbrella(e: &Error, door: Door, advice: &mut Advice) {
         Error::Read(e) => session(e, door, advice),
         Error::Apply(e) => apply(e, door, advice),
         Error::Calfile(e) => calfile(e, advice),
+        Error::CommonScale(e) => common_scale(e, door, advice),
         _ => {}
     }
 }

@@ -8,7 +8,7 @@ use clap::{Args, ValueEnum};
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
 use fluxcal::paired::ReferenceOrigin;
 use fluxcal::read::{PairedColumns, read_paired_in};
-use fluxcal::solve::{Reference, Samples, SensorProfile, fit_checked};
+use fluxcal::solve::{Reference, Samples};
 
 use crate::output;
 
@@ -123,8 +123,6 @@ pub fn run(args: &FitArgs) -> Result<()> {
         )
     })?;
     output::report_skipped(&table.skipped);
-    fluxcal::check_readings([&args.x, &args.y, &args.z], &table.vector_nt)
-        .with_context(|| args.file.display().to_string())?;
     let factor = units.unwrap_or_default().factor_to_nt();
     let reference = match (&table.reference_nt, args.field) {
         (_, Some(f)) => Reference::Constant(f * factor),
@@ -155,24 +153,24 @@ pub fn run(args: &FitArgs) -> Result<()> {
         temperature_c: None,
     };
     let options = args.solver.options()?;
-    let result = crate::progress::spin("fitting", || fit_checked(&samples, &options))
-        .with_context(|| format!("{}", args.file.display()))?;
-    let (result, correlation) =
-        fluxcal::correlated_rows::with_honest_sigma(result, &samples, &options)
-            .with_context(|| format!("{}", args.file.display()))?;
-    if let Some(correlation) = correlation {
+    let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
+    let paired = crate::progress::spin("fitting", || {
+        fluxcal::fit_paired(
+            &name,
+            [&args.x, &args.y, &args.z],
+            &samples,
+            &options,
+            units,
+        )
+    })
+    .with_context(|| format!("{}", args.file.display()))?;
+    if let Some(correlation) = paired.correlation {
         say!("{correlation}");
         if let Some(doubt) = correlation.doubt() {
             tell!("warning: {doubt}");
         }
     }
-    let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
-    if args.solver.checked_profile(SensorProfile::Fluxgate) == Some(SensorProfile::Fluxgate)
-        && units != Some(Units::Counts)
-    {
-        fluxcal::check_common_scale(&name, result.model.scale)
-            .with_context(|| args.file.display().to_string())?;
-    }
+    let result = paired.fit;
     let field_unit = if units == Some(Units::Counts) {
         "counts"
     } else {

@@ -205,6 +205,15 @@ fn interrupted_calibrate(signal: i32, code: i32, name: &str) {
     let o = fluxcal(&["simulate", "lab", "--out-dir", "lab"], &dir);
     assert!(o.status.success(), "{}", stderr(&o));
     let lab = dir.join("lab");
+    // How long an uninterrupted run takes here (outside `lab`), so the signal lands in its
+    // first third, inside the reading and fitting, whatever the build and the machine.
+    let started = std::time::Instant::now();
+    let o = fluxcal(
+        &["calibrate", "session.ron", "--out", "../timing.json"],
+        &lab,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let whole_run = started.elapsed();
     let before = listing(&lab);
     let child = Command::new(env!("CARGO_BIN_EXE_fluxcal"))
         .args([
@@ -221,8 +230,7 @@ fn interrupted_calibrate(signal: i32, code: i32, name: &str) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Well inside the reading and fitting (several seconds in a debug build).
-    std::thread::sleep(std::time::Duration::from_millis(700));
+    std::thread::sleep(whole_run / 3);
     let pid = i32::try_from(child.id()).unwrap();
     // SAFETY: `pid` is our own child, not yet waited for.
     assert_eq!(unsafe { libc::kill(pid, signal) }, 0);
