@@ -4,6 +4,10 @@
 //! facade's errors into `fluxcal.FluxcalError`s carrying the CLI's message. It must not compute
 //! anything the facade does not: the CLI, this module and a Rust caller write the same files.
 
+// The facade's error crosses `py.detach` once per call and becomes a Python exception at once:
+// its size costs nothing here, and boxing it would only add an allocation to every refusal.
+#![allow(clippy::result_large_err)]
+
 mod arrays;
 mod bench;
 mod calibration;
