@@ -6,6 +6,7 @@
 mod csv;
 mod csv_bulk;
 mod parquet;
+mod parquet_checksum;
 mod rows;
 mod skip;
 mod time;

@@ -11,6 +11,7 @@ use polars::prelude::{
 };
 
 use crate::error::{Place, Result, SessionError};
+use crate::read::parquet_checksum::verify_page_checksums;
 use crate::read::rows::{Accumulator, ColumnPlan, ColumnRole, RowProblem, parse_field};
 use crate::read::{RowSource, STEP_ROWS, find_columns};
 use fluxcal_model::MAX_READING_NT;
@@ -47,6 +48,7 @@ impl ParquetSource {
             Ok((reader.get_metadata()?.clone(), names))
         })?;
         find_columns(path, &header, &plan.names)?;
+        verify_page_checksums(path, &handle, &metadata, &plan.names)?;
         // Reading the metadata moved the cursor; each slice re-maps the file anyway.
         let _ = std::io::Seek::rewind(&mut handle);
         Ok(ParquetSource {

@@ -528,3 +528,32 @@ fn a_full_disk_is_named_as_such() {
     assert!(text.starts_with("disk full writing /dev/full"), "{text}");
     assert!(!text.contains("os error"), "{text}");
 }
+
+/// A file whose writer stored page CRCs (tests/data/make_checksummed.py): it reads, and a copy
+/// with one flipped byte inside the first page of `x` is refused by the checksum, not decoded
+/// into a different number.
+#[test]
+fn parquet_page_checksums_are_checked() {
+    let pristine = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/checksummed.parquet");
+    let table = read_paired(&pristine, &PairedColumns::default(), false).unwrap();
+    assert_eq!(table.vector_nt.len(), 3000);
+
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = std::fs::read(&pristine).unwrap();
+    // "PAR1" and a page header of a few dozen bytes come first: byte 200 is inside x's first
+    // page of plain doubles.
+    bytes[200] ^= 0x10;
+    let damaged = file_with(dir.path(), "damaged.parquet", &bytes);
+    let e = paired(&damaged);
+    assert!(matches!(e, SessionError::Parquet { .. }), "{e}");
+    says(
+        &e,
+        &damaged,
+        &[
+            "page 1 of column 'x'",
+            "row group 1",
+            "checksum",
+            "copy it again",
+        ],
+    );
+}
