@@ -11,6 +11,14 @@
 //! raw axes on a sample of the epochs and names the one that brings it into agreement. `apply`
 //! judges each later window of the survey the same way (a probe that failed during it), without
 //! the rewiring.
+//!
+//! A wrong alignment (transposed, or another mounting's) is a small rotation: it turns one
+//! probe's field by twice the mounting angle, a few per cent of |B|, well under that bar. It
+//! changes no magnitude, which a field difference between the probes always does as much as it
+//! changes a direction. So each epoch's difference is also split into its part along the
+//! reference field and its part across it: a probe is refused as *turned* when the median part
+//! across exceeds [`TURN_BAR`] of |B| and [`TURN_GAIN`] times the median part along, the survey's
+//! own inter-probe difference.
 
 use fluxcal_align::SignedPermutation;
 use fluxcal_model::linalg::mat_vec;
@@ -21,6 +29,24 @@ use fluxcal_model::{Correction, Vec3};
 /// strong source) 10 %; an axis swapped or inverted gives 60–181 % (the tests of this module;
 /// 86 % and 128 % on the simulated lab session, whose probes wired right agree within 10⁻⁵).
 pub const DISAGREEMENT_BAR: f64 = 0.2;
+
+/// A probe whose field differs in direction from the reference probe's by a median of more than
+/// this (rad: the part of `B_p − B_ref` across `B_ref`, as a fraction of |B_ref|), and by more than
+/// [`TURN_GAIN`] times the part along it, is refused as turned. 0.002 rad is 0.11°, 100 nT across
+/// a 50 000 nT field. Measured in the tests of this module: a transposed alignment of probes
+/// mounted 0.1° apart gives 0.0028–0.0030, 0.5° apart 0.014–0.015; a correct alignment left
+/// 10⁻⁵ rad off gives 10⁻⁵, 100 nT of noise per axis (a MEMS probe) 0.0015; a gradient's
+/// difference can cross the bar (5 000 nT/m over 1 m: 0.08), but has a part along the field
+/// 0.6× its part across, far from [`TURN_GAIN`].
+pub const TURN_BAR: f64 = 0.002;
+
+/// How many times the median part of the difference across the field must exceed the part along
+/// it for a turn: a gradient's difference, and noise, have both parts of the same order (ratios of
+/// the medians 1.4–1.8 in the tests of this module), a rotation's has almost none along (130–700).
+/// A gradient that stays across the field over a whole window (a constant heading, a difference
+/// of more than 100 nT between the probes in the median) would be taken for a turn:
+/// `apply --allow-disagreement` is the way out.
+pub const TURN_GAIN: f64 = 10.0;
 
 /// Epochs the median is taken over: the first of the survey, then each later window (at most this
 /// many).
@@ -44,10 +70,54 @@ pub fn median_disagreement(probe: &[Vec3], reference: &[Vec3]) -> f64 {
 }
 
 fn ratio(p: &Vec3, r: &Vec3) -> Option<f32> {
-    let d = (p[0] - r[0]).powi(2) + (p[1] - r[1]).powi(2) + (p[2] - r[2]).powi(2);
-    let b = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-    let q = (d / b).sqrt();
-    (b > 0.0 && q.is_finite()).then_some(q as f32)
+    split(p, r).map(|s| s.whole)
+}
+
+/// One epoch's difference `p − r` as fractions of |r|: whole, along `r` and across it.
+#[derive(Clone, Copy, Debug)]
+struct Split {
+    whole: f32,
+    along: f32,
+    across: f32,
+}
+
+fn split(p: &Vec3, r: &Vec3) -> Option<Split> {
+    let d = [p[0] - r[0], p[1] - r[1], p[2] - r[2]];
+    let b2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let along = (d[0] * r[0] + d[1] * r[1] + d[2] * r[2]) / b2;
+    let across2 = (d2 / b2 - along * along).max(0.0);
+    let whole = (d2 / b2).sqrt();
+    (b2 > 0.0 && whole.is_finite()).then_some(Split {
+        whole: whole as f32,
+        along: along.abs() as f32,
+        across: across2.sqrt() as f32,
+    })
+}
+
+/// The verdict of `probe` against `reference` over the same epochs.
+fn compare(probe: &[Vec3], reference: &[Vec3], indices: (usize, usize)) -> ProbeAgreement {
+    let splits: Vec<Split> = probe
+        .iter()
+        .zip(reference)
+        .filter_map(|(p, r)| split(p, r))
+        .collect();
+    verdict(&splits, indices)
+}
+
+fn verdict(splits: &[Split], (probe, against): (usize, usize)) -> ProbeAgreement {
+    let median_of = |part: fn(&Split) -> f32| {
+        let mut values: Vec<f64> = splits.iter().map(|s| f64::from(part(s))).collect();
+        fluxcal_model::median(&mut values)
+    };
+    ProbeAgreement {
+        probe,
+        against,
+        median_ratio: median_of(|s| s.whole),
+        median_along: median_of(|s| s.along),
+        median_across: median_of(|s| s.across),
+        epochs: splits.len(),
+    }
 }
 
 /// One probe's verdict.
@@ -59,14 +129,28 @@ pub struct ProbeAgreement {
     pub against: usize,
     /// Median of `|B_probe − B_against| / |B_against|` over the epochs.
     pub median_ratio: f64,
-    /// Epochs the median was taken over.
+    /// Median of the part of `B_probe − B_against` along `B_against`, as a fraction of its
+    /// magnitude (the magnitudes' relative difference).
+    pub median_along: f64,
+    /// Median of the part across `B_against`, as a fraction of its magnitude (≈ the angle
+    /// between the two fields, rad).
+    pub median_across: f64,
+    /// Epochs the medians were taken over.
     pub epochs: usize,
 }
 
 impl ProbeAgreement {
-    /// Whether the probe disagrees beyond [`DISAGREEMENT_BAR`].
+    /// Whether the probe disagrees beyond [`DISAGREEMENT_BAR`], or is [`turned`](Self::turned).
     pub fn refused(&self) -> bool {
-        self.median_ratio > DISAGREEMENT_BAR
+        self.median_ratio > DISAGREEMENT_BAR || self.turned()
+    }
+
+    /// Whether the probe's field is turned from the reference's with their magnitudes agreeing:
+    /// across the field beyond [`TURN_BAR`] and [`TURN_GAIN`] times the part along it.
+    pub fn turned(&self) -> bool {
+        self.median_ratio <= DISAGREEMENT_BAR
+            && self.median_across > TURN_BAR
+            && self.median_across > TURN_GAIN * self.median_along
     }
 }
 
@@ -108,14 +192,14 @@ pub fn find_rewiring(
 }
 
 /// The streaming statistic: fed chunk by chunk ([`AgreementCheck::add`]) until
-/// [`AGREEMENT_WINDOW`] epochs are in, then judged ([`AgreementCheck::verdicts`]). Memory: one
+/// [`AGREEMENT_WINDOW`] epochs are in, then judged ([`AgreementCheck::verdicts`]). Memory: three
 /// `f32` per checked probe and epoch of the window, and 2 048 raw and corrected vectors
 /// per probe.
 #[derive(Clone, Debug)]
 pub struct AgreementCheck {
     reference: usize,
     checked: Vec<usize>,
-    ratios: Vec<Vec<f32>>,
+    splits: Vec<Vec<Split>>,
     epochs: usize,
     raw: Vec<Vec<Vec3>>,
     corrected: Vec<Vec<Vec3>>,
@@ -126,7 +210,7 @@ impl AgreementCheck {
     pub fn new(probes: usize, reference: usize, checked: Vec<usize>) -> Self {
         AgreementCheck {
             reference,
-            ratios: vec![Vec::new(); checked.len()],
+            splits: vec![Vec::new(); checked.len()],
             checked,
             epochs: 0,
             raw: vec![Vec::new(); probes],
@@ -172,15 +256,15 @@ impl AgreementCheck {
         else {
             return 0;
         };
-        for (ratios, &probe) in self.ratios.iter_mut().zip(&self.checked) {
+        for (splits, &probe) in self.splits.iter_mut().zip(&self.checked) {
             let Some(p) = corrected.get(probe) else {
                 continue;
             };
-            ratios.extend(
+            splits.extend(
                 p.as_ref()[span.clone()]
                     .iter()
                     .zip(reference)
-                    .filter_map(|(p, r)| ratio(p, r)),
+                    .filter_map(|(p, r)| split(p, r)),
             );
         }
         let keep = take.min(FIX_SAMPLE.saturating_sub(self.epochs));
@@ -200,17 +284,9 @@ impl AgreementCheck {
     pub fn verdicts(&self) -> Vec<ProbeAgreement> {
         self.checked
             .iter()
-            .zip(&self.ratios)
-            .filter(|(_, r)| !r.is_empty())
-            .map(|(&probe, r)| {
-                let mut values: Vec<f64> = r.iter().map(|&x| f64::from(x)).collect();
-                ProbeAgreement {
-                    probe,
-                    against: self.reference,
-                    median_ratio: fluxcal_model::median(&mut values),
-                    epochs: r.len(),
-                }
-            })
+            .zip(&self.splits)
+            .filter(|(_, s)| !s.is_empty())
+            .map(|(&probe, s)| verdict(s, (probe, self.reference)))
             .collect()
     }
 
@@ -224,20 +300,20 @@ impl AgreementCheck {
         let first = **refused.first()?;
         let blame = if refused.len() >= 2 && refused.len() == verdicts.len() {
             let (a, b) = (refused[0].probe, refused[1].probe);
-            let agree = median_disagreement(&self.corrected[b], &self.corrected[a]);
-            (agree <= DISAGREEMENT_BAR).then(|| ProbeAgreement {
-                probe: self.reference,
-                against: a,
-                median_ratio: median_disagreement(
+            let agree = !compare(&self.corrected[b], &self.corrected[a], (b, a)).refused();
+            agree.then(|| {
+                compare(
                     &self.corrected[self.reference],
                     &self.corrected[a],
-                ),
-                epochs: self.corrected[a].len(),
+                    (self.reference, a),
+                )
             })
         } else {
             None
         }
         .unwrap_or(first);
+        // A turn is not undone by rewiring the axes (each rewiring turns by 90° or more).
+        let correctors = if blame.turned() { &[] } else { correctors };
         let rewiring = correctors.get(blame.probe).and_then(|c| {
             let as_wired =
                 median_disagreement(&self.corrected[blame.probe], &self.corrected[blame.against]);
@@ -270,29 +346,38 @@ mod tests {
             .collect()
     }
 
+    /// 4 000 attitudes in a 50 000 nT field spread on the sphere, and a level survey's
+    /// (inclination 65°, headings all round).
+    fn sphere_and_level() -> (Vec<Vec3>, Vec<Vec3>) {
+        let f = 50_000.0;
+        let (inc, h) = (65f64.to_radians(), f * 65f64.to_radians().cos());
+        let level = (0..4_000)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / 4_000.0;
+                [h * a.cos(), h * a.sin(), f * inc.sin()]
+            })
+            .collect();
+        (attitudes(4_000, f), level)
+    }
+
+    /// A gradient between the probes: a fixed difference of `g` nT along a direction not the
+    /// field's.
+    fn shifted(field: &[Vec3], g: f64) -> Vec<Vec3> {
+        field
+            .iter()
+            .map(|b| [b[0] + 0.6 * g, b[1] - 0.48 * g, b[2] + 0.64 * g])
+            .collect()
+    }
+
     /// The statistic's margins: probes 1 m apart in a 50 000 nT field with a 50 nT/m gradient
     /// (a survey) and a 5 000 nT/m one (a strong source), and the same probe with x and y swapped
     /// or one axis inverted, over attitudes spread on the sphere and over a level survey
     /// (inclination 65°, headings all round).
     #[test]
     fn aligned_probes_agree_and_a_swapped_or_inverted_axis_does_not() {
-        let f = 50_000.0;
-        let sphere = attitudes(4_000, f);
-        let (inc, h) = (65f64.to_radians(), f * 65f64.to_radians().cos());
-        let level: Vec<Vec3> = (0..4_000)
-            .map(|k| {
-                let a = 2.0 * std::f64::consts::PI * k as f64 / 4_000.0;
-                [h * a.cos(), h * a.sin(), f * inc.sin()]
-            })
-            .collect();
+        let (sphere, level) = sphere_and_level();
         for (name, field) in [("sphere", &sphere), ("level", &level)] {
-            // Gradient: a fixed difference of `g` nT along a direction not the field's.
-            let shifted = |g: f64| -> Vec<Vec3> {
-                field
-                    .iter()
-                    .map(|b| [b[0] + 0.6 * g, b[1] - 0.48 * g, b[2] + 0.64 * g])
-                    .collect()
-            };
+            let shifted = |g: f64| shifted(field, g);
             let survey = median_disagreement(&shifted(50.0), field);
             let strong = median_disagreement(&shifted(5_000.0), field);
             let swapped: Vec<Vec3> = field.iter().map(|b| [b[1], b[0], b[2]]).collect();
@@ -315,6 +400,67 @@ mod tests {
             assert!(strong < DISAGREEMENT_BAR / 1.5, "{name}: {strong}");
             for miswired in [swapped, inverted, inverted_z] {
                 assert!(miswired > 2.0 * DISAGREEMENT_BAR, "{name}: {miswired}");
+            }
+        }
+    }
+
+    /// The turn's margins: a probe corrected with a transposed alignment (mounted 0.5° and
+    /// 0.1° from the reference, so turned by twice that) is refused as turned; gradients of
+    /// 50 and 5 000 nT/m over 1 m, sensor noise of 1 and 100 nT (a MEMS probe), and a correct
+    /// alignment left 10⁻⁵ rad off are not, over attitudes on the sphere and a level survey.
+    #[test]
+    fn a_turned_probe_is_refused_and_gradients_and_noise_are_not() {
+        let (sphere, level) = sphere_and_level();
+        // Deterministic noise: a fixed pseudo-random sequence, ±`nt` nT per axis.
+        let noisy = |field: &[Vec3], nt: f64| -> Vec<Vec3> {
+            let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+            let mut next = || {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            };
+            field
+                .iter()
+                .map(|b| [b[0] + nt * next(), b[1] + nt * next(), b[2] + nt * next()])
+                .collect()
+        };
+        let turn = |field: &[Vec3], angle_rad: f64| -> Vec<Vec3> {
+            // About an axis that is not the field's.
+            let r = Rotation::from_rotation_vector(&[
+                0.6 * angle_rad,
+                -0.48 * angle_rad,
+                0.64 * angle_rad,
+            ]);
+            field.iter().map(|b| r.apply(b)).collect()
+        };
+        for (name, field) in [("sphere", &sphere), ("level", &level)] {
+            let shifted = |g: f64| shifted(field, g);
+            let cases: [(&str, Vec<Vec3>, bool); 7] = [
+                (
+                    "transposed, mounted 0.5° apart",
+                    turn(field, 1f64.to_radians()),
+                    true,
+                ),
+                (
+                    "transposed, mounted 0.1° apart",
+                    turn(field, 0.2f64.to_radians()),
+                    true,
+                ),
+                ("aligned, 1e-5 rad left", turn(field, 1e-5), false),
+                ("50 nT/m", shifted(50.0), false),
+                ("5000 nT/m", shifted(5_000.0), false),
+                ("1 nT noise", noisy(field, 1.0), false),
+                ("100 nT noise", noisy(field, 100.0), false),
+            ];
+            for (case, probe, turned) in cases {
+                let v = compare(&probe, field, (1, 0));
+                println!(
+                    "{name}, {case}: across {:.2e}, along {:.2e}, whole {:.2e}",
+                    v.median_across, v.median_along, v.median_ratio
+                );
+                assert_eq!(v.turned(), turned, "{name}, {case}: {v:?}");
+                assert_eq!(v.refused(), turned, "{name}, {case}: {v:?}");
             }
         }
     }

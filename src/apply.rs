@@ -198,6 +198,14 @@ pub struct Disagreement {
     pub epochs: usize,
     /// The bar it exceeds ([`crate::agreement::DISAGREEMENT_BAR`]).
     pub bar: f64,
+    /// Median of the part of `B_probe − B_reference` across `B_reference`, as a fraction of
+    /// |B_reference| (≈ the angle between them, rad).
+    pub median_across: f64,
+    /// Median of the part along `B_reference` (the magnitudes' relative difference).
+    pub median_along: f64,
+    /// Refused because the probe's field is turned from the reference's with their magnitudes
+    /// agreeing (a wrong alignment), not for the size of the difference.
+    pub turned: bool,
     /// The session description the columns come from.
     pub session: PathBuf,
     /// The fault a rewiring undoes, in words ("x and y swapped"), when one does.
@@ -236,7 +244,13 @@ fn disagreement_message(e: &Disagreement) -> String {
         fixed_ratio,
         two_probes,
         later,
+        median_across,
+        median_along,
+        turned,
     } = e;
+    if *turned {
+        return turn_message(e, *median_across, *median_along);
+    }
     let file = session.file_name().map_or_else(
         || session.display().to_string(),
         |f| f.to_string_lossy().into_owned(),
@@ -282,6 +296,37 @@ fn disagreement_message(e: &Disagreement) -> String {
         format!("{first}\n  ({detail})")
     } else {
         format!("{head}: {fix}\n  ({measured}; {detail})")
+    }
+}
+
+/// A probe refused as turned ([`crate::agreement::ProbeAgreement::turned`]).
+fn turn_message(e: &Disagreement, across: f64, along: f64) -> String {
+    let (probe, reference) = (&e.probe, &e.reference);
+    let angle_deg = across.asin().to_degrees();
+    let detail = format!(
+        "median of {} epochs: across the field {:.3} % of |B_{reference}|, along it {:.4} %; \
+         refused above {} rad across and {}× the part along",
+        e.epochs,
+        100.0 * across,
+        100.0 * along,
+        crate::agreement::TURN_BAR,
+        crate::agreement::TURN_GAIN
+    );
+    match e.later {
+        Some(LaterWindow {
+            from_time_s,
+            agreed_until_s,
+        }) => format!(
+            "{probe}'s field turned {angle_deg:.2}° from {reference}'s by t = {from_time_s:.2} s \
+             at equal magnitudes: did {probe} move in its mount? end the vector file before \
+             t = {agreed_until_s:.2} s\n  (they agreed until t = {agreed_until_s:.2} s at least; \
+             {detail})"
+        ),
+        None => format!(
+            "{probe}'s field is turned {angle_deg:.2}° from {reference}'s at equal magnitudes: is \
+             {probe}'s alignment in the calibration file transposed, or another mounting's? \
+             recalibrate\n  ({detail})"
+        ),
     }
 }
 
@@ -527,6 +572,9 @@ impl SurveyCorrection {
             median_ratio: blame.median_ratio,
             epochs: blame.epochs,
             bar: crate::agreement::DISAGREEMENT_BAR,
+            median_across: blame.median_across,
+            median_along: blame.median_along,
+            turned: blame.turned(),
             session: self.session.clone(),
             fault: rewiring.map(|r| r.fix.fault()),
             fixed_ratio: mapping.as_ref().and(rewiring.map(|r| r.median_ratio)),

@@ -607,6 +607,66 @@ fn apply_refuses_a_survey_probe_with_an_axis_swapped_or_inverted_naming_the_fix(
     assert!(lab.join("allowed.csv").exists());
 }
 
+/// A calibration file whose alignment of p3 was transposed by hand (a file cannot show it: the
+/// transpose is a rotation too) is refused by `apply` as turned, with the angle and the likely
+/// cause, and writes nothing; the calibration as written passes; `--allow-disagreement` writes.
+#[test]
+fn apply_refuses_a_transposed_alignment_as_a_turned_probe() {
+    let (_g, dir) = tmp();
+    let lab = lab(&dir);
+    let o = fluxcal(&["calibrate", "session.ron", "--out", "c.json"], &lab);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut cal = calibration(&lab, "c.json");
+    let p3 = cal.sensors.iter_mut().find(|s| s.name == "p3").unwrap();
+    let a = p3.alignment.expect("p3 aligned");
+    let angle_deg = ((a[0][0] + a[1][1] + a[2][2] - 1.0) / 2.0)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees();
+    p3.alignment = Some(std::array::from_fn(|i| std::array::from_fn(|j| a[j][i])));
+    cal.save(&lab.join("transposed.json"), true).unwrap();
+    let apply = |cal: &str, out: &str, extra: &[&str]| {
+        let mut args = vec!["apply", cal, "--session", "session.ron", "--out", out];
+        args.extend(extra);
+        fluxcal(&args, &lab)
+    };
+    let o = apply("c.json", "good.csv", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let msg = refused(
+        &[
+            "apply",
+            "transposed.json",
+            "--session",
+            "session.ron",
+            "--out",
+            "bad.csv",
+        ],
+        &lab,
+        &[
+            "error: p3's field is turned ",
+            "° from p1's at equal magnitudes: is p3's alignment in the calibration file transposed",
+            "hint: --allow-disagreement",
+        ],
+    );
+    println!("p3 mounted {angle_deg:.3}° from p1; the transposed file: {msg}");
+    assert!(!lab.join("bad.csv").exists(), "{msg}");
+    assert!(first_line(&msg).chars().count() <= 160, "{msg}");
+    // The angle said is about twice the mounting's (the median over attitudes of the angle
+    // between the two fields is below the rotation's own).
+    let said: f64 = msg
+        .split("turned ")
+        .nth(1)
+        .and_then(|m| m.split('°').next())
+        .and_then(|m| m.parse().ok())
+        .unwrap();
+    assert!(
+        said > 1.0 * angle_deg && said < 2.05 * angle_deg,
+        "{said} against {angle_deg}"
+    );
+    let o = apply("transposed.json", "allowed.csv", &["--allow-disagreement"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
 /// The lab's vector file repeated five times end to end (99 500 epochs, 796 s each), with probe
 /// p3's x axis reading 0 from epoch `dead_from` on (`None`: never).
 fn long_survey(lab: &Path, file: &str, dead_from: Option<usize>) {
