@@ -366,7 +366,9 @@ pub fn calibrate_session_with_steps(
             estimated,
         )
     };
-    let mut warnings = Vec::new();
+    let mut warnings: Vec<String> = crate::readings_check::constant_reference_warning(session)
+        .into_iter()
+        .collect();
     // A declared offset is checked before the fit: a wrong one can leave so few plateaus inside
     // the reference that the fit would refuse them for their attitudes, not for the clock.
     if !timing.estimate_clock_offset {

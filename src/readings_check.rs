@@ -1,7 +1,9 @@
 //! Readings no working fluxgate gives, caught before a fit whose own refusal would name a symptom
 //! (it did not converge, the attitudes look degenerate) instead of the cause: an axis that reads
 //! only noise about zero (dead or unconnected), and a value so far beyond every other
-//! reading that it is corrupt (one 1e11 among 5·10⁴ nT readings).
+//! reading that it is corrupt (one 1e11 among 5·10⁴ nT readings); and a scalar reference that
+//! reads one value throughout (stuck or disconnected), which a fit would take for a known
+//! constant field without a word.
 
 use fluxcal_prep::significant;
 
@@ -117,6 +119,32 @@ pub fn check_session_readings(session: &fluxcal_prep::Session) -> Result<(), Rea
         }
     }
     Ok(())
+}
+
+/// A warning (without the `warning:` prefix) when the session's scalar reference reads one value
+/// at every sample: a stuck or disconnected magnetometer, or a placeholder column. The fit then
+/// calibrates to that one field, as `fit --field` would, so a drift of the true field during the
+/// session goes into the probes' parameters unseen (the residuals grow, their σ with them, and
+/// nothing else tells).
+pub fn constant_reference_warning(session: &fluxcal_prep::Session) -> Option<String> {
+    let reference = session.reference.as_ref()?;
+    if reference.field_nt.len() < 2 {
+        return None;
+    }
+    let value = crate::constant_column(&reference.field_nt)?;
+    let (file, column) = session
+        .spec
+        .scalar
+        .as_ref()
+        .map_or(("the scalar file", "field"), |s| {
+            (s.path.as_str(), s.field.as_str())
+        });
+    Some(format!(
+        "the reference column {column} of {file} reads {value:.3} nT at all {} samples: a stuck \
+         or disconnected magnetometer? the probes are calibrated to that one field, and any drift \
+         of the field during the session goes into their parameters",
+        reference.field_nt.len()
+    ))
 }
 
 #[cfg(test)]

@@ -1,6 +1,7 @@
 //! Hostile cases of sessions and their σ, through the binary: a probe wired as a rotation of the
 //! right axes, a wrong clock offset in a session without plateaus, rows whose reference errors are
-//! shared by many rows (an interpolated slow reference, a known field that drifts).
+//! shared by many rows (an interpolated slow reference, a known field that drifts), a reference
+//! that reads one value throughout.
 
 use std::path::Path;
 
@@ -173,4 +174,39 @@ fn fit_takes_sigma_from_blocks_of_rows_that_share_their_reference_errors() {
             && msg.contains("does the reference (or --field) follow the field?"),
         "{msg}"
     );
+}
+
+/// A session whose scalar file reads one value at every sample (a stuck magnetometer) calibrates
+/// to that one field, and says so: the field's drift goes into the parameters unseen otherwise.
+#[test]
+fn a_constant_reference_in_a_session_is_said() {
+    let (_g, dir) = tmp();
+    let o = fluxcal(&["simulate", "lab", "--out-dir", "lab"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lab = dir.join("lab");
+    let scalar = std::fs::read_to_string(lab.join("scalar.csv")).unwrap();
+    let mut lines = scalar.lines();
+    let header = lines.next().unwrap();
+    let stuck: String = std::iter::once(header.to_string())
+        .chain(lines.map(|l| format!("{},50000.25", l.split(',').next().unwrap())))
+        .map(|l| l + "\n")
+        .collect();
+    std::fs::write(lab.join("stuck.csv"), stuck).unwrap();
+    let spec = std::fs::read_to_string(lab.join("session.ron")).unwrap();
+    std::fs::write(
+        lab.join("stuck.ron"),
+        spec.replace("\"scalar.csv\"", "\"stuck.csv\""),
+    )
+    .unwrap();
+    let o = fluxcal(&["calibrate", "stuck.ron", "--out", "c.json"], &lab);
+    let msg = stderr(&o);
+    assert!(o.status.success(), "{msg}");
+    assert!(
+        msg.contains("warning: the reference column F of stuck.csv reads 50000.250 nT at all ")
+            && msg.contains("a stuck or disconnected magnetometer?"),
+        "{msg}"
+    );
+    let o = fluxcal(&["calibrate", "session.ron", "--out", "d.json"], &lab);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("stuck"), "{}", stderr(&o));
 }
