@@ -97,7 +97,8 @@ fn spread_over_sigma(rows: usize, error: ReferenceError, seeds: u64) -> ([f64; 2
             cluster: None,
             temperature_c: None,
         };
-        let fit = fit_checked(&samples, &options).expect("a well-spread session fits");
+        let fit = fit_checked(&samples, &options)
+            .unwrap_or_else(|e| panic!("seed {seed}: a well-spread session fits: {e}"));
         naive[0].push(fit.std_error.scale[0]);
         naive[1].push(fit.std_error.offset[0]);
         let (fit, correlation) = with_honest_sigma(fit, &samples, &options).unwrap();
@@ -172,4 +173,26 @@ fn a_field_that_drifts_over_the_whole_record_is_doubted() {
         .collect();
     let c = row_correlation(&drift).expect("correlated");
     assert!(c.reaches_further && c.blocks == 10, "{c:?}");
+}
+
+/// A reference that barely varies (1 nT about 50 000 nT) leaves the linear step's weak direction
+/// to noise; for this seed a spurious root beside the singular quadric once won by its misfit, a
+/// model with scale factors of hundreds that Gauss-Newton did not leave. The linear step keeps the
+/// sensor's root, and the fit recovers the truth.
+#[test]
+fn a_barely_varying_reference_does_not_lead_to_a_spurious_root() {
+    let (vector, given) = session(6000, INTERPOLATED, 1156);
+    let samples = Samples {
+        vector_nt: &vector,
+        reference: Reference::PerSample(&given),
+        cluster: None,
+        temperature_c: None,
+    };
+    let linear = fluxcal::solve::linear_fit(&samples).unwrap();
+    let fit = fit_checked(&samples, &FitOptions::default().check().unwrap()).unwrap();
+    for (model, tolerance) in [(&linear.model, 1e-4), (&fit.model, 1e-5)] {
+        for (k, truth) in model.scale.iter().zip(truth().scale) {
+            assert!((k - truth).abs() < tolerance, "{model:?}");
+        }
+    }
 }

@@ -34,6 +34,22 @@ pub(crate) fn quadric_terms([x, y, z]: [f64; 3]) -> [f64; 10] {
 /// the data): polished roots reach rounding level, spurious ones miss by orders of magnitude.
 const CONSTRAINT_TOLERANCE: f64 = 1e-9;
 
+/// No magnetometer's axes differ in gain by this factor. A root beside the triple root where
+/// `M(t)` is singular can pass the constraint's tolerance; its model maps every reading onto
+/// nearly one vector (scale factors of hundreds and 10⁵, an offset as large as the field), which
+/// a reference that barely varies cannot tell from the sensor (its misfit along the weak
+/// direction is noise) and Gauss-Newton does not leave.
+const MAX_GAIN_RATIO: f64 = 100.0;
+
+/// Whether the quadric's model has axis gains within [`MAX_GAIN_RATIO`] of each other.
+fn plausible_gains(quadric: &Quadric) -> bool {
+    ErrorModel::from_quadric(quadric).is_ok_and(|m| {
+        let lo = m.scale.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = m.scale.iter().copied().fold(0.0, f64::max);
+        lo > 0.0 && hi <= MAX_GAIN_RATIO * lo
+    })
+}
+
 /// The linear step on validated data.
 pub(crate) fn linear_step(data: &Data) -> Result<LinearFit, SolveError> {
     Design::new(data, median_magnitude(data))?.solve(data)
@@ -174,6 +190,9 @@ impl Design {
                 continue;
             };
             if !(residual.abs() <= CONSTRAINT_TOLERANCE * (1.0 + q.c[9].abs())) {
+                continue;
+            }
+            if !plausible_gains(&unscale(&q, scale)) {
                 continue;
             }
             let m = misfit(t);
