@@ -207,6 +207,14 @@ pub(crate) fn plural(n: usize, noun: &str) -> String {
 #[derive(Clone, Debug, PartialEq, thiserror::Error, Serialize, Deserialize)]
 #[non_exhaustive]
 pub enum SolveError {
+    /// A calibration method of the solver registry gave no estimate (`--solver`).
+    #[error("solver {method}: {reason}")]
+    MethodRefused {
+        /// The method's name.
+        method: String,
+        /// Why, in the method's words.
+        reason: String,
+    },
     /// Not enough samples for the model.
     #[error("{}, the model needs at least {needed}: record more attitudes", plural(*n, "sample"))]
     TooFewSamples {

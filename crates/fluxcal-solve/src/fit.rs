@@ -102,7 +102,33 @@ pub fn refine_checked(
     start: &ErrorModel,
     options: &CheckedFitOptions,
 ) -> Result<Fit, SolveError> {
-    let options = options.get();
+    from_start(samples, start, options.get(), true)
+}
+
+/// The report of [`fit`] for a model found elsewhere (another method, a previous calibration),
+/// without iterating: σ̂ and the covariance `σ̂²(JᵀJ)⁻¹` evaluated at `model`, the residuals, the
+/// gate's measurements (reported, not enforced) and the plausibility check of `options`. Always
+/// the full model: `options.model` and `options.robust` are not used.
+pub fn evaluate_at(
+    samples: &Samples,
+    model: &ErrorModel,
+    options: &CheckedFitOptions,
+) -> Result<Fit, SolveError> {
+    let options = FitOptions {
+        model: ModelKind::Full,
+        robust: None,
+        ..*options.get()
+    };
+    from_start(samples, model, &options, false)
+}
+
+/// [`refine_checked`] (`iterate`) or [`evaluate_at`] (not).
+fn from_start(
+    samples: &Samples,
+    start: &ErrorModel,
+    options: &FitOptions,
+    iterate: bool,
+) -> Result<Fit, SolveError> {
     start.validate().map_err(|e| SolveError::InvalidStart {
         reason: e.to_string(),
     })?;
@@ -119,7 +145,7 @@ pub fn refine_checked(
                 });
             }
             let options = FitOptions {
-                refine: true,
+                refine: iterate,
                 ..*options
             };
             finish_full(&data, *start, ident, &options, at_start, &raw)

@@ -52,12 +52,15 @@ mod plausibility;
 mod poly;
 mod robust;
 mod row_noise;
+pub mod solver;
 mod thermal;
 mod types;
 
 pub use checked::{CheckedFitOptions, FitOption};
 pub use error::{Degeneracy, Result, SolveError};
-pub use fit::{assess, field_error, fit, fit_checked, linear_fit, refine, refine_checked};
+pub use fit::{
+    assess, evaluate_at, field_error, fit, fit_checked, linear_fit, refine, refine_checked,
+};
 pub use gate::{
     CONE_EIGENVALUE, ConditionSource, Identifiability, MAX_CONDITION, MIN_DESIGN_RATIO,
     MIN_DIRECTION_DESIGN_RATIO, MIN_SAMPLES, MIN_SAMPLES_OFFSETS, ONE_DIRECTION_EIGENVALUE,

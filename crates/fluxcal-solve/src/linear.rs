@@ -257,7 +257,7 @@ impl Line {
 }
 
 /// The adjugate (transposed cofactor matrix) of a 3×3 matrix: `M adj(M) = det(M) I`.
-fn adjugate(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+pub(crate) fn adjugate(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     let c =
         |r0: usize, r1: usize, c0: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
     [

@@ -11,5 +11,6 @@ mod no_panic;
 mod parameter_shape;
 mod plausibility;
 mod robust;
+mod solvers;
 mod subsampled_start;
 mod thermal;
