@@ -82,7 +82,8 @@ pub use fluxcal_read::load_session;
 #[doc(no_inline)]
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
 pub use paired::{
-    PairedFit, column_reference, fit_paired, guess_reference_units, paired_calibration,
+    PairedFit, column_reference, fit_paired, fit_paired_with, guess_reference_units,
+    paired_calibration,
 };
 pub use pipeline::{
     CalibrateOptions, PipelineError, SessionCalibration, Step, calibrate_session,

@@ -132,8 +132,36 @@ pub fn fit_paired(
     options: &CheckedFitOptions,
     units: Option<Units>,
 ) -> crate::Result<PairedFit> {
+    paired_by(name, axis_names, samples, options, units, |s, o| {
+        fluxcal_solve::fit_checked(s, o)
+    })
+}
+
+/// [`fit_paired`] with another method of the solver registry (`fluxcal fit --solver NAME`): its
+/// estimate dressed as a fit by [`fluxcal_solve::solver::fit_with`], then the same checks.
+pub fn fit_paired_with(
+    solver: &dyn fluxcal_solve::solver::Solver,
+    name: &str,
+    axis_names: [&str; 3],
+    samples: &Samples,
+    options: &CheckedFitOptions,
+    units: Option<Units>,
+) -> crate::Result<PairedFit> {
+    paired_by(name, axis_names, samples, options, units, |s, o| {
+        fluxcal_solve::solver::fit_with(solver, s, o)
+    })
+}
+
+fn paired_by(
+    name: &str,
+    axis_names: [&str; 3],
+    samples: &Samples,
+    options: &CheckedFitOptions,
+    units: Option<Units>,
+    fit_by: impl FnOnce(&Samples, &CheckedFitOptions) -> Result<Fit, fluxcal_solve::SolveError>,
+) -> crate::Result<PairedFit> {
     crate::check_readings(axis_names, samples.vector_nt)?;
-    let fit = fluxcal_solve::fit_checked(samples, options)?;
+    let fit = fit_by(samples, options)?;
     let (fit, correlation) = with_honest_sigma(fit, samples, options)?;
     if checked_profile(options.get()) == Some(SensorProfile::Fluxgate)
         && units != Some(Units::Counts)

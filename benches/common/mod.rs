@@ -44,17 +44,33 @@ pub fn paired(n: usize) -> Paired {
 
 /// Generates `n` paired samples of `model` with `noise_nt` per vector axis.
 pub fn paired_with(n: usize, model: &ErrorModel, noise_nt: f64, seed: u64) -> Paired {
+    // The ambient field drifts by ±3 nT over the record (as in the laboratory simulation).
+    let drift =
+        |i: usize, n: usize| 50_000.0 + 3.0 * (std::f64::consts::TAU * i as f64 / n as f64).sin();
+    paired_in(n, model, noise_nt, seed, &drift, 1.0)
+}
+
+/// [`paired_with`] in the field `field_nt(i, n)` at sample `i` of `n`, with the
+/// directions' z component uniform in `±max_z` (1: the whole sphere; less: a band about the
+/// sensor's x–y plane).
+pub fn paired_in(
+    n: usize,
+    model: &ErrorModel,
+    noise_nt: f64,
+    seed: u64,
+    field_nt: &dyn Fn(usize, usize) -> f64,
+    max_z: f64,
+) -> Paired {
     let mut rng = StdRng::seed_from_u64(seed);
     let noise = Normal::new(0.0, noise_nt).expect("a finite, non-negative noise");
     let mut vector_nt = Vec::with_capacity(n);
     let mut reference_nt = Vec::with_capacity(n);
     for i in 0..n {
-        // A uniform direction on the sphere.
-        let z: f64 = 2.0 * rng.random::<f64>() - 1.0;
+        // A uniform direction on the sphere (or its band |z| ≤ max_z).
+        let z: f64 = max_z * (2.0 * rng.random::<f64>() - 1.0);
         let phi = std::f64::consts::TAU * rng.random::<f64>();
         let r = (1.0 - z * z).sqrt();
-        // The ambient field drifts by ±3 nT over the record (as in the laboratory simulation).
-        let f = 50_000.0 + 3.0 * (std::f64::consts::TAU * i as f64 / n as f64).sin();
+        let f = field_nt(i, n);
         let bt = [f * r * phi.cos(), f * r * phi.sin(), f * z];
         let mut bm = model.measure(&bt);
         for x in &mut bm {

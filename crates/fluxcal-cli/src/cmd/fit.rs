@@ -75,6 +75,12 @@ pub struct FitArgs {
     pub skip_invalid: bool,
     #[command(flatten)]
     pub solver: output::SolverArgs,
+    /// Calibration method (`--list-solvers` names them); the default is fluxcal's Gauss-Newton fit.
+    #[arg(long = "solver", value_name = "NAME", default_value = fluxcal::solve::solver::DEFAULT_SOLVER)]
+    pub method: String,
+    /// Print the calibration methods --solver takes, and exit.
+    #[arg(long, exclusive = true)]
+    pub list_solvers: bool,
     /// Overwrite an existing output file.
     #[arg(long)]
     pub force: bool,
@@ -82,6 +88,11 @@ pub struct FitArgs {
 
 /// Runs `fluxcal fit`.
 pub fn run(args: &FitArgs) -> Result<()> {
+    if args.list_solvers {
+        crate::cmd::solvers::list();
+        return Ok(());
+    }
+    crate::cmd::solvers::check(&args.method, &args.solver)?;
     output::check_calibration_output(&args.out, args.force)?;
     output::refuse_input("--out", &args.out, std::slice::from_ref(&args.file))?;
     output::check_writable("--out", &args.out)?;
@@ -155,7 +166,8 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let options = args.solver.options()?;
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
     let paired = crate::progress::spin("fitting", || {
-        fluxcal::fit_paired(
+        crate::cmd::solvers::fit_paired(
+            &args.method,
             &name,
             [&args.x, &args.y, &args.z],
             &samples,
