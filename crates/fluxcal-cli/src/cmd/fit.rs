@@ -4,6 +4,7 @@ use crate::terminal::{say, tell};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use clap::builder::ArgPredicate;
 use clap::{Args, ValueEnum};
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
 use fluxcal::paired::ReferenceOrigin;
@@ -44,9 +45,10 @@ impl From<UnitsArg> for Units {
 #[derive(Args, Debug)]
 pub struct FitArgs {
     /// Paired samples: CSV (or Parquet, XYZ), one row per sample.
+    #[arg(default_value_if("list_solvers", ArgPredicate::IsPresent, "-"))]
     pub file: PathBuf,
     /// Where to write the calibration (.json or .ron).
-    #[arg(long)]
+    #[arg(long, default_value_if("list_solvers", ArgPredicate::IsPresent, "-"))]
     pub out: PathBuf,
     /// Column of the x component.
     #[arg(long, default_value = "x")]

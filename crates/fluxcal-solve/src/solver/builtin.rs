@@ -54,7 +54,7 @@ impl Solver for GaussNewton {
     fn summary(&self) -> &str {
         match self.solver {
             GnSolver::NormalEquations => {
-                "fluxcal's fit: gate, quadric start, damped Gauss-Newton by normal equations (default)"
+                "fluxcal's fit: gate, quadric start, damped Gauss-Newton by normal equations"
             }
             GnSolver::Qr => "fluxcal's fit with each Gauss-Newton step by Householder QR",
         }
