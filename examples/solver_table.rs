@@ -24,9 +24,10 @@ struct Row {
     outcome: Result<(Estimate, f64), Refusal>,
 }
 
-fn worst_error(estimate: &Estimate, truth: &ErrorModel) -> String {
+/// The worst error in the method's σ (`—` without one), and the worst absolute errors.
+fn worst_error(estimate: &Estimate, truth: &ErrorModel) -> [String; 2] {
     let (got, want) = (estimate.model.to_params(), truth.to_params());
-    match &estimate.std_error {
+    let in_sigma = match &estimate.std_error {
         Some(sigma) => {
             let sigma = sigma.to_array();
             let worst = (0..9)
@@ -34,19 +35,28 @@ fn worst_error(estimate: &Estimate, truth: &ErrorModel) -> String {
                 .fold(0.0f64, f64::max);
             format!("{worst:.2} σ")
         }
-        None => {
-            let max = |range: std::ops::Range<usize>, relative: bool| {
-                range
-                    .map(|i| (got[i] - want[i]).abs() / if relative { want[i].abs() } else { 1.0 })
-                    .fold(0.0f64, f64::max)
-            };
-            format!(
-                "|ΔK| {:.1e} |Δθ| {:.1e} |Δb| {:.1e}",
-                max(0..3, true),
-                max(3..6, false),
-                max(6..9, false)
-            )
-        }
+        None => "—".into(),
+    };
+    let max = |range: std::ops::Range<usize>, relative: bool| {
+        range
+            .map(|i| (got[i] - want[i]).abs() / if relative { want[i].abs() } else { 1.0 })
+            .fold(0.0f64, f64::max)
+    };
+    let absolute = format!(
+        "{:.1e} / {:.1e} / {:.1e}",
+        max(0..3, true),
+        max(3..6, false),
+        max(6..9, false)
+    );
+    [in_sigma, absolute]
+}
+
+/// A ratio: four decimals near 1, an exponent when it is huge (against a rounding-level best).
+fn ratio(x: f64) -> String {
+    if x < 1e4 {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.1e}")
     }
 }
 
@@ -93,12 +103,23 @@ fn main() {
             Truth::Model(_) => "best",
         };
         println!();
+        let header = [
+            "worst in σ",
+            "worst |ΔK/K| / |Δθ| rad / |Δb|",
+            "rms",
+            &format!("rms ÷ {against}"),
+            "iterations",
+        ];
         if markdown {
             println!(
-                "**{}** ({}, {} rows)\n\n| method | worst error | rms | rms ÷ {against} | iterations |\n|---|---|---|---|---|",
+                "**{}** ({}, {} rows)\n\n| method | {} |\n|---|---|---|---|---|---|",
                 case.name,
                 case.about,
-                case.vector_nt.len()
+                case.vector_nt.len(),
+                header
+                    .join(" | ")
+                    .replace('|', "\\|")
+                    .replace(" \\| ", " | ")
             );
         } else {
             println!(
@@ -107,13 +128,14 @@ fn main() {
                 case.about,
                 case.vector_nt.len()
             );
+            print_row("method", &header.map(String::from));
         }
         for row in &rows {
             let cells = match &row.outcome {
                 Ok((e, rms)) => {
-                    let error = match &case.truth {
+                    let [in_sigma, absolute] = match &case.truth {
                         Truth::Model(m) => worst_error(e, m),
-                        Truth::IndependentRms(_) => "(no truth)".into(),
+                        Truth::IndependentRms(_) => ["—".into(), "(no truth)".into()],
                     };
                     let converged = if e.converged() {
                         ""
@@ -121,14 +143,16 @@ fn main() {
                         " (not converged)"
                     };
                     [
-                        error,
+                        in_sigma,
+                        absolute,
                         format!("{rms:.4}"),
-                        format!("{:.4}", rms / best),
+                        ratio(rms / best),
                         format!("{}{converged}", e.iterations),
                     ]
                 }
                 Err(r) => [
                     format!("refused: {}", short(&r.reason)),
+                    String::new(),
                     "—".into(),
                     "—".into(),
                     "—".into(),
@@ -137,11 +161,15 @@ fn main() {
             if markdown {
                 println!("| {} | {} |", row.method, cells.join(" | "));
             } else {
-                println!(
-                    "  {:20} {:40} {:>12} {:>10} {:>6}",
-                    row.method, cells[0], cells[1], cells[2], cells[3]
-                );
+                print_row(&row.method, &cells);
             }
         }
     }
+}
+
+fn print_row(method: &str, cells: &[String; 5]) {
+    println!(
+        "  {:20} {:>10} {:>30} {:>12} {:>16} {:>10}",
+        method, cells[0], cells[1], cells[2], cells[3], cells[4]
+    );
 }
