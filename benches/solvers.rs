@@ -40,5 +40,9 @@ fn solvers(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, solvers);
+criterion_group! {
+    name = benches;
+    config = common::criterion();
+    targets = solvers
+}
 criterion_main!(benches);

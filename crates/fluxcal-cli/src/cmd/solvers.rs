@@ -22,9 +22,13 @@ pub fn list() {
 
 /// Refuses an unknown name (listing the known ones) and flags that another method replaces.
 pub fn check(name: &str, flags: &SolverArgs) -> Result<()> {
-    Registry::builtin().require(name).map_err(|r| {
-        anyhow::anyhow!("--solver {name}: {r}; `fluxcal fit --list-solvers` describes them")
-    })?;
+    let registry = Registry::builtin();
+    if registry.get(name).is_none() {
+        bail!(
+            "--solver {name}: no such solver; the solvers are {}",
+            registry.names().join(", ")
+        );
+    }
     if name == DEFAULT_SOLVER {
         return Ok(());
     }

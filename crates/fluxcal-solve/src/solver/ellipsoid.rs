@@ -5,7 +5,6 @@ use fluxcal_model::linalg::{det3, dot, mat_vec};
 use fluxcal_model::{ErrorModel, Quadric};
 
 use super::{Estimate, Problem, Refusal, Solver};
-use crate::data::validate;
 use crate::dense::{tall_r, thin_svd};
 use crate::linear::adjugate;
 
@@ -38,14 +37,8 @@ impl Solver for Ellipsoid {
     }
 
     fn solve(&self, problem: &Problem) -> Result<Estimate, Refusal> {
-        let data = validate(&problem.samples)?;
-        let weights = problem.checked_weights()?;
+        let (data, weights) = super::ten_coefficient_data(problem)?;
         let n = data.len();
-        if n < 10 {
-            return Err(Refusal::new(format!(
-                "{n} samples; the ten ellipsoid coefficients need at least 10"
-            )));
-        }
         let s = (data
             .bm
             .iter()

@@ -226,6 +226,22 @@ impl Default for Registry {
     }
 }
 
+/// The validated samples and weights of a closed-form method with ten coefficients, or the
+/// refusal of too few samples.
+pub(crate) fn ten_coefficient_data<'a>(
+    problem: &Problem<'a>,
+) -> Result<(crate::data::Data<'a>, Option<&'a [f64]>), Refusal> {
+    let data = crate::data::validate(&problem.samples)?;
+    let weights = problem.checked_weights()?;
+    if data.len() < 10 {
+        return Err(Refusal::new(format!(
+            "{} samples; the ten coefficients of the quadric need at least 10",
+            data.len()
+        )));
+    }
+    Ok((data, weights))
+}
+
 /// Runs `solver` on unweighted samples and dresses its estimate as a [`Fit`] for a calibration
 /// file: the method's own report when it has one, else [`crate::evaluate_at`] its estimate (σ
 /// from the Gauss-Newton covariance at that model, and the plausibility check of `options`).

@@ -4,7 +4,6 @@ use faer::Mat;
 use fluxcal_model::{ErrorModel, Quadric};
 
 use super::{Estimate, Problem, Refusal, Solver};
-use crate::data::validate;
 use crate::dense::{tall_r, thin_svd};
 
 /// The seed paper's §3 (Eqs. 14–17): the ten quadric regressors of the raw readings (nT) regressed
@@ -29,14 +28,8 @@ impl Solver for PaperLinear {
     }
 
     fn solve(&self, problem: &Problem) -> Result<Estimate, Refusal> {
-        let data = validate(&problem.samples)?;
-        let weights = problem.checked_weights()?;
+        let (data, weights) = super::ten_coefficient_data(problem)?;
         let n = data.len();
-        if n < 10 {
-            return Err(Refusal::new(format!(
-                "{n} samples; the ten quadric coefficients need at least 10"
-            )));
-        }
         // R of [√w D | √w B0], raw nT.
         let r = tall_r::<11>(n, |start, cols| {
             for k in 0..cols[0].len() {
