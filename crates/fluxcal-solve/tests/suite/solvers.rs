@@ -220,3 +220,24 @@ fn weights_are_checked_and_refused_by_methods_without_them() {
     let (k, theta, b) = worst(&e.model, &table1());
     assert!(k < 1e-9 && theta < 1e-9 && b < 1e-6, "{k} {theta} {b}");
 }
+
+#[test]
+fn evaluate_at_reports_a_given_model_without_moving_it() {
+    let session = table1_session();
+    let samples = Samples {
+        vector_nt: &session.vector_nt,
+        reference: Reference::PerSample(&session.reference_nt),
+        cluster: None,
+        temperature_c: None,
+    };
+    let options = fluxcal_solve::FitOptions::default().check().unwrap();
+    let fit = fluxcal_solve::evaluate_at(&samples, &table1(), &options).unwrap();
+    assert_eq!(fit.model, table1());
+    assert_eq!(fit.convergence.iterations, 0);
+    assert!(fit.after.rms_nt < 1e-9, "{:?}", fit.after);
+    // Gains 10 % off leave ≈ 450 nT of residual, above 1 % of the 5000 nT field: refused.
+    let mut wrong = table1();
+    wrong.scale = wrong.scale.map(|k| k * 1.1);
+    let err = fluxcal_solve::evaluate_at(&samples, &wrong, &options).unwrap_err();
+    assert!(err.to_string().contains("does not describe the data"), "{err}");
+}
