@@ -239,5 +239,8 @@ fn evaluate_at_reports_a_given_model_without_moving_it() {
     let mut wrong = table1();
     wrong.scale = wrong.scale.map(|k| k * 1.1);
     let err = fluxcal_solve::evaluate_at(&samples, &wrong, &options).unwrap_err();
-    assert!(err.to_string().contains("does not describe the data"), "{err}");
+    assert!(
+        err.to_string().contains("does not describe the data"),
+        "{err}"
+    );
 }
