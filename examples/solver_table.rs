@@ -159,6 +159,7 @@ fn main() {
                 ],
             };
             if markdown {
+                let cells = cells.map(|c| c.replace('|', "\\|"));
                 println!("| {} | {} |", row.method, cells.join(" | "));
             } else {
                 print_row(&row.method, &cells);
