@@ -20,6 +20,10 @@
 //!    scale factors, angles or offsets no real fluxgate has, or whose residual is above 1 % of the
 //!    field is refused, with the parameter, its value, the accepted range and the likely causes.
 //!
+//! [`solver`] puts this fit, its variants and the literature's methods (the seed paper's linear
+//! method as published, the MEMS ellipsoid fit, a scipy-like Levenberg-Marquardt) behind one
+//! object-safe trait, with a registry by name that a user's method joins (docs/solvers.md).
+//!
 //! [`fit_thermal`] fits the temperature-dependent kinds (`K(T)`, `b(T)`, optionally `θ(T)`) from
 //! each sample's probe temperature, started from the nine-parameter fit, behind a gate that
 //! refuses temperatures that cannot determine them ([`ThermalGate`]).
