@@ -176,7 +176,6 @@ pub fn run(args: &FitArgs) -> Result<()> {
             &options,
             units,
         )
-        .map_err(anyhow::Error::from)
     })
     .with_context(|| format!("{}", args.file.display()))?;
     if let Some(correlation) = paired.correlation {

@@ -54,12 +54,13 @@ pub fn fit_paired(
     samples: &Samples,
     options: &CheckedFitOptions,
     units: Option<fluxcal::model::Units>,
-) -> fluxcal::Result<fluxcal::PairedFit> {
+) -> Result<fluxcal::PairedFit> {
     let registry = Registry::builtin();
-    match registry.get(name).filter(|_| name != DEFAULT_SOLVER) {
+    let fitted = match registry.get(name).filter(|_| name != DEFAULT_SOLVER) {
         Some(solver) => {
             fluxcal::fit_paired_with(solver, sensor, axis_names, samples, options, units)
         }
         None => fluxcal::fit_paired(sensor, axis_names, samples, options, units),
-    }
+    };
+    Ok(fitted?)
 }

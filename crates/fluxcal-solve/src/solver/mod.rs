@@ -73,9 +73,12 @@ impl<'a> Problem<'a> {
     /// Refuses weights, for a method that has no use for them.
     pub fn refuse_weights(&self, method: &str) -> Result<(), Refusal> {
         match self.checked_weights()? {
-            Some(w) if w.iter().any(|&x| x != w[0]) => Err(Refusal::new(format!(
-                "{method} takes no per-sample weights: drop them, or use a method that takes them (paper, ellipsoid)"
-            ))),
+            // Identical weights (bit for bit) weigh nothing: accepted.
+            Some(w) if w.iter().any(|x| x.to_bits() != w[0].to_bits()) => {
+                Err(Refusal::new(format!(
+                    "{method} takes no per-sample weights: drop them, or use a method that takes them (paper, ellipsoid)"
+                )))
+            }
             _ => Ok(()),
         }
     }
