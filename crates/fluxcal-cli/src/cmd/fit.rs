@@ -4,6 +4,7 @@ use crate::terminal::{say, tell};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use clap::builder::ArgPredicate;
 use clap::{Args, ValueEnum};
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
 use fluxcal::paired::ReferenceOrigin;
@@ -44,9 +45,10 @@ impl From<UnitsArg> for Units {
 #[derive(Args, Debug)]
 pub struct FitArgs {
     /// Paired samples: CSV (or Parquet, XYZ), one row per sample.
+    #[arg(default_value_if("list_solvers", ArgPredicate::IsPresent, "-"))]
     pub file: PathBuf,
     /// Where to write the calibration (.json or .ron).
-    #[arg(long)]
+    #[arg(long, default_value_if("list_solvers", ArgPredicate::IsPresent, "-"))]
     pub out: PathBuf,
     /// Column of the x component.
     #[arg(long, default_value = "x")]
@@ -75,6 +77,12 @@ pub struct FitArgs {
     pub skip_invalid: bool,
     #[command(flatten)]
     pub solver: output::SolverArgs,
+    /// Calibration method (`--list-solvers` names them); the default is fluxcal's Gauss-Newton fit.
+    #[arg(long = "solver", value_name = "NAME", default_value = fluxcal::solve::solver::DEFAULT_SOLVER)]
+    pub method: String,
+    /// Print the calibration methods --solver takes, and exit.
+    #[arg(long, exclusive = true)]
+    pub list_solvers: bool,
     /// Overwrite an existing output file.
     #[arg(long)]
     pub force: bool,
@@ -82,6 +90,11 @@ pub struct FitArgs {
 
 /// Runs `fluxcal fit`.
 pub fn run(args: &FitArgs) -> Result<()> {
+    if args.list_solvers {
+        crate::cmd::solvers::list();
+        return Ok(());
+    }
+    crate::cmd::solvers::check(&args.method, &args.solver)?;
     output::check_calibration_output(&args.out, args.force)?;
     output::refuse_input("--out", &args.out, std::slice::from_ref(&args.file))?;
     output::check_writable("--out", &args.out)?;
@@ -155,14 +168,14 @@ pub fn run(args: &FitArgs) -> Result<()> {
     let options = args.solver.options()?;
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
     let paired = crate::progress::spin("fitting", || {
-        fluxcal::fit_paired(
+        crate::cmd::solvers::fit_paired(
+            &args.method,
             &name,
             [&args.x, &args.y, &args.z],
             &samples,
             &options,
             units,
         )
-        .map_err(anyhow::Error::from)
     })
     .with_context(|| format!("{}", args.file.display()))?;
     if let Some(correlation) = paired.correlation {
