@@ -62,5 +62,33 @@ pub fn fit_paired(
         }
         None => fluxcal::fit_paired(sensor, axis_names, samples, options, units),
     };
-    Ok(fitted?)
+    use fluxcal::solve::SolveError;
+    match fitted {
+        Ok(fit) => Ok(fit),
+        // Another method's estimate that fails the plausibility check is that method's failure on
+        // these data (the paper's bias), not outliers or an unusual sensor: say so, and name the
+        // way out rather than flags the method does not take.
+        Err(fluxcal::Error::Solve(e)) => match e {
+            SolveError::PoorFit {
+                sigma_nt, percent, ..
+            } => bail!(
+                "the {name} method's estimate does not fit the data (σ̂ {} nT > {percent} % of the \
+                 field): omit --solver, or keep it with --no-plausibility-check",
+                fluxcal::prep::significant(sigma_nt, 4)
+            ),
+            SolveError::Implausible {
+                parameter,
+                value,
+                lower,
+                upper,
+                ..
+            } => bail!(
+                "the {name} method's estimate is no sensor's ({parameter} = {}, outside [{lower}, \
+                 {upper}]): omit --solver, or keep it with --no-plausibility-check",
+                fluxcal::prep::significant(value, 4)
+            ),
+            e => Err(fluxcal::Error::Solve(e).into()),
+        },
+        Err(e) => Err(e.into()),
+    }
 }

@@ -63,18 +63,29 @@ fn another_solver_writes_a_calibration_and_bad_choices_are_refused() {
         &dir,
         &["drop --robust"],
     );
-    // The published method's estimate is implausible, and refused with the reason. (Not
-    // `refused`: the plausibility message's first line runs over 160 characters for residuals
-    // that are all alike, which only such an estimate produces.)
-    let o = fluxcal(
+    // The published method's estimate is implausible, and refused as that method's failure,
+    // naming the ways out (flags that exist), with nothing written.
+    refused(
         &["fit", "paper.csv", "--solver", "paper", "--out", "c.json"],
         &dir,
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("does not describe the data"),
-        "{}",
-        stderr(&o)
+        &[
+            "the paper method's estimate does not fit the data (σ̂ ",
+            "omit --solver, or keep it with --no-plausibility-check",
+        ],
     );
     assert!(!dir.join("c.json").exists());
+    // The flag it names writes the estimate.
+    let o = fluxcal(
+        &[
+            "fit",
+            "paper.csv",
+            "--solver",
+            "paper",
+            "--no-plausibility-check",
+            "--out",
+            "c.json",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
 }
