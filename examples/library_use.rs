@@ -15,6 +15,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut file = CalibrationFile {
         sensors: vec![],
         reference_sensor: None,
+        session_date: None,
     };
     for (i, model) in truth.iter().enumerate() {
         // 1. Columns from the application's own buffers, 2. fit, 3. estimates ± σ.

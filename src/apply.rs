@@ -1015,6 +1015,7 @@ mod tests {
                 entry("p2", &models[1], &rotations[1]),
             ],
             reference_sensor: Some("p1".into()),
+            session_date: None,
         };
         let gradient = [[2.0, -1.0, 0.5], [0.3, 4.0, -2.0], [1.0, 0.0, -3.0]]; // nT/m
         let field_at = |p: &[f64; 3], k: usize| -> [f64; 3] {
@@ -1085,6 +1086,7 @@ mod tests {
                 entry("p2", &model, &Rotation::IDENTITY),
             ],
             reference_sensor: Some("p1".into()),
+            session_date: None,
         };
         let (cal, session) = (Path::new("cal.json"), Path::new("s.ron"));
         let positions = [[0.0; 3], [1.0, 0.0, 0.0]];
@@ -1127,6 +1129,7 @@ mod tests {
                 entry("p2", &model, &Rotation::IDENTITY),
             ],
             reference_sensor: Some("p1".into()),
+            session_date: None,
         };
         let missing = SurveyCorrection::from_calibration(&calibration).unwrap_err();
         assert!(
@@ -1186,6 +1189,7 @@ mod tests {
                 entry("p2", &model, &Rotation::IDENTITY),
             ],
             reference_sensor: None,
+            session_date: None,
         };
         let (cal, session) = (Path::new("cal.json"), Path::new("s.ron"));
         let missing = SurveyCorrection::new(

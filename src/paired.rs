@@ -107,6 +107,7 @@ pub fn paired_calibration(
     CalibrationFile {
         sensors: vec![entry],
         reference_sensor: None,
+        session_date: None,
     }
 }
 

@@ -777,5 +777,6 @@ fn calibration_file(
         sensors,
         reference_sensor: (session.vector.probes.len() > 1)
             .then(|| session.vector.probes[reference_index].name.clone()),
+        session_date: session.spec.date,
     }
 }

@@ -153,6 +153,7 @@ pub fn calibration_for(models: Vec<(String, ErrorModel, [f64; 3])>) -> fluxcal::
     fluxcal::CalibrationFile {
         sensors,
         reference_sensor: Some("p1".into()),
+        session_date: None,
     }
 }
 
@@ -184,6 +185,7 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
             units: None,
         },
         skip_invalid: false,
+        date: None,
         scalar: None,
         sensors: models
             .iter()
@@ -257,6 +259,7 @@ pub fn write_survey_streamed(
             units: None,
         },
         skip_invalid: false,
+        date: None,
         scalar: None,
         sensors: models
             .iter()

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use fluxcal_model::{
     Correction, ErrorModel, Mat3, ModelError, ModelKind, ParameterMatrix, ParameterSigma, Rotation,
-    Units, Vec3,
+    SessionDate, Units, Vec3,
 };
 use serde::{Deserialize, Serialize};
 
@@ -18,6 +18,21 @@ pub struct CalibrationFile {
     /// The probe whose frame is the common frame (gradiometers only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_sensor: Option<String>,
+    /// The day the session was recorded, `YYYY-MM-DD` (from the data's date-time stamps or the
+    /// session description's `date`; absent when neither gives one): `fluxcal compare` divides
+    /// changes by the days between two files' dates.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "session_date_field"
+    )]
+    pub session_date: Option<SessionDate>,
+}
+
+fn session_date_field<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Option<SessionDate>, D::Error> {
+    fluxcal_model::deserialize_optional_date(d, "session_date")
 }
 
 /// One probe's calibration.

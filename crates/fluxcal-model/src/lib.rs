@@ -23,6 +23,7 @@
 #![deny(clippy::float_cmp)]
 
 mod correction;
+mod date;
 mod error;
 mod mat3;
 mod matrix;
@@ -36,6 +37,7 @@ mod thermal;
 mod units;
 
 pub use correction::Correction;
+pub use date::{SessionDate, deserialize_optional_date};
 pub use error::{ModelError, Result};
 pub use mat3::{Mat3, Vec3};
 pub use matrix::ParameterMatrix;

@@ -3,7 +3,7 @@
 //! Paths inside are relative to the RON file's own directory. Every field beyond the minimal form
 //! has a default, documented in `docs/formats.md`.
 
-use fluxcal_model::Units;
+use fluxcal_model::{SessionDate, Units};
 use serde::{Deserialize, Serialize};
 
 /// A synchronous multi-sensor session: one vector stream (all probes, one time column), an optional
@@ -34,6 +34,19 @@ pub struct SessionSpec {
     /// `--skip-invalid` sets it too.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub skip_invalid: bool,
+    /// The day the session was recorded (`YYYY-MM-DD`, written to the calibration file as
+    /// `session_date`). Read from the description; when it declares none and the vector file's
+    /// time stamps are date-times, loading fills in their first one's UTC day.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "date_field"
+    )]
+    pub date: Option<SessionDate>,
+}
+
+fn date_field<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<SessionDate>, D::Error> {
+    fluxcal_model::deserialize_optional_date(d, "date")
 }
 
 /// The class of sensor a session's probes are (docs/solver.md, "Sensor profiles").
@@ -243,6 +256,7 @@ impl SessionSpec {
             reference_sensor: None,
             sensor: None,
             skip_invalid: false,
+            date: None,
         }
     }
 }

@@ -31,6 +31,9 @@ pub use load::{
     load_session_with_report, read_spec, spec_from_str,
 };
 pub use paired::{PairedColumns, PairedTable, read_paired, read_paired_in};
-pub use read::{Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns};
+pub use read::{
+    Format, ReadOptions, SkipCount, SkipReason, SkipReport, Table, read_columns,
+    time_column_holds_dates,
+};
 pub use sink::{ParquetCodec, ROW_GROUP_ROWS, TableWriter};
 pub use write::{write_csv, write_parquet, write_parquet_with_row_groups};

@@ -4,10 +4,11 @@
 use std::path::{Path, PathBuf};
 
 use fluxcal_calfile::parse_words::{ron_error_words, section_words};
+use fluxcal_model::SessionDate;
 use fluxcal_prep::{ProbeStream, ReferenceStream, Session, SessionSpec, VectorStream};
 
 use crate::error::{Result, SessionError};
-use crate::read::{ColumnPlan, ColumnRole, SkipReport, Table, read_table};
+use crate::read::{ColumnPlan, ColumnRole, SkipReport, Table, read_table, time_column_holds_dates};
 
 /// The description's types by their place in the file, for parser messages.
 const SESSION_SECTIONS: &[(&str, &str)] = &[
@@ -83,6 +84,8 @@ pub fn load_session_from_spec(
     negate(&mut vector.columns, &negated_columns(&spec));
     let vector_skipped = vector.skipped.clone();
     let mut vector = vector_stream(&spec, vector);
+    let mut spec = spec;
+    spec.date = session_date(&spec, &vector_path, &vector.time_s)?;
     // Units are converted once, here: everything downstream is nT (or counts, left as they are).
     let factor = spec.vector.units.unwrap_or_default().factor_to_nt();
     // × 1 changes no value, and the pass over every reading is not free at 10⁷ samples.
@@ -131,6 +134,40 @@ pub fn load_session_from_spec(
             reference_skipped,
         },
     ))
+}
+
+/// The session's date: the declared `date`, which must be a day the vector time stamps cover
+/// when they are date-times; else the UTC day of their first one when they are; else none.
+fn session_date(
+    spec: &SessionSpec,
+    vector_path: &Path,
+    time_s: &[f64],
+) -> Result<Option<SessionDate>> {
+    let stamped = match (time_s.first(), time_s.last()) {
+        (Some(&first), Some(&last)) if time_column_holds_dates(vector_path, &spec.vector.time) => {
+            SessionDate::of_unix_seconds(first).zip(SessionDate::of_unix_seconds(last))
+        }
+        _ => None,
+    };
+    match (spec.date, stamped) {
+        (Some(declared), Some((first, last))) if !(first..=last).contains(&declared) => {
+            let span = if first == last {
+                format!("on {first}")
+            } else {
+                format!("from {first} to {last}")
+            };
+            Err(SessionError::InvalidSpec {
+                file: vector_path.to_path_buf(),
+                message: format!(
+                    "the session's date is {declared}, but the time stamps of column '{}' are \
+                     {span} (UTC); correct date in the session description or remove it",
+                    spec.vector.time
+                ),
+            })
+        }
+        (Some(declared), _) => Ok(Some(declared)),
+        (None, stamped) => Ok(stamped.map(|(first, _)| first)),
+    }
 }
 
 /// The directory a session file's paths are relative to.

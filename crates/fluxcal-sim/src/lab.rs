@@ -754,6 +754,7 @@ fn session_spec(config: &LabConfig) -> SessionSpec {
         reference_sensor: None,
         sensor: None,
         skip_invalid: false,
+        date: None,
     }
 }
 

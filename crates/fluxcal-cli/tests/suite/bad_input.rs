@@ -157,6 +157,7 @@ fn write_calibration_with(
     let mut file_value = CalibrationFile {
         sensors: names.iter().map(|n| identity_sensor(n)).collect(),
         reference_sensor: None,
+        session_date: None,
     };
     edit(&mut file_value);
     file_value.save(&dir.join(file), true).unwrap();

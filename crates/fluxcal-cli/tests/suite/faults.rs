@@ -405,6 +405,7 @@ fn identity_calibration(lab: &Path, file: &str, aligned: bool) {
     CalibrationFile {
         sensors,
         reference_sensor: Some("p1".into()),
+        session_date: None,
     }
     .save(&lab.join(file), true)
     .unwrap();

@@ -44,6 +44,7 @@ fn survey(dir: &Path, rows: usize) {
     CalibrationFile {
         sensors: vec![aligned("a"), aligned("b")],
         reference_sensor: Some("a".into()),
+        session_date: None,
     }
     .save(&dir.join("c.json"), true)
     .unwrap();

@@ -205,6 +205,25 @@ fn read_row_by_row(
     })
 }
 
+/// Whether the time column `column` of `path` holds date-times (ISO-8601 text, or a Parquet
+/// Datetime column), judged by its first data row: then its seconds count from the Unix epoch
+/// and date the recording. `false` when that row's time is a plain number of seconds, or is not
+/// readable as a time.
+pub fn time_column_holds_dates(path: &Path, column: &str) -> bool {
+    let first_row_reads_as = |role: ColumnRole| -> bool {
+        let plan = ColumnPlan {
+            names: vec![column.to_owned()],
+            roles: vec![role],
+        };
+        let Ok(mut source) = open_source(path, &plan) else {
+            return false;
+        };
+        let mut acc = Accumulator::new(path, plan, false);
+        source.fill(&mut acc, 1).is_ok() && acc.rows() > 0
+    };
+    first_row_reads_as(ColumnRole::Time) && !first_row_reads_as(ColumnRole::Number)
+}
+
 /// A file's rows, offered to an accumulator a step at a time.
 pub(crate) trait RowSource {
     /// Offers rows until `acc` holds `max_rows` accepted rows or the file ends; `false` at the end.
