@@ -54,6 +54,16 @@ pub enum CalfileError {
         /// The probes the file has, comma separated.
         available: String,
     },
+    /// Two calibration files that `fluxcal compare` cannot compare.
+    #[error("cannot compare {old} with {new}: {reason}")]
+    Incomparable {
+        /// The older file.
+        old: PathBuf,
+        /// The newer file.
+        new: PathBuf,
+        /// Why, and what to do.
+        reason: String,
+    },
     /// Serialising failed (non-finite number and the like).
     #[error("cannot serialise the calibration: {0}")]
     Serialise(String),

@@ -12,6 +12,7 @@
 #![warn(missing_docs)]
 #![deny(clippy::float_cmp)]
 
+pub mod compare;
 mod error;
 mod io;
 pub mod parse_words;
@@ -22,6 +23,6 @@ pub use error::{CalfileError, Result};
 pub use fluxcal_model::{Correction, ParameterSigma};
 pub use io::{Format, persist, temp_file_beside, write_atomically};
 pub use schema::{
-    AlignmentEntry, CalibrationFile, ConvergenceEntry, ErrorStats, ModelName, SensorCalibration,
-    SigmaFrom, SigmaScaling, SigmaSourceEntry,
+    AlignmentEntry, CalibrationFile, ConvergenceEntry, ErrorStats, ModelName, ParameterValue,
+    SensorCalibration, SigmaFrom, SigmaScaling, SigmaSourceEntry,
 };

@@ -3,8 +3,8 @@
 use std::path::Path;
 
 use fluxcal_model::{
-    Correction, ErrorModel, Mat3, ModelError, ModelKind, ParameterMatrix, ParameterSigma, Rotation,
-    SessionDate, Units, Vec3,
+    Correction, ErrorModel, Mat3, ModelError, ModelKind, Parameter, ParameterMatrix,
+    ParameterSigma, Rotation, SessionDate, Units, Vec3,
 };
 use serde::{Deserialize, Serialize};
 
@@ -202,6 +202,17 @@ impl ModelName {
     }
 }
 
+/// One parameter's value in a calibration file, with its standard error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParameterValue {
+    /// Its name and unit.
+    pub parameter: Parameter,
+    /// The value, in its unit.
+    pub value: f64,
+    /// The one-σ standard error, same unit; `None` when the file holds none.
+    pub sigma: Option<f64>,
+}
+
 /// An entry of the alignment: rotation and its σ (a convenience view of two fields).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AlignmentEntry {
@@ -257,6 +268,24 @@ impl SensorCalibration {
             theta: self.theta,
             offset: self.offset,
         }
+    }
+
+    /// Every parameter value this entry carries, with its one-σ standard error (`None` where
+    /// the file holds none), in the order of the kinds' shared table
+    /// ([`fluxcal_model::THERMAL_FULL_PARAMETERS`]): what `fluxcal compare` matches by name. The
+    /// nine of `scale`, `theta` and `offset`; a parameter held fixed has σ 0.
+    pub fn parameter_values(&self) -> Vec<ParameterValue> {
+        let values = self.error_model().to_params();
+        let sigmas = self.std_error.to_array();
+        fluxcal_model::STATIC_PARAMETERS
+            .iter()
+            .zip(values.iter().zip(sigmas))
+            .map(|(&parameter, (&value, sigma))| ParameterValue {
+                parameter,
+                value,
+                sigma: Some(sigma),
+            })
+            .collect()
     }
 
     /// The correction of this probe's readings into the common frame, `R (L bm − b)`, with `R`

@@ -45,6 +45,9 @@ enum Command {
     Demo(cmd::demo::DemoArgs),
     /// Choose the turntable attitudes that minimise the predicted σ of a lab calibration.
     Plan(cmd::plan::PlanArgs),
+    /// Compare two calibrations of the same probes: each parameter's change, its σ, whether it
+    /// is significant, and the change per day between dated sessions.
+    Compare(cmd::compare::CompareArgs),
 }
 
 fn main() -> ExitCode {
@@ -61,6 +64,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => cmd::simulate::run(args),
         Command::Demo(args) => cmd::demo::run(args),
         Command::Plan(args) => cmd::plan::run(args),
+        Command::Compare(args) => cmd::compare::run(args),
     };
     match result {
         Ok(()) => {
@@ -85,7 +89,10 @@ fn main() -> ExitCode {
                 Command::Fit(_) => advice::Door::Fit,
                 Command::Calibrate(_) => advice::Door::Calibrate,
                 Command::Apply(_) => advice::Door::Apply,
-                Command::Simulate(_) | Command::Demo(_) | Command::Plan(_) => advice::Door::Other,
+                Command::Simulate(_)
+                | Command::Demo(_)
+                | Command::Plan(_)
+                | Command::Compare(_) => advice::Door::Other,
             };
             let advice = advice::for_error(&err, door);
             tell!("{}", one_line(&err));

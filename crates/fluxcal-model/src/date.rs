@@ -17,7 +17,7 @@ impl SessionDate {
     /// The date `text` names, exactly `YYYY-MM-DD` with a day that exists (`2024-02-29` but not
     /// `2023-02-29`); otherwise why not, in words.
     pub fn parse(text: &str) -> Result<SessionDate, String> {
-        let bad = || format!("{text:?} is not a date; write it YYYY-MM-DD, e.g. \"2026-03-01\"");
+        let bad = || format!("{text:?} is not a date YYYY-MM-DD");
         let bytes = text.as_bytes();
         let digits = |range: std::ops::Range<usize>| -> Option<u32> {
             let part = bytes.get(range)?;
@@ -32,9 +32,8 @@ impl SessionDate {
         else {
             return Err(bad());
         };
-        SessionDate::from_ymd(year as i32, month, day).ok_or_else(|| {
-            format!("{text:?} is not a day of the calendar; write an existing date as YYYY-MM-DD")
-        })
+        SessionDate::from_ymd(year as i32, month, day)
+            .ok_or_else(|| format!("{text:?} is not a day of the calendar (YYYY-MM-DD)"))
     }
 
     /// The date of year, month (1–12) and day (1–31), if it exists.

@@ -159,8 +159,7 @@ fn session_date(
             Err(SessionError::InvalidSpec {
                 file: vector_path.to_path_buf(),
                 message: format!(
-                    "the session's date is {declared}, but the time stamps of column '{}' are \
-                     {span} (UTC); correct date in the session description or remove it",
+                    "date {declared}, but column '{}' runs {span} (UTC): correct date or remove it",
                     spec.vector.time
                 ),
             })

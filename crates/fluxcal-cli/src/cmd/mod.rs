@@ -2,6 +2,7 @@
 
 pub mod apply;
 pub mod calibrate;
+pub mod compare;
 pub mod demo;
 pub mod fit;
 pub mod plan;

@@ -3,6 +3,7 @@
 mod bad_input;
 mod cli;
 mod common;
+mod compare;
 mod continuous;
 mod faults;
 mod hostile_messages;
