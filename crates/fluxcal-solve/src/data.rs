@@ -169,6 +169,17 @@ pub(crate) fn median_magnitude(data: &Data) -> f64 {
 
 pub(crate) use fluxcal_model::median;
 
+/// Most values a spaced median looks at: the gate and the plausibility limits need the field's
+/// scale, not its exact median, and a full copy and selection would cost ~0.5 ms per 10⁵ samples.
+pub(crate) const MEDIAN_SAMPLES: usize = 8191;
+
+/// The median of at most [`MEDIAN_SAMPLES`] evenly spaced values (all of them when fewer).
+pub(crate) fn spaced_median(values: &[f64]) -> f64 {
+    let step = values.len().div_ceil(MEDIAN_SAMPLES).max(1);
+    let mut picked: Vec<f64> = values.iter().step_by(step).copied().collect();
+    median(&mut picked)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

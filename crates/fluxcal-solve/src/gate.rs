@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use rayon::prelude::*;
 
-use crate::data::{Data, median};
+use crate::data::{Data, median, spaced_median};
 use crate::dense::{
     cholesky, cholesky_solve, scaled_condition, symmetric_eigenvalues3, tall_r, thin_svd,
 };
@@ -405,13 +405,6 @@ pub(crate) fn sphere_centre(data: &Data, scale: f64) -> Option<[f64; 3]> {
     let x = cholesky_solve(&r, &atb);
     let c = [x[0] * scale, x[1] * scale, x[2] * scale];
     c.iter().all(|v| v.is_finite()).then_some(c)
-}
-
-/// The median of at most 8 191 evenly spaced values: the field's scale, not its exact median.
-fn spaced_median(values: &[f64]) -> f64 {
-    let step = values.len().div_ceil(8191).max(1);
-    let mut picked: Vec<f64> = values.iter().step_by(step).copied().collect();
-    median(&mut picked)
 }
 
 /// The gate's full-model result: the measurements, the linear fit it computed and the

@@ -7,7 +7,7 @@
 use fluxcal_model::ErrorModel;
 use fluxcal_model::linalg::{mat_vec, norm};
 
-use crate::data::{Data, median};
+use crate::data::{Data, MEDIAN_SAMPLES, median, spaced_median};
 use crate::error::SolveError;
 use crate::par::map_chunks;
 use crate::types::{ModelKind, Plausibility, SensorProfile, StopReason};
@@ -184,16 +184,5 @@ fn centred_median(data: &Data, model: &ErrorModel) -> f64 {
         .step_by(step)
         .map(|bm| norm(&[bm[0] - c[0], bm[1] - c[1], bm[2] - c[2]]))
         .collect();
-    median(&mut picked)
-}
-
-/// Most values a plausibility median looks at: the thresholds need the field's scale, not its
-/// exact median, and a full copy and selection would cost ~0.5 ms per 10⁵ samples.
-const MEDIAN_SAMPLES: usize = 8191;
-
-/// The median of at most [`MEDIAN_SAMPLES`] evenly spaced values (all of them when fewer).
-fn spaced_median(values: &[f64]) -> f64 {
-    let step = values.len().div_ceil(MEDIAN_SAMPLES).max(1);
-    let mut picked: Vec<f64> = values.iter().step_by(step).copied().collect();
     median(&mut picked)
 }
