@@ -3,8 +3,11 @@
 //! [`calibrate_session`] directly.
 //!
 //! In `Plateaus` mode each fit's σ takes its noise level from inside the plateaus (`row_noise`:
-//! `fluxcal-prep` measures each row's noise, the solver's `with_row_noise` makes the covariance,
-//! never below the residual σ̂'s); where that noise cannot be measured the fit keeps σ̂, and the
+//! `fluxcal-prep` measures each row's noise, the solver's `with_row_noise` makes the covariance).
+//! It is scaled up by the Birge factor `max(1, χ²/ν)` only when the residuals fail the χ² test at
+//! 1 % ([`BirgeRule::WhenInconsistent`], the default), so a fit whose residuals the measured noise
+//! explains may have a σ below the residual σ̂'s; [`BirgeRule::Always`] scales every fit and keeps
+//! its σ at or above σ̂'s. Where that noise cannot be measured the fit keeps σ̂, and the
 //! calibration file's `sigma_source` says which (docs/plateaus.md, "The σ of a plateau fit").
 //!
 //! The aligner's own σ sees only the scatter of the plateau means about the fitted rotation. Each
@@ -148,10 +151,11 @@ pub struct CalibrateOptions {
     pub timing: Option<TimingSpec>,
     /// Replaces the session's `plateaus`.
     pub plateaus: Option<PlateauSpec>,
-    /// Bootstrap replicates for the alignment σ (default [`DEFAULT_BOOTSTRAP_REPLICATES`]); 0 keeps
-    /// the aligner's noise-only σ, which is too small (see [`AlignmentUncertainty`]). In
-    /// `Plateaus` mode the σ is propagated, not resampled: any count above 0 asks for it and the
-    /// count itself is not used.
+    /// Bootstrap replicates for the alignment σ (default [`DEFAULT_BOOTSTRAP_REPLICATES`]). 0
+    /// switches every replacement of the aligner's noise-only σ off, the propagated one too, and
+    /// keeps that σ, which is too small (see [`AlignmentUncertainty`]). In `Plateaus` mode the σ is
+    /// propagated ([`AlignmentSigmaMethod::Propagated`]), not resampled: any count above 0 asks for
+    /// it and the count itself is not used.
     pub bootstrap_replicates: usize,
     /// When a `Plateaus`-mode fit's σ from the within-plateau noise is scaled by its residuals'
     /// χ²/ν (default: only when they fail the χ² test; docs/plateaus.md).
@@ -210,11 +214,11 @@ impl Default for CalibrateOptions {
 
 /// How the alignment σ was obtained.
 ///
-/// In `Plateaus` mode ([`BootstrapMethod::Propagated`]) nothing is resampled: every probe's
+/// In `Plateaus` mode ([`AlignmentSigmaMethod::Propagated`]) nothing is resampled: every probe's
 /// calibration covariance, their correlation through the shared reference noise, and the aligner's
 /// own scatter are propagated through the linearised alignment ([`alignment_sigma`]; a plateau
 /// bootstrap refits nine parameters on ~63 % distinct plateaus and is ~4.5× too large at 20
-/// plateaus). In `All` mode ([`BootstrapMethod::TimeBlocks`]) the bootstrap draws blocks of
+/// plateaus). In `All` mode ([`AlignmentSigmaMethod::TimeBlockBootstrap`]) the bootstrap draws blocks of
 /// consecutive rows and refits every probe on them ([`SampleBootstrap`], docs/alignment.md). In
 /// `StaticSamples` mode it resamples the plateaus with replacement, refits every probe's
 /// calibration on the resampled plateau-mean rows (the `Plateaus`-mode rows), realigns on the
@@ -226,7 +230,7 @@ impl Default for CalibrateOptions {
 #[derive(Clone, Debug, PartialEq)]
 pub struct AlignmentUncertainty {
     /// How the σ was obtained: propagated, or what was resampled.
-    pub method: BootstrapMethod,
+    pub method: AlignmentSigmaMethod,
     /// Replicates drawn (0 when propagated).
     pub replicates: usize,
     /// Replicates whose fit or alignment failed (left out of the spread).
@@ -242,16 +246,18 @@ pub struct AlignmentUncertainty {
     pub noise_only_covariance: Vec<Mat3>,
 }
 
-/// How the alignment σ was obtained: propagated, or what a bootstrap resampled.
+/// How the alignment σ was obtained: propagated from the calibrations, or by a bootstrap (and
+/// what it resampled).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum BootstrapMethod {
+pub enum AlignmentSigmaMethod {
     /// Not resampled: every probe's calibration covariance propagated through the linearised
     /// alignment, plus the aligner's own scatter (`Plateaus` mode, [`alignment_sigma`]).
     Propagated,
-    /// Whole plateaus drawn with replacement (`StaticSamples` mode).
-    Plateaus,
-    /// Blocks of consecutive rows in time, this many (`All` mode, see [`SampleBootstrap`]).
-    TimeBlocks(usize),
+    /// A bootstrap drawing whole plateaus with replacement (`StaticSamples` mode).
+    PlateauBootstrap,
+    /// A bootstrap drawing blocks of consecutive rows in time, this many (`All` mode, see
+    /// [`SampleBootstrap`]).
+    TimeBlockBootstrap(usize),
 }
 
 /// Everything a session calibration produced.
@@ -271,7 +277,7 @@ pub struct SessionCalibration {
     pub alignment: Option<Alignment>,
     /// Calibrated (not yet aligned) vectors per probe, nT: what the aligner saw — plateau means,
     /// or in `All` mode every fitted sample.
-    pub calibrated_plateau_means: Vec<Vec<[f64; 3]>>,
+    pub aligner_input_nt: Vec<Vec<[f64; 3]>>,
     /// The bootstrap behind the alignment σ, when it ran.
     pub alignment_uncertainty: Option<AlignmentUncertainty>,
     /// In `All` mode, the block bootstrap over time of fit and alignment, when it ran.
@@ -419,7 +425,7 @@ pub fn calibrate_session_with_steps(
     if every_sample {
         synchronous::widen_cluster_covariance(&mut fits, &samples);
     }
-    let calibrated_plateau_means = if every_sample {
+    let aligner_input_nt = if every_sample {
         synchronous::calibrated_samples(&samples, &fits)
     } else {
         calibrated_plateau_means(&samples, &fits)
@@ -429,17 +435,17 @@ pub fn calibrate_session_with_steps(
         crate::wiring::check_wiring(
             &session.spec.sensors,
             &fits,
-            &calibrated_plateau_means,
+            &aligner_input_nt,
             reference_index,
         )
         .map_err(PipelineError::Wiring)?;
         warnings.extend(crate::wiring::rotation_suspicions(
             &session.spec.sensors,
             &fits,
-            &calibrated_plateau_means,
+            &aligner_input_nt,
             reference_index,
         ));
-        let slices: Vec<&[[f64; 3]]> = calibrated_plateau_means.iter().map(Vec::as_slice).collect();
+        let slices: Vec<&[[f64; 3]]> = aligner_input_nt.iter().map(Vec::as_slice).collect();
         Some(align(&slices, reference_index, &AlignOptions::default())?)
     } else {
         None
@@ -460,7 +466,7 @@ pub fn calibrate_session_with_steps(
             );
             sample_bootstrap.as_ref().map(|b| {
                 let u = AlignmentUncertainty {
-                    method: BootstrapMethod::TimeBlocks(b.blocks),
+                    method: AlignmentSigmaMethod::TimeBlockBootstrap(b.blocks),
                     replicates: b.replicates,
                     replicates_failed: b.replicates_failed,
                     sigma_rad: b.rotation_sigma_rad.clone(),
@@ -517,7 +523,7 @@ pub fn calibrate_session_with_steps(
         samples,
         clock_offset,
         alignment,
-        calibrated_plateau_means,
+        aligner_input_nt,
         alignment_uncertainty,
         sample_bootstrap,
         within_plateau_noise,
@@ -568,7 +574,7 @@ fn bootstrap_alignment(
         ),
     };
     AlignmentUncertainty {
-        method: BootstrapMethod::Plateaus,
+        method: AlignmentSigmaMethod::PlateauBootstrap,
         replicates: options.bootstrap_replicates,
         replicates_failed: options.bootstrap_replicates - used,
         sigma_rad,

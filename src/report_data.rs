@@ -79,7 +79,7 @@ pub fn report_input(
     }
     let mut inter_probe = Vec::new();
     if let Some(a) = &result.alignment {
-        let means = &result.calibrated_plateau_means;
+        let means = &result.aligner_input_nt;
         let reference = &means[a.reference];
         for (i, probe) in means.iter().enumerate().filter(|(i, _)| *i != a.reference) {
             let name = format!(

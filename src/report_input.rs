@@ -55,7 +55,7 @@ pub fn row_times_s(result: &SessionCalibration, origin_s: f64) -> Vec<f64> {
 }
 
 /// The time of each static plateau, s from `origin_s`: the epochs of
-/// [`SessionCalibration::calibrated_plateau_means`] and of [`bar_gradients`].
+/// [`SessionCalibration::aligner_input_nt`] and of [`bar_gradients`].
 pub fn plateau_times_s(result: &SessionCalibration, origin_s: f64) -> Vec<f64> {
     result
         .samples
@@ -102,7 +102,7 @@ pub fn bar_gradients(result: &SessionCalibration) -> Result<Vec<BarGradient>, Al
         })
         .collect();
     let corrected: Vec<Vec<[f64; 3]>> = result
-        .calibrated_plateau_means
+        .aligner_input_nt
         .iter()
         .enumerate()
         .map(|(i, means)| match &result.alignment {

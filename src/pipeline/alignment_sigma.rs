@@ -109,7 +109,7 @@ pub(crate) fn propagated_uncertainty(
         row_noise,
     )?;
     Some(super::AlignmentUncertainty {
-        method: super::BootstrapMethod::Propagated,
+        method: super::AlignmentSigmaMethod::Propagated,
         replicates: 0,
         replicates_failed: 0,
         sigma_rad: s.sigma_rad,

@@ -7,7 +7,9 @@
 use fluxcal::align::{Alignment, angle_between, rotation_angle, rotation_vector};
 use fluxcal::model::linalg::{mat_mul, transpose};
 use fluxcal::model::{Mat3, Vec3};
-use fluxcal::pipeline::{BootstrapMethod, CalibrateOptions, SessionCalibration, calibrate_session};
+use fluxcal::pipeline::{
+    AlignmentSigmaMethod, CalibrateOptions, SessionCalibration, calibrate_session,
+};
 use fluxcal::sim::{LabConfig, LabSimulation, LabTruth, simulate_lab};
 
 fn simulate(config: &LabConfig) -> LabSimulation {
@@ -103,8 +105,8 @@ fn rotation_sigma_is_deterministic_whatever_the_thread_count() {
         ..sim.session.spec.plateaus.clone()
     };
     for (plateaus, method) in [
-        (None, BootstrapMethod::Propagated),
-        (Some(static_samples), BootstrapMethod::Plateaus),
+        (None, AlignmentSigmaMethod::Propagated),
+        (Some(static_samples), AlignmentSigmaMethod::PlateauBootstrap),
     ] {
         let options = CalibrateOptions {
             bootstrap_replicates: 40,
@@ -130,7 +132,7 @@ fn rotation_sigma_is_deterministic_whatever_the_thread_count() {
         assert_eq!(bits(&one), bits(&three), "{method:?}");
         let u = one.alignment_uncertainty.as_ref().unwrap();
         assert_eq!(u.method, method);
-        let drawn = if method == BootstrapMethod::Propagated {
+        let drawn = if method == AlignmentSigmaMethod::Propagated {
             0
         } else {
             40

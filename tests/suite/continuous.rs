@@ -9,7 +9,7 @@ use fluxcal::align::rotation_vector;
 use fluxcal::model::linalg::{mat_mul, transpose};
 use fluxcal::model::{PARAMETER_NAMES, Vec3};
 use fluxcal::pipeline::{
-    BootstrapMethod, CalibrateOptions, PipelineError, SessionCalibration, calibrate_session,
+    AlignmentSigmaMethod, CalibrateOptions, PipelineError, SessionCalibration, calibrate_session,
 };
 use fluxcal::prep::{AUTO_MIN_PLATEAUS, SampleMode};
 use fluxcal::sim::{LabConfig, LabSimulation, LabTruth, simulate_lab};
@@ -75,7 +75,7 @@ fn a_tumbled_session_is_fitted_sample_by_sample_and_aligned() {
     let a = result.alignment.as_ref().expect("four probes are aligned");
     let u = result.alignment_uncertainty.as_ref().expect("bootstrapped");
     assert!(
-        matches!(u.method, BootstrapMethod::TimeBlocks(n) if n > 20),
+        matches!(u.method, AlignmentSigmaMethod::TimeBlockBootstrap(n) if n > 20),
         "{:?}",
         u.method
     );
@@ -96,7 +96,7 @@ fn a_tumbled_session_is_fitted_sample_by_sample_and_aligned() {
     // What the aligner saw: every fitted sample of every probe.
     assert!(
         result
-            .calibrated_plateau_means
+            .aligner_input_nt
             .iter()
             .all(|v| v.len() == r.samples_fitted)
     );

@@ -344,7 +344,10 @@ fn the_rotation_prediction_matches_the_pipeline() {
         let (_, cal) = run(&planned_config(&config, &attitudes), 5, 100);
         let a = cal.alignment.as_ref().expect("aligned");
         let u = cal.alignment_uncertainty.as_ref().expect("propagated");
-        assert_eq!(u.method, fluxcal::pipeline::BootstrapMethod::Propagated);
+        assert_eq!(
+            u.method,
+            fluxcal::pipeline::AlignmentSigmaMethod::Propagated
+        );
         for i in 1..4 {
             let predicted = prediction.probes[i]
                 .rotation_sigma_rad

@@ -114,7 +114,7 @@ fn probes_wired_right_pass_and_every_single_fault_is_named_in_noise_units() {
             SampleMode::Plateaus
         };
         assert_eq!(mode, expected, "{}", case.name);
-        let stats = wiring_statistics(&result.fits, &result.calibrated_plateau_means, 0);
+        let stats = wiring_statistics(&result.fits, &result.aligner_input_nt, 0);
         assert_eq!(stats.len(), 3, "{}", case.name);
         for w in &stats {
             show(case.name, w);
