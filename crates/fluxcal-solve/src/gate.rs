@@ -503,7 +503,8 @@ impl Subsample {
 }
 
 /// The measurements with the centre and Jacobian taken from `start` (when given); also returns
-/// the normal-equations evaluation of the full model at `start`.
+/// the normal-equations evaluation of the full model at `start`. In steps: the centre the
+/// directions are taken about ([`best_centre`]), the condition numbers, then the verdicts.
 pub(crate) fn measure_with(
     data: &Data,
     start: Option<&ErrorModel>,
@@ -511,15 +512,62 @@ pub(crate) fn measure_with(
     raw: &RawPass,
 ) -> (Identifiability, Option<Evaluation<FULL>>) {
     let n = data.len();
-    // The centre the fit sees: the linear step's (or, for the offsets-only model, the sphere
-    // fit's), however far from zero. Large offsets are normal for MEMS sensors; a wrong centre is
-    // caught by the reading spread below, which no centre can raise.
     let field = spaced_median(&data.b0);
-    // Candidate centres, most informed first: the linear step's (or, for the offsets-only model,
-    // the sphere fit's), the sphere fit's, and zero (the raw view). A candidate is admissible when
-    // the readings lie about a field's distance from it (within a factor 2: gains beyond that are
-    // implausible); zero always is. The first whose spread passes is used; if none passes, the
-    // best of them decides. The reading spread keeps a wrong centre from inventing spread.
+    let best = best_centre(data, start, raw, field);
+    let evaluation = start
+        .and_then(|m| FullKernel::new(&m.to_params()))
+        .map(|k| evaluate_normal::<FullKernel, FULL>(&k, data, None));
+    let mut ident = Identifiability {
+        n_samples: n,
+        direction_eigenvalues: best.lam,
+        raw_direction_eigenvalues: raw.moments.eigenvalues(),
+        spread_eigenvalues: best.spread,
+        centre_nt: best.centre,
+        centred_on_linear_fit: best.from_linear,
+        condition_number: f64::INFINITY,
+        condition_source: ConditionSource::Unavailable,
+        offsets_condition_number: f64::INFINITY,
+        design_singular_values,
+        direction_design_ratio: f64::NAN,
+        verdict: None,
+        offsets_verdict: None,
+    };
+    set_condition_numbers(
+        &mut ident,
+        evaluation.as_ref(),
+        &best.moments.directions.second,
+    );
+
+    // Decide on the smaller of the corrected directions' and the readings' spreads: a wrong centre
+    // can invent direction spread, but it only lowers the readings' spread relative to it.
+    let lam: [f64; 3] = std::array::from_fn(|i| best.lam[i].min(best.spread[i]));
+    let directions_spread = lam[1] >= ONE_DIRECTION_EIGENVALUE && lam[0] >= CONE_EIGENVALUE;
+    if n >= MIN_SAMPLES && directions_spread {
+        ident.direction_design_ratio = direction_design_ratio(data);
+    }
+    // The readings' own extent in units of the field, for telling the degeneracies apart.
+    let extent = || best.moments.covariance_eigenvalues(field * field);
+    ident.verdict = full_model_verdict(&ident, lam, extent);
+    ident.offsets_verdict = if n < MIN_SAMPLES_OFFSETS {
+        Some(Degeneracy::TooFewSamples)
+    } else if !(ident.offsets_condition_number <= MAX_CONDITION) {
+        Some(Degeneracy::IllConditioned)
+    } else {
+        None
+    };
+    (ident, evaluation)
+}
+
+/// The centre the fit sees, and the directions' moments about it: the linear step's (or, for the
+/// offsets-only model, the sphere fit's), however far from zero. Large offsets are normal for
+/// MEMS sensors; a wrong centre is caught by the reading spread, which no centre can raise.
+///
+/// Candidate centres, most informed first: the linear step's (or, for the offsets-only model, the
+/// sphere fit's), the sphere fit's, and zero (the raw view). A candidate is admissible when the
+/// readings lie about a field's distance (`field`, nT) from it (within a factor 2: gains beyond
+/// that are implausible); zero always is. The first whose spread passes is used; if none passes,
+/// the best of them decides. The reading spread keeps a wrong centre from inventing spread.
+fn best_centre(data: &Data, start: Option<&ErrorModel>, raw: &RawPass, field: f64) -> Candidate {
     let linear = start.map(ErrorModel::measured_centre);
     let sphere = || sphere_centre(data, raw.median_magnitude);
     let mut best: Option<Candidate> = None;
@@ -556,63 +604,46 @@ pub(crate) fn measure_with(
         }
     }
     // Zero is always admissible, so `best` is set; the fallback only keeps this panic-free.
-    let best = best.unwrap_or_else(|| Candidate::new(data, [0.0; 3], false));
-    let centred_on_linear_fit = best.from_linear;
-    let centre_nt = best.centre;
-    let centred_all = best.moments;
-    let centred_moments = centred_all.directions;
-    let raw = raw.moments.eigenvalues();
-    let centred = best.lam;
-    let spread = best.spread;
+    best.unwrap_or_else(|| Candidate::new(data, [0.0; 3], false))
+}
 
-    let evaluation = start
-        .and_then(|m| FullKernel::new(&m.to_params()))
-        .map(|k| evaluate_normal::<FullKernel, FULL>(&k, data, None));
-    let jacobian_condition = evaluation.as_ref().map(|e| scaled_condition(&e.jtj));
-    let mut ident = Identifiability {
-        n_samples: n,
-        direction_eigenvalues: centred,
-        raw_direction_eigenvalues: raw,
-        spread_eigenvalues: spread,
-        centre_nt,
-        centred_on_linear_fit,
-        condition_number: f64::INFINITY,
-        condition_source: ConditionSource::Unavailable,
-        offsets_condition_number: f64::INFINITY,
-        design_singular_values,
-        direction_design_ratio: f64::NAN,
-        verdict: None,
-        offsets_verdict: None,
-    };
-    if let Some(c) = jacobian_condition {
-        ident.condition_number = c;
+/// The full model's condition number (the Jacobian's at the start, else the quadric design's)
+/// and the offsets-only model's: `JᵀJ` at `b = centre` is `Σ u uᵀ` over the centred directions,
+/// `centred_second`.
+fn set_condition_numbers(
+    ident: &mut Identifiability,
+    evaluation: Option<&Evaluation<FULL>>,
+    centred_second: &[[f64; 3]; 3],
+) {
+    if let Some(e) = evaluation {
+        ident.condition_number = scaled_condition(&e.jtj);
         ident.condition_source = ConditionSource::Jacobian;
     } else if ident.design_singular_values.len() == 10 {
         let r = ident.design_ratio();
         ident.condition_number = if r > 0.0 { 1.0 / r } else { f64::INFINITY };
         ident.condition_source = ConditionSource::QuadricDesign;
     }
-    // JᵀJ of the offsets-only model at b = centre is Σ u uᵀ over the centred directions.
-    if n > 0 && centre_nt.iter().all(|x| x.is_finite()) {
-        ident.offsets_condition_number = scaled_condition(&centred_moments.second);
+    if ident.n_samples > 0 && ident.centre_nt.iter().all(|x| x.is_finite()) {
+        ident.offsets_condition_number = scaled_condition(centred_second);
     }
+}
 
-    // Decide on the smaller of the corrected directions' and the readings' spreads: a wrong centre
-    // can invent direction spread, but it only lowers the readings' spread relative to it.
-    let lam: [f64; 3] = std::array::from_fn(|i| centred[i].min(spread[i]));
-    let directions_spread = lam[1] >= ONE_DIRECTION_EIGENVALUE && lam[0] >= CONE_EIGENVALUE;
-    if n >= MIN_SAMPLES && directions_spread {
-        ident.direction_design_ratio = direction_design_ratio(data);
-    }
-    ident.verdict = if n < MIN_SAMPLES {
+/// Why the full model is refused, if it is: too few samples, directions in one cone or one
+/// direction (`lam`, the smaller of the two spreads' eigenvalues), two cones, or an
+/// ill-conditioned design. `extent` gives the readings' own extent in units of the field.
+fn full_model_verdict(
+    ident: &Identifiability,
+    lam: [f64; 3],
+    extent: impl FnOnce() -> [f64; 3],
+) -> Option<Degeneracy> {
+    if ident.n_samples < MIN_SAMPLES {
         Some(Degeneracy::TooFewSamples)
     } else if lam[1] < ONE_DIRECTION_EIGENVALUE || lam[0] < CONE_EIGENVALUE {
-        // Which degeneracy: the readings' own extent in units of the field tells a circle (one
-        // rotation axis: a field-sized extent in two directions) from a patch or an arc, even
-        // when a degenerate linear fit put the centre far away.
-        let extent = centred_all.covariance_eigenvalues(field * field);
+        // Which degeneracy: the readings' extent tells a circle (one rotation axis: a
+        // field-sized extent in two directions) from a patch or an arc, even when a degenerate
+        // linear fit put the centre far away.
         Some(
-            if lam[1] >= ONE_DIRECTION_EIGENVALUE || extent[1] >= ONE_DIRECTION_EIGENVALUE {
+            if lam[1] >= ONE_DIRECTION_EIGENVALUE || extent()[1] >= ONE_DIRECTION_EIGENVALUE {
                 Degeneracy::SingleCone
             } else {
                 Degeneracy::OneDirection
@@ -626,15 +657,7 @@ pub(crate) fn measure_with(
         Some(Degeneracy::IllConditioned)
     } else {
         None
-    };
-    ident.offsets_verdict = if n < MIN_SAMPLES_OFFSETS {
-        Some(Degeneracy::TooFewSamples)
-    } else if !(ident.offsets_condition_number <= MAX_CONDITION) {
-        Some(Degeneracy::IllConditioned)
-    } else {
-        None
-    };
-    (ident, evaluation)
+    }
 }
 
 /// `σ9/σ1` of the quadric design on the whitened directions, on every sample, or on about
