@@ -341,82 +341,29 @@ impl Step {
 
 /// [`calibrate_session_checked`], calling `on_step` as each [`Step`] starts; the result is the
 /// same.
+///
+/// The steps: prepare and fit every probe, with the clock offset when asked for
+/// ([`prepare_and_fit`]); the fits' σ from the within-plateau noise; the aligner on the
+/// calibrated plateau means (or samples) ([`align_probes`]); the alignment σ that replaces the
+/// aligner's own ([`replace_alignment_sigma`]); the calibration file and its warnings.
 pub fn calibrate_session_with_steps(
     session: &Session,
     checked: &CheckedCalibrateOptions,
     on_step: &mut dyn FnMut(Step),
 ) -> Result<SessionCalibration, PipelineError> {
-    let (options, fit_options) = (checked.get(), &checked.fit);
-    let mut timing = options
-        .timing
-        .clone()
-        .unwrap_or_else(|| session.spec.timing.clone());
+    let options = checked.get();
     let plateaus = options
         .plateaus
         .clone()
         .unwrap_or_else(|| session.spec.plateaus.clone());
     let reference_index = reference_index(session)?;
-
-    on_step(Step::Preparing);
-    let mut samples = prepare_fit_samples(session, &timing, &plateaus)?;
-    let check_clock = |samples: &FitSamples, timing: &TimingSpec, estimated: bool| {
-        if !timing.check_clock_offset {
-            return Ok(None);
-        }
-        crate::clock_check::check_clock_offset(
-            session,
-            samples,
-            timing,
-            &plateaus,
-            reference_index,
-            estimated,
-        )
-    };
-    let mut warnings = Vec::new();
-    // A declared offset is checked before the fit: a wrong one can leave so few plateaus inside
-    // the reference that the fit would refuse them for their attitudes, not for the clock.
-    if !timing.estimate_clock_offset {
-        warnings.extend(check_clock(&samples, &timing, false)?);
-        if samples.report.mode == SampleMode::All && timing.check_clock_offset {
-            warnings.extend(crate::overlap_check::overlap_warning(
-                session,
-                &timing,
-                &samples.report,
-            ));
-        }
-    }
-    on_step(Step::Fitting);
-    let mut fits =
-        fit_all(&samples, fit_options).map_err(|e| explain_fit_error(e, &samples, &plateaus))?;
-    let mut clock_offset = None;
-    if timing.estimate_clock_offset {
-        on_step(Step::ClockOffset);
-        let estimate = match estimate_offset(
-            session,
-            reference_index,
-            &fits[reference_index].model,
-            &timing,
-            &plateaus,
-        ) {
-            // The estimate searches a few reference periods around the declared offset; the check
-            // scans the whole session, so a declared offset far off is refused naming one that fits.
-            Err(
-                boundary @ PipelineError::ClockOffset(
-                    fluxcal_prep::ClockOffsetError::AtSearchBoundary { .. },
-                ),
-            ) => {
-                check_clock(&samples, &timing, false)?;
-                return Err(boundary);
-            }
-            other => other?,
-        };
-        timing.clock_offset_s = estimate.offset_s;
-        samples = prepare_fit_samples(session, &timing, &plateaus)?;
-        fits = fit_all(&samples, fit_options)
-            .map_err(|e| explain_fit_error(e, &samples, &plateaus))?;
-        clock_offset = Some(estimate);
-        warnings.extend(check_clock(&samples, &timing, true)?);
-    }
+    let fitted = prepare_and_fit(session, checked, &plateaus, reference_index, on_step)?;
+    let (samples, mut fits, clock_offset, mut warnings) = (
+        fitted.samples,
+        fitted.fits,
+        fitted.clock_offset,
+        fitted.warnings,
+    );
 
     let within_plateau_noise = row_noise::apply(&samples, &mut fits, options.birge_rule);
 
@@ -430,75 +377,24 @@ pub fn calibrate_session_with_steps(
     } else {
         calibrated_plateau_means(&samples, &fits)
     };
-    let mut alignment = if session.vector.probes.len() > 1 && !options.no_align {
-        on_step(Step::Aligning);
-        crate::wiring::check_wiring(
-            &session.spec.sensors,
-            &fits,
-            &aligner_input_nt,
-            reference_index,
-        )
-        .map_err(PipelineError::Wiring)?;
-        warnings.extend(crate::wiring::rotation_suspicions(
-            &session.spec.sensors,
-            &fits,
-            &aligner_input_nt,
-            reference_index,
-        ));
-        let slices: Vec<&[[f64; 3]]> = aligner_input_nt.iter().map(Vec::as_slice).collect();
-        Some(align(&slices, reference_index, &AlignOptions::default())?)
-    } else {
-        None
-    };
-    let mut sample_bootstrap = None;
-    if alignment.is_some() && options.bootstrap_replicates > 0 {
-        on_step(Step::AlignmentSigma);
-    }
-    let alignment_uncertainty = match alignment.as_mut() {
-        Some(a) if options.bootstrap_replicates > 0 && every_sample => {
-            sample_bootstrap = synchronous::block_bootstrap(
-                &samples,
-                &fits,
-                Some((&a.rotations, reference_index)),
-                fit_options,
-                options.bootstrap_replicates,
-                options.bootstrap_seed,
-            );
-            sample_bootstrap.as_ref().map(|b| {
-                let u = AlignmentUncertainty {
-                    method: AlignmentSigmaMethod::TimeBlockBootstrap(b.blocks),
-                    replicates: b.replicates,
-                    replicates_failed: b.replicates_failed,
-                    sigma_rad: b.rotation_sigma_rad.clone(),
-                    covariance: b.rotation_covariance.clone(),
-                    noise_only_sigma_rad: a.sigma_rad.clone(),
-                    noise_only_covariance: a.rotation_covariance.clone(),
-                };
-                a.sigma_rad.clone_from(&u.sigma_rad);
-                a.rotation_covariance.clone_from(&u.covariance);
-                u
-            })
-        }
-        Some(a)
-            if options.bootstrap_replicates > 0 && samples.report.mode == SampleMode::Plateaus =>
-        {
-            // A design too poor to propagate through cannot have been fitted; the bootstrap stays
-            // as the fallback all the same.
-            let noise = within_plateau_noise.as_ref().ok();
-            let u = alignment_sigma::propagated_uncertainty(&samples, &fits, a, noise)
-                .unwrap_or_else(|| bootstrap_alignment(&samples, a, reference_index, checked));
-            a.sigma_rad.clone_from(&u.sigma_rad);
-            a.rotation_covariance.clone_from(&u.covariance);
-            Some(u)
-        }
-        Some(a) if options.bootstrap_replicates > 0 => {
-            let u = bootstrap_alignment(&samples, a, reference_index, checked);
-            a.sigma_rad.clone_from(&u.sigma_rad);
-            a.rotation_covariance.clone_from(&u.covariance);
-            Some(u)
-        }
-        _ => None,
-    };
+    let mut alignment = align_probes(
+        session,
+        options,
+        &fits,
+        &aligner_input_nt,
+        reference_index,
+        &mut warnings,
+        on_step,
+    )?;
+    let (alignment_uncertainty, sample_bootstrap) = replace_alignment_sigma(
+        &samples,
+        &fits,
+        alignment.as_mut(),
+        within_plateau_noise.as_ref().ok(),
+        reference_index,
+        checked,
+        on_step,
+    );
 
     let mut file = calibration_file(
         session,
@@ -529,6 +425,197 @@ pub fn calibrate_session_with_steps(
         within_plateau_noise,
         warnings,
     })
+}
+
+/// What [`prepare_and_fit`] gives: the samples fitted (after the final clock offset), every
+/// probe's fit, the clock offset's estimate when asked for, and the clock checks' warnings.
+struct Fitted {
+    samples: FitSamples,
+    fits: Vec<Fit>,
+    clock_offset: Option<ClockOffsetEstimate>,
+    warnings: Vec<String>,
+}
+
+/// Prepares the samples and fits every probe; when the session asks for it, estimates the clock
+/// offset from the reference probe's fit and prepares and fits again with it. A declared offset
+/// is checked against the data before the fit, an estimated one after.
+fn prepare_and_fit(
+    session: &Session,
+    checked: &CheckedCalibrateOptions,
+    plateaus: &PlateauSpec,
+    reference_index: usize,
+    on_step: &mut dyn FnMut(Step),
+) -> Result<Fitted, PipelineError> {
+    let (options, fit_options) = (checked.get(), &checked.fit);
+    let mut timing = options
+        .timing
+        .clone()
+        .unwrap_or_else(|| session.spec.timing.clone());
+    on_step(Step::Preparing);
+    let mut samples = prepare_fit_samples(session, &timing, plateaus)?;
+    let check_clock = |samples: &FitSamples, timing: &TimingSpec, estimated: bool| {
+        if !timing.check_clock_offset {
+            return Ok(None);
+        }
+        crate::clock_check::check_clock_offset(
+            session,
+            samples,
+            timing,
+            plateaus,
+            reference_index,
+            estimated,
+        )
+    };
+    let mut warnings = Vec::new();
+    // A declared offset is checked before the fit: a wrong one can leave so few plateaus inside
+    // the reference that the fit would refuse them for their attitudes, not for the clock.
+    if !timing.estimate_clock_offset {
+        warnings.extend(check_clock(&samples, &timing, false)?);
+        if samples.report.mode == SampleMode::All && timing.check_clock_offset {
+            warnings.extend(crate::overlap_check::overlap_warning(
+                session,
+                &timing,
+                &samples.report,
+            ));
+        }
+    }
+    on_step(Step::Fitting);
+    let mut fits =
+        fit_all(&samples, fit_options).map_err(|e| explain_fit_error(e, &samples, plateaus))?;
+    let mut clock_offset = None;
+    if timing.estimate_clock_offset {
+        on_step(Step::ClockOffset);
+        let estimate = match estimate_offset(
+            session,
+            reference_index,
+            &fits[reference_index].model,
+            &timing,
+            plateaus,
+        ) {
+            // The estimate searches a few reference periods around the declared offset; the check
+            // scans the whole session, so a declared offset far off is refused naming one that fits.
+            Err(
+                boundary @ PipelineError::ClockOffset(
+                    fluxcal_prep::ClockOffsetError::AtSearchBoundary { .. },
+                ),
+            ) => {
+                check_clock(&samples, &timing, false)?;
+                return Err(boundary);
+            }
+            other => other?,
+        };
+        timing.clock_offset_s = estimate.offset_s;
+        samples = prepare_fit_samples(session, &timing, plateaus)?;
+        fits =
+            fit_all(&samples, fit_options).map_err(|e| explain_fit_error(e, &samples, plateaus))?;
+        clock_offset = Some(estimate);
+        warnings.extend(check_clock(&samples, &timing, true)?);
+    }
+    Ok(Fitted {
+        samples,
+        fits,
+        clock_offset,
+        warnings,
+    })
+}
+
+/// The alignment of a session of several probes (unless switched off), on the calibrated
+/// vectors the aligner sees, after the wiring checks (a refusal, or warnings added).
+fn align_probes(
+    session: &Session,
+    options: &CalibrateOptions,
+    fits: &[Fit],
+    aligner_input_nt: &[Vec<[f64; 3]>],
+    reference_index: usize,
+    warnings: &mut Vec<String>,
+    on_step: &mut dyn FnMut(Step),
+) -> Result<Option<Alignment>, PipelineError> {
+    if session.vector.probes.len() <= 1 || options.no_align {
+        return Ok(None);
+    }
+    on_step(Step::Aligning);
+    crate::wiring::check_wiring(
+        &session.spec.sensors,
+        fits,
+        aligner_input_nt,
+        reference_index,
+    )
+    .map_err(PipelineError::Wiring)?;
+    warnings.extend(crate::wiring::rotation_suspicions(
+        &session.spec.sensors,
+        fits,
+        aligner_input_nt,
+        reference_index,
+    ));
+    let slices: Vec<&[[f64; 3]]> = aligner_input_nt.iter().map(Vec::as_slice).collect();
+    Ok(Some(align(
+        &slices,
+        reference_index,
+        &AlignOptions::default(),
+    )?))
+}
+
+/// The alignment σ that replaces the aligner's noise-only one (written into `alignment`): a
+/// block bootstrap over time in `All` mode (also returned, with the fits' σ), the calibrations'
+/// covariance propagated in `Plateaus` mode (the plateau bootstrap where that fails), the plateau
+/// bootstrap otherwise; nothing with `bootstrap_replicates` 0 or without an alignment.
+fn replace_alignment_sigma(
+    samples: &FitSamples,
+    fits: &[Fit],
+    alignment: Option<&mut Alignment>,
+    noise: Option<&WithinPlateauNoise>,
+    reference_index: usize,
+    checked: &CheckedCalibrateOptions,
+    on_step: &mut dyn FnMut(Step),
+) -> (Option<AlignmentUncertainty>, Option<SampleBootstrap>) {
+    let options = checked.get();
+    let Some(a) = alignment else {
+        return (None, None);
+    };
+    if options.bootstrap_replicates == 0 {
+        return (None, None);
+    }
+    on_step(Step::AlignmentSigma);
+    let (uncertainty, sample_bootstrap) = match samples.report.mode {
+        SampleMode::All => {
+            let sample_bootstrap = synchronous::block_bootstrap(
+                samples,
+                fits,
+                Some((&a.rotations, reference_index)),
+                &checked.fit,
+                options.bootstrap_replicates,
+                options.bootstrap_seed,
+            );
+            let uncertainty = sample_bootstrap.as_ref().map(|b| AlignmentUncertainty {
+                method: AlignmentSigmaMethod::TimeBlockBootstrap(b.blocks),
+                replicates: b.replicates,
+                replicates_failed: b.replicates_failed,
+                sigma_rad: b.rotation_sigma_rad.clone(),
+                covariance: b.rotation_covariance.clone(),
+                noise_only_sigma_rad: a.sigma_rad.clone(),
+                noise_only_covariance: a.rotation_covariance.clone(),
+            });
+            (uncertainty, sample_bootstrap)
+        }
+        // A design too poor to propagate through cannot have been fitted; the bootstrap stays
+        // as the fallback all the same.
+        SampleMode::Plateaus => (
+            Some(
+                alignment_sigma::propagated_uncertainty(samples, fits, a, noise)
+                    .unwrap_or_else(|| bootstrap_alignment(samples, a, reference_index, checked)),
+            ),
+            None,
+        ),
+        _ => (
+            Some(bootstrap_alignment(samples, a, reference_index, checked)),
+            None,
+        ),
+    };
+    if let Some(u) = &uncertainty {
+        a.sigma_rad.clone_from(&u.sigma_rad);
+        a.rotation_covariance.clone_from(&u.covariance);
+    }
+    (uncertainty, sample_bootstrap)
 }
 
 /// The plateau bootstrap of fit + alignment (see [`AlignmentUncertainty`]).
