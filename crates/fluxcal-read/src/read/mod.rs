@@ -326,6 +326,34 @@ mod tests {
     use super::*;
 
     #[test]
+    fn only_date_time_stamps_date_a_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let holds_dates = |name: &str, text: &str| {
+            let path = dir.path().join(name);
+            std::fs::write(&path, text).unwrap();
+            time_column_holds_dates(&path, "t")
+        };
+        assert!(holds_dates(
+            "iso.csv",
+            "t,x\n2026-03-01T12:00:00Z,1\n2026-03-01T12:00:01Z,2\n"
+        ));
+        assert!(holds_dates("day.csv", "x,t\n1,2026-03-01\n"));
+        assert!(!holds_dates(
+            "seconds.csv",
+            "t,x\n1772366400,1\n1772366401,2\n"
+        ));
+        assert!(!holds_dates("relative.csv", "t,x\n0.0,1\n0.04,2\n"));
+        assert!(!holds_dates("empty.csv", "t,x\n"));
+        assert!(!holds_dates("bad.csv", "t,x\nnoon,1\n2026-03-01,2\n"));
+        assert!(!holds_dates("other.csv", "s,x\n2026-03-01,1\n"));
+        assert!(holds_dates(
+            "iso.xyz",
+            "/ t x\n2026-03-01T12:00:00Z 1\n2026-03-01T12:00:01Z 2\n"
+        ));
+        assert!(!holds_dates("missing.csv.parquet", ""));
+    }
+
+    #[test]
     fn format_by_extension() {
         assert_eq!(
             Format::from_path(Path::new("a/b.CSV")).unwrap(),
