@@ -169,6 +169,7 @@ pub fn calibration_for(models: Vec<(String, ErrorModel, [f64; 3])>) -> fluxcal::
     fluxcal::CalibrationFile {
         sensors,
         reference_sensor: Some("p1".into()),
+        session_date: None,
     }
 }
 
@@ -200,6 +201,7 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
             units: None,
         },
         skip_invalid: false,
+        date: None,
         scalar: None,
         sensors: models
             .iter()
@@ -273,6 +275,7 @@ pub fn write_survey_streamed(
             units: None,
         },
         skip_invalid: false,
+        date: None,
         scalar: None,
         sensors: models
             .iter()

@@ -206,6 +206,25 @@ fn read_row_by_row(
     })
 }
 
+/// Whether the time column `column` of `path` holds date-times (ISO-8601 text, or a Parquet
+/// Datetime column), judged by its first data row: then its seconds count from the Unix epoch
+/// and date the recording. `false` when that row's time is a plain number of seconds, or is not
+/// readable as a time.
+pub fn time_column_holds_dates(path: &Path, column: &str) -> bool {
+    let first_row_reads_as = |role: ColumnRole| -> bool {
+        let plan = ColumnPlan {
+            names: vec![column.to_owned()],
+            roles: vec![role],
+        };
+        let Ok(mut source) = open_source(path, &plan) else {
+            return false;
+        };
+        let mut acc = Accumulator::new(path, plan, false);
+        source.fill(&mut acc, 1).is_ok() && acc.rows() > 0
+    };
+    first_row_reads_as(ColumnRole::Time) && !first_row_reads_as(ColumnRole::Number)
+}
+
 /// A file's rows, offered to an accumulator a step at a time.
 pub(crate) trait RowSource {
     /// Offers rows until `acc` holds `max_rows` accepted rows or the file ends; `false` at the end.
@@ -306,6 +325,34 @@ pub(crate) fn find_columns(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_date_time_stamps_date_a_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let holds_dates = |name: &str, text: &str| {
+            let path = dir.path().join(name);
+            std::fs::write(&path, text).unwrap();
+            time_column_holds_dates(&path, "t")
+        };
+        assert!(holds_dates(
+            "iso.csv",
+            "t,x\n2026-03-01T12:00:00Z,1\n2026-03-01T12:00:01Z,2\n"
+        ));
+        assert!(holds_dates("day.csv", "x,t\n1,2026-03-01\n"));
+        assert!(!holds_dates(
+            "seconds.csv",
+            "t,x\n1772366400,1\n1772366401,2\n"
+        ));
+        assert!(!holds_dates("relative.csv", "t,x\n0.0,1\n0.04,2\n"));
+        assert!(!holds_dates("empty.csv", "t,x\n"));
+        assert!(!holds_dates("bad.csv", "t,x\nnoon,1\n2026-03-01,2\n"));
+        assert!(!holds_dates("other.csv", "s,x\n2026-03-01,1\n"));
+        assert!(holds_dates(
+            "iso.xyz",
+            "/ t x\n2026-03-01T12:00:00Z 1\n2026-03-01T12:00:01Z 2\n"
+        ));
+        assert!(!holds_dates("missing.csv.parquet", ""));
+    }
 
     #[test]
     fn format_by_extension() {
