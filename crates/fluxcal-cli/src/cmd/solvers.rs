@@ -68,7 +68,7 @@ pub fn fit_paired(
         // Another method's estimate that fails the plausibility check is that method's failure on
         // these data (the paper's bias), not outliers or an unusual sensor: say so, and name the
         // way out rather than flags the method does not take.
-        Err(fluxcal::Error::Solve(e)) => match e {
+        Err(fluxcal::Error::Solve(e)) if name != DEFAULT_SOLVER => match e {
             SolveError::PoorFit {
                 sigma_nt, percent, ..
             } => bail!(
