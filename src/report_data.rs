@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use fluxcal_calfile::{ModelName, SensorCalibration};
+use fluxcal_calfile::SensorCalibration;
 use fluxcal_model::linalg::{mat_vec, norm};
 use fluxcal_prep::Session;
 use fluxcal_report::{
@@ -183,11 +183,7 @@ fn parameter_row(entry: &SensorCalibration) -> ParameterRow {
     ParameterRow {
         name: entry.name.clone(),
         // The words of `--model`.
-        model: match entry.model {
-            ModelName::Full => "full",
-            ModelName::OffsetsOnly => "offsets",
-        }
-        .into(),
+        model: entry.model.kind().flag_name().into(),
         // The profile whose limits the fit passed, as the calibration file records it.
         profile: entry.sensor.clone(),
         scale: entry.scale,

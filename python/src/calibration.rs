@@ -122,13 +122,7 @@ impl Calibration {
             d.set_item("alignment", s.alignment.map(|m| arrays::mat3_out(py, &m)))?;
             d.set_item("alignment_sigma_rad", s.alignment_sigma_rad)?;
             d.set_item("position", s.position.map(|p| PyArray1::from_slice(py, &p)))?;
-            d.set_item(
-                "model",
-                match s.model {
-                    fluxcal::calfile::ModelName::Full => "full",
-                    fluxcal::calfile::ModelName::OffsetsOnly => "offsets",
-                },
-            )?;
+            d.set_item("model", s.model.kind().flag_name())?;
             d.set_item("n_samples", s.n_samples)?;
             d.set_item("residual_rms_nt", s.residual.rms_nt)?;
             d.set_item("sensor", s.sensor.clone())?;

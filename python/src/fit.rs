@@ -206,10 +206,7 @@ impl PyFit {
     /// `"full"` or `"offsets"`.
     #[getter]
     fn model(&self) -> &'static str {
-        match self.fit.model_kind {
-            ModelKind::Full => "full",
-            ModelKind::OffsetsOnly => "offsets",
-        }
+        self.fit.model_kind.flag_name()
     }
 
     /// The calibration file of this probe under `name`, as `fluxcal fit --name NAME` writes it.

@@ -159,6 +159,10 @@ pub enum ModelName {
     Full,
     /// The offsets only, with `K = I` and `θ = 0` held fixed.
     OffsetsOnly,
+    /// The nine at `thermal.t0_c`, with `K(T)` and `b(T)` (the `thermal` block).
+    Thermal,
+    /// As `thermal`, with `θ(T)` too.
+    ThermalFull,
 }
 
 impl ModelName {
@@ -167,6 +171,8 @@ impl ModelName {
         match self {
             ModelName::Full => ModelKind::Full,
             ModelName::OffsetsOnly => ModelKind::OffsetsOnly,
+            ModelName::Thermal => ModelKind::Thermal,
+            ModelName::ThermalFull => ModelKind::ThermalFull,
         }
     }
 
@@ -175,6 +181,8 @@ impl ModelName {
         match self {
             ModelName::Full => "full",
             ModelName::OffsetsOnly => "offsets_only",
+            ModelName::Thermal => "thermal",
+            ModelName::ThermalFull => "thermal_full",
         }
     }
 
@@ -183,6 +191,8 @@ impl ModelName {
         match kind {
             ModelKind::Full => ModelName::Full,
             ModelKind::OffsetsOnly => ModelName::OffsetsOnly,
+            ModelKind::Thermal => ModelName::Thermal,
+            ModelKind::ThermalFull => ModelName::ThermalFull,
         }
     }
 }

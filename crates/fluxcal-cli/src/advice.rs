@@ -259,8 +259,5 @@ pub fn fit_warnings(name: &str, fit: &Fit) -> Vec<String> {
 
 /// The model as the flag spells it.
 pub fn model_name(kind: ModelKind) -> &'static str {
-    match kind {
-        ModelKind::Full => "full",
-        ModelKind::OffsetsOnly => "offsets",
-    }
+    kind.flag_name()
 }

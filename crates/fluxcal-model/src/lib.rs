@@ -16,7 +16,7 @@
 //! once), [`ParameterMatrix`] (covariances over them), [`ParameterSigma`] (standard errors), [`Correction`] (the inverse
 //! model as one matrix and offset, for batches) and [`Rotation`] (proper rotations).
 //! The temperature-dependent model `Bm = A(θ(T)) K(T) (Bt + b(T))` is [`ThermalModel`], its
-//! kinds [`ThermalKind`].
+//! kinds [`ModelKind::Thermal`] and [`ModelKind::ThermalFull`].
 //! It must not know about files, solvers, sessions or probes: it depends on serde only.
 //! The conventions are written down once, in `docs/model.md`.
 #![warn(missing_docs)]
@@ -42,7 +42,7 @@ pub use matrix::ParameterMatrix;
 pub use model::ErrorModel;
 pub use parameters::{
     ModelKind, PARAMETER_NAMES, PARAMETER_UNITS, Parameter, STATIC_PARAMETERS,
-    THERMAL_FULL_PARAMETERS, THERMAL_PARAMETERS, ThermalKind,
+    THERMAL_FULL_PARAMETERS, THERMAL_PARAMETERS,
 };
 pub use quadric::Quadric;
 pub use rotation::Rotation;

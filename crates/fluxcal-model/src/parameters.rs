@@ -82,6 +82,12 @@ const fn fields<const N: usize>(table: &[Parameter; N], units: bool) -> [&'stati
 }
 
 /// Which error model a fit estimates.
+///
+/// The static kinds (`Full`, `OffsetsOnly`) are fitted by the nine-parameter solver; the thermal
+/// kinds (`Thermal`, `ThermalFull`, docs/model.md "Temperature") need each sample's probe
+/// temperature and are fitted from the nine-parameter fit by the thermal solver. The thermal
+/// variants serialise as the calibration file's `"model"` spells them (`thermal`,
+/// `thermal_full`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum ModelKind {
     /// The nine-parameter model: scale factors, non-orthogonality angles, offsets.
@@ -91,6 +97,13 @@ pub enum ModelKind {
     /// single-axis data, such as straight survey lines. Its results carry the nine parameters of
     /// the full model, with `K` and `θ` held fixed.
     OffsetsOnly,
+    /// `K(T)` and `b(T)`: fifteen parameters, [`THERMAL_PARAMETERS`], all estimated.
+    #[serde(rename = "thermal")]
+    Thermal,
+    /// `K(T)`, `b(T)` and `θ(T)`: eighteen parameters, [`THERMAL_FULL_PARAMETERS`], all
+    /// estimated.
+    #[serde(rename = "thermal_full")]
+    ThermalFull,
 }
 
 impl ModelKind {
@@ -99,6 +112,8 @@ impl ModelKind {
     pub const fn parameters(self) -> &'static [Parameter] {
         match self {
             ModelKind::Full | ModelKind::OffsetsOnly => &STATIC_PARAMETERS,
+            ModelKind::Thermal => &THERMAL_PARAMETERS,
+            ModelKind::ThermalFull => &THERMAL_FULL_PARAMETERS,
         }
     }
 
@@ -111,9 +126,9 @@ impl ModelKind {
     /// others are held fixed, with zero rows and columns in the covariance.
     pub const fn estimated(self) -> std::ops::Range<usize> {
         match self {
-            ModelKind::Full => 0..STATIC_PARAMETERS.len(),
             // The offsets are the last three of the static model.
             ModelKind::OffsetsOnly => 6..STATIC_PARAMETERS.len(),
+            ModelKind::Full | ModelKind::Thermal | ModelKind::ThermalFull => 0..self.count(),
         }
     }
 
@@ -127,49 +142,26 @@ impl ModelKind {
     pub fn names(self) -> impl Iterator<Item = &'static str> {
         self.parameters().iter().map(|p| p.name)
     }
-}
 
-/// A model whose parameters move with the probe's own temperature (docs/model.md,
-/// "Temperature"): `Bm = A(θ(T)) K(T) (Bt + b(T))`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ThermalKind {
-    /// `K(T)` and `b(T)`: fifteen parameters, [`THERMAL_PARAMETERS`].
-    Thermal,
-    /// `K(T)`, `b(T)` and `θ(T)`: eighteen parameters, [`THERMAL_FULL_PARAMETERS`].
-    ThermalFull,
-}
-
-impl ThermalKind {
-    /// The parameters, in order (`k, θ, b, α, β`, then `γ` for `thermal-full`).
-    pub const fn parameters(self) -> &'static [Parameter] {
-        match self {
-            ThermalKind::Thermal => &THERMAL_PARAMETERS,
-            ThermalKind::ThermalFull => &THERMAL_FULL_PARAMETERS,
-        }
+    /// Whether the parameters move with the probe's temperature (`Thermal`, `ThermalFull`).
+    pub const fn is_thermal(self) -> bool {
+        matches!(self, ModelKind::Thermal | ModelKind::ThermalFull)
     }
 
-    /// How many parameters the kind has (all of them estimated).
-    pub const fn count(self) -> usize {
-        self.parameters().len()
-    }
-
-    /// Whether the angles move with temperature (`γ`).
+    /// Whether the angles move with temperature (`γ`, `ThermalFull` only).
     pub const fn has_angle_terms(self) -> bool {
-        matches!(self, ThermalKind::ThermalFull)
+        matches!(self, ModelKind::ThermalFull)
     }
 
-    /// The name as the command line spells it (`thermal`, `thermal-full`).
-    pub const fn name(self) -> &'static str {
+    /// The name as the command line's `--model` spells it (`full`, `offsets`, `thermal`,
+    /// `thermal-full`).
+    pub const fn flag_name(self) -> &'static str {
         match self {
-            ThermalKind::Thermal => "thermal",
-            ThermalKind::ThermalFull => "thermal-full",
+            ModelKind::Full => "full",
+            ModelKind::OffsetsOnly => "offsets",
+            ModelKind::Thermal => "thermal",
+            ModelKind::ThermalFull => "thermal-full",
         }
-    }
-
-    /// The parameters' names, in order.
-    pub fn names(self) -> impl Iterator<Item = &'static str> {
-        self.parameters().iter().map(|p| p.name)
     }
 }
 
@@ -203,17 +195,20 @@ mod tests {
 
     #[test]
     fn the_thermal_kinds_add_alpha_beta_gamma_after_the_static_nine() {
-        assert_eq!(ThermalKind::Thermal.count(), 15);
-        assert_eq!(ThermalKind::ThermalFull.count(), 18);
-        for kind in [ThermalKind::Thermal, ThermalKind::ThermalFull] {
+        assert_eq!(ModelKind::Thermal.count(), 15);
+        assert_eq!(ModelKind::ThermalFull.count(), 18);
+        for kind in [ModelKind::Thermal, ModelKind::ThermalFull] {
             assert_eq!(&kind.parameters()[..9], &STATIC_PARAMETERS[..]);
+            assert_eq!(kind.estimated(), 0..kind.count());
+            assert!(kind.is_thermal());
         }
-        let names: Vec<_> = ThermalKind::ThermalFull.names().skip(9).collect();
+        assert!(!ModelKind::Full.is_thermal() && !ModelKind::OffsetsOnly.is_thermal());
+        let names: Vec<_> = ModelKind::ThermalFull.names().skip(9).collect();
         assert_eq!(
             names,
             ["αx", "αy", "αz", "βx", "βy", "βz", "γx", "γy", "γz"]
         );
-        let units: Vec<_> = ThermalKind::ThermalFull.parameters()[9..]
+        let units: Vec<_> = ModelKind::ThermalFull.parameters()[9..]
             .iter()
             .map(|p| p.unit)
             .collect();
@@ -223,7 +218,13 @@ mod tests {
                 "1/°C", "1/°C", "1/°C", "nT/°C", "nT/°C", "nT/°C", "rad/°C", "rad/°C", "rad/°C"
             ]
         );
-        assert!(!ThermalKind::Thermal.has_angle_terms());
-        assert_eq!(ThermalKind::ThermalFull.name(), "thermal-full");
+        assert!(!ModelKind::Thermal.has_angle_terms());
+        assert_eq!(ModelKind::ThermalFull.flag_name(), "thermal-full");
+        // The file's names; the static kinds keep their old serde names.
+        assert_eq!(
+            serde_json::to_string(&ModelKind::ThermalFull).unwrap(),
+            "\"thermal_full\""
+        );
+        assert_eq!(serde_json::to_string(&ModelKind::Full).unwrap(), "\"Full\"");
     }
 }

@@ -15,10 +15,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::mat3::Vec3;
 use crate::model::ErrorModel;
-use crate::parameters::ThermalKind;
+use crate::parameters::ModelKind;
 
 /// The number of parameters of the `thermal-full` kind: `k, θ, b, α, β, γ`.
-const FULL_COUNT: usize = ThermalKind::ThermalFull.count();
+const FULL_COUNT: usize = ModelKind::ThermalFull.count();
 
 /// A fluxgate whose scale factors, offsets and (optionally) angles move linearly with its
 /// temperature.
@@ -70,7 +70,7 @@ impl ThermalModel {
     }
 
     /// The parameters of `kind` in its order (`k, θ, b, α, β`, and `γ` for `thermal-full`).
-    pub fn to_params(&self, kind: ThermalKind) -> Vec<f64> {
+    pub fn to_params(&self, kind: ModelKind) -> Vec<f64> {
         let n = kind.count();
         let mut p = self.at_t0.to_params().to_vec();
         p.extend(self.scale_per_c);
@@ -82,7 +82,7 @@ impl ThermalModel {
 
     /// The inverse of [`ThermalModel::to_params`] (`γ` zero for `thermal`); `None` when `p`
     /// does not have `kind`'s count.
-    pub fn from_params(kind: ThermalKind, p: &[f64], t0_c: f64) -> Option<Self> {
+    pub fn from_params(kind: ModelKind, p: &[f64], t0_c: f64) -> Option<Self> {
         if p.len() != kind.count() {
             return None;
         }
@@ -155,17 +155,17 @@ mod tests {
     #[allow(clippy::float_cmp)]
     fn the_parameters_round_trip_in_the_kinds_order() {
         let m = truth();
-        let p = m.to_params(ThermalKind::ThermalFull);
+        let p = m.to_params(ModelKind::ThermalFull);
         assert_eq!(p.len(), 18);
         assert!((p[9] - 28e-6).abs() < 1e-18 && (p[12] - 0.3).abs() < 1e-15);
         assert!((p[15] - 2e-6).abs() < 1e-18);
-        let back = ThermalModel::from_params(ThermalKind::ThermalFull, &p, m.t0_c).unwrap();
+        let back = ThermalModel::from_params(ModelKind::ThermalFull, &p, m.t0_c).unwrap();
         assert_eq!(back, m);
-        let p15 = m.to_params(ThermalKind::Thermal);
+        let p15 = m.to_params(ModelKind::Thermal);
         assert_eq!(p15.len(), 15);
-        let back = ThermalModel::from_params(ThermalKind::Thermal, &p15, m.t0_c).unwrap();
+        let back = ThermalModel::from_params(ModelKind::Thermal, &p15, m.t0_c).unwrap();
         assert_eq!(back.theta_rad_per_c, [0.0; 3]);
-        assert!(ThermalModel::from_params(ThermalKind::Thermal, &p, m.t0_c).is_none());
+        assert!(ThermalModel::from_params(ModelKind::Thermal, &p, m.t0_c).is_none());
     }
 
     #[test]
@@ -174,7 +174,7 @@ mod tests {
         let bm = [31_000.0, -12_000.0, 40_500.0];
         for t_c in [-5.0, 20.0, 41.5] {
             let (_, jac) = m.correct_with_jacobian(&bm, t_c);
-            let p = m.to_params(ThermalKind::ThermalFull);
+            let p = m.to_params(ModelKind::ThermalFull);
             for j in 0..18 {
                 // Steps sized to each parameter's scale: relative, angle, nT, per °C.
                 let h = [1e-7, 1e-7, 1e-3, 1e-9, 1e-4, 1e-9][j / 3];
@@ -182,7 +182,7 @@ mod tests {
                 up[j] += h;
                 dn[j] -= h;
                 let at = |q: &[f64]| {
-                    ThermalModel::from_params(ThermalKind::ThermalFull, q, m.t0_c)
+                    ThermalModel::from_params(ModelKind::ThermalFull, q, m.t0_c)
                         .unwrap()
                         .correct(&bm, t_c)
                 };

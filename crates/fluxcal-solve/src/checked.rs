@@ -35,6 +35,8 @@ pub enum FitOption {
     Temperature,
     /// Robust re-weighting, [`FitOptions::robust`].
     Robust,
+    /// Which model, [`FitOptions::model`].
+    Model,
 }
 
 impl FitOption {
@@ -52,6 +54,7 @@ impl FitOption {
             FitOption::RowNoise => "row noise",
             FitOption::Temperature => "temperature",
             FitOption::Robust => "robust",
+            FitOption::Model => "model",
         }
     }
 }

@@ -158,6 +158,12 @@ fn unidentifiable_line(
 ) -> String {
     use crate::ModelKind;
     use crate::gate::{MAX_CONDITION, MIN_SAMPLES, MIN_SAMPLES_OFFSETS};
+    // A thermal fit starts from the nine-parameter one: its gate speaks for it.
+    let model = if model.is_thermal() {
+        ModelKind::Full
+    } else {
+        model
+    };
     match (model, reason) {
         (ModelKind::Full, Degeneracy::TooFewSamples) => format!(
             "{}, at least {MIN_SAMPLES} needed: record more attitudes (a few dozen, spread over the sphere)",
@@ -187,7 +193,7 @@ fn unidentifiable_line(
                 "the attitudes do not determine every parameter ({measured}): add attitudes that spread the field over the sphere, or fit the offsets-only model"
             )
         }
-        (ModelKind::OffsetsOnly, _) => format!(
+        (ModelKind::OffsetsOnly | ModelKind::Thermal | ModelKind::ThermalFull, _) => format!(
             "the field directions do not vary enough to fix even the three offsets (condition number {}): record samples at other headings",
             short(offsets_condition_number)
         ),

@@ -74,6 +74,19 @@ pub fn fit_checked(samples: &Samples, options: &CheckedFitOptions) -> Result<Fit
             let start = ident.centre_nt;
             finish_offsets(&data, start, ident, options, &raw)
         }
+        ModelKind::Thermal | ModelKind::ThermalFull => Err(thermal_kind_refused(options.model)),
+    }
+}
+
+/// The nine-parameter solver does not fit the thermal kinds: they need the temperatures
+/// ([`crate::fit_thermal`]).
+fn thermal_kind_refused(kind: ModelKind) -> SolveError {
+    SolveError::InvalidOption {
+        option: crate::checked::FitOption::Model,
+        reason: format!(
+            "--model {} needs each sample's probe temperature; the nine-parameter fit takes full or offsets",
+            kind.flag_name()
+        ),
     }
 }
 
@@ -133,6 +146,7 @@ pub fn refine_checked(
             }
             finish_offsets(&data, start.offset, ident, options, &raw)
         }
+        ModelKind::Thermal | ModelKind::ThermalFull => Err(thermal_kind_refused(options.model)),
     }
 }
 

@@ -110,7 +110,8 @@ impl Identifiability {
     /// The error the gate raises for `kind`, if it refuses.
     pub fn refusal(&self, kind: ModelKind) -> Option<SolveError> {
         let reason = match kind {
-            ModelKind::Full => self.verdict?,
+            // The thermal kinds start from the nine-parameter fit and its gate.
+            ModelKind::Full | ModelKind::Thermal | ModelKind::ThermalFull => self.verdict?,
             ModelKind::OffsetsOnly => self.offsets_verdict?,
         };
         Some(SolveError::Unidentifiable {

@@ -289,6 +289,8 @@ fn parts_of(rows: &[RowTerm], kind: ModelKind) -> Option<(Vec<f64>, Vec<Vec<f64>
     match kind {
         ModelKind::Full => parts::<FULL>(rows, &std::array::from_fn(|a| first + a)),
         ModelKind::OffsetsOnly => parts::<OFFSETS>(rows, &std::array::from_fn(|a| first + a)),
+        // The rows' terms are the nine-parameter model's; a thermal fit keeps its own σ.
+        ModelKind::Thermal | ModelKind::ThermalFull => None,
     }
 }
 

@@ -13,7 +13,7 @@
 //!   toward zero; below [`MIN_THERMAL_SHARE`] the fit is refused.
 
 use fluxcal_model::linalg::norm;
-use fluxcal_model::{ParameterMatrix, ThermalKind, ThermalModel, median};
+use fluxcal_model::{ParameterMatrix, ThermalModel, median};
 use serde::{Deserialize, Serialize};
 
 use crate::checked::FitOption;
@@ -35,8 +35,9 @@ pub const TEMPERATURE_RANGE_C: [f64; 2] = [-80.0, 150.0];
 /// What the thermal fit is asked for.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ThermalOptions {
-    /// Which thermal model.
-    pub kind: ThermalKind,
+    /// Which thermal model ([`ModelKind::Thermal`] or [`ModelKind::ThermalFull`]; a static
+    /// kind is refused).
+    pub kind: ModelKind,
     /// The reference temperature T0, °C (default: the median of the samples' temperatures).
     pub t0_c: Option<f64>,
     /// The options of the nine-parameter fit it starts from; `max_iterations` and `tolerance`
@@ -48,7 +49,7 @@ pub struct ThermalOptions {
 impl Default for ThermalOptions {
     fn default() -> Self {
         ThermalOptions {
-            kind: ThermalKind::Thermal,
+            kind: ModelKind::Thermal,
             t0_c: None,
             fit: FitOptions::default(),
         }
@@ -79,7 +80,7 @@ impl ThermalGate {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ThermalFit {
     /// Which thermal model.
-    pub kind: ThermalKind,
+    pub kind: ModelKind,
     /// The estimate: the static model at `t0_c` and the temperature coefficients.
     pub model: ThermalModel,
     /// The nine-parameter fit it started from.
@@ -105,6 +106,15 @@ pub struct ThermalFit {
 /// whether the temperatures determine the thermal terms (refusing with the reason and the fix
 /// when they do not), then refines all the kind's parameters by Levenberg-Marquardt.
 pub fn fit_thermal(samples: &Samples, options: &ThermalOptions) -> Result<ThermalFit, SolveError> {
+    if !options.kind.is_thermal() {
+        return Err(SolveError::InvalidOption {
+            option: FitOption::Model,
+            reason: format!(
+                "the thermal fit takes --model thermal or thermal-full, not {}",
+                options.kind.flag_name()
+            ),
+        });
+    }
     let temperatures = samples
         .temperature_c
         .ok_or_else(|| SolveError::InvalidOption {
@@ -133,16 +143,12 @@ pub fn fit_thermal(samples: &Samples, options: &ThermalOptions) -> Result<Therma
         .unwrap_or_else(|| median(&mut temperatures.to_vec()));
     let first = ThermalModel::constant(start.model, t0_c);
     match options.kind {
-        ThermalKind::Thermal => {
-            solve::<{ ThermalKind::Thermal.count() }>(&data, temperatures, first, start, options)
+        ModelKind::Thermal => {
+            solve::<{ ModelKind::Thermal.count() }>(&data, temperatures, first, start, options)
         }
-        ThermalKind::ThermalFull => solve::<{ ThermalKind::ThermalFull.count() }>(
-            &data,
-            temperatures,
-            first,
-            start,
-            options,
-        ),
+        ModelKind::ThermalFull | ModelKind::Full | ModelKind::OffsetsOnly => {
+            solve::<{ ModelKind::ThermalFull.count() }>(&data, temperatures, first, start, options)
+        }
     }
 }
 
@@ -370,7 +376,7 @@ mod tests {
             offset_nt_per_c: [0.3, -0.05, 0.45],
             theta_rad_per_c: [2e-6, -1e-6, 3e-6],
         };
-        let kind = ThermalKind::ThermalFull;
+        let kind = ModelKind::ThermalFull;
         let p = model.to_params(kind);
         let bm = [31_000.0, -12_000.0, 27_500.0];
         for t_c in [-4.0, 37.0] {

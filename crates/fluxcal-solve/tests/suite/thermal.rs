@@ -2,7 +2,7 @@
 //! attitudes repeated at four temperatures, honest σ on a noisy one, and the gate's refusals.
 
 use crate::common::*;
-use fluxcal_model::{ErrorModel, ThermalKind, ThermalModel};
+use fluxcal_model::{ErrorModel, ModelKind, ThermalModel};
 use fluxcal_solve::{Reference, Samples, SolveError, ThermalOptions, fit_thermal};
 use rand_distr::{Distribution, Normal};
 
@@ -43,7 +43,7 @@ fn session(levels: &[f64]) -> (Vec<[f64; 3]>, Vec<f64>) {
     (dirs, t)
 }
 
-fn options(kind: ThermalKind) -> ThermalOptions {
+fn options(kind: ModelKind) -> ThermalOptions {
     ThermalOptions {
         kind,
         t0_c: Some(20.0),
@@ -62,10 +62,7 @@ fn samples<'a>(bm: &'a [[f64; 3]], t: &'a [f64]) -> Samples<'a> {
 
 #[test]
 fn noise_free_sessions_are_recovered_exactly() {
-    for (kind, gamma) in [
-        (ThermalKind::Thermal, false),
-        (ThermalKind::ThermalFull, true),
-    ] {
+    for (kind, gamma) in [(ModelKind::Thermal, false), (ModelKind::ThermalFull, true)] {
         let want = truth(gamma);
         let (dirs, t) = session(&LEVELS_C);
         let bm = readings(&want, &dirs, &t);
@@ -108,7 +105,7 @@ fn noise_free_sessions_are_recovered_exactly() {
 /// One noisy session: every parameter within 4.5 σ of the truth, and σ̂ the noise.
 #[test]
 fn a_noisy_session_is_fitted_within_its_sigma() {
-    let kind = ThermalKind::ThermalFull;
+    let kind = ModelKind::ThermalFull;
     let want = truth(true);
     let (dirs, t) = session(&LEVELS_C);
     let mut bm = readings(&want, &dirs, &t);
@@ -137,7 +134,7 @@ fn a_noisy_session_is_fitted_within_its_sigma() {
 }
 
 fn refusal(bm: &[[f64; 3]], t: &[f64]) -> String {
-    match fit_thermal(&samples(bm, t), &options(ThermalKind::Thermal)) {
+    match fit_thermal(&samples(bm, t), &options(ModelKind::Thermal)) {
         Err(e @ SolveError::ThermalUndetermined { .. }) => e.to_string(),
         other => panic!("expected a refusal, got {other:?}"),
     }
@@ -191,22 +188,22 @@ fn missing_or_impossible_temperatures_are_bad_input() {
         temperature_c: None,
         ..samples(&bm, &t)
     };
-    let e = fit_thermal(&none, &options(ThermalKind::Thermal)).unwrap_err();
+    let e = fit_thermal(&none, &options(ModelKind::Thermal)).unwrap_err();
     assert!(e.to_string().contains("temperature (°C)"), "{e}");
     t[7] = 250.0;
-    let e = fit_thermal(&samples(&bm, &t), &options(ThermalKind::Thermal)).unwrap_err();
+    let e = fit_thermal(&samples(&bm, &t), &options(ModelKind::Thermal)).unwrap_err();
     assert!(
         matches!(e, SolveError::InvalidTemperature { index: 7, .. }),
         "{e}"
     );
     t[7] = f64::NAN;
-    let e = fit_thermal(&samples(&bm, &t), &options(ThermalKind::Thermal)).unwrap_err();
+    let e = fit_thermal(&samples(&bm, &t), &options(ModelKind::Thermal)).unwrap_err();
     assert!(
         matches!(e, SolveError::NonFiniteSample { index: 7, .. }),
         "{e}"
     );
     let short = &t[..10];
-    let e = fit_thermal(&samples(&bm, short), &options(ThermalKind::Thermal)).unwrap_err();
+    let e = fit_thermal(&samples(&bm, short), &options(ModelKind::Thermal)).unwrap_err();
     assert!(matches!(e, SolveError::LengthMismatch { .. }), "{e}");
 }
 
@@ -220,15 +217,15 @@ fn a_single_ramp_is_decided_by_the_measured_share() {
         .map(|k| -5.0 + 45.0 * k as f64 / 119.0)
         .collect();
     let bm = readings(&want, &dirs, &t);
-    match fit_thermal(&samples(&bm, &t), &options(ThermalKind::Thermal)) {
+    match fit_thermal(&samples(&bm, &t), &options(ModelKind::Thermal)) {
         Ok(f) => {
             println!(
                 "single ramp fitted: smallest share {:.3e}",
                 f.gate.min_share()
             );
             let (got, wanted) = (
-                f.model.to_params(ThermalKind::Thermal),
-                want.to_params(ThermalKind::Thermal),
+                f.model.to_params(ModelKind::Thermal),
+                want.to_params(ModelKind::Thermal),
             );
             assert!(
                 (got[9] - wanted[9]).abs() < 1e-9,
