@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use fluxcal_align::{AlignError, Baselines};
 use fluxcal_calfile::{CalfileError, CalibrationFile};
 use fluxcal_model::linalg::norm;
-use fluxcal_model::{Correction, ModelError, Vec3};
+use fluxcal_model::{Correction, ModelError, Rotation, ThermalModel, Vec3};
 use fluxcal_prep::SessionSpec;
 
 use crate::agreement::AgreementCheck;
@@ -88,6 +88,31 @@ pub enum ApplyError {
         given: usize,
         /// Probes of the survey.
         expected: usize,
+    },
+    /// A thermal calibration applied to a survey that gives no probe temperatures.
+    #[error(
+        "{}: probe {probe} has a thermal calibration, but the survey names no temperature columns: name them (sensors[].temperature) or declare one with --temperature-c VALUE (°C)",
+        calibration.display()
+    )]
+    NoSurveyTemperature {
+        /// The calibration file.
+        calibration: PathBuf,
+        /// The first thermal probe.
+        probe: String,
+    },
+    /// A probe's survey temperature lies more than [`EXTRAPOLATION_LIMIT_C`] outside the span
+    /// its thermal calibration was fitted over.
+    #[error(
+        "probe {probe}: the survey reaches {value_c:.1} °C, its calibration covers {:.1}–{:.1} °C (more than {EXTRAPOLATION_LIMIT_C} °C outside): calibrate over the survey's temperatures, or accept the extrapolation with --allow-extrapolation",
+        span_c[0], span_c[1]
+    )]
+    Extrapolation {
+        /// The probe.
+        probe: String,
+        /// The survey temperature furthest outside, °C.
+        value_c: f64,
+        /// The calibration's span, °C.
+        span_c: [f64; 2],
     },
     /// A probe's readings are not as long as the first probe's.
     #[error(transparent)]
@@ -310,6 +335,44 @@ fn units_error(
     })
 }
 
+/// How far outside its calibration's temperature span a probe's survey temperature may go
+/// without `--allow-extrapolation`, °C.
+pub const EXTRAPOLATION_LIMIT_C: f64 = 5.0;
+
+/// A probe's thermal calibration as applied: the model, then the alignment.
+#[derive(Clone, Debug)]
+struct ThermalProbe {
+    model: ThermalModel,
+    rotation: Rotation,
+    span_c: [f64; 2],
+}
+
+impl ThermalProbe {
+    /// The entry's thermal correction, when it has one.
+    fn of(entry: &fluxcal_calfile::SensorCalibration) -> Result<Option<ThermalProbe>, ModelError> {
+        let (Some(model), Some(t)) = (entry.thermal_model(), entry.thermal.as_ref()) else {
+            return Ok(None);
+        };
+        let rotation = match entry.alignment {
+            Some(m) => Rotation::from_matrix(m)?,
+            None => Rotation::IDENTITY,
+        };
+        Ok(Some(ThermalProbe {
+            model,
+            rotation,
+            span_c: t.span_c,
+        }))
+    }
+
+    /// Corrects `raw` at the temperatures `t_c` (one per reading) into `out`.
+    fn correct_into(&self, raw: &[Vec3], t_c: &[f64], out: &mut [Vec3]) {
+        for ((bm, &t), o) in raw.iter().zip(t_c).zip(out.iter_mut()) {
+            let bt = self.model.correct(bm, t);
+            *o = fluxcal_model::rotation::apply(self.rotation.matrix(), &bt);
+        }
+    }
+}
+
 /// A calibration bound to the probes of a survey: one correction (error model, then alignment
 /// into the common frame) per probe, and the baselines of consecutive probes when there are
 /// several.
@@ -328,6 +391,14 @@ pub struct SurveyCorrection {
     /// Where the probes' columns were named, and the columns (when from a session description).
     session: PathBuf,
     columns: Option<Vec<[String; 3]>>,
+    /// Per probe, its thermal correction (thermal calibrations only).
+    thermal: Vec<Option<ThermalProbe>>,
+    /// The survey temperature declared for every probe without a temperature column, °C.
+    declared_temperature_c: Option<f64>,
+    /// Temperatures more than [`EXTRAPOLATION_LIMIT_C`] outside a calibration's span are
+    /// corrected instead of refused.
+    allow_extrapolation: bool,
+    calibration_path: PathBuf,
 }
 
 impl SurveyCorrection {
@@ -347,6 +418,17 @@ impl SurveyCorrection {
             .map(|name| {
                 let entry = calibration.require(name, calibration_path)?;
                 entry.correction().map_err(|source| ApplyError::Sensor {
+                    calibration: calibration_path.to_path_buf(),
+                    sensor: name.to_string(),
+                    source,
+                })
+            })
+            .collect::<Result<Vec<_>, ApplyError>>()?;
+        let thermal = names
+            .iter()
+            .map(|name| {
+                let entry = calibration.require(name, calibration_path)?;
+                ThermalProbe::of(entry).map_err(|source| ApplyError::Sensor {
                     calibration: calibration_path.to_path_buf(),
                     sensor: name.to_string(),
                     source,
@@ -394,6 +476,10 @@ impl SurveyCorrection {
             session: positions_source.to_path_buf(),
             columns: None,
             warnings: crate::survey_checks::position_warnings(calibration, names, positions_m),
+            thermal,
+            declared_temperature_c: None,
+            allow_extrapolation: false,
+            calibration_path: calibration_path.to_path_buf(),
         })
     }
 
@@ -452,6 +538,99 @@ impl SurveyCorrection {
             positions.push(position);
         }
         SurveyCorrection::new(calibration, source, names, &positions, source)
+    }
+
+    /// Declares the probes' survey temperature, °C, for a thermal calibration applied to a
+    /// survey without temperature columns (`apply --temperature-c`).
+    pub fn with_declared_temperature(mut self, t_c: Option<f64>) -> Self {
+        self.declared_temperature_c = t_c;
+        self
+    }
+
+    /// Corrects temperatures far outside a calibration's span instead of refusing them
+    /// (`apply --allow-extrapolation`).
+    pub fn allowing_extrapolation(mut self, allow: bool) -> Self {
+        self.allow_extrapolation = allow;
+        self
+    }
+
+    /// Whether any probe's calibration has temperature terms.
+    pub fn is_thermal(&self) -> bool {
+        self.thermal.iter().any(Option::is_some)
+    }
+
+    /// The thermal probes' temperatures for a chunk of `rows` readings: the survey's columns,
+    /// else the declared temperature; refused when there are neither, or (without
+    /// `allow_extrapolation`) when a temperature lies too far outside the calibration's span.
+    /// Returns the names of the probes whose temperatures lie that far out.
+    fn thermal_temperatures(
+        &self,
+        rows: usize,
+        survey_c: Option<&[Vec<f64>]>,
+    ) -> Result<(Vec<Option<Vec<f64>>>, Vec<String>), ApplyError> {
+        let mut out = Vec::with_capacity(self.thermal.len());
+        let mut outside = Vec::new();
+        for (i, probe) in self.thermal.iter().enumerate() {
+            let Some(probe) = probe else {
+                out.push(None);
+                continue;
+            };
+            let t: Vec<f64> = match (survey_c.and_then(|s| s.get(i)), self.declared_temperature_c) {
+                (Some(t), _) => t.clone(),
+                (None, Some(d)) => vec![d; rows],
+                (None, None) => {
+                    return Err(ApplyError::NoSurveyTemperature {
+                        calibration: self.calibration_path.clone(),
+                        probe: self.names[i].clone(),
+                    });
+                }
+            };
+            let [lo, hi] = probe.span_c;
+            let worst = t.iter().copied().max_by(|a, b| {
+                let out_by = |x: f64| (lo - x).max(x - hi);
+                out_by(*a).total_cmp(&out_by(*b))
+            });
+            if let Some(w) = worst
+                && (w < lo - EXTRAPOLATION_LIMIT_C || w > hi + EXTRAPOLATION_LIMIT_C)
+            {
+                if !self.allow_extrapolation {
+                    return Err(ApplyError::Extrapolation {
+                        probe: self.names[i].clone(),
+                        value_c: w,
+                        span_c: probe.span_c,
+                    });
+                }
+                outside.push(self.names[i].clone());
+            }
+            out.push(Some(t));
+        }
+        Ok((out, outside))
+    }
+
+    /// [`SurveyCorrection::apply_into`] with each probe's survey temperatures (`survey_c[i]`,
+    /// one per reading, °C): the thermal probes are corrected at them (or at the declared
+    /// temperature). Returns the probes whose temperatures lie more than
+    /// [`EXTRAPOLATION_LIMIT_C`] outside their calibration's span (allowed only with
+    /// [`SurveyCorrection::allowing_extrapolation`]).
+    pub fn apply_at_temperatures<R: AsRef<[Vec3]>>(
+        &self,
+        field_nt: &[R],
+        survey_c: Option<&[Vec<f64>]>,
+        buffers: &mut ChunkBuffers,
+    ) -> Result<Vec<String>, ApplyError> {
+        if !self.is_thermal() {
+            self.apply_into(field_nt, buffers)?;
+            return Ok(Vec::new());
+        }
+        let rows = field_nt.first().map_or(0, |r| r.as_ref().len());
+        let (temperatures, outside) = self.thermal_temperatures(rows, survey_c)?;
+        buffers.fill_with(
+            field_nt,
+            &self.correctors,
+            self.baselines.as_ref(),
+            Some((&self.thermal, &temperatures)),
+        )?;
+        Ok(outside)
     }
 
     /// Doubts about this survey found before any reading ([`crate::survey_checks`]): probe
@@ -590,6 +769,11 @@ impl SurveyCorrection {
         field_nt: &[R],
         buffers: &mut ChunkBuffers,
     ) -> Result<(), ApplyError> {
+        if self.is_thermal() {
+            return self
+                .apply_at_temperatures(field_nt, None, buffers)
+                .map(|_| ());
+        }
         buffers.fill(field_nt, &self.correctors, self.baselines.as_ref())
     }
 }
@@ -635,6 +819,18 @@ impl ChunkBuffers {
         correctors: &[Correction],
         baselines: Option<&Baselines>,
     ) -> Result<(), ApplyError> {
+        self.fill_with(raw, correctors, baselines, None)
+    }
+
+    /// [`ChunkBuffers::fill`], the thermal probes corrected at their temperatures.
+    #[allow(clippy::type_complexity)] // per probe: its thermal correction, its temperatures
+    fn fill_with<R: AsRef<[Vec3]>>(
+        &mut self,
+        raw: &[R],
+        correctors: &[Correction],
+        baselines: Option<&Baselines>,
+        thermal: Option<(&[Option<ThermalProbe>], &[Option<Vec<f64>>])>,
+    ) -> Result<(), ApplyError> {
         if raw.len() != correctors.len() || self.corrected.len() != correctors.len() {
             return Err(ApplyError::Probes {
                 given: raw.len(),
@@ -642,10 +838,25 @@ impl ChunkBuffers {
             });
         }
         let rows = raw.first().map_or(0, |r| r.as_ref().len());
-        for ((out, readings), c) in self.corrected.iter_mut().zip(raw).zip(correctors) {
+        for (i, ((out, readings), c)) in self
+            .corrected
+            .iter_mut()
+            .zip(raw)
+            .zip(correctors)
+            .enumerate()
+        {
             out.resize(rows, [0.0; 3]);
-            c.apply_into(readings.as_ref(), out)
-                .map_err(ApplyError::Correct)?;
+            let at_temperature = thermal.and_then(|(probes, temperatures)| {
+                Some((probes.get(i)?.as_ref()?, temperatures.get(i)?.as_ref()?))
+            });
+            match at_temperature {
+                Some((probe, t_c)) if readings.as_ref().len() == rows && t_c.len() == rows => {
+                    probe.correct_into(readings.as_ref(), t_c, out);
+                }
+                _ => c
+                    .apply_into(readings.as_ref(), out)
+                    .map_err(ApplyError::Correct)?,
+            }
         }
         if let Some(b) = baselines {
             for g in &mut self.gradients {
@@ -735,7 +946,7 @@ mod session {
         /// The corrected vectors, total fields and gradients.
         pub data: ChunkBuffers,
         /// Per probe, each sample's own temperature, °C, when the survey gives them (`None`: the
-        /// survey names no temperature columns, as every survey does today).
+        /// survey names no temperature columns).
         pub temperature_c: Option<Vec<Vec<f64>>>,
     }
 
@@ -751,6 +962,9 @@ mod session {
         check_field: bool,
         /// Doubts about the survey's field ([`CorrectedChunks::warnings`]).
         warnings: Vec<String>,
+        /// Probes whose survey temperatures lay far outside their calibration's span (allowed
+        /// by `--allow-extrapolation`), in the order found.
+        extrapolated: Vec<String>,
         /// The agreement of the probes over the current window, until it is judged.
         agreement: Option<AgreementCheck>,
         /// Whether the agreement is checked at all (not with `--allow-disagreement`).
@@ -804,6 +1018,7 @@ mod session {
                 check_units: spec.vector.units.is_none() && !self.in_counts,
                 check_field: !self.in_counts,
                 warnings: Vec::new(),
+                extrapolated: Vec::new(),
                 agreement: self.agreement_check(),
                 agreement_enabled: true,
                 window_from_s: f64::NAN,
@@ -829,6 +1044,12 @@ mod session {
         /// Bytes of the vector file read so far and its size, for a progress bar.
         pub fn progress(&self) -> (u64, u64) {
             self.chunks.progress()
+        }
+
+        /// Probes corrected at temperatures more than [`super::EXTRAPOLATION_LIMIT_C`] outside
+        /// their calibration's span (`--allow-extrapolation`), so far.
+        pub fn extrapolated(&self) -> &[String] {
+            &self.extrapolated
         }
 
         /// Leaves out the agreement check (`apply --allow-disagreement`: the probes really see
@@ -913,10 +1134,20 @@ mod session {
             chunk.first_sample = raw.first_sample;
             chunk.skipped = raw.skipped;
             chunk.time_s = raw.time_s;
-            // Surveys do not name temperature columns yet.
-            chunk.temperature_c = None;
-            if let Err(e) = self.correction.apply_into(&raw.field_nt, &mut chunk.data) {
-                return Some(Err(e));
+            chunk.temperature_c = raw.temperature_c;
+            match self.correction.apply_at_temperatures(
+                &raw.field_nt,
+                chunk.temperature_c.as_deref(),
+                &mut chunk.data,
+            ) {
+                Ok(outside) => {
+                    for probe in outside {
+                        if !self.extrapolated.contains(&probe) {
+                            self.extrapolated.push(probe);
+                        }
+                    }
+                }
+                Err(e) => return Some(Err(e)),
             }
             if self.check_units && chunk.data.rows() > 0 {
                 self.check_units = false;

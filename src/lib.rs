@@ -68,7 +68,7 @@ pub use error::{Error, Result};
 pub use apply::{ApplyError, ChunkBuffers, Disagreement, SurveyCorrection};
 #[cfg(feature = "session")]
 pub use apply::{CorrectedChunk, CorrectedChunks, apply_session};
-pub use calibration::calibration_entry;
+pub use calibration::{calibration_entry, thermal_entry};
 pub use columns::{constant_column, fit_columns, vector_from_columns};
 #[doc(no_inline)]
 pub use fluxcal_calfile::{CalibrationFile, SensorCalibration};

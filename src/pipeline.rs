@@ -40,6 +40,7 @@ mod row_noise;
 pub use row_noise::sigma_source_line;
 mod synchronous;
 pub use synchronous::SampleBootstrap;
+mod thermal;
 
 /// What can stop a session calibration.
 #[derive(Debug, thiserror::Error)]
@@ -110,6 +111,14 @@ pub enum PipelineError {
     /// The reference sensor named in the session is not one of its probes.
     #[error("reference_sensor {0:?} is not one of the session's sensors")]
     UnknownReference(String),
+    /// A thermal model was asked for but the session names no temperature columns.
+    #[error(
+        "--model {model} needs each probe's temperature: name its column in the session (sensors[].temperature: \"p1_T\", docs/formats.md), or fit with --model full"
+    )]
+    NoTemperatures {
+        /// The model asked for, as `--model` spells it.
+        model: &'static str,
+    },
     /// A solver option is out of range ([`FitOptions::check`]).
     #[error("solver options: {0}")]
     Options(Box<fluxcal_solve::SolveError>),
@@ -156,6 +165,10 @@ pub struct CalibrateOptions {
     /// When a `Plateaus`-mode fit's σ from the within-plateau noise is scaled by its residuals'
     /// χ²/ν (default: only when they fail the χ² test; docs/plateaus.md).
     pub birge_rule: BirgeRule,
+    /// With temperatures in the session and `fit.model` `Full`, fit the thermal model when its
+    /// gate passes (default true; `--model full` clears it). `fit.model` `Thermal` or
+    /// `ThermalFull` asks for the thermal model whatever this says.
+    pub thermal_default: bool,
     /// Seed of the bootstrap (default 0). Replicate `b` draws from a generator seeded by
     /// `(bootstrap_seed, b)` alone, so results do not depend on the number of threads. Not used in
     /// `Plateaus` mode (nothing is drawn).
@@ -181,9 +194,17 @@ impl CalibrateOptions {
     /// Checks the options once (the solver's, [`FitOptions::check`]; the session parts are
     /// checked where the session is read).
     pub fn check(&self) -> Result<CheckedCalibrateOptions, PipelineError> {
+        // The thermal kinds start from the nine-parameter fit of every probe.
+        let nine = FitOptions {
+            model: if self.fit.model.is_thermal() {
+                fluxcal_model::ModelKind::Full
+            } else {
+                self.fit.model
+            },
+            ..self.fit
+        };
         Ok(CheckedCalibrateOptions {
-            fit: self
-                .fit
+            fit: nine
                 .check()
                 .map_err(|e| PipelineError::Options(Box::new(e)))?,
             options: self.clone(),
@@ -204,6 +225,7 @@ impl Default for CalibrateOptions {
             bootstrap_replicates: DEFAULT_BOOTSTRAP_REPLICATES,
             birge_rule: BirgeRule::default(),
             bootstrap_seed: 0,
+            thermal_default: true,
         }
     }
 }
@@ -282,6 +304,10 @@ pub struct SessionCalibration {
     pub within_plateau_noise: Result<WithinPlateauNoise, NoNoiseEstimate>,
     /// Doubts about the result that did not refuse it (one line each, without a `warning:` prefix).
     pub warnings: Vec<String>,
+    /// The thermal fits, one per probe in session order, when the thermal model was fitted:
+    /// then the calibration file's entries are theirs, and `fits` holds the nine-parameter fits
+    /// they started from.
+    pub thermal: Option<Vec<fluxcal_solve::ThermalFit>>,
 }
 
 /// Calibrates every probe of `session` in parallel, estimates the clock offset if the session
@@ -413,16 +439,26 @@ pub fn calibrate_session_with_steps(
     }
 
     let within_plateau_noise = row_noise::apply(&samples, &mut fits, options.birge_rule);
+    let thermal_outcome = thermal::fit_session(
+        &samples,
+        &fits,
+        &options.fit,
+        options.thermal_default,
+        session.spec.thermal.as_ref().and_then(|t| t.t0_c),
+    )?;
+    warnings.extend(thermal_outcome.warnings);
+    let thermal_fits = thermal_outcome.fits;
 
     // Without plateaus (`All` mode) the probes are compared sample by sample.
     let every_sample = samples.report.mode == SampleMode::All;
     if every_sample {
         synchronous::widen_cluster_covariance(&mut fits, &samples);
     }
-    let calibrated_plateau_means = if every_sample {
-        synchronous::calibrated_samples(&samples, &fits)
-    } else {
-        calibrated_plateau_means(&samples, &fits)
+    let calibrated_plateau_means = match &thermal_fits {
+        Some(t) if every_sample => thermal::calibrated_samples(&samples, t),
+        Some(t) => thermal::calibrated_plateau_means(&samples, t),
+        None if every_sample => synchronous::calibrated_samples(&samples, &fits),
+        None => calibrated_plateau_means(&samples, &fits),
     };
     let mut alignment = if session.vector.probes.len() > 1 && !options.no_align {
         on_step(Step::Aligning);
@@ -449,6 +485,9 @@ pub fn calibrate_session_with_steps(
         on_step(Step::AlignmentSigma);
     }
     let alignment_uncertainty = match alignment.as_mut() {
+        // The propagation and the bootstraps refit nine parameters: a thermal session keeps the
+        // aligner's own σ (docs/thermal.md, "Limits").
+        Some(_) if thermal_fits.is_some() => None,
         Some(a) if options.bootstrap_replicates > 0 && every_sample => {
             sample_bootstrap = synchronous::block_bootstrap(
                 &samples,
@@ -505,8 +544,13 @@ pub fn calibrate_session_with_steps(
         entry.sigma_source = Some(row_noise::sigma_source_entry(fit, &within_plateau_noise));
         crate::paired::mark_entry(entry, &options.fit, session.spec.vector.units);
     }
+    if let Some(t) = &thermal_fits {
+        thermal::thermal_entries(&mut file, t);
+    }
     let names: Vec<&str> = file.sensors.iter().map(|s| s.name.as_str()).collect();
-    warnings.extend(row_noise::model_error_warnings(&fits, &names));
+    if thermal_fits.is_none() {
+        warnings.extend(row_noise::model_error_warnings(&fits, &names));
+    }
     if every_sample {
         warnings.extend(consistency::all_mode_warnings(&fits, &names));
     }
@@ -522,6 +566,7 @@ pub fn calibrate_session_with_steps(
         sample_bootstrap,
         within_plateau_noise,
         warnings,
+        thermal: thermal_fits,
     })
 }
 

@@ -184,6 +184,8 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
             units: None,
         },
         skip_invalid: false,
+        temperatures: None,
+        thermal: None,
         scalar: None,
         sensors: models
             .iter()
@@ -193,6 +195,7 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
                 y: format!("{name}_y"),
                 z: format!("{name}_z"),
                 position: *position,
+                temperature: None,
             })
             .collect(),
         timing: Default::default(),
@@ -257,6 +260,8 @@ pub fn write_survey_streamed(
             units: None,
         },
         skip_invalid: false,
+        temperatures: None,
+        thermal: None,
         scalar: None,
         sensors: models
             .iter()
@@ -266,6 +271,7 @@ pub fn write_survey_streamed(
                 y: format!("{name}_y"),
                 z: format!("{name}_z"),
                 position: *position,
+                temperature: None,
             })
             .collect(),
         timing: Default::default(),

@@ -23,5 +23,5 @@ pub use fluxcal_model::{Correction, ParameterSigma};
 pub use io::{Format, persist, temp_file_beside, write_atomically};
 pub use schema::{
     AlignmentEntry, CalibrationFile, ConvergenceEntry, ErrorStats, ModelName, SensorCalibration,
-    SigmaFrom, SigmaScaling, SigmaSourceEntry,
+    SigmaFrom, SigmaScaling, SigmaSourceEntry, ThermalEntry, ThermalSigma,
 };

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use fluxcal_model::{
     Correction, ErrorModel, Mat3, ModelError, ModelKind, ParameterMatrix, ParameterSigma, Rotation,
-    Units, Vec3,
+    ThermalModel, Units, Vec3,
 };
 use serde::{Deserialize, Serialize};
 
@@ -75,6 +75,54 @@ pub struct SensorCalibration {
     /// before it was recorded, and for `fluxcal fit`: the residuals' scatter σ̂).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma_source: Option<SigmaSourceEntry>,
+    /// The temperature terms (`thermal` and `thermal_full` models only; docs/thermal.md): then
+    /// `scale`, `theta` and `offset` are the values at `thermal.t0_c`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<ThermalEntry>,
+}
+
+/// A calibration's temperature terms: `k(T) = k (1 + α (T − t0_c))`, `b(T) = b + β (T − t0_c)`,
+/// `θ(T) = θ + γ (T − t0_c)`, T the probe's own temperature, °C.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThermalEntry {
+    /// The reference temperature, °C.
+    pub t0_c: f64,
+    /// The lowest and highest probe temperature of the fitted rows, °C.
+    pub span_c: [f64; 2],
+    /// `α`: relative change of each scale factor per °C, 1/°C.
+    pub scale_per_c: Vec3,
+    /// `β`: change of each offset per °C, nT/°C (true frame).
+    pub offset_nt_per_c: Vec3,
+    /// `γ`: change of each angle per °C, rad/°C (`thermal_full` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub theta_rad_per_c: Option<Vec3>,
+    /// One-σ standard errors of the terms, same units.
+    pub std_error: ThermalSigma,
+}
+
+/// One-σ standard errors of the temperature terms.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThermalSigma {
+    /// Of `α`, 1/°C.
+    pub scale_per_c: Vec3,
+    /// Of `β`, nT/°C.
+    pub offset_nt_per_c: Vec3,
+    /// Of `γ`, rad/°C (`thermal_full` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub theta_rad_per_c: Option<Vec3>,
+}
+
+impl ThermalEntry {
+    /// The model with temperature terms whose static part at `t0_c` is `at_t0`.
+    pub fn model(&self, at_t0: ErrorModel) -> ThermalModel {
+        ThermalModel {
+            at_t0,
+            t0_c: self.t0_c,
+            scale_per_c: self.scale_per_c,
+            offset_nt_per_c: self.offset_nt_per_c,
+            theta_rad_per_c: self.theta_rad_per_c.unwrap_or([0.0; 3]),
+        }
+    }
 }
 
 /// Where a calibration's σ took its noise level from (docs/plateaus.md, "The σ of a plateau fit").
@@ -242,6 +290,7 @@ impl SensorCalibration {
             sensor: None,
             units: None,
             sigma_source: None,
+            thermal: None,
         }
     }
 
@@ -263,6 +312,24 @@ impl SensorCalibration {
             None => Rotation::IDENTITY,
         };
         Ok(Correction::of_model(&self.error_model()).then_rotate(&rotation))
+    }
+
+    /// The model with its temperature terms (`thermal` and `thermal_full` calibrations).
+    pub fn thermal_model(&self) -> Option<ThermalModel> {
+        self.thermal.as_ref().map(|t| t.model(self.error_model()))
+    }
+
+    /// The correction at the probe temperature `t_c` (°C), into the common frame: for a thermal
+    /// calibration the model at `t_c`, otherwise [`SensorCalibration::correction`].
+    pub fn correction_at(&self, t_c: f64) -> std::result::Result<Correction, ModelError> {
+        let Some(model) = self.thermal_model() else {
+            return self.correction();
+        };
+        let rotation = match self.alignment {
+            Some(m) => Rotation::from_matrix(m)?,
+            None => Rotation::IDENTITY,
+        };
+        Ok(Correction::of_model(&model.at(t_c)).then_rotate(&rotation))
     }
 
     /// The alignment, if the file has one.
@@ -327,6 +394,47 @@ fn check_physical(s: &SensorCalibration) -> std::result::Result<(), String> {
     }
     for (i, row) in s.correlation.rows().enumerate() {
         add(&format!("correlation[{i}]"), row);
+    }
+    match (&s.thermal, kind.is_thermal()) {
+        (None, true) => {
+            return Err(format!(
+                "model {} needs the thermal block (t0_c, span_c, scale_per_c, offset_nt_per_c, std_error)",
+                s.model.as_str()
+            ));
+        }
+        (Some(_), false) => {
+            return Err(format!(
+                "has a thermal block but model {}; write model \"thermal\" or drop the block",
+                s.model.as_str()
+            ));
+        }
+        (Some(t), true) => {
+            if t.theta_rad_per_c.is_some() != kind.has_angle_terms() {
+                return Err(format!(
+                    "model {}: thermal.theta_rad_per_c is {} (only thermal_full has it)",
+                    s.model.as_str(),
+                    if kind.has_angle_terms() {
+                        "missing"
+                    } else {
+                        "present"
+                    }
+                ));
+            }
+            add("thermal.t0_c", &[t.t0_c]);
+            add("thermal.span_c", &t.span_c);
+            add("thermal.scale_per_c", &t.scale_per_c);
+            add("thermal.offset_nt_per_c", &t.offset_nt_per_c);
+            add(
+                "thermal.theta_rad_per_c",
+                t.theta_rad_per_c.as_ref().map_or(&[][..], |v| &v[..]),
+            );
+            add("thermal.std_error.scale_per_c", &t.std_error.scale_per_c);
+            add(
+                "thermal.std_error.offset_nt_per_c",
+                &t.std_error.offset_nt_per_c,
+            );
+        }
+        (None, false) => {}
     }
     add("residual.rms_nt", &[s.residual.rms_nt]);
     add("residual.max_nt", &[s.residual.max_nt]);

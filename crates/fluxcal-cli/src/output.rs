@@ -18,6 +18,10 @@ pub enum ModelArg {
     Full,
     /// Offsets only (K = 1, θ = 0 held fixed): for data with too little attitude spread.
     Offsets,
+    /// The nine at T0, and scale factors and offsets linear in the probe temperature (15).
+    Thermal,
+    /// As thermal, and the angles too (18).
+    ThermalFull,
 }
 
 /// The class of sensor (sets the plausibility limits, docs/solver.md "Sensor profiles").
@@ -62,9 +66,10 @@ const DEFAULT_HUBER_K: f64 = 1.345;
 /// Solver options shared by `fit` and `calibrate`.
 #[derive(Args, Debug)]
 pub struct SolverArgs {
-    /// Parameters to estimate.
-    #[arg(long, value_enum, default_value = "full")]
-    pub model: ModelArg,
+    /// Parameters to estimate (default: thermal when the session gives the probes' temperatures
+    /// and they determine it, else full).
+    #[arg(long, value_enum)]
+    pub model: Option<ModelArg>,
     /// Outlier handling.
     #[arg(long, value_enum, default_value = "none")]
     pub robust: RobustArg,
@@ -122,8 +127,10 @@ impl SolverArgs {
                 RobustArg::Huber => Some(Robust::Huber { k: huber_k }),
             },
             model: match self.model {
-                ModelArg::Full => ModelKind::Full,
-                ModelArg::Offsets => ModelKind::OffsetsOnly,
+                None | Some(ModelArg::Full) => ModelKind::Full,
+                Some(ModelArg::Offsets) => ModelKind::OffsetsOnly,
+                Some(ModelArg::Thermal) => ModelKind::Thermal,
+                Some(ModelArg::ThermalFull) => ModelKind::ThermalFull,
             },
             gn_solver: match self.gn {
                 GnArg::Normal => GnSolver::NormalEquations,

@@ -392,6 +392,7 @@ mod tests {
                 name: "a".into(),
                 position_m: [0.0; 3],
                 field_nt: values.iter().map(|&v| [v, -12_000.0, 20_000.0]).collect(),
+                temperature_c: None,
             }],
         }
     }

@@ -37,7 +37,7 @@ pub use prepare::{
 pub use session::{ProbeStream, ReferenceStream, Session, VectorStream};
 pub use spec::{
     PlateauSpec, SampleMode, ScalarSource, SensorClass, SensorSpec, SessionSpec, SpikeSpec,
-    TimingSpec, VectorSource,
+    TemperatureSource, ThermalSpec, TimingSpec, VectorSource,
 };
 pub use timing::{
     Aligned, ClockOffsetError, ClockOffsetEstimate, SampleAlignment, TimeAlignError,

@@ -237,6 +237,7 @@ mod tests {
                     name: "a".into(),
                     position_m: [0.0; 3],
                     field_nt,
+                    temperature_c: None,
                 }],
             },
             reference: Some(reference),

@@ -482,6 +482,7 @@ mod tests {
                 name: "a".into(),
                 position_m: [0.0; 3],
                 field_nt,
+                temperature_c: None,
             }],
         }
     }

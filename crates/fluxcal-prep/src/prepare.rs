@@ -390,14 +390,14 @@ pub fn prepare_fit_samples(
         .probes
         .iter()
         .zip(rows.vector_nt)
-        .map(|(probe, vector_nt)| ProbeSamples {
+        .enumerate()
+        .map(|(probe_index, (probe, vector_nt))| ProbeSamples {
             name: probe.name.clone(),
             position_m: probe.position_m,
             vector_nt,
             reference_nt: rows.reference_nt.clone(),
             cluster: rows.cluster.clone(),
-            // Sessions do not name temperature columns yet.
-            temperature_c: None,
+            temperature_c: rows.temperature_c.as_ref().map(|t| t[probe_index].clone()),
         })
         .collect();
     Ok(FitSamples {
@@ -415,6 +415,8 @@ struct Rows {
     cluster: Option<Vec<u32>>,
     /// Per probe, per row.
     vector_nt: Vec<Vec<[f64; 3]>>,
+    /// Per probe, per row, °C; `None` without temperatures.
+    temperature_c: Option<Vec<Vec<f64>>>,
 }
 
 impl Rows {
@@ -435,6 +437,14 @@ impl Rows {
                         .collect()
                 })
                 .collect(),
+            temperature_c: (0..probe_count)
+                .map(|p| {
+                    with_reference
+                        .iter()
+                        .map(|(m, _)| m.matched_temperature_c.as_ref().map(|t| t[p]))
+                        .collect::<Option<Vec<f64>>>()
+                })
+                .collect(),
         }
     }
 
@@ -448,6 +458,7 @@ impl Rows {
             reference_nt: Vec::new(),
             cluster: Some(Vec::new()),
             vector_nt: vec![Vec::new(); vector.probes.len()],
+            temperature_c: has_temperatures(vector).then(|| vec![Vec::new(); vector.probes.len()]),
         };
         for i in candidates {
             let SampleAlignment::Kept {
@@ -464,6 +475,11 @@ impl Rows {
             }
             for (out, probe) in rows.vector_nt.iter_mut().zip(&vector.probes) {
                 out.push(probe.field_nt[i]);
+            }
+            if let Some(t) = rows.temperature_c.as_mut() {
+                for (out, probe) in t.iter_mut().zip(&vector.probes) {
+                    out.push(probe.temperature_c.as_ref().map_or(f64::NAN, |c| c[i]));
+                }
             }
         }
         rows
@@ -565,10 +581,27 @@ fn plateau_mean(
         matched_vector_nt,
         matched_count: matched.len(),
         matched_detrended_ss_nt2,
-        // Sessions do not name temperature columns yet.
-        matched_temperature_c: None,
+        matched_temperature_c: has_temperatures(vector).then(|| {
+            vector
+                .probes
+                .iter()
+                .map(|p| {
+                    let t = p.temperature_c.as_deref().unwrap_or_default();
+                    mean(&matched.iter().map(|&i| t[i]).collect::<Vec<_>>())
+                })
+                .collect()
+        }),
         reference,
     }
+}
+
+/// Whether every probe of the stream has a temperature per sample.
+fn has_temperatures(vector: &VectorStream) -> bool {
+    !vector.probes.is_empty()
+        && vector
+            .probes
+            .iter()
+            .all(|p| p.temperature_c.as_ref().map(Vec::len) == Some(vector.time_s.len()))
 }
 
 /// The sum of squared residuals of `y` about its least-squares straight line in `t` (0 for
@@ -648,6 +681,7 @@ mod tests {
             name: "a".into(),
             position_m: [0.0; 3],
             field_nt,
+            temperature_c: None,
         }];
         let mut reference = ReferenceStream::default();
         let mut t = reference_start_s;

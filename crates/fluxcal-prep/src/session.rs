@@ -36,6 +36,9 @@ pub struct ProbeStream {
     pub position_m: [f64; 3],
     /// Raw readings (x, y, z), nT, one per vector time stamp.
     pub field_nt: Vec<[f64; 3]>,
+    /// The probe's own temperature, °C, one per vector time stamp; `None` when the session names
+    /// no temperature column.
+    pub temperature_c: Option<Vec<f64>>,
 }
 
 /// The scalar reference stream (e.g. a helium optically pumped magnetometer, ~0.5 Hz).

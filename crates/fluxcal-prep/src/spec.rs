@@ -34,6 +34,34 @@ pub struct SessionSpec {
     /// `--skip-invalid` sets it too.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub skip_invalid: bool,
+    /// A separate temperature logger on the vector clock: the sensors' `temperature` columns
+    /// are read from its file and interpolated linearly onto the vector time stamps (default:
+    /// the columns are in the vector file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub temperatures: Option<TemperatureSource>,
+    /// The temperature model's settings (docs/thermal.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<ThermalSpec>,
+}
+
+/// The file of a temperature logger that is not part of the vector file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TemperatureSource {
+    /// File path (CSV, Parquet or XYZ by extension), relative to the RON file.
+    pub path: String,
+    /// Name of the time column, on the vector clock: seconds (float) or ISO-8601 date-times.
+    pub time: String,
+}
+
+/// Settings of the temperature model.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ThermalSpec {
+    /// The reference temperature T0 of the thermal coefficients, °C (default: the median
+    /// probe temperature of the fitted rows).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t0_c: Option<f64>,
 }
 
 /// The class of sensor a session's probes are (docs/solver.md, "Sensor profiles").
@@ -93,6 +121,10 @@ pub struct SensorSpec {
     /// Position of the probe in the bar frame, m.
     #[serde(default)]
     pub position: [f64; 3],
+    /// Column of the probe's own temperature, °C: in the vector file, or in the `temperatures`
+    /// file when the session names one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<String>,
 }
 
 /// How the scalar reference is brought to the vector time stamps.
@@ -243,6 +275,8 @@ impl SessionSpec {
             reference_sensor: None,
             sensor: None,
             skip_invalid: false,
+            temperatures: None,
+            thermal: None,
         }
     }
 }

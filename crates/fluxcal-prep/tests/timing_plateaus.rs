@@ -354,6 +354,7 @@ fn one_probe(time_s: Vec<f64>, field: impl Fn(f64) -> [f64; 3]) -> VectorStream 
             name: "p".into(),
             position_m: [0.0; 3],
             field_nt,
+            temperature_c: None,
         }],
     }
 }

@@ -10,6 +10,7 @@ use crate::load::{
     check_spec, negate, negated_columns, probe_triples, read_spec, spec_dir, vector_plan,
 };
 use crate::read::{Accumulator, RowSource, SkipReport, open_source};
+use crate::temperature::TemperatureColumns;
 
 /// Consecutive vector samples of every probe.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -22,6 +23,9 @@ pub struct VectorChunk {
     pub field_nt: Vec<Vec<[f64; 3]>>,
     /// Rows dropped while reading this chunk (missing-value markers).
     pub skipped: SkipReport,
+    /// One entry per probe: its own temperature at each sample, °C; `None` when the session
+    /// names no temperature columns.
+    pub temperature_c: Option<Vec<Vec<f64>>>,
 }
 
 /// An iterator over the vector file's chunks; see [`vector_chunks`]. After an error it ends.
@@ -34,6 +38,8 @@ pub struct VectorChunks {
     factor_to_nt: f64,
     /// Columns written `-name` in the description.
     negated: Vec<usize>,
+    /// Where the probes' temperatures come from.
+    temperatures: TemperatureColumns,
     samples_done: u64,
     finished: bool,
 }
@@ -67,6 +73,7 @@ pub fn vector_chunks(
         probes: spec.sensors.len(),
         factor_to_nt: spec.vector.units.unwrap_or_default().factor_to_nt(),
         negated: negated_columns(spec),
+        temperatures: TemperatureColumns::of(spec, base_dir)?,
         samples_done: 0,
         finished: false,
     })
@@ -99,6 +106,7 @@ impl VectorChunks {
                 time_s: Vec::new(),
                 field_nt: empty,
                 skipped,
+                temperature_c: None,
             };
             return Ok((tail.skipped.total() > 0).then_some(tail));
         }
@@ -115,12 +123,17 @@ impl VectorChunks {
                 triples
             })
             .collect();
-        let time_s = columns.into_iter().next().unwrap_or_default();
+        let mut columns = columns.into_iter();
+        let time_s = columns.next().unwrap_or_default();
+        // The vector file's temperature columns follow every probe's three components.
+        let in_vector = columns.skip(3 * self.probes).collect();
+        let temperature_c = self.temperatures.per_probe(&time_s, in_vector)?;
         let chunk = VectorChunk {
             first_sample: self.samples_done,
             time_s,
             field_nt,
             skipped: self.acc.take_skipped(),
+            temperature_c,
         };
         self.samples_done += chunk.time_s.len() as u64;
         Ok(Some(chunk))

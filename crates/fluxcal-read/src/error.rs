@@ -264,6 +264,38 @@ pub enum SessionError {
         /// The value read.
         value: f64,
     },
+    /// A probe temperature that is not finite or outside −80…+150 °C.
+    #[error(
+        "{}: {at}, column '{column}': {} °C is not a probe temperature (outside −80…150 °C); check the column's units (°C) or fix the row",
+        file.display(), short(*value)
+    )]
+    TemperatureOutOfRange {
+        /// The path.
+        file: PathBuf,
+        /// The row.
+        at: Place,
+        /// The column.
+        column: String,
+        /// The value read.
+        value: f64,
+    },
+    /// The vector time stamps reach outside the temperature logger's record.
+    #[error(
+        "{}: the temperatures cover t = {} … {} s, but the vector file runs {} … {} s; log the temperatures over the whole session",
+        file.display(), short(*start_s), short(*end_s), short(*vector_start_s), short(*vector_end_s)
+    )]
+    TemperatureSpan {
+        /// The temperature logger's file.
+        file: PathBuf,
+        /// Its first time stamp, s.
+        start_s: f64,
+        /// Its last time stamp, s.
+        end_s: f64,
+        /// The first vector time stamp, s.
+        vector_start_s: f64,
+        /// The last vector time stamp, s.
+        vector_end_s: f64,
+    },
     /// A total-field (scalar reference) value is zero or negative.
     #[error(
         "{}: {at}, column '{column}': total field {} nT is not positive; a scalar magnetometer reads a positive magnitude",

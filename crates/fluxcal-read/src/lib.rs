@@ -22,6 +22,7 @@ mod load;
 mod paired;
 mod read;
 mod sink;
+mod temperature;
 mod write;
 
 pub use chunks::{VectorChunk, VectorChunks, vector_chunks, vector_chunks_from_file};

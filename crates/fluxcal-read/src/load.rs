@@ -8,6 +8,7 @@ use fluxcal_prep::{ProbeStream, ReferenceStream, Session, SessionSpec, VectorStr
 
 use crate::error::{Result, SessionError};
 use crate::read::{ColumnPlan, ColumnRole, SkipReport, Table, read_table};
+use crate::temperature::{TemperatureColumns, check_temperature_spec};
 
 /// The description's types by their place in the file, for parser messages.
 const SESSION_SECTIONS: &[(&str, &str)] = &[
@@ -21,6 +22,8 @@ const SESSION_SECTIONS: &[(&str, &str)] = &[
     ("SampleMode", "plateaus.mode"),
     ("SensorClass", "sensor"),
     ("Units", "units"),
+    ("TemperatureSource", "temperatures"),
+    ("ThermalSpec", "thermal"),
 ];
 
 /// A session description larger than this is not one (a data file named by mistake).
@@ -83,6 +86,17 @@ pub fn load_session_from_spec(
     negate(&mut vector.columns, &negated_columns(&spec));
     let vector_skipped = vector.skipped.clone();
     let mut vector = vector_stream(&spec, vector);
+    let temperatures = TemperatureColumns::of(&spec, base_dir)?;
+    let in_vector = vector
+        .probes
+        .iter_mut()
+        .map(|p| p.temperature_c.take().unwrap_or_default())
+        .collect();
+    if let Some(per_probe) = temperatures.per_probe(&vector.time_s, in_vector)? {
+        for (probe, t) in vector.probes.iter_mut().zip(per_probe) {
+            probe.temperature_c = Some(t);
+        }
+    }
     // Units are converted once, here: everything downstream is nT (or counts, left as they are).
     let factor = spec.vector.units.unwrap_or_default().factor_to_nt();
     // × 1 changes no value, and the pass over every reading is not free at 10⁷ samples.
@@ -141,7 +155,8 @@ pub(crate) fn spec_dir(spec_path: &Path) -> PathBuf {
         .unwrap_or_default()
 }
 
-/// The vector file's columns: time, then x, y, z of each sensor in order.
+/// The vector file's columns: time, then x, y, z of each sensor in order, then each sensor's
+/// temperature when the vector file holds them (no separate `temperatures` file).
 pub(crate) fn vector_plan(spec: &SessionSpec) -> ColumnPlan {
     let mut names = vec![spec.vector.time.clone()];
     let mut roles = vec![ColumnRole::Time];
@@ -149,7 +164,24 @@ pub(crate) fn vector_plan(spec: &SessionSpec) -> ColumnPlan {
         names.extend([&sensor.x, &sensor.y, &sensor.z].map(|c| column_name(c).0.to_owned()));
         roles.extend([ColumnRole::Reading; 3]);
     }
+    for column in vector_temperature_columns(spec) {
+        names.push(column.to_owned());
+        roles.push(ColumnRole::Temperature);
+    }
     ColumnPlan { names, roles }
+}
+
+/// The sensors' temperature columns that are in the vector file (none when a `temperatures`
+/// file holds them, or when any sensor has none: refused by [`check_spec`]).
+pub(crate) fn vector_temperature_columns(spec: &SessionSpec) -> Vec<&str> {
+    if spec.temperatures.is_some() {
+        return Vec::new();
+    }
+    spec.sensors
+        .iter()
+        .map(|s| s.temperature.as_deref())
+        .collect::<Option<Vec<_>>>()
+        .unwrap_or_default()
 }
 
 /// A sensor column written `-name` is the column `name` negated: an axis wired inverted is fixed
@@ -219,9 +251,15 @@ fn vector_stream(spec: &SessionSpec, table: Table) -> VectorStream {
                     .zip(&z)
                     .map(|((&x, &y), &z)| [x, y, z])
                     .collect(),
+                temperature_c: None,
             }
         })
-        .collect();
+        .collect::<Vec<_>>();
+    // The vector file's temperature columns follow the components, one per probe in order.
+    let mut probes = probes;
+    for (probe, column) in probes.iter_mut().zip(columns) {
+        probe.temperature_c = Some(column);
+    }
     VectorStream { time_s, probes }
 }
 
@@ -351,6 +389,10 @@ pub(crate) fn check_spec(spec: &SessionSpec, origin: &Path) -> Result<()> {
                 format!("sensor {} {axis}", sensor.name),
             ));
         }
+    }
+    check_temperature_spec(spec).map_err(invalid)?;
+    for (sensor, column) in spec.sensors.iter().zip(vector_temperature_columns(spec)) {
+        roles.push((column, format!("sensor {} temperature", sensor.name)));
     }
     if let Some(scalar) = &spec.scalar {
         if scalar.path.is_empty() {

@@ -13,7 +13,7 @@ use fluxcal_model::linalg::{mat_mul, mat_t_vec, transpose};
 use fluxcal_model::{ErrorModel, Mat3, Vec3};
 use fluxcal_prep::{
     PlateauSpec, ProbeStream, ReferenceStream, ScalarSource, SensorSpec, Session, SessionSpec,
-    TimingSpec, VectorSource, VectorStream,
+    ThermalSpec, TimingSpec, VectorSource, VectorStream,
 };
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -23,6 +23,7 @@ use crate::error::{Result, SimError, each_finite, finite, non_negative, positive
 use crate::noise::Gaussian;
 use crate::rotation::axis_angle;
 use crate::schedule::{Attitude, AttitudeSchedule, TurntableConfig};
+use crate::thermal::{ThermalConfig, ThermalTruth};
 use crate::trajectory::{Motion, Trajectory};
 
 /// The text of `configs/lab-gradiometer.ron`, embedded: the default laboratory session
@@ -61,6 +62,10 @@ pub struct LabConfig {
     pub reference: ReferenceConfig,
     /// Seed of the noise generators.
     pub seed: u64,
+    /// The chamber's temperature program and each probe's temperature terms (default: none,
+    /// every probe at its `model` throughout and no thermometer).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<ThermalConfig>,
 }
 
 /// The ambient field: fixed direction, magnitude with a slow drift.
@@ -210,6 +215,9 @@ pub struct LabTruth {
     pub reference_noise_nt: f64,
     /// The seed the session was made with.
     pub seed: u64,
+    /// The probes' temperature terms and temperatures (thermal sessions only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<ThermalTruth>,
 }
 
 /// The truth about one probe.
@@ -367,6 +375,7 @@ impl LabConfig {
                 estimate_clock_offset: false,
             },
             seed: 2024,
+            thermal: None,
         }
     }
 
@@ -451,12 +460,28 @@ impl LabConfig {
             }
             return self;
         }
-        let n = self.turntable.attitudes.len() as f64;
+        let n = self.program().attitudes.len() as f64;
         let unit = n * self.turntable.dwell_s + (n - 1.0) * self.turntable.move_s;
         let factor = target_s / unit;
         self.turntable.dwell_s *= factor;
         self.turntable.move_s *= factor;
         self
+    }
+
+    /// The turntable's program as run: with a thermal `Levels` program, the attitudes once per
+    /// level.
+    pub fn program(&self) -> TurntableConfig {
+        let runs = self.thermal.as_ref().map_or(1, |t| t.chamber.runs());
+        if runs <= 1 {
+            return self.turntable.clone();
+        }
+        let once = self.turntable.attitudes.attitudes();
+        TurntableConfig {
+            attitudes: AttitudeSchedule::List(
+                (0..runs).flat_map(|_| once.iter().copied()).collect(),
+            ),
+            ..self.turntable.clone()
+        }
     }
 
     /// The same session with another seed.
@@ -467,7 +492,7 @@ impl LabConfig {
 
     /// The session's length from the first dwell's start to the last dwell's end, s.
     pub fn duration_s(&self) -> Result<f64> {
-        Ok(Trajectory::new(&self.motion, &self.turntable)?.duration_s())
+        Ok(Trajectory::new(&self.motion, &self.program())?.duration_s())
     }
 
     /// The number of vector samples per probe: `round(duration_s · rate_hz)`, at `k / rate_hz`.
@@ -493,7 +518,7 @@ impl LabConfig {
 
     /// The bar-to-lab rotation `R` at vector time `t_s` (`B_lab = R B_bar`), row-major.
     pub fn bar_to_lab(&self, t_s: f64) -> Result<Mat3> {
-        Ok(Trajectory::new(&self.motion, &self.turntable)?.bar_to_lab_at(t_s))
+        Ok(Trajectory::new(&self.motion, &self.program())?.bar_to_lab_at(t_s))
     }
 
     fn checked(&self) -> Result<Trajectory> {
@@ -543,7 +568,16 @@ impl LabConfig {
             }
             finite(&at("mounting.angle_deg"), p.mounting.angle_deg)?;
         }
-        let schedule = Trajectory::new(&self.motion, &self.turntable)?;
+        if let Some(thermal) = &self.thermal {
+            thermal.check(self.probes.len())?;
+            if thermal.chamber.runs() > 1 && self.motion != Motion::Turntable {
+                return Err(SimError::invalid(
+                    "thermal.chamber",
+                    "Levels runs the turntable's program once per level; with a continuous motion give a Ramp",
+                ));
+            }
+        }
+        let schedule = Trajectory::new(&self.motion, &self.program())?;
         positive("fluxgate.rate_hz", self.fluxgate.rate_hz)?;
         non_negative("fluxgate.noise_nt", self.fluxgate.noise_nt)?;
         positive("reference.rate_hz", self.reference.rate_hz)?;
@@ -612,17 +646,53 @@ pub fn simulate_lab(config: &LabConfig) -> Result<LabSimulation> {
         .iter()
         .map(|_| Vec::with_capacity(n))
         .collect();
-    for &t in &time_s {
+    let true_temperatures = config
+        .thermal
+        .as_ref()
+        .map(|t| t.probe_temperatures(&time_s, schedule.duration_s()));
+    for (k, &t) in time_s.iter().enumerate() {
         let bar = mat_t_vec(&schedule.bar_to_lab_at(t), &truth.field_lab_nt(t));
-        for ((probe, q_t), out) in config.probes.iter().zip(&mountings_t).zip(&mut fields) {
+        for (i, ((probe, q_t), out)) in config
+            .probes
+            .iter()
+            .zip(&mountings_t)
+            .zip(&mut fields)
+            .enumerate()
+        {
             let b_probe = fluxcal_model::linalg::mat_vec(q_t, &bar);
-            let mut bm = probe.model.measure(&b_probe);
+            let mut bm = match (&config.thermal, &true_temperatures) {
+                (Some(thermal), Some(temperatures)) => thermal
+                    .probe_model(i, probe.model)
+                    .measure(&b_probe, temperatures[i][k]),
+                _ => probe.model.measure(&b_probe),
+            };
             for c in &mut bm {
                 *c += vector_noise.sample(&mut vector_rng);
             }
             out.push(bm);
         }
     }
+    // The thermometers' noise has its own stream: a thermal session's vector noise is that of
+    // the same session without temperatures.
+    let mut thermometer_rng = StdRng::from_rng(&mut master);
+    let read_temperatures =
+        config
+            .thermal
+            .as_ref()
+            .zip(true_temperatures.as_ref())
+            .map(|(thermal, temperatures)| {
+                let noise = Gaussian::new(thermal.thermometer_noise_c);
+                temperatures
+                    .iter()
+                    .map(|probe| {
+                        probe
+                            .iter()
+                            .map(|t| t + noise.sample(&mut thermometer_rng))
+                            .collect::<Vec<f64>>()
+                    })
+                    .collect::<Vec<_>>()
+            });
+    let mut read_temperatures = read_temperatures.map(Vec::into_iter);
     let probes = config
         .probes
         .iter()
@@ -631,8 +701,30 @@ pub fn simulate_lab(config: &LabConfig) -> Result<LabSimulation> {
             name: p.name.clone(),
             position_m: p.position_m,
             field_nt,
+            temperature_c: read_temperatures.as_mut().and_then(Iterator::next),
         })
         .collect::<Vec<ProbeStream>>();
+    let mut truth = truth;
+    if let (Some(thermal), Some(temperatures)) = (&config.thermal, &true_temperatures) {
+        truth.thermal = Some(ThermalTruth {
+            t0_c: thermal.t0_c,
+            probes: config
+                .probes
+                .iter()
+                .enumerate()
+                .map(|(i, p)| thermal.probe_model(i, p.model))
+                .collect(),
+            span_c: temperatures
+                .iter()
+                .map(|t| {
+                    let lo = t.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    [lo, hi]
+                })
+                .collect(),
+            thermometer_noise_c: thermal.thermometer_noise_c,
+        });
+    }
 
     let reference = simulate_reference(config, &truth, schedule.duration_s(), &mut reference_rng);
     for probe in &probes {
@@ -712,6 +804,7 @@ fn lab_truth(config: &LabConfig, trajectory: &Trajectory) -> LabTruth {
         fluxgate_noise_nt: config.fluxgate.noise_nt,
         reference_noise_nt: config.reference.noise_nt,
         seed: config.seed,
+        thermal: None,
     }
 }
 
@@ -739,6 +832,7 @@ fn session_spec(config: &LabConfig) -> SessionSpec {
                 y: format!("{}_y", p.name),
                 z: format!("{}_z", p.name),
                 position: p.position_m,
+                temperature: config.thermal.as_ref().map(|_| format!("{}_T", p.name)),
             })
             .collect(),
         timing: TimingSpec {
@@ -754,6 +848,12 @@ fn session_spec(config: &LabConfig) -> SessionSpec {
         reference_sensor: None,
         sensor: None,
         skip_invalid: false,
+        temperatures: None,
+        // The truth's coefficients hold at the config's t0_c: the fit is asked for the same.
+        thermal: config
+            .thermal
+            .as_ref()
+            .map(|t| ThermalSpec { t0_c: Some(t.t0_c) }),
     }
 }
 

@@ -38,6 +38,7 @@ mod noise;
 mod paper;
 mod rotation;
 mod schedule;
+mod thermal;
 mod trajectory;
 mod write;
 
@@ -49,5 +50,6 @@ pub use lab::{
 };
 pub use paper::{AttitudeGrid, PAPER_TABLE1_RON, PairedSimulation, PaperConfig, simulate_paper};
 pub use schedule::{Attitude, AttitudeSchedule, TurntableConfig};
+pub use thermal::{ChamberProgram, ProbeThermalConfig, ThermalConfig, ThermalTruth};
 pub use trajectory::{AirborneConfig, LAB_CONTINUOUS_RON, Motion, TumbleConfig};
 pub use write::{VectorFormat, write_lab_session, write_paired_csv};

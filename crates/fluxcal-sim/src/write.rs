@@ -59,12 +59,23 @@ pub fn write_lab_session(dir: &Path, sim: &LabSimulation, format: VectorFormat) 
         for s in &spec.sensors {
             write!(out, ",{},{},{}", s.x, s.y, s.z)?;
         }
+        // Each probe's thermometer, after every probe's components (thermal sessions only).
+        for s in &spec.sensors {
+            if let Some(column) = &s.temperature {
+                write!(out, ",{column}")?;
+            }
+        }
         writeln!(out)?;
         for (k, t) in vector.time_s.iter().enumerate() {
             write!(out, "{t:?}")?;
             for probe in &vector.probes {
                 let [x, y, z] = probe.field_nt[k];
                 write!(out, ",{x:?},{y:?},{z:?}")?;
+            }
+            for probe in &vector.probes {
+                if let Some(t) = &probe.temperature_c {
+                    write!(out, ",{:?}", t[k])?;
+                }
             }
             writeln!(out)?;
         }

@@ -79,6 +79,14 @@ pub struct ApplyArgs {
     /// cable?) is refused.
     #[arg(long)]
     pub allow_disagreement: bool,
+    /// The probes' temperature during the survey, °C: for a thermal calibration applied to a
+    /// survey that names no temperature columns.
+    #[arg(long, value_name = "VALUE", allow_negative_numbers = true)]
+    pub temperature_c: Option<f64>,
+    /// Correct a probe whose survey temperature lies more than 5 °C outside the span its thermal
+    /// calibration covers (said in the summary) instead of refusing it.
+    #[arg(long)]
+    pub allow_extrapolation: bool,
     /// How a Parquet output's columns are compressed (ignored for CSV).
     #[arg(long, value_enum, default_value_t = CompressionArg::Lz4)]
     pub compression: CompressionArg,
@@ -102,8 +110,15 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     inputs.extend(output::session_inputs(&args.session, &spec));
     output::refuse_input("--out", &args.out, &inputs)?;
     output::check_writable("--out", &args.out)?;
+    if let Some(t) = args.temperature_c
+        && !(-80.0..=150.0).contains(&t)
+    {
+        bail!("--temperature-c {t}: give the probes' temperature in °C, within −80…150");
+    }
     let correction =
-        SurveyCorrection::for_session(&calibration, &args.calibration, &spec, &args.session)?;
+        SurveyCorrection::for_session(&calibration, &args.calibration, &spec, &args.session)?
+            .with_declared_temperature(args.temperature_c)
+            .allowing_extrapolation(args.allow_extrapolation);
     let (unaligned, probes) = (
         correction.unaligned_probes().len(),
         correction.names().len(),
@@ -154,7 +169,7 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
     let rows = writer.finish()?;
     output::sync_staged(&tmp, &args.out)?;
     output::report_skipped_in(&base_dir.join(&spec.vector.path), &skipped);
-    let note = if unaligned == 0 {
+    let mut note = if unaligned == 0 {
         String::new()
     } else {
         format!(
@@ -162,6 +177,12 @@ pub fn run(args: &ApplyArgs) -> Result<()> {
             probes = plural(probes, "probe")
         )
     };
+    if !chunks.extrapolated().is_empty() {
+        note.push_str(&format!(
+            "; EXTRAPOLATED beyond the calibrated temperatures (--allow-extrapolation): {}",
+            chunks.extrapolated().join(", ")
+        ));
+    }
     say!(
         "wrote {} × {} to {}{note}",
         plural(rows, "sample"),

@@ -118,6 +118,9 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
             SigmaScalingArg::WhenInconsistent => BirgeRule::WhenInconsistent,
             SigmaScalingArg::Always => BirgeRule::Always,
         },
+        // `--model full` forces nine parameters; without --model a session with temperatures
+        // gets the thermal model when they determine it.
+        thermal_default: args.solver.model.is_none(),
         ..Default::default()
     };
     if let Some(mode) = args.mode {
@@ -268,6 +271,7 @@ pub fn print_summary(result: &SessionCalibration) {
         "",
         "angle ± σ (mrad)"
     );
+    let thermal = result.thermal.as_deref();
     for (i, (entry, fit)) in result.file.sensors.iter().zip(&result.fits).enumerate() {
         // mrad, as in the report (docs/report.md); σ to two significant digits.
         let align = match &result.alignment {
@@ -286,22 +290,31 @@ pub fn print_summary(result: &SessionCalibration) {
             Some(_) => "reference".into(),
             None => "-".into(),
         };
+        // A thermal calibration's numbers are its own, not those of the fit it started from.
+        let (after, sigma_nt, iterations) = match thermal.and_then(|t| t.get(i)) {
+            Some(t) => (t.after, t.sigma_nt, t.iterations),
+            None => (fit.after, fit.sigma_nt, fit.convergence.iterations),
+        };
         say!(
             "{:<8} {:>6} {:>11.3} {:>11.3} {:>10.4} {:>10.4} {:>8.4} {:>5} {:>24}",
             entry.name,
             fit.n_samples,
             fit.before.rms_nt,
             fit.before.max_nt,
-            fit.after.rms_nt,
-            fit.after.max_nt,
-            fit.sigma_nt,
-            fit.convergence.iterations,
+            after.rms_nt,
+            after.max_nt,
+            sigma_nt,
+            iterations,
             align
         );
     }
-    for (entry, fit) in result.file.sensors.iter().zip(&result.fits) {
-        for warning in crate::advice::fit_warnings(&entry.name, fit) {
-            tell!("{warning}");
+    if let Some(fits) = thermal {
+        print_thermal(result, fits);
+    } else {
+        for (entry, fit) in result.file.sensors.iter().zip(&result.fits) {
+            for warning in crate::advice::fit_warnings(&entry.name, fit) {
+                tell!("{warning}");
+            }
         }
     }
     if let Some(a) = &result.alignment {
@@ -318,5 +331,34 @@ pub fn print_summary(result: &SessionCalibration) {
                 );
             }
         }
+    }
+}
+
+/// The temperature terms of a thermal calibration, per probe: α in ppm/°C, β in nT/°C, ± 1 σ.
+fn print_thermal(result: &SessionCalibration, fits: &[fluxcal::solve::ThermalFit]) {
+    let Some(first) = fits.first() else {
+        return;
+    };
+    say!(
+        "--model {}: T0 {:.2} °C; nine-parameter fit's after rms in brackets",
+        first.kind.flag_name(),
+        first.model.t0_c
+    );
+    for (entry, fit) in result.file.sensors.iter().zip(fits) {
+        let s = &fit.std_error;
+        let terms = |values: &[f64; 3], at: usize, factor: f64| -> String {
+            (0..3)
+                .map(|i| format!("{:.2} ± {:.2}", factor * values[i], factor * s[at + i]))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let [lo, hi] = fit.gate.span_c;
+        say!(
+            "  {}: {lo:.1}–{hi:.1} °C; α ({}) ppm/°C; β ({}) nT/°C [{:.4} nT]",
+            entry.name,
+            terms(&fit.model.scale_per_c, 9, 1e6),
+            terms(&fit.model.offset_nt_per_c, 12, 1.0),
+            fit.start.after.rms_nt
+        );
     }
 }

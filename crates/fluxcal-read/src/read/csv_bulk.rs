@@ -254,6 +254,7 @@ fn parse_line(text: &[u8], layout: &Layout, row: &mut [f64]) -> Option<usize> {
                 if !v.is_finite()
                     || (role.is_reading() && v.abs() > MAX_READING_NT)
                     || (role == ColumnRole::Positive && v <= 0.0)
+                    || (role == ColumnRole::Temperature && !super::rows::plausible_temperature(v))
                 {
                     return None;
                 }

@@ -15,7 +15,7 @@ use std::fs::File;
 use std::path::Path;
 
 pub(crate) use parquet::guarded as parquet_guarded;
-pub(crate) use rows::{Accumulator, ColumnPlan, ColumnRole};
+pub(crate) use rows::{Accumulator, ColumnPlan, ColumnRole, plausible_temperature};
 pub use skip::{SkipCount, SkipReason, SkipReport};
 
 use crate::error::{Result, SessionError};

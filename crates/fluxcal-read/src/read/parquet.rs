@@ -300,6 +300,9 @@ fn append_plain(
         ColumnRole::Number => values.iter().all(|v| v.is_finite()),
         ColumnRole::Reading => values.iter().all(|v| v.abs() <= MAX_READING_NT),
         ColumnRole::Positive => values.iter().all(|&v| v > 0.0 && v <= MAX_READING_NT),
+        ColumnRole::Temperature => values
+            .iter()
+            .all(|&v| super::rows::plausible_temperature(v)),
         ColumnRole::Time => values.iter().all(|&t| {
             let later = t.is_finite() && t > *last_time;
             *last_time = t;

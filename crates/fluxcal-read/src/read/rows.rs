@@ -19,6 +19,16 @@ pub(crate) enum ColumnRole {
     Positive,
     /// Seconds or an ISO-8601 date-time; strictly increasing down the file.
     Time,
+    /// A probe temperature, °C: finite and within [`TEMPERATURE_RANGE_C`].
+    Temperature,
+}
+
+/// The temperatures a probe's thermometer can plausibly report, °C.
+pub(crate) const TEMPERATURE_RANGE_C: [f64; 2] = [-80.0, 150.0];
+
+/// Whether `v` is a temperature a thermometer can report.
+pub(crate) fn plausible_temperature(v: f64) -> bool {
+    (TEMPERATURE_RANGE_C[0]..=TEMPERATURE_RANGE_C[1]).contains(&v)
 }
 
 impl ColumnRole {
@@ -58,6 +68,8 @@ pub(crate) enum RowProblem {
     NotPositive { column: usize, value: f64 },
     /// A field value beyond ±`MAX_READING_NT`.
     OutOfRange { column: usize, value: f64 },
+    /// A temperature outside [`TEMPERATURE_RANGE_C`].
+    TemperatureOutOfRange { column: usize, value: f64 },
 }
 
 /// A field's text, parsed for its column's role.
@@ -68,7 +80,10 @@ pub(crate) fn parse_field(
 ) -> std::result::Result<f64, RowProblem> {
     let parsed = match role {
         ColumnRole::Time => parse_time(field),
-        ColumnRole::Number | ColumnRole::Reading | ColumnRole::Positive => parse_number(field),
+        ColumnRole::Number
+        | ColumnRole::Reading
+        | ColumnRole::Positive
+        | ColumnRole::Temperature => parse_number(field),
     };
     parsed.map_err(|e| {
         if std::str::from_utf8(field).is_err() {
@@ -141,6 +156,11 @@ impl Accumulator {
                         column: i,
                         value: v,
                     })
+                } else if role == ColumnRole::Temperature && !plausible_temperature(v) {
+                    Err(RowProblem::TemperatureOutOfRange {
+                        column: i,
+                        value: v,
+                    })
                 } else if role.is_reading() && v.abs() > MAX_READING_NT {
                     Err(RowProblem::OutOfRange {
                         column: i,
@@ -201,7 +221,9 @@ impl Accumulator {
             RowProblem::NotText | RowProblem::Unparsable { .. } => SkipReason::Unparsable,
             RowProblem::NonFinite { .. } => SkipReason::NonFinite,
             RowProblem::NotPositive { .. } => SkipReason::NotPositive,
-            RowProblem::OutOfRange { .. } => SkipReason::OutOfRange,
+            RowProblem::OutOfRange { .. } | RowProblem::TemperatureOutOfRange { .. } => {
+                SkipReason::OutOfRange
+            }
         };
         // Missing-value markers are the file saying "no reading here": always dropped.
         if reason == SkipReason::MissingValue || self.skip_invalid {
@@ -263,6 +285,14 @@ impl Accumulator {
                 column: self.column_name(column),
                 value,
             },
+            RowProblem::TemperatureOutOfRange { column, value } => {
+                SessionError::TemperatureOutOfRange {
+                    file,
+                    at,
+                    column: self.column_name(column),
+                    value,
+                }
+            }
         }
     }
 

@@ -176,5 +176,6 @@ pub fn identity_sensor(name: &str) -> SensorCalibration {
         sensor: None,
         units: None,
         sigma_source: None,
+        thermal: None,
     }
 }
