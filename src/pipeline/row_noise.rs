@@ -125,6 +125,14 @@ fn row_scatter(reason: String) -> SigmaSourceEntry {
 /// One line for a summary: where the `Plateaus`-mode σ came from (`None` in the other modes, whose
 /// σ is the residual scatter as always).
 pub fn sigma_source_line(cal: &super::SessionCalibration) -> Option<String> {
+    if let Some(Some(first)) = cal.thermal.as_ref().map(|t| t.first()) {
+        return Some(format!(
+            "σ of the thermal fits from their residuals' scatter (σ̂, {} degrees of freedom)",
+            cal.prepare
+                .samples_fitted
+                .saturating_sub(first.kind.count())
+        ));
+    }
     if cal.samples.report.mode != fluxcal_prep::SampleMode::Plateaus {
         return None;
     }

@@ -8,4 +8,5 @@ mod planning;
 mod real_recordings;
 mod sessions;
 mod spikes;
+mod thermal;
 mod wiring;

@@ -346,9 +346,15 @@ fn print_thermal(result: &SessionCalibration, fits: &[fluxcal::solve::ThermalFit
     );
     for (entry, fit) in result.file.sensors.iter().zip(fits) {
         let s = &fit.std_error;
-        let terms = |values: &[f64; 3], at: usize, factor: f64| -> String {
+        let terms = |values: &[f64; 3], at: usize, factor: f64, decimals: usize| -> String {
             (0..3)
-                .map(|i| format!("{:.2} ± {:.2}", factor * values[i], factor * s[at + i]))
+                .map(|i| {
+                    format!(
+                        "{:.decimals$} ± {:.decimals$}",
+                        factor * values[i],
+                        factor * s[at + i]
+                    )
+                })
                 .collect::<Vec<_>>()
                 .join(", ")
         };
@@ -356,8 +362,8 @@ fn print_thermal(result: &SessionCalibration, fits: &[fluxcal::solve::ThermalFit
         say!(
             "  {}: {lo:.1}–{hi:.1} °C; α ({}) ppm/°C; β ({}) nT/°C [{:.4} nT]",
             entry.name,
-            terms(&fit.model.scale_per_c, 9, 1e6),
-            terms(&fit.model.offset_nt_per_c, 12, 1.0),
+            terms(&fit.model.scale_per_c, 9, 1e6, 2),
+            terms(&fit.model.offset_nt_per_c, 12, 1.0, 4),
             fit.start.after.rms_nt
         );
     }

@@ -16,5 +16,6 @@ mod plausibility;
 mod progress;
 mod real_recordings;
 mod report;
+mod thermal;
 mod two_cones;
 mod units_and_profiles;

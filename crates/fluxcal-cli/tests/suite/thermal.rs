@@ -1,0 +1,304 @@
+//! The temperature model through the binary: `simulate lab` of `configs/lab-thermal.ron`,
+//! `calibrate` (thermal by default, `--model full` forced), and `apply` to a survey at 2–5 °C.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use fluxcal::calfile::CalibrationFile;
+use fluxcal::read::{ReadOptions, read_columns};
+use fluxcal::sim::LabConfig;
+
+use crate::common::{fluxcal, stderr, stdout};
+
+const LAB_THERMAL: &str = include_str!("../../../../configs/lab-thermal.ron");
+/// The chamber program of `configs/lab-thermal.ron`.
+const LEVELS: &str = "Levels([-5.0, 10.0, 25.0, 40.0])";
+
+/// The sessions and calibrations every test here reads: simulated and calibrated once.
+struct Fixture {
+    _dir: tempfile::TempDir,
+    dir: PathBuf,
+    /// `calibrate` of the chamber session, by default.
+    thermal: CalibrationFile,
+    thermal_out: String,
+    /// `calibrate --model full` of the same session.
+    nine: CalibrationFile,
+    nine_err: String,
+    /// `calibrate` of the same session with the chamber held at 20 °C.
+    constant: CalibrationFile,
+}
+
+fn run_ok(args: &[&str], dir: &Path) -> (String, String) {
+    let o = fluxcal(args, dir);
+    assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    (stdout(&o), stderr(&o))
+}
+
+/// `configs/lab-thermal.ron` with `replacements` made, written to `dir/name.ron`, simulated into
+/// `dir/name/`.
+fn simulate(dir: &Path, name: &str, replacements: &[(&str, &str)]) -> PathBuf {
+    let mut text = LAB_THERMAL.to_string();
+    for (from, to) in replacements {
+        assert!(text.contains(from), "{from}");
+        text = text.replace(from, to);
+    }
+    std::fs::write(dir.join(format!("{name}.ron")), text).unwrap();
+    run_ok(
+        &[
+            "simulate",
+            "lab",
+            "--config",
+            &format!("{name}.ron"),
+            "--out-dir",
+            name,
+        ],
+        dir,
+    );
+    dir.join(name).join("session.ron")
+}
+
+fn calibrate(
+    dir: &Path,
+    session: &Path,
+    out: &str,
+    extra: &[&str],
+) -> (CalibrationFile, String, String) {
+    let mut args = vec!["calibrate", session.to_str().unwrap(), "--out", out];
+    args.extend_from_slice(extra);
+    let (o, e) = run_ok(&args, dir);
+    (CalibrationFile::load(&dir.join(out)).unwrap(), o, e)
+}
+
+fn fixture() -> &'static Fixture {
+    static FIXTURE: OnceLock<Fixture> = OnceLock::new();
+    FIXTURE.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
+        let chamber = simulate(&dir, "chamber", &[]);
+        let steady = simulate(
+            &dir,
+            "steady",
+            &[(LEVELS, "Levels([20.0, 20.0, 20.0, 20.0])")],
+        );
+        let (thermal, thermal_out, _) = calibrate(&dir, &chamber, "thermal.json", &[]);
+        let (nine, _, nine_err) = calibrate(&dir, &chamber, "nine.json", &["--model", "full"]);
+        let (constant, _, _) = calibrate(&dir, &steady, "constant.json", &[]);
+        Fixture {
+            _dir: tmp,
+            dir,
+            thermal,
+            thermal_out,
+            nine,
+            nine_err,
+            constant,
+        }
+    })
+}
+
+#[test]
+fn the_chamber_session_recovers_every_parameter_within_its_sigma() {
+    let f = fixture();
+    println!("{}", f.thermal_out);
+    let config = LabConfig::from_ron_str(LAB_THERMAL).unwrap();
+    let thermal = config.thermal.as_ref().unwrap();
+    for (i, (entry, probe)) in f.thermal.sensors.iter().zip(&config.probes).enumerate() {
+        assert_eq!(entry.model.as_str(), "thermal", "{}", entry.name);
+        let t = entry.thermal.as_ref().expect("the thermal block");
+        assert!((t.t0_c - thermal.t0_c).abs() < 1e-12, "the declared t0_c");
+        let truth = thermal.probe_model(i, probe.model);
+        let fitted = entry.thermal_model().unwrap();
+        let kind = entry.model.kind();
+        let (est, want) = (fitted.to_params(kind), truth.to_params(kind));
+        let mut sigma = entry.std_error.to_array().to_vec();
+        sigma.extend(t.std_error.scale_per_c);
+        sigma.extend(t.std_error.offset_nt_per_c);
+        let z: Vec<f64> = (0..15).map(|j| (est[j] - want[j]) / sigma[j]).collect();
+        println!("{}: z = {z:+.2?}", entry.name);
+        for (j, zj) in z.iter().enumerate() {
+            assert!(
+                zj.abs() < 4.5,
+                "{} {}: z = {zj}",
+                entry.name,
+                kind.parameters()[j].name
+            );
+        }
+    }
+}
+
+#[test]
+fn the_thermal_fit_reaches_the_constant_temperature_noise_and_the_nine_parameter_one_does_not() {
+    let f = fixture();
+    for ((t, n), c) in f
+        .thermal
+        .sensors
+        .iter()
+        .zip(&f.nine.sensors)
+        .zip(&f.constant.sensors)
+    {
+        println!(
+            "{}: after rms thermal {:.4} nT, nine-parameter {:.4} nT, constant temperature {:.4} nT",
+            t.name, t.residual.rms_nt, n.residual.rms_nt, c.residual.rms_nt
+        );
+        assert_eq!(c.model.as_str(), "full", "one temperature: nine parameters");
+        assert_eq!(n.model.as_str(), "full");
+        assert!(t.residual.rms_nt <= 1.1 * c.residual.rms_nt, "{}", t.name);
+        assert!(n.residual.rms_nt >= 5.0 * t.residual.rms_nt, "{}", t.name);
+    }
+    // The forced nine-parameter fit says why it is poor, and what to do.
+    assert!(
+        f.nine_err
+            .contains("residual follows the probe temperature")
+            && f.nine_err.contains("--model thermal"),
+        "{}",
+        f.nine_err
+    );
+}
+
+#[test]
+fn a_session_at_one_temperature_is_refused_for_the_thermal_model() {
+    let f = fixture();
+    let o = fluxcal(
+        &[
+            "calibrate",
+            "steady/session.ron",
+            "--out",
+            "refused.json",
+            "--model",
+            "thermal",
+        ],
+        &f.dir,
+    );
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("one temperature") && e.contains("--model full"),
+        "{e}"
+    );
+    assert!(!f.dir.join("refused.json").exists());
+}
+
+/// RMS over samples and axes of every `grad_*` column of an `apply` output, nT/m.
+fn gradient_rms(path: &Path) -> f64 {
+    let header = std::fs::read_to_string(path).unwrap();
+    let names: Vec<&str> = header
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .filter(|c| c.starts_with("grad_"))
+        .collect();
+    let table = read_columns(path, &names, &ReadOptions::default()).unwrap();
+    let (sum, n) = table
+        .columns
+        .iter()
+        .flatten()
+        .fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
+    (sum / n as f64).sqrt()
+}
+
+#[test]
+fn a_survey_at_two_to_five_degrees_keeps_the_noise_floor_with_the_thermal_calibration() {
+    let f = fixture();
+    // The same probes in a uniform field, 2 → 5 °C, another seed.
+    let survey = simulate(
+        &f.dir,
+        "survey",
+        &[
+            (LEVELS, "Ramp(from_c: 2.0, to_c: 5.0)"),
+            ("seed: 2024", "seed: 77"),
+        ],
+    );
+    let survey = survey.to_str().unwrap();
+    run_ok(
+        &[
+            "apply",
+            "thermal.json",
+            "--session",
+            survey,
+            "--out",
+            "thermal.csv",
+        ],
+        &f.dir,
+    );
+    run_ok(
+        &[
+            "apply",
+            "nine.json",
+            "--session",
+            survey,
+            "--out",
+            "nine.csv",
+        ],
+        &f.dir,
+    );
+    let thermal = gradient_rms(&f.dir.join("thermal.csv"));
+    let nine = gradient_rms(&f.dir.join("nine.csv"));
+    // Fluxgate noise alone: √2 · 0.1 nT over the 0.33 m baselines.
+    let floor = 2f64.sqrt() * 0.1 / 0.33;
+    println!(
+        "gradient rms: thermal {thermal:.3} nT/m, nine-parameter {nine:.3} nT/m, noise floor {floor:.3} nT/m"
+    );
+    assert!(thermal <= 1.25 * floor, "{thermal} nT/m");
+    assert!(nine >= 20.0 * thermal, "{nine} vs {thermal} nT/m");
+}
+
+#[test]
+fn a_thermal_calibration_needs_the_survey_temperature_and_refuses_to_extrapolate() {
+    let f = fixture();
+    // The chamber session without its temperature columns.
+    let text = std::fs::read_to_string(f.dir.join("chamber/session.ron")).unwrap();
+    let without: String = text
+        .lines()
+        .filter(|l| !l.contains("temperature: Some") && !l.contains("temperature:"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(f.dir.join("chamber/untempered.ron"), without).unwrap();
+    let o = fluxcal(
+        &[
+            "apply",
+            "thermal.json",
+            "--session",
+            "chamber/untempered.ron",
+            "--out",
+            "untempered.csv",
+        ],
+        &f.dir,
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--temperature-c"), "{}", stderr(&o));
+    assert!(!f.dir.join("untempered.csv").exists());
+    run_ok(
+        &[
+            "apply",
+            "thermal.json",
+            "--session",
+            "chamber/untempered.ron",
+            "--out",
+            "declared.csv",
+            "--temperature-c",
+            "20",
+        ],
+        &f.dir,
+    );
+    let hot = [
+        "apply",
+        "thermal.json",
+        "--session",
+        "chamber/untempered.ron",
+        "--out",
+        "hot.csv",
+        "--temperature-c",
+        "60",
+    ];
+    let o = fluxcal(&hot, &f.dir);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--allow-extrapolation"),
+        "{}",
+        stderr(&o)
+    );
+    let mut allowed = hot.to_vec();
+    allowed.push("--allow-extrapolation");
+    let (out, err) = run_ok(&allowed, &f.dir);
+    assert!(format!("{out}{err}").contains("EXTRAPOLATED"), "{out}{err}");
+}
