@@ -83,6 +83,7 @@ pub use fluxcal_read::load_session;
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
 pub use paired::{
     PairedFit, column_reference, fit_paired, guess_reference_units, paired_calibration,
+    thermal_paired_calibration,
 };
 pub use pipeline::{
     CalibrateOptions, PipelineError, SessionCalibration, Step, calibrate_session,

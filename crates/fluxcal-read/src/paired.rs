@@ -19,6 +19,8 @@ pub struct PairedColumns {
     pub z: String,
     /// Column of the total field, nT (default `F`); `None` when the field is known otherwise.
     pub reference: Option<String>,
+    /// Column of the probe's temperature, °C (default none): finite, within −80…150 °C.
+    pub temperature: Option<String>,
 }
 
 impl Default for PairedColumns {
@@ -28,6 +30,7 @@ impl Default for PairedColumns {
             y: "y".into(),
             z: "z".into(),
             reference: Some("F".into()),
+            temperature: None,
         }
     }
 }
@@ -41,6 +44,8 @@ pub struct PairedTable {
     pub reference_nt: Option<Vec<f64>>,
     /// Rows dropped, by reason.
     pub skipped: SkipReport,
+    /// The probe's temperature per sample, °C, when a temperature column was asked for.
+    pub temperature_c: Option<Vec<f64>>,
 }
 
 /// Reads paired samples from a CSV, Parquet or XYZ file (by extension).
@@ -65,6 +70,9 @@ pub fn read_paired_in(
     if let Some(reference) = &cols.reference {
         roles.push(("reference", reference));
     }
+    if let Some(temperature) = &cols.temperature {
+        roles.push(("temperature", temperature));
+    }
     for (i, (role, column)) in roles.iter().enumerate() {
         if let Some((first, _)) = roles.iter().take(i).find(|(_, c)| c == column) {
             return Err(SessionError::DuplicateColumn {
@@ -83,6 +91,10 @@ pub fn read_paired_in(
         plan.names.push(reference.clone());
         plan.roles.push(ColumnRole::Positive);
     }
+    if let Some(temperature) = &cols.temperature {
+        plan.names.push(temperature.clone());
+        plan.roles.push(ColumnRole::Temperature);
+    }
     let table = read_table(path, plan, skip_invalid, &mut |_, _| {})?;
     let mut columns = table.columns.into_iter();
     let (x, y, z) = (
@@ -97,11 +109,16 @@ pub fn read_paired_in(
         .zip(&z)
         .map(|((&x, &y), &z)| [f * x, f * y, f * z])
         .collect();
-    Ok(PairedTable {
-        vector_nt,
-        reference_nt: columns
+    let reference_nt = match cols.reference {
+        Some(_) => columns
             .next()
             .map(|r| r.into_iter().map(|v| f * v).collect()),
+        None => None,
+    };
+    Ok(PairedTable {
+        vector_nt,
+        reference_nt,
         skipped: table.skipped,
+        temperature_c: cols.temperature.as_ref().and_then(|_| columns.next()),
     })
 }

@@ -8,7 +8,9 @@ use clap::{Args, ValueEnum};
 use fluxcal::model::{PLAUSIBLE_FIELD_NT, Units};
 use fluxcal::paired::ReferenceOrigin;
 use fluxcal::read::{PairedColumns, read_paired_in};
-use fluxcal::solve::{Reference, Samples};
+use fluxcal::solve::{
+    FitOptions, ModelKind, Reference, Samples, SolveError, ThermalFit, ThermalOptions, fit_thermal,
+};
 
 use crate::output;
 
@@ -67,6 +69,10 @@ pub struct FitArgs {
     /// Without it, a field outside 1 000–100 000 nT stops the run, naming the unit it looks like.
     #[arg(long, value_enum, ignore_case = true)]
     pub units: Option<UnitsArg>,
+    /// Column of the probe's temperature, °C: fits the temperature terms too (the default when
+    /// the temperatures determine them; --model full forces nine parameters).
+    #[arg(long, value_name = "COLUMN")]
+    pub temperature: Option<String>,
     /// Name of the sensor in the calibration file (default: the file stem).
     #[arg(long)]
     pub name: Option<String>,
@@ -113,6 +119,7 @@ pub fn run(args: &FitArgs) -> Result<()> {
         y: args.y.clone(),
         z: args.z.clone(),
         reference: args.field.is_none().then(|| args.reference.clone()),
+        temperature: args.temperature.clone(),
     };
     let table = crate::progress::spin("reading", || {
         read_paired_in(
@@ -150,9 +157,26 @@ pub fn run(args: &FitArgs) -> Result<()> {
         vector_nt: &table.vector_nt,
         reference,
         cluster: None,
-        temperature_c: None,
+        temperature_c: table.temperature_c.as_deref(),
     };
-    let options = args.solver.options()?;
+    let asked = args.solver.options()?;
+    // The thermal kinds start from the nine-parameter fit.
+    let kind = asked.get().model;
+    if kind.is_thermal() && args.temperature.is_none() {
+        bail!(
+            "--model {} needs the probe's temperature: give --temperature COLUMN (°C), or fit with --model full",
+            kind.flag_name()
+        );
+    }
+    let options = FitOptions {
+        model: if kind.is_thermal() {
+            ModelKind::Full
+        } else {
+            kind
+        },
+        ..*asked.get()
+    }
+    .check()?;
     let name = args.name.clone().unwrap_or_else(|| stem(&args.file));
     let paired = crate::progress::spin("fitting", || {
         fluxcal::fit_paired(
@@ -178,7 +202,39 @@ pub fn run(args: &FitArgs) -> Result<()> {
         "nT"
     };
     output::print_fit(&name, &result, field_unit);
-    let file = fluxcal::paired_calibration(name, &result, options.get(), units);
+    let thermal_kind = match (args.solver.model, &args.temperature) {
+        (_, None) => None,
+        (None, Some(_)) => Some(ModelKind::Thermal),
+        (Some(_), Some(_)) => kind.is_thermal().then_some(kind),
+    };
+    let thermal = match thermal_kind {
+        None => None,
+        Some(thermal_kind) => {
+            let thermal_options = ThermalOptions {
+                kind: thermal_kind,
+                t0_c: None,
+                fit: *options.get(),
+            };
+            match fit_thermal(&samples, &thermal_options) {
+                Ok(t) => Some(t),
+                // The default falls back to nine parameters, saying why.
+                Err(SolveError::ThermalUndetermined { reason }) if args.solver.model.is_none() => {
+                    tell!("warning: nine parameters fitted: {reason}");
+                    None
+                }
+                Err(e) => {
+                    return Err(anyhow::Error::from(e).context(args.file.display().to_string()));
+                }
+            }
+        }
+    };
+    let file = match &thermal {
+        Some(t) => {
+            print_thermal_fit(t, field_unit);
+            fluxcal::thermal_paired_calibration(name, t, options.get(), units)
+        }
+        None => fluxcal::paired_calibration(name, &result, options.get(), units),
+    };
     let text = file.to_text(fluxcal::calfile::Format::from_path(&args.out)?)?;
     let _graceful = crate::interrupt::Graceful::new();
     let tmp = output::stage_file(&args.out, text.as_bytes())?;
@@ -211,4 +267,30 @@ fn stem(path: &Path) -> String {
     path.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "sensor".into())
+}
+
+/// The temperature terms of a thermal fit, with σ, and its residual.
+fn print_thermal_fit(fit: &ThermalFit, u: &str) {
+    let [lo, hi] = fit.gate.span_c;
+    say!(
+        "  --model {}: T0 {:.2} °C, samples at {lo:.1}–{hi:.1} °C; the nine above are the start",
+        fit.kind.flag_name(),
+        fit.model.t0_c
+    );
+    let p = fit.model.to_params(fit.kind);
+    for (j, parameter) in fit.kind.parameters().iter().enumerate() {
+        say!(
+            "  {:<4} {:>16.9e} {:>12.3e}  {}",
+            parameter.name,
+            p[j],
+            fit.std_error[j],
+            parameter.unit.replace("nT", u)
+        );
+    }
+    say!(
+        "  after (thermal): rms {:.4} {u}, max {:.4} {u}; residual σ {:.4} {u}",
+        fit.after.rms_nt,
+        fit.after.max_nt,
+        fit.sigma_nt
+    );
 }

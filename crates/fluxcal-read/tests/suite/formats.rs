@@ -194,6 +194,7 @@ fn xyz_missing_values_drop_rows_and_are_counted() {
         y: "MAGY".into(),
         z: "MAGZ".into(),
         reference: Some("F".into()),
+        temperature: None,
     };
     let table = read_paired(&path, &columns, false).unwrap();
     assert_eq!(
@@ -206,6 +207,7 @@ fn xyz_missing_values_drop_rows_and_are_counted() {
     // DEM is `*` in rows that are kept: it is not asked for.
     let columns = PairedColumns {
         reference: None,
+        temperature: None,
         ..columns
     };
     assert_eq!(
@@ -221,6 +223,7 @@ fn xyz_plain_header_and_csv_bom_and_quotes() {
     std::fs::write(&xyz, "x y z\n1 2 3\n4 5 6\n").unwrap();
     let columns = PairedColumns {
         reference: None,
+        temperature: None,
         ..PairedColumns::default()
     };
     assert_eq!(
@@ -235,6 +238,7 @@ fn xyz_plain_header_and_csv_bom_and_quotes() {
     .unwrap();
     let columns = PairedColumns {
         reference: Some("F, total".into()),
+        temperature: None,
         ..PairedColumns::default()
     };
     let table = read_paired(&csv, &columns, false).unwrap();

@@ -13,6 +13,7 @@ fn sgl_fluxgate_csv_reads() {
         y: "flux_a_y".into(),
         z: "flux_a_z".into(),
         reference: Some("mag_1_c".into()),
+        temperature: None,
     };
     let table = read_paired(&path, &columns, false).unwrap();
     assert_eq!(table.vector_nt.len(), 1000);
@@ -39,6 +40,7 @@ fn flight_1003_xyz_reads() {
         y: "FLUXA_Y".into(),
         z: "FLUXA_Z".into(),
         reference: Some("UNCOMPMAG1".into()),
+        temperature: None,
     };
     let table = read_paired(&path, &columns, false).unwrap();
     assert_eq!(table.vector_nt.len(), 9);
