@@ -302,3 +302,124 @@ fn a_thermal_calibration_needs_the_survey_temperature_and_refuses_to_extrapolate
     let (out, err) = run_ok(&allowed, &f.dir);
     assert!(format!("{out}{err}").contains("EXTRAPOLATED"), "{out}{err}");
 }
+
+#[test]
+fn a_temperature_logger_of_its_own_is_interpolated_onto_the_vector_clock() {
+    let f = fixture();
+    // The chamber's thermometers at 1 Hz in a file of their own (every 25th vector row).
+    let vector = std::fs::read_to_string(f.dir.join("chamber/fluxgates.csv")).unwrap();
+    let mut lines = vector.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i] == "t" || header[i].ends_with("_T"))
+        .collect();
+    let pick = |line: &str| -> String {
+        let fields: Vec<&str> = line.split(',').collect();
+        keep.iter().map(|&i| fields[i]).collect::<Vec<_>>().join(",")
+    };
+    let mut logger = pick(&header.join(","));
+    logger.push('\n');
+    for line in lines.step_by(25) {
+        logger.push_str(&pick(line));
+        logger.push('\n');
+    }
+    std::fs::write(f.dir.join("chamber/temps.csv"), logger).unwrap();
+    let session = std::fs::read_to_string(f.dir.join("chamber/session.ron")).unwrap();
+    let with_logger = session.replacen(
+        "    sensors: [",
+        "    temperatures: Some((path: \"temps.csv\", time: \"t\")),\n    sensors: [",
+        1,
+    );
+    std::fs::write(f.dir.join("chamber/logger.ron"), with_logger).unwrap();
+    let (logged, _, _) = calibrate(&f.dir, &f.dir.join("chamber/logger.ron"), "logged.json", &[]);
+    for (l, t) in logged.sensors.iter().zip(&f.thermal.sensors) {
+        println!(
+            "{}: after rms with the logger {:.4} nT, with the vector file's columns {:.4} nT",
+            l.name, l.residual.rms_nt, t.residual.rms_nt
+        );
+        assert_eq!(l.model.as_str(), "thermal");
+        assert!(l.residual.rms_nt <= 1.1 * t.residual.rms_nt, "{}", l.name);
+    }
+}
+
+#[test]
+fn a_temperature_outside_what_a_thermometer_reads_is_refused_with_its_place() {
+    let f = fixture();
+    let vector = std::fs::read_to_string(f.dir.join("chamber/fluxgates.csv")).unwrap();
+    let mut lines: Vec<String> = vector.lines().map(str::to_owned).collect();
+    // Line 101 of the file: its last field is p4_T.
+    let at = lines[100].rfind(',').unwrap();
+    lines[100] = format!("{},200.0", &lines[100][..at]);
+    std::fs::create_dir_all(f.dir.join("hot")).unwrap();
+    std::fs::write(f.dir.join("hot/fluxgates.csv"), lines.join("\n") + "\n").unwrap();
+    std::fs::copy(f.dir.join("chamber/scalar.csv"), f.dir.join("hot/scalar.csv")).unwrap();
+    std::fs::copy(f.dir.join("chamber/session.ron"), f.dir.join("hot/session.ron")).unwrap();
+    let o = fluxcal(
+        &["calibrate", "hot/session.ron", "--out", "hot.json"],
+        &f.dir,
+    );
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("fluxgates.csv") && e.contains("line 101") && e.contains("p4_T") && e.contains("°C"),
+        "{e}"
+    );
+    assert!(!f.dir.join("hot.json").exists());
+}
+
+#[test]
+fn fit_takes_a_temperature_column() {
+    let f = fixture();
+    let config = LabConfig::from_ron_str(LAB_THERMAL).unwrap();
+    let thermal = config.thermal.as_ref().unwrap();
+    let model = thermal.probe_model(0, config.probes[0].model);
+    // Readings of p1 at 4 temperatures × 26 attitudes, each attitude at every temperature.
+    let mut text = String::from("x,y,z,F,T\n");
+    let f_nt = 50_000.0;
+    for t_c in [-5.0, 10.0, 25.0, 40.0] {
+        for k in 0..26 {
+            let a1 = (-75.0 + 150.0 * (k as f64 + 0.5) / 26.0).to_radians();
+            let a2 = (k as f64 * 137.5).to_radians();
+            let bt = [
+                f_nt * a1.cos() * a2.cos(),
+                f_nt * a1.cos() * a2.sin(),
+                f_nt * a1.sin(),
+            ];
+            let bm = model.measure(&bt, t_c);
+            text.push_str(&format!(
+                "{:?},{:?},{:?},{f_nt:?},{t_c:?}\n",
+                bm[0], bm[1], bm[2]
+            ));
+        }
+    }
+    std::fs::write(f.dir.join("paired_t.csv"), text).unwrap();
+    let (out, _) = run_ok(
+        &["fit", "paired_t.csv", "--out", "fit_t.json", "--temperature", "T"],
+        &f.dir,
+    );
+    println!("{out}");
+    let cal = CalibrationFile::load(&f.dir.join("fit_t.json")).unwrap();
+    let entry = &cal.sensors[0];
+    assert_eq!(entry.model.as_str(), "thermal");
+    let fitted = entry.thermal_model().unwrap();
+    // Noise-free readings: the terms are recovered exactly (T0 the median, 17.5 °C here).
+    let want = model.at(fitted.t0_c);
+    for i in 0..3 {
+        assert!((fitted.at_t0.scale[i] - want.scale[i]).abs() < 1e-9);
+        assert!((fitted.at_t0.offset[i] - want.offset[i]).abs() < 1e-5);
+        assert!((fitted.offset_nt_per_c[i] - model.offset_nt_per_c[i]).abs() < 1e-6);
+    }
+    // --model full forces nine parameters; --model thermal without --temperature is refused.
+    run_ok(
+        &["fit", "paired_t.csv", "--out", "fit_9.json", "--temperature", "T", "--model", "full"],
+        &f.dir,
+    );
+    let nine = CalibrationFile::load(&f.dir.join("fit_9.json")).unwrap();
+    assert_eq!(nine.sensors[0].model.as_str(), "full");
+    let o = fluxcal(
+        &["fit", "paired_t.csv", "--out", "fit_x.json", "--model", "thermal"],
+        &f.dir,
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--temperature COLUMN"), "{}", stderr(&o));
+}
