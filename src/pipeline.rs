@@ -379,8 +379,17 @@ pub fn calibrate_session_with_steps(
 
     on_step(Step::Preparing);
     let mut samples = prepare_fit_samples(session, &timing, &plateaus)?;
+    // The check compares nine-parameter fits at other offsets; where the residual is the
+    // temperature's (a thermal session) it would pick an offset for the wrong reason.
+    let thermal_expected = session
+        .vector
+        .probes
+        .iter()
+        .all(|p| p.temperature_c.is_some())
+        && (options.fit.model.is_thermal()
+            || (options.thermal_default && options.fit.model == fluxcal_model::ModelKind::Full));
     let check_clock = |samples: &FitSamples, timing: &TimingSpec, estimated: bool| {
-        if !timing.check_clock_offset {
+        if !timing.check_clock_offset || thermal_expected {
             return Ok(None);
         }
         crate::clock_check::check_clock_offset(

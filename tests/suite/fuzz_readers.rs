@@ -147,6 +147,7 @@ fn paired_csv_reader_never_panics() {
         y: "y".into(),
         z: "z".into(),
         reference: Some("F".into()),
+        temperature: None,
     };
     fuzz("paired.csv", "in.csv", |p| {
         let _ = read_paired(p, &cols, false);

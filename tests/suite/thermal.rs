@@ -26,6 +26,8 @@ struct Draws {
     sigmas: Vec<Vec<f64>>,
     truth: Vec<f64>,
     names: Vec<String>,
+    /// Seeds whose calibration failed, with the reason.
+    failed: Vec<(u64, String)>,
 }
 
 fn draws(config: &LabConfig, seeds: std::ops::Range<u64>) -> Draws {
@@ -34,6 +36,7 @@ fn draws(config: &LabConfig, seeds: std::ops::Range<u64>) -> Draws {
         sigmas: Vec::new(),
         truth: Vec::new(),
         names: Vec::new(),
+        failed: Vec::new(),
     };
     for seed in seeds {
         let sim = simulate_lab(&config.clone().with_seed(seed)).expect("simulates");
@@ -41,7 +44,13 @@ fn draws(config: &LabConfig, seeds: std::ops::Range<u64>) -> Draws {
             bootstrap_replicates: 0,
             ..CalibrateOptions::default()
         };
-        let result = calibrate_session(&sim.session, &options).expect("calibrates");
+        let result = match calibrate_session(&sim.session, &options) {
+            Ok(r) => r,
+            Err(e) => {
+                d.failed.push((seed, e.to_string()));
+                continue;
+            }
+        };
         let fits = result.thermal.expect("the thermal model is the default");
         let truth = sim.truth.thermal.expect("a thermal truth");
         let mut row = Vec::new();
@@ -112,6 +121,7 @@ fn print(d: &Draws, per: &[f64]) {
 #[test]
 fn alpha_beta_spread_matches_sigma_short() {
     let d = draws(&small(lab_thermal()), 0..12);
+    assert!(d.failed.is_empty(), "{:?}", d.failed);
     let (per, alpha, beta) = ratios(&d);
     print(&d, &per);
     println!("pooled spread/σ: α {alpha:.3}, β {beta:.3}");
@@ -127,8 +137,13 @@ fn alpha_beta_spread_matches_sigma_short() {
 #[ignore = "100 chamber sessions: a few minutes"]
 fn alpha_beta_spread_matches_sigma_monte_carlo() {
     let d = draws(&lab_thermal(), 0..100);
+    // The nine-parameter start's linear step can fail on a chamber session (docs/thermal.md,
+    // "Limits"): counted, and kept rare.
+    println!("failed: {:?}", d.failed);
+    assert!(d.failed.len() <= 3, "{:?}", d.failed);
     let (per, alpha, beta) = ratios(&d);
     print(&d, &per);
+    println!("{} of 100 seeds calibrated", d.estimates.len());
     println!("pooled spread/σ over 100 seeds: α {alpha:.3}, β {beta:.3}");
     for (what, r) in [("α", alpha), ("β", beta)] {
         assert!((0.85..=1.15).contains(&r), "{what}: spread/σ {r}");

@@ -437,14 +437,21 @@ impl Rows {
                         .collect()
                 })
                 .collect(),
-            temperature_c: (0..probe_count)
-                .map(|p| {
-                    with_reference
-                        .iter()
-                        .map(|(m, _)| m.matched_temperature_c.as_ref().map(|t| t[p]))
-                        .collect::<Option<Vec<f64>>>()
+            // Every plateau has its temperatures, or none has (the session names no columns).
+            temperature_c: means
+                .iter()
+                .any(|m| m.matched_temperature_c.is_some())
+                .then(|| {
+                    (0..probe_count)
+                        .map(|p| {
+                            with_reference
+                                .iter()
+                                .map(|(m, _)| m.matched_temperature_c.as_ref().map(|t| t[p]))
+                                .collect::<Option<Vec<f64>>>()
+                        })
+                        .collect::<Option<Vec<_>>>()
                 })
-                .collect(),
+                .flatten(),
         }
     }
 

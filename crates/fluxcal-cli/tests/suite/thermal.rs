@@ -315,7 +315,10 @@ fn a_temperature_logger_of_its_own_is_interpolated_onto_the_vector_clock() {
         .collect();
     let pick = |line: &str| -> String {
         let fields: Vec<&str> = line.split(',').collect();
-        keep.iter().map(|&i| fields[i]).collect::<Vec<_>>().join(",")
+        keep.iter()
+            .map(|&i| fields[i])
+            .collect::<Vec<_>>()
+            .join(",")
     };
     let mut logger = pick(&header.join(","));
     logger.push('\n');
@@ -331,7 +334,12 @@ fn a_temperature_logger_of_its_own_is_interpolated_onto_the_vector_clock() {
         1,
     );
     std::fs::write(f.dir.join("chamber/logger.ron"), with_logger).unwrap();
-    let (logged, _, _) = calibrate(&f.dir, &f.dir.join("chamber/logger.ron"), "logged.json", &[]);
+    let (logged, _, _) = calibrate(
+        &f.dir,
+        &f.dir.join("chamber/logger.ron"),
+        "logged.json",
+        &[],
+    );
     for (l, t) in logged.sensors.iter().zip(&f.thermal.sensors) {
         println!(
             "{}: after rms with the logger {:.4} nT, with the vector file's columns {:.4} nT",
@@ -352,8 +360,16 @@ fn a_temperature_outside_what_a_thermometer_reads_is_refused_with_its_place() {
     lines[100] = format!("{},200.0", &lines[100][..at]);
     std::fs::create_dir_all(f.dir.join("hot")).unwrap();
     std::fs::write(f.dir.join("hot/fluxgates.csv"), lines.join("\n") + "\n").unwrap();
-    std::fs::copy(f.dir.join("chamber/scalar.csv"), f.dir.join("hot/scalar.csv")).unwrap();
-    std::fs::copy(f.dir.join("chamber/session.ron"), f.dir.join("hot/session.ron")).unwrap();
+    std::fs::copy(
+        f.dir.join("chamber/scalar.csv"),
+        f.dir.join("hot/scalar.csv"),
+    )
+    .unwrap();
+    std::fs::copy(
+        f.dir.join("chamber/session.ron"),
+        f.dir.join("hot/session.ron"),
+    )
+    .unwrap();
     let o = fluxcal(
         &["calibrate", "hot/session.ron", "--out", "hot.json"],
         &f.dir,
@@ -361,7 +377,10 @@ fn a_temperature_outside_what_a_thermometer_reads_is_refused_with_its_place() {
     assert!(!o.status.success());
     let e = stderr(&o);
     assert!(
-        e.contains("fluxgates.csv") && e.contains("line 101") && e.contains("p4_T") && e.contains("°C"),
+        e.contains("fluxgates.csv")
+            && e.contains("line 101")
+            && e.contains("p4_T")
+            && e.contains("°C"),
         "{e}"
     );
     assert!(!f.dir.join("hot.json").exists());
@@ -394,7 +413,14 @@ fn fit_takes_a_temperature_column() {
     }
     std::fs::write(f.dir.join("paired_t.csv"), text).unwrap();
     let (out, _) = run_ok(
-        &["fit", "paired_t.csv", "--out", "fit_t.json", "--temperature", "T"],
+        &[
+            "fit",
+            "paired_t.csv",
+            "--out",
+            "fit_t.json",
+            "--temperature",
+            "T",
+        ],
         &f.dir,
     );
     println!("{out}");
@@ -411,15 +437,35 @@ fn fit_takes_a_temperature_column() {
     }
     // --model full forces nine parameters; --model thermal without --temperature is refused.
     run_ok(
-        &["fit", "paired_t.csv", "--out", "fit_9.json", "--temperature", "T", "--model", "full"],
+        &[
+            "fit",
+            "paired_t.csv",
+            "--out",
+            "fit_9.json",
+            "--temperature",
+            "T",
+            "--model",
+            "full",
+        ],
         &f.dir,
     );
     let nine = CalibrationFile::load(&f.dir.join("fit_9.json")).unwrap();
     assert_eq!(nine.sensors[0].model.as_str(), "full");
     let o = fluxcal(
-        &["fit", "paired_t.csv", "--out", "fit_x.json", "--model", "thermal"],
+        &[
+            "fit",
+            "paired_t.csv",
+            "--out",
+            "fit_x.json",
+            "--model",
+            "thermal",
+        ],
         &f.dir,
     );
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("--temperature COLUMN"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--temperature COLUMN"),
+        "{}",
+        stderr(&o)
+    );
 }
