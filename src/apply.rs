@@ -563,6 +563,7 @@ impl SurveyCorrection {
     /// else the declared temperature; refused when there are neither, or (without
     /// `allow_extrapolation`) when a temperature lies too far outside the calibration's span.
     /// Returns the names of the probes whose temperatures lie that far out.
+    #[allow(clippy::type_complexity)] // per probe its temperatures, and the probes far out
     fn thermal_temperatures(
         &self,
         rows: usize,

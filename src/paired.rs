@@ -143,6 +143,22 @@ pub fn fit_paired(
     Ok(PairedFit { fit, correlation })
 }
 
+/// The calibration file of one probe fitted with temperature terms from paired samples (what
+/// `fluxcal fit --temperature COLUMN` writes): the entry of the nine-parameter fit it started
+/// from ([`paired_calibration`]) turned into the thermal fit's ([`crate::thermal_entry`]).
+pub fn thermal_paired_calibration(
+    name: impl Into<String>,
+    fit: &fluxcal_solve::ThermalFit,
+    options: &FitOptions,
+    units: Option<Units>,
+) -> CalibrationFile {
+    let mut file = paired_calibration(name, &fit.start, options, units);
+    for entry in &mut file.sensors {
+        crate::thermal_entry(entry, fit);
+    }
+    file
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -233,20 +249,4 @@ mod tests {
             (None, None)
         );
     }
-}
-
-/// The calibration file of one probe fitted with temperature terms from paired samples (what
-/// `fluxcal fit --temperature COLUMN` writes): the entry of the nine-parameter fit it started
-/// from ([`paired_calibration`]) turned into the thermal fit's ([`crate::thermal_entry`]).
-pub fn thermal_paired_calibration(
-    name: impl Into<String>,
-    fit: &fluxcal_solve::ThermalFit,
-    options: &FitOptions,
-    units: Option<Units>,
-) -> CalibrationFile {
-    let mut file = paired_calibration(name, &fit.start, options, units);
-    for entry in &mut file.sensors {
-        crate::thermal_entry(entry, fit);
-    }
-    file
 }
