@@ -18,9 +18,9 @@ pub fn ron_error_words(code: &ron::Error, sections: &[(&str, &str)]) -> String {
             found,
             outer,
         } => format!(
-            "unknown field '{found}'{} (known: {})",
+            "unknown field '{found}'{}{}",
             section(outer),
-            expected.join(", ")
+            known(expected)
         ),
         E::MissingStructField { field, outer } => {
             format!("missing field '{field}'{}", section(outer))
@@ -33,9 +33,9 @@ pub fn ron_error_words(code: &ron::Error, sections: &[(&str, &str)]) -> String {
             found,
             outer,
         } => format!(
-            "unknown value '{found}'{} (known: {})",
+            "unknown value '{found}'{}{}",
             section(outer),
-            expected.join(", ")
+            known(expected)
         ),
         E::ExpectedDifferentStructName { found, .. } => {
             format!("unexpected name '{found}' before '(': write the group as ( … ) without a name")
@@ -130,6 +130,17 @@ fn lower_first(text: &str) -> String {
     match chars.next() {
         Some(c) => c.to_lowercase().chain(chars).collect(),
         None => String::new(),
+    }
+}
+
+/// The names a field or value may have: after the first line, ` (known: …)`, or on a line of
+/// its own when they would make the first line long.
+fn known(expected: &[&str]) -> String {
+    let list = expected.join(", ");
+    if list.len() > 60 {
+        format!("\n  known: {list}")
+    } else {
+        format!(" (known: {list})")
     }
 }
 
