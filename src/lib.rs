@@ -68,7 +68,7 @@ pub use error::{Error, Result};
 pub use apply::{ApplyError, ChunkBuffers, Disagreement, SurveyCorrection};
 #[cfg(feature = "session")]
 pub use apply::{CorrectedChunk, CorrectedChunks, apply_session};
-pub use calibration::calibration_entry;
+pub use calibration::{calibration_entry, thermal_entry};
 pub use columns::{constant_column, fit_columns, vector_from_columns};
 #[doc(no_inline)]
 pub use fluxcal_calfile::{CalibrationFile, SensorCalibration};
@@ -83,7 +83,7 @@ pub use fluxcal_read::load_session;
 pub use fluxcal_solve::{Fit, FitOptions, Reference, Samples, fit};
 pub use paired::{
     PairedFit, column_reference, fit_paired, fit_paired_with, guess_reference_units,
-    paired_calibration,
+    paired_calibration, thermal_paired_calibration,
 };
 pub use pipeline::{
     CalibrateOptions, PipelineError, SessionCalibration, Step, calibrate_session,

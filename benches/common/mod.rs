@@ -202,6 +202,8 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
         },
         skip_invalid: false,
         date: None,
+        temperatures: None,
+        thermal: None,
         scalar: None,
         sensors: models
             .iter()
@@ -211,6 +213,7 @@ pub fn write_survey(dir: &std::path::Path, survey: &Survey) -> std::path::PathBu
                 y: format!("{name}_y"),
                 z: format!("{name}_z"),
                 position: *position,
+                temperature: None,
             })
             .collect(),
         timing: Default::default(),
@@ -276,6 +279,8 @@ pub fn write_survey_streamed(
         },
         skip_invalid: false,
         date: None,
+        temperatures: None,
+        thermal: None,
         scalar: None,
         sensors: models
             .iter()
@@ -285,6 +290,7 @@ pub fn write_survey_streamed(
                 y: format!("{name}_y"),
                 z: format!("{name}_z"),
                 position: *position,
+                temperature: None,
             })
             .collect(),
         timing: Default::default(),

@@ -262,6 +262,7 @@ pub fn real_cases() -> Vec<Case> {
                 y: "y".into(),
                 z: "z".into(),
                 reference: Some("F".into()),
+                temperature: None,
             };
             let table = read_paired_in(&dir.join(file), &columns, false, units)
                 .unwrap_or_else(|e| panic!("{file}: {e}"));

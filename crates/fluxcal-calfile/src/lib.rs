@@ -24,5 +24,5 @@ pub use fluxcal_model::{Correction, ParameterSigma};
 pub use io::{Format, persist, temp_file_beside, write_atomically};
 pub use schema::{
     AlignmentEntry, CalibrationFile, ConvergenceEntry, ErrorStats, ModelName, ParameterValue,
-    SensorCalibration, SigmaFrom, SigmaScaling, SigmaSourceEntry,
+    SensorCalibration, SigmaFrom, SigmaScaling, SigmaSourceEntry, ThermalEntry, ThermalSigma,
 };

@@ -36,7 +36,10 @@ pub fn check(name: &str, flags: &SolverArgs) -> Result<()> {
         (!matches!(flags.robust, RobustArg::None), "--robust"),
         (flags.linear_only, "--linear-only"),
         (!matches!(flags.gn, GnArg::Normal), "--gn"),
-        (!matches!(flags.model, ModelArg::Full), "--model"),
+        (
+            !matches!(flags.model, None | Some(ModelArg::Full)),
+            "--model",
+        ),
     ];
     if let Some((_, flag)) = replaced.iter().find(|(given, _)| *given) {
         bail!(

@@ -18,5 +18,6 @@ mod progress;
 mod real_recordings;
 mod report;
 mod solvers;
+mod thermal;
 mod two_cones;
 mod units_and_profiles;
