@@ -36,6 +36,8 @@ use rayon::prelude::*;
 
 pub mod alignment_sigma;
 mod consistency;
+mod joint;
+pub use joint::{AlignmentMethod, JointError};
 mod row_noise;
 pub use row_noise::sigma_source_line;
 mod synchronous;
@@ -110,6 +112,9 @@ pub enum PipelineError {
     /// The reference sensor named in the session is not one of its probes.
     #[error("reference_sensor {0:?} is not one of the session's sensors")]
     UnknownReference(String),
+    /// The joint fit of `--alignment joint` could not run.
+    #[error("joint alignment: {0}")]
+    Joint(#[from] JointError),
     /// A solver option is out of range ([`FitOptions::check`]).
     #[error("solver options: {0}")]
     Options(Box<fluxcal_solve::SolveError>),
@@ -160,6 +165,8 @@ pub struct CalibrateOptions {
     /// `(bootstrap_seed, b)` alone, so results do not depend on the number of threads. Not used in
     /// `Plateaus` mode (nothing is drawn).
     pub bootstrap_seed: u64,
+    /// Two-step (default) or the joint fit of every probe and rotation (docs/solvers.md).
+    pub alignment: AlignmentMethod,
 }
 
 /// [`CalibrateOptions`] that passed [`CalibrateOptions::check`]: what
@@ -204,6 +211,7 @@ impl Default for CalibrateOptions {
             bootstrap_replicates: DEFAULT_BOOTSTRAP_REPLICATES,
             birge_rule: BirgeRule::default(),
             bootstrap_seed: 0,
+            alignment: AlignmentMethod::default(),
         }
     }
 }
@@ -252,6 +260,8 @@ pub enum BootstrapMethod {
     Plateaus,
     /// Blocks of consecutive rows in time, this many (`All` mode, see [`SampleBootstrap`]).
     TimeBlocks(usize),
+    /// Not resampled: the joint fit's covariance (`--alignment joint`).
+    Joint,
 }
 
 /// Everything a session calibration produced.
@@ -495,6 +505,14 @@ pub fn calibrate_session_with_steps(
         }
         _ => None,
     };
+    let alignment_uncertainty = joint::after_two_step(
+        options.alignment,
+        &samples,
+        &mut fits,
+        alignment.as_mut(),
+        alignment_uncertainty,
+        &mut warnings,
+    )?;
 
     let mut file = calibration_file(
         session,

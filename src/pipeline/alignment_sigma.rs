@@ -243,7 +243,7 @@ fn fitted_rows(samples: &FitSamples, fit: &Fit, probe: usize) -> Option<FittedRo
 /// Inverse of a small symmetric positive-definite matrix by Cholesky; `None` when it is not.
 // Index loops mirror the triangular solves' equations.
 #[allow(clippy::needless_range_loop)]
-fn spd_inverse(m: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>> {
+pub(super) fn spd_inverse(m: Vec<Vec<f64>>) -> Option<Vec<Vec<f64>>> {
     let n = m.len();
     let mut l = vec![vec![0.0; n]; n];
     for i in 0..n {

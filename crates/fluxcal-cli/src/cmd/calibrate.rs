@@ -38,6 +38,16 @@ pub enum SigmaScalingArg {
     Always,
 }
 
+/// How a gradiometer's probes are calibrated and aligned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum AlignmentArg {
+    /// Each probe's fit, then the rotations from the calibrated vectors (default).
+    TwoStep,
+    /// Every probe's parameters and the rotations in one Gauss-Newton over the scalar rows and
+    /// the synchronous vector differences, started from the two-step result (docs/solvers.md).
+    Joint,
+}
+
 /// Arguments of `fluxcal calibrate`.
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
@@ -52,6 +62,10 @@ pub struct CalibrateArgs {
     /// Do not align the probes (by default a session of several probes is aligned).
     #[arg(long)]
     pub no_align: bool,
+    /// How the probes are calibrated and aligned: `two-step` (each probe's fit, then the
+    /// rotations) or `joint` (all of them in one fit, started from the two-step result).
+    #[arg(long, value_enum, default_value_t = AlignmentArg::TwoStep)]
+    pub alignment: AlignmentArg,
     /// Samples to fit (default: the session file's `plateaus.mode`, itself `Auto` by default).
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
@@ -114,6 +128,10 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     let mut options = CalibrateOptions {
         fit: *args.solver.options_for(declared)?.get(),
         no_align: args.no_align,
+        alignment: match args.alignment {
+            AlignmentArg::TwoStep => fluxcal::pipeline::AlignmentMethod::TwoStep,
+            AlignmentArg::Joint => fluxcal::pipeline::AlignmentMethod::Joint,
+        },
         birge_rule: match args.sigma_scaling {
             SigmaScalingArg::WhenInconsistent => BirgeRule::WhenInconsistent,
             SigmaScalingArg::Always => BirgeRule::Always,

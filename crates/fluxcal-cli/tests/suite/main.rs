@@ -9,6 +9,7 @@ mod hostile_messages;
 mod hostile_outputs;
 mod hostile_plausibility;
 mod hostile_session;
+mod joint;
 mod messages;
 mod outputs;
 mod plan;
