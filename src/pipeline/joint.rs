@@ -14,8 +14,14 @@
 //! estimate (re-based after every step), so the unknowns are the parameters and three small angles
 //! per probe; `∂(R_i c_i)/∂ω_i = −R_i [c_i]×`. The covariance is `(JᵀJ)⁻¹` of the weighted
 //! Jacobian at the solution; a rotation's is mapped into the common frame (`δ = R_i ω_i`), the
-//! aligner's convention. The reference noise that every probe's scalar rows share is not modelled
-//! (the rows are weighted as independent): docs/solvers.md measures what that does to the σ.
+//! aligner's convention.
+//!
+//! Every probe's scalar row k is against the same reference reading, so their noise is shared:
+//! weighted as independent, n probes would average the reference noise n times over and the σ of
+//! the parameters it moves would come out ~√n too small. The scalar rows of one epoch are
+//! therefore whitened together by `Σ^(−½)` (Cholesky), `Σ_ij = r_iᵀ r_j / (N − p)` the covariance
+//! of the two-step fits' residuals across probes; where the probes' rows are not the same epochs,
+//! each row is divided by its probe's σ̂ alone.
 
 use fluxcal_align::{Alignment, DifferenceStats, rotation_from_small_angles};
 use fluxcal_model::linalg::{mat_mul, mat_vec, norm, transpose};
@@ -117,13 +123,14 @@ pub(crate) fn refine(
     {
         return Err(JointError::Singular);
     }
+    let whitening = scalar_whitening(&rows, fits);
     let layout = Layout::new(&rows, reference);
     let mut params: Vec<[f64; P]> = fits.iter().map(|f| f.model.to_params()).collect();
     let mut rotations = alignment.rotations.clone();
 
     let mut iterations = 0;
     let mut converged = false;
-    let mut system = normal_system(&rows, &layout, &params, &rotations, reference);
+    let mut system = normal_system(&rows, &whitening, &layout, &params, &rotations, reference);
     let mut inverse = spd_inverse(system.normal.clone()).ok_or(JointError::Singular)?;
     while iterations < MAX_ITERATIONS {
         let step: Vec<f64> = (0..layout.unknowns)
@@ -145,7 +152,7 @@ pub(crate) fn refine(
         let largest = (0..layout.unknowns)
             .map(|a| step[a].abs() / inverse[a][a].sqrt())
             .fold(0.0f64, f64::max);
-        system = normal_system(&rows, &layout, &params, &rotations, reference);
+        system = normal_system(&rows, &whitening, &layout, &params, &rotations, reference);
         inverse = spd_inverse(system.normal.clone()).ok_or(JointError::Singular)?;
         if largest < STEP_OVER_SIGMA {
             converged = true;
@@ -282,6 +289,7 @@ impl NormalSystem {
 
 fn normal_system(
     rows: &[ProbeRows],
+    whitening: &Whitening,
     layout: &Layout,
     params: &[[f64; P]],
     rotations: &[Mat3],
@@ -295,18 +303,37 @@ fn normal_system(
         rows: 0,
     };
     let models: Vec<ErrorModel> = params.iter().map(ErrorModel::from_params).collect();
-    let mut derivatives = Vec::with_capacity(2 * P + 3);
-    for (i, r) in rows.iter().enumerate() {
-        let w = 1.0 / r.scalar_sigma_nt;
-        for (bm, b0) in r.fit_vector_nt.iter().zip(r.fit_reference_nt) {
-            let (c, g) = models[i].correct_with_jacobian(bm);
-            let m = norm(&c);
-            derivatives.clear();
-            for j in r.free.clone() {
-                let d: f64 = (0..3).map(|a| c[a] * g[a][j]).sum::<f64>() / m;
-                derivatives.push((layout.offsets[i] + j - r.free.start, d * w));
+    let mut derivatives = Vec::with_capacity(rows.len() * P + 3);
+    match whitening {
+        Whitening::PerProbe => {
+            for (i, r) in rows.iter().enumerate() {
+                let w = 1.0 / r.scalar_sigma_nt;
+                for k in 0..r.fit_vector_nt.len() {
+                    let (residual, d) = scalar_row(r, &models[i], layout.offsets[i], k);
+                    derivatives.clear();
+                    derivatives.extend(d.iter().map(|&(j, v)| (j, v * w)));
+                    s.add(residual * w, &derivatives);
+                }
             }
-            s.add((m - b0) * w, &derivatives);
+        }
+        Whitening::Shared(l_inverse) => {
+            let epochs = rows[0].fit_vector_nt.len();
+            for k in 0..epochs {
+                let per_probe: Vec<(f64, Vec<(usize, f64)>)> = rows
+                    .iter()
+                    .enumerate()
+                    .map(|(i, r)| scalar_row(r, &models[i], layout.offsets[i], k))
+                    .collect();
+                for (a, w_row) in l_inverse.iter().enumerate() {
+                    derivatives.clear();
+                    let mut residual = 0.0;
+                    for (i, (r_i, d_i)) in per_probe.iter().enumerate().take(a + 1) {
+                        residual += w_row[i] * r_i;
+                        derivatives.extend(d_i.iter().map(|&(j, v)| (j, v * w_row[i])));
+                    }
+                    s.add(residual, &derivatives);
+                }
+            }
         }
     }
     let base = &rows[reference];
@@ -347,6 +374,101 @@ fn normal_system(
         }
     }
     s
+}
+
+/// Probe `r`'s scalar row `k`: `|c| − B0` and its derivatives (joint indices from `offset`).
+fn scalar_row(
+    r: &ProbeRows,
+    model: &ErrorModel,
+    offset: usize,
+    k: usize,
+) -> (f64, Vec<(usize, f64)>) {
+    let (c, g) = model.correct_with_jacobian(&r.fit_vector_nt[k]);
+    let m = norm(&c);
+    let d = r
+        .free
+        .clone()
+        .map(|j| {
+            let d: f64 = (0..3).map(|a| c[a] * g[a][j]).sum::<f64>() / m;
+            (offset + j - r.free.start, d)
+        })
+        .collect();
+    (m - r.fit_reference_nt[k], d)
+}
+
+/// How the scalar rows are weighted (see the module docs).
+enum Whitening {
+    /// Each row by its probe's σ̂.
+    PerProbe,
+    /// The rows of one epoch together by `L⁻¹`, `Σ = L Lᵀ` (lower triangular).
+    Shared(Vec<Vec<f64>>),
+}
+
+/// `Σ^(−½)` of the two-step residuals across probes, when every probe's rows are the same epochs
+/// (same reference values) and `Σ` is positive definite.
+// Index loops mirror the triangular solve's equations.
+#[allow(clippy::needless_range_loop)]
+fn scalar_whitening(rows: &[ProbeRows], fits: &[Fit]) -> Whitening {
+    let epochs = rows[0].fit_reference_nt.len();
+    let same_epochs = rows.iter().all(|r| {
+        r.fit_reference_nt.len() == epochs
+            && r.fit_reference_nt
+                .iter()
+                .zip(rows[0].fit_reference_nt)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    });
+    let dof = epochs.saturating_sub(P);
+    if rows.len() < 2 || !same_epochs || dof == 0 {
+        return Whitening::PerProbe;
+    }
+    let residuals: Vec<Vec<f64>> = rows
+        .iter()
+        .zip(fits)
+        .map(|(r, f)| {
+            (0..epochs)
+                .map(|k| scalar_row(r, &f.model, 0, k).0)
+                .collect()
+        })
+        .collect();
+    let n = rows.len();
+    let sigma: Vec<Vec<f64>> = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    residuals[i]
+                        .iter()
+                        .zip(&residuals[j])
+                        .map(|(a, b)| a * b)
+                        .sum::<f64>()
+                        / dof as f64
+                })
+                .collect()
+        })
+        .collect();
+    // Cholesky, then the inverse of the lower triangle by forward substitution.
+    let mut l = vec![vec![0.0; n]; n];
+    for i in 0..n {
+        for j in 0..=i {
+            let s = sigma[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
+            if i == j {
+                if !(s.is_finite() && s > 0.0) {
+                    return Whitening::PerProbe;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    let mut inverse = vec![vec![0.0; n]; n];
+    for c in 0..n {
+        for i in c..n {
+            let unit = if i == c { 1.0 } else { 0.0 };
+            let s = unit - (c..i).map(|k| l[i][k] * inverse[k][c]).sum::<f64>();
+            inverse[i][c] = s / l[i][i];
+        }
+    }
+    Whitening::Shared(inverse)
 }
 
 fn apply_step(
