@@ -9,19 +9,22 @@
 //! vector row  (probe i ≠ ref, epoch k): (R_i c_i(Bm_ik) − c_ref(Bm_ref,k)) / σ_r,i   σ_r,i the aligner's
 //! ```
 //!
-//! `c_i = L_i Bm − b_i` the calibrated vector, the epochs those the aligner saw (plateau means, or
-//! every fitted sample in `All` mode). Each rotation is `R_i = R0_i exp([ω_i]×)` about the current
+//! `c_i = L_i Bm − b_i` the calibrated vector, the epochs those the aligner saw (the plateau
+//! means; a session fitted sample by sample is refused: its rows share the interpolated
+//! reference's noise over time, which this covariance does not model). Each rotation is `R_i = R0_i exp([ω_i]×)` about the current
 //! estimate (re-based after every step), so the unknowns are the parameters and three small angles
 //! per probe; `∂(R_i c_i)/∂ω_i = −R_i [c_i]×`. The covariance is `(JᵀJ)⁻¹` of the weighted
 //! Jacobian at the solution; a rotation's is mapped into the common frame (`δ = R_i ω_i`), the
 //! aligner's convention.
 //!
 //! Every probe's scalar row k is against the same reference reading, so their noise is shared:
-//! weighted as independent, n probes would average the reference noise n times over and the σ of
-//! the parameters it moves would come out ~√n too small. The scalar rows of one epoch are
-//! therefore whitened together by `Σ^(−½)` (Cholesky), `Σ_ij = r_iᵀ r_j / (N − p)` the covariance
-//! of the two-step fits' residuals across probes; where the probes' rows are not the same epochs,
-//! each row is divided by its probe's σ̂ alone.
+//! counted as independent, n probes would average the reference noise n times over and the σ of
+//! the parameters it moves would come out ~√n too small. The rows are weighted as independent
+//! (whitening by the estimated cross-probe covariance, nearly singular when the reference noise
+//! dominates, gave σ ~9× too small on 20 plateaus), and the covariance is the sandwich
+//! `N⁻¹ (Jᵀ C J) N⁻¹`, `C` with `Σ_ij = r_iᵀ r_j / (N − p)` of the two-step fits' residuals
+//! across probes between the scalar rows of one epoch (where every probe's rows are the same
+//! epochs; otherwise `N⁻¹`).
 
 use fluxcal_align::{Alignment, DifferenceStats, rotation_from_small_angles};
 use fluxcal_model::linalg::{mat_mul, mat_vec, norm, transpose};
@@ -59,6 +62,14 @@ pub enum JointError {
     /// A fit of a model other than the static one (the joint fit knows its nine parameters).
     #[error("--alignment joint fits the nine-parameter model only; use --alignment two-step")]
     Model,
+    /// The session was not fitted on plateau means: its rows are correlated in time (the
+    /// reference is interpolated between epochs), which the joint covariance does not model.
+    #[error(
+        "--alignment joint needs a session fitted on plateau means (mode plateaus); this one was \
+         fitted sample by sample: use --alignment two-step, or --mode plateaus if it has 20 static \
+         plateaus"
+    )]
+    NotPlateaus,
     /// The joint normal matrix is singular (or the residuals not finite).
     #[error(
         "the joint fit's normal matrix is singular: the data do not determine every probe's \
@@ -77,17 +88,13 @@ struct ProbeRows<'a> {
     vector_sigma_nt: f64,
 }
 
-/// The vectors the aligner saw for `probe`: plateau means, or every fitted sample in `All` mode.
+/// The vectors the aligner saw for `probe`: the plateau means.
 fn epochs(samples: &FitSamples, probe: usize) -> Vec<Vec3> {
-    if samples.report.mode == SampleMode::All {
-        samples.probes[probe].vector_nt.clone()
-    } else {
-        samples
-            .plateau_means
-            .iter()
-            .filter_map(|m| m.vector_nt.get(probe).copied())
-            .collect()
-    }
+    samples
+        .plateau_means
+        .iter()
+        .filter_map(|m| m.vector_nt.get(probe).copied())
+        .collect()
 }
 
 /// Refines `fits` and `alignment` (the two-step result) in place by the joint fit; on an error
@@ -97,6 +104,9 @@ pub(crate) fn refine(
     fits: &mut [Fit],
     alignment: &mut Alignment,
 ) -> Result<JointReport, JointError> {
+    if samples.report.mode != SampleMode::Plateaus {
+        return Err(JointError::NotPlateaus);
+    }
     let reference = alignment.reference;
     let rows: Vec<ProbeRows> = fits
         .iter()
@@ -123,14 +133,21 @@ pub(crate) fn refine(
     {
         return Err(JointError::Singular);
     }
-    let whitening = scalar_whitening(&rows, fits);
+    let shared_noise = shared_scalar_noise(&rows, fits);
     let layout = Layout::new(&rows, reference);
     let mut params: Vec<[f64; P]> = fits.iter().map(|f| f.model.to_params()).collect();
     let mut rotations = alignment.rotations.clone();
 
     let mut iterations = 0;
     let mut converged = false;
-    let mut system = normal_system(&rows, &whitening, &layout, &params, &rotations, reference);
+    let mut system = normal_system(
+        &rows,
+        shared_noise.as_ref(),
+        &layout,
+        &params,
+        &rotations,
+        reference,
+    );
     let mut inverse = spd_inverse(system.normal.clone()).ok_or(JointError::Singular)?;
     while iterations < MAX_ITERATIONS {
         let step: Vec<f64> = (0..layout.unknowns)
@@ -152,7 +169,14 @@ pub(crate) fn refine(
         let largest = (0..layout.unknowns)
             .map(|a| step[a].abs() / inverse[a][a].sqrt())
             .fold(0.0f64, f64::max);
-        system = normal_system(&rows, &whitening, &layout, &params, &rotations, reference);
+        system = normal_system(
+            &rows,
+            shared_noise.as_ref(),
+            &layout,
+            &params,
+            &rotations,
+            reference,
+        );
         inverse = spd_inverse(system.normal.clone()).ok_or(JointError::Singular)?;
         if largest < STEP_OVER_SIGMA {
             converged = true;
@@ -162,6 +186,23 @@ pub(crate) fn refine(
     if !system.chi2.is_finite() {
         return Err(JointError::Singular);
     }
+    // The sandwich N⁻¹ (Jᵀ C J) N⁻¹: the scalar rows are weighted as independent, their noise
+    // shared through the reference is not.
+    let n = layout.unknowns;
+    let left: Vec<Vec<f64>> = (0..n)
+        .map(|a| {
+            (0..n)
+                .map(|b| (0..n).map(|c| inverse[a][c] * system.meat[c][b]).sum())
+                .collect()
+        })
+        .collect();
+    let inverse: Vec<Vec<f64>> = (0..n)
+        .map(|a| {
+            (0..n)
+                .map(|b| (0..n).map(|c| left[a][c] * inverse[c][b]).sum())
+                .collect()
+        })
+        .collect();
 
     for (i, fit) in fits.iter_mut().enumerate() {
         let model = ErrorModel::from_params(&params[i]);
@@ -268,18 +309,32 @@ impl Layout {
 /// `JᵀJ`, `Jᵀr` and `rᵀr` of the weighted residuals at the current estimate.
 struct NormalSystem {
     normal: Vec<Vec<f64>>,
+    /// `Jᵀ C J` with `C` the weighted residuals' covariance (the sandwich's middle).
+    meat: Vec<Vec<f64>>,
     gradient: Vec<f64>,
     chi2: f64,
     rows: usize,
 }
 
 impl NormalSystem {
+    /// Adds `covariance · dₐ d_bᵀ` to the sandwich's middle for two rows of shared noise
+    /// (`dₐ ≠ d_b`, both orders).
+    fn add_shared(&mut self, covariance: f64, da: &[(usize, f64)], db: &[(usize, f64)]) {
+        for &(a, x) in da {
+            for &(b, y) in db {
+                self.meat[a][b] += covariance * x * y;
+                self.meat[b][a] += covariance * x * y;
+            }
+        }
+    }
+
     /// Adds one residual `r` whose non-zero derivatives are `(index, value)` pairs.
     fn add(&mut self, r: f64, derivatives: &[(usize, f64)]) {
         for &(a, da) in derivatives {
             self.gradient[a] += da * r;
             for &(b, db) in derivatives {
                 self.normal[a][b] += da * db;
+                self.meat[a][b] += da * db;
             }
         }
         self.chi2 += r * r;
@@ -289,7 +344,7 @@ impl NormalSystem {
 
 fn normal_system(
     rows: &[ProbeRows],
-    whitening: &Whitening,
+    shared_noise: Option<&Vec<Vec<f64>>>,
     layout: &Layout,
     params: &[[f64; P]],
     rotations: &[Mat3],
@@ -298,40 +353,39 @@ fn normal_system(
     let n = layout.unknowns;
     let mut s = NormalSystem {
         normal: vec![vec![0.0; n]; n],
+        meat: vec![vec![0.0; n]; n],
         gradient: vec![0.0; n],
         chi2: 0.0,
         rows: 0,
     };
     let models: Vec<ErrorModel> = params.iter().map(ErrorModel::from_params).collect();
     let mut derivatives = Vec::with_capacity(rows.len() * P + 3);
-    match whitening {
-        Whitening::PerProbe => {
-            for (i, r) in rows.iter().enumerate() {
-                let w = 1.0 / r.scalar_sigma_nt;
-                for k in 0..r.fit_vector_nt.len() {
-                    let (residual, d) = scalar_row(r, &models[i], layout.offsets[i], k);
-                    derivatives.clear();
-                    derivatives.extend(d.iter().map(|&(j, v)| (j, v * w)));
-                    s.add(residual * w, &derivatives);
-                }
+    let epochs = rows[0].fit_vector_nt.len();
+    let shared = match shared_noise {
+        Some(c) if rows.iter().all(|r| r.fit_vector_nt.len() == epochs) => Some(c),
+        _ => None,
+    };
+    let mut weighted: Vec<Vec<(usize, f64)>> = vec![Vec::new(); rows.len()];
+    for k in 0..rows
+        .iter()
+        .map(|r| r.fit_vector_nt.len())
+        .max()
+        .unwrap_or(0)
+    {
+        for (i, r) in rows.iter().enumerate() {
+            if k >= r.fit_vector_nt.len() {
+                continue;
             }
+            let w = 1.0 / r.scalar_sigma_nt;
+            let (residual, d) = scalar_row(r, &models[i], layout.offsets[i], k);
+            weighted[i] = d.iter().map(|&(j, v)| (j, v * w)).collect();
+            s.add(residual * w, &weighted[i]);
         }
-        Whitening::Shared(l_inverse) => {
-            let epochs = rows[0].fit_vector_nt.len();
-            for k in 0..epochs {
-                let per_probe: Vec<(f64, Vec<(usize, f64)>)> = rows
-                    .iter()
-                    .enumerate()
-                    .map(|(i, r)| scalar_row(r, &models[i], layout.offsets[i], k))
-                    .collect();
-                for (a, w_row) in l_inverse.iter().enumerate() {
-                    derivatives.clear();
-                    let mut residual = 0.0;
-                    for (i, (r_i, d_i)) in per_probe.iter().enumerate().take(a + 1) {
-                        residual += w_row[i] * r_i;
-                        derivatives.extend(d_i.iter().map(|&(j, v)| (j, v * w_row[i])));
-                    }
-                    s.add(residual, &derivatives);
+        if let Some(c) = shared {
+            for i in 0..rows.len() {
+                for j in 0..i {
+                    let w = c[i][j] / (rows[i].scalar_sigma_nt * rows[j].scalar_sigma_nt);
+                    s.add_shared(w, &weighted[i], &weighted[j]);
                 }
             }
         }
@@ -396,19 +450,9 @@ fn scalar_row(
     (m - r.fit_reference_nt[k], d)
 }
 
-/// How the scalar rows are weighted (see the module docs).
-enum Whitening {
-    /// Each row by its probe's σ̂.
-    PerProbe,
-    /// The rows of one epoch together by `L⁻¹`, `Σ = L Lᵀ` (lower triangular).
-    Shared(Vec<Vec<f64>>),
-}
-
-/// `Σ^(−½)` of the two-step residuals across probes, when every probe's rows are the same epochs
-/// (same reference values) and `Σ` is positive definite.
-// Index loops mirror the triangular solve's equations.
-#[allow(clippy::needless_range_loop)]
-fn scalar_whitening(rows: &[ProbeRows], fits: &[Fit]) -> Whitening {
+/// `Σ_ij = r_iᵀ r_j / (N − p)` of the two-step residuals across probes, when every probe's rows
+/// are the same epochs (same reference values).
+fn shared_scalar_noise(rows: &[ProbeRows], fits: &[Fit]) -> Option<Vec<Vec<f64>>> {
     let epochs = rows[0].fit_reference_nt.len();
     let same_epochs = rows.iter().all(|r| {
         r.fit_reference_nt.len() == epochs
@@ -419,7 +463,7 @@ fn scalar_whitening(rows: &[ProbeRows], fits: &[Fit]) -> Whitening {
     });
     let dof = epochs.saturating_sub(P);
     if rows.len() < 2 || !same_epochs || dof == 0 {
-        return Whitening::PerProbe;
+        return None;
     }
     let residuals: Vec<Vec<f64>> = rows
         .iter()
@@ -430,45 +474,17 @@ fn scalar_whitening(rows: &[ProbeRows], fits: &[Fit]) -> Whitening {
                 .collect()
         })
         .collect();
-    let n = rows.len();
-    let sigma: Vec<Vec<f64>> = (0..n)
-        .map(|i| {
-            (0..n)
-                .map(|j| {
-                    residuals[i]
-                        .iter()
-                        .zip(&residuals[j])
-                        .map(|(a, b)| a * b)
-                        .sum::<f64>()
-                        / dof as f64
-                })
-                .collect()
-        })
-        .collect();
-    // Cholesky, then the inverse of the lower triangle by forward substitution.
-    let mut l = vec![vec![0.0; n]; n];
-    for i in 0..n {
-        for j in 0..=i {
-            let s = sigma[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
-            if i == j {
-                if !(s.is_finite() && s > 0.0) {
-                    return Whitening::PerProbe;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
-    }
-    let mut inverse = vec![vec![0.0; n]; n];
-    for c in 0..n {
-        for i in c..n {
-            let unit = if i == c { 1.0 } else { 0.0 };
-            let s = unit - (c..i).map(|k| l[i][k] * inverse[k][c]).sum::<f64>();
-            inverse[i][c] = s / l[i][i];
-        }
-    }
-    Whitening::Shared(inverse)
+    Some(
+        residuals
+            .iter()
+            .map(|a| {
+                residuals
+                    .iter()
+                    .map(|b| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>() / dof as f64)
+                    .collect()
+            })
+            .collect(),
+    )
 }
 
 fn apply_step(

@@ -4,6 +4,7 @@ mod alignment;
 mod continuous;
 mod correlated_rows;
 mod fuzz_readers;
+mod joint;
 mod planning;
 mod real_recordings;
 mod sessions;
