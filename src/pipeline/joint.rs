@@ -420,8 +420,8 @@ fn normal_system(
                         -g_0[a][j] * w,
                     ));
                 }
-                for m in 0..3 {
-                    derivatives.push((layout.rotation_offsets[i] + m, -d_omega[a][m] * w));
+                for (m, d) in d_omega[a].iter().enumerate() {
+                    derivatives.push((layout.rotation_offsets[i] + m, -d * w));
                 }
                 s.add((rc[a] - c_0[a]) * w, &derivatives);
             }

@@ -89,11 +89,11 @@ fn run(config: &LabConfig, seed: u64, method: AlignmentMethod, tally: &mut Tally
     }
     let a = cal.alignment.as_ref().unwrap();
     let want = sim.truth.true_rotations(a.reference);
-    for i in 0..a.rotations.len() {
+    for (i, want) in want.iter().enumerate() {
         if i == a.reference {
             continue;
         }
-        let d = rotation_vector(&mat_mul(&a.rotations[i], &transpose(&want[i])));
+        let d = rotation_vector(&mat_mul(&a.rotations[i], &transpose(want)));
         tally.rotation_error2 += d.iter().map(|x| x * x).sum::<f64>();
         tally.rotation_sigma2 += a.sigma_rad[i].powi(2);
         tally.rotations += 1;
