@@ -11,20 +11,19 @@
 //!
 //! `c_i = L_i Bm − b_i` the calibrated vector, the epochs those the aligner saw (the plateau
 //! means; a session fitted sample by sample is refused: its rows share the interpolated
-//! reference's noise over time, which this covariance does not model). Each rotation is `R_i = R0_i exp([ω_i]×)` about the current
-//! estimate (re-based after every step), so the unknowns are the parameters and three small angles
-//! per probe; `∂(R_i c_i)/∂ω_i = −R_i [c_i]×`. The covariance is `(JᵀJ)⁻¹` of the weighted
-//! Jacobian at the solution; a rotation's is mapped into the common frame (`δ = R_i ω_i`), the
-//! aligner's convention.
+//! reference's noise over time, which this covariance does not model). Each rotation is
+//! `R_i = R0_i exp([ω_i]×)` about the current estimate (re-based after every step), so the
+//! unknowns are the parameters and three small angles per probe; `∂(R_i c_i)/∂ω_i = −R_i [c_i]×`.
+//! A rotation's covariance is mapped into the common frame (`δ = R_i ω_i`), the aligner's
+//! convention.
 //!
 //! Every probe's scalar row k is against the same reference reading, so their noise is shared:
-//! counted as independent, n probes would average the reference noise n times over and the σ of
-//! the parameters it moves would come out ~√n too small. The rows are weighted as independent
-//! (whitening by the estimated cross-probe covariance, nearly singular when the reference noise
-//! dominates, gave σ ~9× too small on 20 plateaus), and the covariance is the sandwich
-//! `N⁻¹ (Jᵀ C J) N⁻¹`, `C` with `Σ_ij = r_iᵀ r_j / (N − p)` of the two-step fits' residuals
-//! across probes between the scalar rows of one epoch (where every probe's rows are the same
-//! epochs; otherwise `N⁻¹`).
+//! counted as independent, n probes average the reference noise n times over (`(JᵀJ)⁻¹` gave the
+//! demo session's θ a σ half the two-step one, with 4 probes). The rows are weighted as
+//! independent, and the covariance is the sandwich `N⁻¹ (Jᵀ C J) N⁻¹`, `N = JᵀJ`, `C` carrying
+//! `Σ_ij = r_iᵀ r_j / (N − p)` of the two-step fits' residuals across probes between the scalar
+//! rows of one plateau (where every probe's rows are the same plateaus; otherwise `C = I`).
+//! Monte Carlo against two-step: docs/solvers.md.
 
 use fluxcal_align::{Alignment, DifferenceStats, rotation_from_small_angles};
 use fluxcal_model::linalg::{mat_mul, mat_vec, norm, transpose};
@@ -35,7 +34,7 @@ use fluxcal_solve::{Fit, Reference, Samples, field_error};
 use super::alignment_sigma::spd_inverse;
 
 const P: usize = ErrorModel::N_PARAMETERS;
-/// Gauss-Newton steps at most; from the two-step start it converges in two or three.
+/// Gauss-Newton steps at most (the start is the two-step result, close to the solution).
 const MAX_ITERATIONS: usize = 20;
 /// Stop when no unknown moves by more than this fraction of its σ.
 const STEP_OVER_SIGMA: f64 = 1e-6;

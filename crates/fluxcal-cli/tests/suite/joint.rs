@@ -26,6 +26,11 @@ fn the_joint_fit_calibrates_the_demo_session_within_its_sigma() {
         &dir,
     );
     assert!(joint.status.success(), "{}", stderr(&joint));
+    assert!(
+        !stderr(&joint).contains("did not converge"),
+        "{}",
+        stderr(&joint)
+    );
     let two_step = fluxcal(
         &[
             "calibrate",
