@@ -39,6 +39,8 @@ use rayon::prelude::*;
 
 pub mod alignment_sigma;
 mod consistency;
+mod joint;
+pub use joint::{AlignmentMethod, JointError};
 mod row_noise;
 pub use row_noise::sigma_source_line;
 mod synchronous;
@@ -122,6 +124,9 @@ pub enum PipelineError {
         /// The model asked for, as `--model` spells it.
         model: &'static str,
     },
+    /// The joint fit of `--alignment joint` could not run.
+    #[error("joint alignment: {0}")]
+    Joint(#[from] JointError),
     /// A solver option is out of range ([`FitOptions::check`]).
     #[error("solver options: {0}")]
     Options(Box<fluxcal_solve::SolveError>),
@@ -177,6 +182,8 @@ pub struct CalibrateOptions {
     /// `(bootstrap_seed, b)` alone, so results do not depend on the number of threads. Not used in
     /// `Plateaus` mode (nothing is drawn).
     pub bootstrap_seed: u64,
+    /// Two-step (default) or the joint fit of every probe and rotation (docs/solvers.md).
+    pub alignment: AlignmentMethod,
 }
 
 /// [`CalibrateOptions`] that passed [`CalibrateOptions::check`]: what
@@ -230,6 +237,7 @@ impl Default for CalibrateOptions {
             birge_rule: BirgeRule::default(),
             bootstrap_seed: 0,
             thermal_default: true,
+            alignment: AlignmentMethod::default(),
         }
     }
 }
@@ -280,6 +288,8 @@ pub enum AlignmentSigmaMethod {
     /// A bootstrap drawing blocks of consecutive rows in time, this many (`All` mode, see
     /// [`SampleBootstrap`]).
     TimeBlockBootstrap(usize),
+    /// Not resampled: the joint fit's covariance (`--alignment joint`).
+    Joint,
 }
 
 /// Everything a session calibration produced.
@@ -434,6 +444,18 @@ pub fn calibrate_session_with_steps(
         checked,
         on_step,
     );
+    // The joint fit refines nine parameters: a thermal session keeps the two-step result.
+    if thermal_fits.is_some() && options.alignment == AlignmentMethod::Joint {
+        return Err(JointError::Model.into());
+    }
+    let alignment_uncertainty = joint::after_two_step(
+        options.alignment,
+        &samples,
+        &mut fits,
+        alignment.as_mut(),
+        alignment_uncertainty,
+        &mut warnings,
+    )?;
 
     let mut file = calibration_file(
         session,
