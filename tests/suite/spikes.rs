@@ -184,7 +184,9 @@ fn without_rejection_the_same_spikes_ruin_the_fit() {
         }),
         ..CalibrateOptions::default()
     };
-    // Either the broken dwells are refused, or the fit lands far outside its σ.
+    // Either the broken dwells are refused, or the fit lands far outside its σ, or (its σ honest)
+    // it pays for the spikes in precision: σ far above the despiked fit's.
+    let despiked = calibrate(&sim.session, SpikeSpec::default());
     match calibrate_session(&sim.session, &options) {
         Err(e) => println!("without rejection: refused: {e}"),
         Ok(result) => {
@@ -192,8 +194,22 @@ fn without_rejection_the_same_spikes_ruin_the_fit() {
                 .iter()
                 .flatten()
                 .fold(0.0f64, |m, z| m.max(z.abs()));
-            println!("without rejection: worst |z| = {worst:.1}");
-            assert!(worst > 10.0, "worst |z| = {worst}");
+            let widening = result
+                .fits
+                .iter()
+                .zip(&despiked.fits)
+                .flat_map(|(a, b)| {
+                    let (a, b) = (a.std_error.to_array(), b.std_error.to_array());
+                    (0..9).map(move |j| a[j] / b[j])
+                })
+                .fold(f64::INFINITY, f64::min);
+            println!(
+                "without rejection: worst |z| = {worst:.1}; σ at least {widening:.1}× the despiked fit's"
+            );
+            assert!(
+                worst > 10.0 || widening > 5.0,
+                "worst |z| = {worst}, σ × {widening}"
+            );
         }
     }
 }

@@ -332,11 +332,23 @@ impl SensorCalibration {
     /// Every parameter value this entry carries, with its one-σ standard error (`None` where
     /// the file holds none), in the order of the kinds' shared table
     /// ([`fluxcal_model::THERMAL_FULL_PARAMETERS`]): what `fluxcal compare` matches by name. The
-    /// nine of `scale`, `theta` and `offset`; a parameter held fixed has σ 0.
+    /// nine of `scale`, `theta` and `offset` (a parameter held fixed has σ 0), then for a thermal
+    /// calibration `α`, `β` and (`thermal_full`) `γ`, the coefficients at its `t0_c`.
     pub fn parameter_values(&self) -> Vec<ParameterValue> {
-        let values = self.error_model().to_params();
-        let sigmas = self.std_error.to_array();
-        fluxcal_model::STATIC_PARAMETERS
+        let mut values = self.error_model().to_params().to_vec();
+        let mut sigmas = self.std_error.to_array().to_vec();
+        if let Some(t) = &self.thermal {
+            let terms = [
+                Some((t.scale_per_c, t.std_error.scale_per_c)),
+                Some((t.offset_nt_per_c, t.std_error.offset_nt_per_c)),
+                t.theta_rad_per_c.zip(t.std_error.theta_rad_per_c),
+            ];
+            for (value, sigma) in terms.into_iter().map_while(|term| term) {
+                values.extend(value);
+                sigmas.extend(sigma);
+            }
+        }
+        fluxcal_model::THERMAL_FULL_PARAMETERS
             .iter()
             .zip(values.iter().zip(sigmas))
             .map(|(&parameter, (&value, sigma))| ParameterValue {
