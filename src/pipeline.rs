@@ -379,9 +379,9 @@ impl Step {
 /// same.
 ///
 /// The steps: prepare and fit every probe, with the clock offset when asked for
-/// ([`prepare_and_fit`]); the fits' σ from the within-plateau noise; the aligner on the
-/// calibrated plateau means (or samples) ([`align_probes`]); the alignment σ that replaces the
-/// aligner's own ([`replace_alignment_sigma`]); the calibration file and its warnings.
+/// (`prepare_and_fit`); the fits' σ from the within-plateau noise; the aligner on the
+/// calibrated plateau means (or samples) (`align_probes`); the alignment σ that replaces the
+/// aligner's own (`replace_alignment_sigma`); the calibration file and its warnings.
 pub fn calibrate_session_with_steps(
     session: &Session,
     checked: &CheckedCalibrateOptions,
@@ -494,7 +494,7 @@ pub fn calibrate_session_with_steps(
     })
 }
 
-/// What [`prepare_and_fit`] gives: the samples fitted (after the final clock offset), every
+/// What `prepare_and_fit` gives: the samples fitted (after the final clock offset), every
 /// probe's fit, the clock offset's estimate when asked for, and the clock checks' warnings.
 struct Fitted {
     samples: FitSamples,

@@ -514,7 +514,7 @@ pub enum AlignmentMethod {
     #[default]
     TwoStep,
     /// The two-step result refined by one Gauss-Newton over every probe's parameters and the
-    /// rotations together ([`refine`]).
+    /// rotations together (docs/solvers.md, "Joint against two-step").
     Joint,
 }
 
