@@ -1353,21 +1353,26 @@ mod tests {
         assert!(out.gradient_nt_per_m(1).is_empty() && out.total_nt(2).is_empty());
     }
 
-    #[test]
-    fn gradients_of_unaligned_probes_are_refused_naming_them() {
+    /// Probes p1 and p2, both ideal and aligned (identity), p1 the reference.
+    fn two_ideal_probes() -> CalibrationFile {
         let model = ErrorModel {
             scale: [1.0; 3],
             theta: [0.0; 3],
             offset: [0.0; 3],
         };
-        let mut calibration = CalibrationFile {
+        CalibrationFile {
             sensors: vec![
                 entry("p1", &model, &Rotation::IDENTITY),
                 entry("p2", &model, &Rotation::IDENTITY),
             ],
             reference_sensor: Some("p1".into()),
             session_date: None,
-        };
+        }
+    }
+
+    #[test]
+    fn gradients_of_unaligned_probes_are_refused_naming_them() {
+        let mut calibration = two_ideal_probes();
         let (cal, session) = (Path::new("cal.json"), Path::new("s.ron"));
         let positions = [[0.0; 3], [1.0, 0.0, 0.0]];
         let aligned =
@@ -1398,19 +1403,7 @@ mod tests {
 
     #[test]
     fn a_calibration_in_memory_brings_its_positions_and_refuses_others() {
-        let model = ErrorModel {
-            scale: [1.0; 3],
-            theta: [0.0; 3],
-            offset: [0.0; 3],
-        };
-        let mut calibration = CalibrationFile {
-            sensors: vec![
-                entry("p1", &model, &Rotation::IDENTITY),
-                entry("p2", &model, &Rotation::IDENTITY),
-            ],
-            reference_sensor: Some("p1".into()),
-            session_date: None,
-        };
+        let mut calibration = two_ideal_probes();
         let missing = SurveyCorrection::from_calibration(&calibration).unwrap_err();
         assert!(
             matches!(&missing, ApplyError::NoPosition { probe } if probe == "p1"),
