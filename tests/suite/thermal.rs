@@ -137,10 +137,7 @@ fn alpha_beta_spread_matches_sigma_short() {
 #[ignore = "100 chamber sessions: a few minutes"]
 fn alpha_beta_spread_matches_sigma_monte_carlo() {
     let d = draws(&lab_thermal(), 0..100);
-    // The nine-parameter start's linear step can fail on a chamber session (docs/thermal.md,
-    // "Limits"): counted, and kept rare.
-    println!("failed: {:?}", d.failed);
-    assert!(d.failed.len() <= 3, "{:?}", d.failed);
+    assert!(d.failed.is_empty(), "{:?}", d.failed);
     let (per, alpha, beta) = ratios(&d);
     print(&d, &per);
     println!("{} of 100 seeds calibrated", d.estimates.len());
