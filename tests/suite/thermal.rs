@@ -5,7 +5,8 @@
 //! docs/thermal.md; the short one runs in CI on a smaller session.
 
 use fluxcal::pipeline::{CalibrateOptions, calibrate_session};
-use fluxcal::sim::{AttitudeSchedule, LabConfig, simulate_lab};
+use fluxcal::sim::{AttitudeSchedule, ChamberProgram, LabConfig, simulate_lab};
+use fluxcal::solve::MIN_THERMAL_SHARE;
 
 fn lab_thermal() -> LabConfig {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/lab-thermal.ron");
@@ -149,4 +150,68 @@ fn alpha_beta_spread_matches_sigma_monte_carlo() {
         // One entry's ratio from 100 seeds is known to about ±7 %.
         assert!((0.7..=1.3).contains(r), "{name}: spread/σ {r}");
     }
+}
+
+/// The chamber ramped once (−5 → 40 °C) while the turntable sweeps its attitudes once: each
+/// attitude is seen at one temperature, yet the temperature is not a function the constant
+/// parameters can mimic.
+fn single_ramp() -> LabConfig {
+    let mut config = lab_thermal();
+    if let Some(thermal) = config.thermal.as_mut() {
+        thermal.chamber = ChamberProgram::Ramp {
+            from_c: -5.0,
+            to_c: 40.0,
+        };
+    }
+    config
+}
+
+/// The gate's measured margin decides a single ramp (docs/thermal.md, "The gate"): every thermal
+/// term keeps a share of its information far above the refusal threshold, so the session is fitted,
+/// and its σ is honest.
+fn single_ramp_is_fitted_with_honest_sigma(seeds: std::ops::Range<u64>, band: [f64; 2]) {
+    let config = single_ramp();
+    let sim = simulate_lab(&config.clone().with_seed(seeds.start)).expect("simulates");
+    let options = CalibrateOptions {
+        bootstrap_replicates: 0,
+        ..CalibrateOptions::default()
+    };
+    let result = calibrate_session(&sim.session, &options).expect("calibrates");
+    let fits = result
+        .thermal
+        .expect("the gate passes: the thermal model is fitted");
+    let smallest = fits
+        .iter()
+        .map(|f| f.gate.min_share())
+        .fold(f64::INFINITY, f64::min);
+    println!(
+        "single ramp: smallest thermal share {smallest:.3} (refused below {MIN_THERMAL_SHARE:e})"
+    );
+    assert!(smallest > 10.0 * MIN_THERMAL_SHARE, "{smallest}");
+
+    let d = draws(&config, seeds.clone());
+    assert!(d.failed.is_empty(), "{:?}", d.failed);
+    let (per, alpha, beta) = ratios(&d);
+    print(&d, &per);
+    println!(
+        "single ramp, {} seeds: pooled spread/σ α {alpha:.3}, β {beta:.3}",
+        seeds.count()
+    );
+    for (what, r) in [("α", alpha), ("β", beta)] {
+        assert!((band[0]..=band[1]).contains(&r), "{what}: spread/σ {r}");
+    }
+}
+
+#[test]
+fn a_single_ramp_is_fitted_with_honest_sigma_short() {
+    // 24 seeds × 12 entries: the pooled ratio is known to about ±5 %.
+    single_ramp_is_fitted_with_honest_sigma(0..24, [0.75, 1.25]);
+}
+
+/// `cargo test -p fluxcal --test suite thermal::a_single_ramp_is_fitted_with_honest_sigma_monte_carlo
+/// -- --ignored --nocapture`: 100 seeds.
+#[test]
+#[ignore = "100 chamber sessions: about half a minute"]
+fn a_single_ramp_is_fitted_with_honest_sigma_monte_carlo() {
+    single_ramp_is_fitted_with_honest_sigma(0..100, [0.85, 1.15]);
 }
