@@ -8,8 +8,11 @@
 Reads the CSV once (x, y, z, F in nT) into numpy arrays, then times on the same arrays, each the
 fastest of --repeat calls (wall clock):
 - `fluxcal.fit(vectors, reference)`: the package, argument checks and result included;
-- the Rust `fluxcal::fit` on a copy of the arrays made before its clock starts, timed inside the
-  extension (`fluxcal._fluxcal._rust_fit_seconds`): the same solver without the binding;
+- the Rust side of the same call, on a copy of the arrays made before its clock starts, timed
+  inside the extension (`fluxcal._fluxcal._rust_fit_seconds(..., paired=True)`): what `fluxcal fit`
+  does with the rows (the constant-reference and units checks, the readings check, the fit, the
+  residuals' correlation and the common-scale check) without the binding;
+- the bare Rust solver (`fluxcal::fit`, `paired=False`) on the same copy;
 - scipy `least_squares(method="lm")` with the analytic Jacobian from the ideal sensor
   (benches/scipy_compare.py's residuals and Jacobian), the peer a numpy user would write.
 Prints the three times, the ratios and the largest parameter differences between fluxcal and
@@ -59,7 +62,8 @@ def main() -> None:
     n = len(vectors)
 
     package_s, result = fastest(args.repeat, lambda: fluxcal.fit(vectors, reference))
-    rust_s = _fluxcal._rust_fit_seconds(vectors, reference, args.repeat)
+    rust_s = _fluxcal._rust_fit_seconds(vectors, reference, args.repeat, paired=True)
+    bare_s = _fluxcal._rust_fit_seconds(vectors, reference, args.repeat, paired=False)
     peer = scipy_compare()
     start = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     scipy_s, lm = fastest(
@@ -71,7 +75,8 @@ def main() -> None:
     ours = np.concatenate([result.scale, result.theta, result.offset])
     print(f"N = {n}, fastest of {args.repeat} (scipy: of {args.scipy_repeat})")
     print(f"fluxcal.fit (Python package)   {1e3 * package_s:9.1f} ms")
-    print(f"Rust fluxcal::fit, same arrays {1e3 * rust_s:9.1f} ms   package / Rust = {package_s / rust_s:.3f}")
+    print(f"Rust, what `fluxcal fit` does  {1e3 * rust_s:9.1f} ms   package / Rust = {package_s / rust_s:.3f}")
+    print(f"Rust solver alone (fluxcal::fit) {1e3 * bare_s:7.1f} ms   package / solver = {package_s / bare_s:.3f}")
     print(f"scipy least_squares lm, jac    {1e3 * scipy_s:9.1f} ms   scipy / package = {scipy_s / package_s:.1f}")
     print(f"  scipy nfev {lm.nfev}, njev {lm.njev}, status {lm.status}")
     print(f"  |fluxcal - scipy|: k {np.abs(ours[:3] - lm.x[:3]).max():.2e}, "

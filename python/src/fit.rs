@@ -46,7 +46,7 @@ pub fn parse_sensor(sensor: Option<&str>) -> PyResult<Option<SensorProfile>> {
 }
 
 /// The solver's options from the keyword arguments, as the CLI's solver flags make them.
-fn options(
+pub(crate) fn options(
     model: &str,
     sensor: Option<&str>,
     robust: Option<&str>,
