@@ -45,7 +45,7 @@ mod row_noise;
 pub use row_noise::sigma_source_line;
 mod synchronous;
 pub use synchronous::SampleBootstrap;
-mod thermal;
+pub(crate) mod thermal;
 
 /// What can stop a session calibration.
 #[derive(Debug, thiserror::Error)]

@@ -1,7 +1,10 @@
 //! The report's input from a session calibration (feature `report`): per fitted sample the
 //! total-field error before and after calibration and the direction of the corrected field, per
 //! probe pair the differences before and after alignment, the gradients along the bar, the
-//! parameter table and a summary row per probe. The report crate only draws and writes them
+//! parameter table and a summary row per probe; for a thermal calibration also the temperature
+//! terms and each probe's residual against temperature after the nine-parameter and the thermal
+//! fit. The residuals, directions and summary are those of the calibration written (the thermal
+//! fit's when it was fitted). The report crate only draws and writes them
 //! ([`crate::report::write_report`]).
 
 use std::path::Path;
@@ -11,13 +14,13 @@ use fluxcal_model::linalg::{mat_vec, norm};
 use fluxcal_prep::Session;
 use fluxcal_report::{
     GradientSeries, PairSeries, ParameterRow, ProbeSeries, ReferenceNoiseLimit, ReportInput,
-    SummaryRow,
+    SummaryRow, TemperatureResiduals, ThermalRow,
 };
 
 use crate::pipeline::SessionCalibration;
 use crate::report_input::{
-    after_residuals_nt, bar_gradients, plateau_times_s, reference_noise_check, row_times_s,
-    session_start_s,
+    after_residuals_nt, bar_gradients, corrected_rows_nt, nine_parameter_residuals_nt,
+    plateau_times_s, reference_noise_check, row_times_s, session_start_s,
 };
 
 /// The report of `result`, the calibration of `session` read from `session_file`: what
@@ -31,6 +34,7 @@ pub fn report_input(
     let row_times = row_times_s(result, origin_s);
     let plateau_times = plateau_times_s(result, origin_s);
     let after = after_residuals_nt(result);
+    let corrected = corrected_rows_nt(result);
     let mut probes = Vec::new();
     let mut summary = Vec::new();
     for (i, (p, fit)) in result.samples.probes.iter().zip(&result.fits).enumerate() {
@@ -40,9 +44,8 @@ pub fn report_input(
             after_error_nt: after[i].clone(),
             ..Default::default()
         };
-        for (bm, b0) in p.vector_nt.iter().zip(&p.reference_nt) {
-            let bt = fit.model.correct(bm);
-            let f = norm(&bt);
+        for ((bm, b0), bt) in p.vector_nt.iter().zip(&p.reference_nt).zip(&corrected[i]) {
+            let f = norm(bt);
             series.before_error_nt.push(norm(bm) - b0);
             series
                 .direction_azimuth_deg
@@ -52,14 +55,30 @@ pub fn report_input(
                 .push((bt[2] / f).clamp(-1.0, 1.0).asin().to_degrees());
         }
         probes.push(series);
+        let thermal = result.thermal.as_ref().and_then(|t| t.get(i));
+        // The calibration written: the thermal fit's numbers when it was fitted.
+        let (after_stats, sigma_nt, iterations, from) = match thermal {
+            Some(t) => (
+                t.after,
+                t.sigma_nt,
+                t.iterations,
+                "residual scatter σ̂".into(),
+            ),
+            None => (
+                fit.after,
+                fit.sigma_nt,
+                fit.convergence.iterations,
+                sigma_from(fit),
+            ),
+        };
         summary.push(SummaryRow {
             name: p.name.clone(),
             n_samples: fit.n_samples,
             before_rms_nt: fit.before.rms_nt,
             before_max_nt: fit.before.max_nt,
-            after_rms_nt: fit.after.rms_nt,
-            after_max_nt: fit.after.max_nt,
-            sigma_nt: fit.sigma_nt,
+            after_rms_nt: after_stats.rms_nt,
+            after_max_nt: after_stats.max_nt,
+            sigma_nt,
             // The reference probe defines the common frame: no angle of its own ("—").
             alignment_angle_rad: result
                 .alignment
@@ -72,8 +91,8 @@ pub fn report_input(
                 .filter(|a| a.reference != i)
                 .map(|a| a.sigma_rad[i]),
             extra: vec![
-                ("iterations".into(), fit.convergence.iterations.to_string()),
-                ("σ from".into(), sigma_from(fit)),
+                ("iterations".into(), iterations.to_string()),
+                ("σ from".into(), from),
             ],
         });
     }
@@ -175,7 +194,61 @@ pub fn report_input(
         parameters: result.file.sensors.iter().map(parameter_row).collect(),
         gradients,
         reference_noise,
+        thermal: thermal_rows(result),
+        temperature_residuals: temperature_residuals(result, &after),
     }
+}
+
+/// The temperature table of a thermal calibration, from the calibration file's numbers; empty
+/// for a nine-parameter one.
+fn thermal_rows(result: &SessionCalibration) -> Vec<ThermalRow> {
+    let Some(fits) = &result.thermal else {
+        return Vec::new();
+    };
+    result
+        .file
+        .sensors
+        .iter()
+        .zip(fits)
+        .filter_map(|(entry, fit)| {
+            let t = entry.thermal.as_ref()?;
+            Some(ThermalRow {
+                name: entry.name.clone(),
+                t0_c: t.t0_c,
+                span_c: t.span_c,
+                scale_per_c: t.scale_per_c,
+                scale_per_c_sigma: t.std_error.scale_per_c,
+                offset_nt_per_c: t.offset_nt_per_c,
+                offset_nt_per_c_sigma: t.std_error.offset_nt_per_c,
+                theta_rad_per_c: t.theta_rad_per_c.zip(t.std_error.theta_rad_per_c),
+                nine_parameter_rms_nt: fit.start.after.rms_nt,
+            })
+        })
+        .collect()
+}
+
+/// Each probe's residual against its temperature after the nine-parameter fit the thermal fit
+/// started from and after the thermal fit (`after`); empty without a thermal calibration.
+fn temperature_residuals(
+    result: &SessionCalibration,
+    after: &[Vec<f64>],
+) -> Vec<TemperatureResiduals> {
+    let Some(nine) = nine_parameter_residuals_nt(result) else {
+        return Vec::new();
+    };
+    result
+        .samples
+        .probes
+        .iter()
+        .zip(nine)
+        .zip(after)
+        .map(|((p, nine), thermal)| TemperatureResiduals {
+            name: p.name.clone(),
+            temperature_c: p.temperature_c.clone().unwrap_or_default(),
+            nine_parameter_nt: nine,
+            thermal_nt: thermal.clone(),
+        })
+        .collect()
 }
 
 /// A calibration-file entry as the report's table row: the numbers written to the file.

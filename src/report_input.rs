@@ -1,5 +1,6 @@
 //! Numbers the calibration report shows beyond what [`calibrate_session`] returns: the fitted
-//! rows' residuals and times, the gradient along the bar before and after calibration, and the
+//! rows' residuals and times (for a thermal calibration also the residuals of the nine-parameter
+//! fit it started from), the gradient along the bar before and after calibration, and the
 //! test of whether the scalar reference's noise sets every probe's residual.
 //!
 //! The report crate only draws; the CLI only hands these numbers over. Both stay free of
@@ -27,20 +28,60 @@ pub const MAX_NOISE_RATIO: f64 = 2.0;
 /// Fewest fitted rows for a correlation worth quoting.
 const MIN_ROWS: usize = 8;
 
-/// The total-field error after calibration, |Bt| − B0, of every probe at its fitted rows, nT.
+/// Each probe's fitted rows corrected by the calibration written, nT: by the thermal fit at the
+/// row's temperature when the thermal model was fitted, else by the nine-parameter fit.
+pub fn corrected_rows_nt(result: &SessionCalibration) -> Vec<Vec<[f64; 3]>> {
+    match &result.thermal {
+        Some(fits) => crate::pipeline::thermal::calibrated_samples(&result.samples, fits),
+        None => result
+            .samples
+            .probes
+            .iter()
+            .zip(&result.fits)
+            .map(|(p, fit)| p.vector_nt.iter().map(|bm| fit.model.correct(bm)).collect())
+            .collect(),
+    }
+}
+
+/// The total-field error after calibration, |Bt| − B0, of every probe at its fitted rows, nT
+/// (the rows of [`corrected_rows_nt`]).
 pub fn after_residuals_nt(result: &SessionCalibration) -> Vec<Vec<f64>> {
-    result
-        .samples
-        .probes
+    corrected_rows_nt(result)
         .iter()
-        .zip(&result.fits)
-        .map(|(p, fit)| {
-            p.vector_nt
-                .iter()
-                .zip(&p.reference_nt)
-                .map(|(bm, b0)| norm(&fit.model.correct(bm)) - b0)
-                .collect()
-        })
+        .zip(&result.samples.probes)
+        .map(|(bt, p)| scalar_residuals_nt(bt, &p.reference_nt))
+        .collect()
+}
+
+/// For a thermal calibration, |Bt| − B0 of every probe at its fitted rows after the
+/// nine-parameter fit its thermal fit started from (the same rows, fitted without the
+/// temperature terms), nT; `None` when no thermal model was fitted.
+pub fn nine_parameter_residuals_nt(result: &SessionCalibration) -> Option<Vec<Vec<f64>>> {
+    let fits = result.thermal.as_ref()?;
+    Some(
+        result
+            .samples
+            .probes
+            .iter()
+            .zip(fits)
+            .map(|(p, fit)| {
+                let bt: Vec<[f64; 3]> = p
+                    .vector_nt
+                    .iter()
+                    .map(|bm| fit.start.model.correct(bm))
+                    .collect();
+                scalar_residuals_nt(&bt, &p.reference_nt)
+            })
+            .collect(),
+    )
+}
+
+/// `|Bt| − B0` row by row, nT.
+fn scalar_residuals_nt(corrected_nt: &[[f64; 3]], reference_nt: &[f64]) -> Vec<f64> {
+    corrected_nt
+        .iter()
+        .zip(reference_nt)
+        .map(|(bt, b0)| norm(bt) - b0)
         .collect()
 }
 

@@ -5,7 +5,7 @@ use crate::decimate::{
     scatter_indices,
 };
 use crate::error::{ReportError, Result};
-use crate::input::{GradientSeries, PairSeries, ProbeSeries, ReportInput};
+use crate::input::{GradientSeries, PairSeries, ProbeSeries, ReportInput, TemperatureResiduals};
 use crate::text::CleanText;
 use image::ImageEncoder;
 use plotters::coord::Shift;
@@ -78,6 +78,22 @@ pub(crate) fn write_all(dir: &Path, input: &ReportInput) -> Result<Vec<FigureFil
                 "Residual |Bt| − B0 of {name} after calibration against the direction of the \
                  corrected field in the probe frame: azimuth (left) and elevation (right). A pattern \
                  here is error the model did not capture."
+            ),
+        )?);
+    }
+    for (i, probe) in input.temperature_residuals.iter().enumerate() {
+        let name = display_name(&probe.name, "probe", i);
+        figures.push(write_figure(
+            dir,
+            &format!("probe{}-{}-residual-vs-temperature", i + 1, slug(&probe.name)),
+            &ResidualVsTemperature { probe, name: &name },
+            format!("{name}: residual against temperature"),
+            format!(
+                "Residual |Bt| − B0 of {name} at each fitted row against the probe's temperature \
+                 there (°C), nT: after the nine-parameter fit and after the thermal fit of the same \
+                 rows on a common scale (top), and after the thermal fit on its own scale (bottom). \
+                 A nine-parameter residual that follows the temperature is what the temperature \
+                 terms remove; the thermal residual should be a flat cloud."
             ),
         )?);
     }
@@ -266,6 +282,121 @@ impl Figure for ResidualVsAttitude<'_> {
             points_against(&self.probe.direction_elevation_deg, residual, &kept),
         )
     }
+}
+
+/// Residual against temperature: the nine-parameter and the thermal fit on a common scale (top),
+/// the thermal fit on its own (bottom), both panels on the same temperature axis.
+struct ResidualVsTemperature<'a> {
+    probe: &'a TemperatureResiduals,
+    name: &'a str,
+}
+
+impl Figure for ResidualVsTemperature<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let body = root.titled(
+            &format!("{}: residual against probe temperature", self.name),
+            (FONT, 24),
+        )?;
+        let panels = body.split_evenly((2, 1));
+        let t = &self.probe.temperature_c;
+        let nine = Dots::new(
+            "nine-parameter fit",
+            t,
+            &self.probe.nine_parameter_nt,
+            BEFORE_COLOUR,
+        );
+        let thermal = Dots::new("thermal fit", t, &self.probe.thermal_nt, AFTER_COLOUR);
+        let x_range = padded_range(nine.points.iter().chain(&thermal.points).map(|&(x, _)| x));
+        dots_panel(
+            &panels[0],
+            "both fits, common scale",
+            x_range.clone(),
+            &[nine, thermal.clone()],
+        )?;
+        dots_panel(
+            &panels[1],
+            "thermal fit, own scale",
+            x_range,
+            std::slice::from_ref(&thermal),
+        )
+    }
+}
+
+/// One series of a scatter panel against temperature: the decimated points and a legend.
+#[derive(Clone)]
+struct Dots {
+    legend: String,
+    points: Vec<(f64, f64)>,
+    colour: RGBColor,
+}
+
+impl Dots {
+    /// `values` against `x` (row by row), decimated on the values so the largest residuals stay;
+    /// rows without a finite x are dropped, the legend's statistics cover every finite value.
+    fn new(label: &str, x: &[f64], values: &[f64], colour: RGBColor) -> Self {
+        let points = scatter_indices(values, MAX_DRAWN_POINTS)
+            .into_iter()
+            .filter_map(|i| Some((*x.get(i)?, values[i])))
+            .filter(|(x, _)| x.is_finite())
+            .collect();
+        Dots {
+            legend: stats_legend(label, values, "nT"),
+            points,
+            colour,
+        }
+    }
+}
+
+fn dots_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    x_range: Range<f64>,
+    series: &[Dots],
+) -> DrawResult<DB> {
+    let y_range = legend_headroom(
+        padded_range(series.iter().flat_map(|s| s.points.iter().map(|&(_, y)| y))),
+        series.len(),
+    );
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 18))
+        .margin(8)
+        .margin_right(24)
+        .x_label_area_size(44)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x_range.clone(), y_range.clone())?;
+    let y_format = tick_format(&y_range);
+    let x_format = tick_format(&x_range);
+    chart
+        .configure_mesh()
+        .x_desc("probe temperature (°C)")
+        .y_desc("|Bt| − B0 (nT)")
+        .axis_desc_style((FONT, 16))
+        .label_style((FONT, 13))
+        .x_labels(8)
+        .y_labels(6)
+        .x_label_formatter(&x_format)
+        .y_label_formatter(&y_format)
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()?;
+    if series.iter().all(|s| s.points.is_empty()) {
+        draw_no_data(&chart.plotting_area().strip_coord_spec())?;
+    }
+    for s in series {
+        let style = s.colour.mix(0.6).filled();
+        let colour = s.colour;
+        chart
+            .draw_series(s.points.iter().map(|&p| Circle::new(p, 2, style)))?
+            .label(s.legend.as_str())
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .draw()?;
+    Ok(())
 }
 
 /// Inter-probe differences before (top) and after (bottom) alignment, a line per pair.

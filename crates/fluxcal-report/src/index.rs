@@ -1,11 +1,12 @@
-//! `index.md` and `index.html`: the title, the summary table, the calibration table, the notes
-//! and the figures.
+//! `index.md` and `index.html`: the title, the summary table, the calibration table, the
+//! temperature table of a thermal calibration, the notes and the figures.
 //!
-//! Angles are shown in mrad everywhere (θ, alignment angle and their σ), as on the terminal.
+//! Angles are shown in mrad everywhere (θ, alignment angle and their σ), as on the terminal; the
+//! temperature terms in ppm/°C (α), nT/°C (β) and µrad/°C (γ).
 
 use crate::error::Result;
 use crate::figures::{FigureFiles, display_name, significant, write_file};
-use crate::input::{ParameterRow, ReferenceNoiseLimit, ReportInput, SummaryRow};
+use crate::input::{ParameterRow, ReferenceNoiseLimit, ReportInput, SummaryRow, ThermalRow};
 use std::path::{Path, PathBuf};
 
 /// Writes both index files and returns the path of `index.html`.
@@ -17,6 +18,7 @@ pub(crate) fn write_index(
     let tables = Tables {
         summary: SummaryTable::new(&input.summary),
         parameters: parameter_table(&input.parameters),
+        thermal: thermal_table(&input.thermal),
     };
     write_file(
         &dir.join("index.md"),
@@ -38,6 +40,8 @@ struct Tables {
     summary: SummaryTable,
     /// `None` when no parameters were given.
     parameters: Option<SummaryTable>,
+    /// `None` when no temperature terms were given.
+    thermal: Option<SummaryTable>,
 }
 
 /// Unit shown, parameter names, factor from the input's unit, and the (values, σ) of a row.
@@ -95,6 +99,85 @@ fn parameter_table(rows: &[ParameterRow]) -> Option<SummaryTable> {
         headers,
         rows: table,
     })
+}
+
+/// Unit shown, parameter names, factor from the input's unit, and the (values, σ) of a row (`None`:
+/// the probe's model has no such terms).
+type ThermalGroup = (
+    &'static str,
+    [&'static str; 3],
+    f64,
+    fn(&ThermalRow) -> Option<([f64; 3], [f64; 3])>,
+);
+
+/// The temperature table, laid out as the calibration table: T0 and the span of the fitted rows'
+/// temperatures, α (ppm/°C), β (nT/°C), γ (µrad/°C) when some probe has it, and the
+/// nine-parameter fit's residual for comparison with the summary's.
+fn thermal_table(rows: &[ThermalRow]) -> Option<SummaryTable> {
+    if rows.is_empty() {
+        return None;
+    }
+    let mut headers = vec!["term".to_string(), "unit".to_string()];
+    headers.extend(
+        rows.iter()
+            .enumerate()
+            .map(|(i, r)| display_name(&r.name, "probe", i)),
+    );
+    let text_row = |label: &str, unit: &str, cell: &dyn Fn(&ThermalRow) -> String| {
+        let mut cells = vec![label.to_string(), unit.to_string()];
+        cells.extend(rows.iter().map(cell));
+        cells
+    };
+    let mut table = vec![
+        text_row("T0", "°C", &|r| fixed(r.t0_c, 2)),
+        text_row("temperature span", "°C", &|r| {
+            format!("{} – {}", fixed(r.span_c[0], 2), fixed(r.span_c[1], 2))
+        }),
+    ];
+    let groups: [ThermalGroup; 3] = [
+        ("ppm/°C", ["αx", "αy", "αz"], 1e6, |r| {
+            Some((r.scale_per_c, r.scale_per_c_sigma))
+        }),
+        ("nT/°C", ["βx", "βy", "βz"], 1.0, |r| {
+            Some((r.offset_nt_per_c, r.offset_nt_per_c_sigma))
+        }),
+        ("µrad/°C", ["γx", "γy", "γz"], 1e6, |r| {
+            r.theta_rad_per_c
+        }),
+    ];
+    for (unit, names, factor, pick) in groups {
+        if rows.iter().all(|r| pick(r).is_none()) {
+            continue;
+        }
+        for (axis, name) in names.iter().enumerate() {
+            table.push(text_row(name, unit, &|r| match pick(r) {
+                Some((value, sigma)) => with_sigma(value[axis] * factor, sigma[axis] * factor),
+                None => "—".into(),
+            }));
+        }
+    }
+    table.push(text_row("after RMS, nine-parameter fit", "nT", &|r| {
+        significant(r.nine_parameter_rms_nt)
+    }));
+    Some(SummaryTable {
+        headers,
+        rows: table,
+    })
+}
+
+/// What the temperature table's terms mean, under its heading.
+fn thermal_sentence(rows: &[ThermalRow]) -> String {
+    let angles = if rows.iter().any(|r| r.theta_rad_per_c.is_some()) {
+        ", θ(T) = θ + γ ΔT"
+    } else {
+        ""
+    };
+    format!(
+        "k, θ and b in the calibration table are the values at T0; at a probe temperature T, with \
+         ΔT = T − T0: K(T) = diag(kᵢ (1 + αᵢ ΔT)), b(T) = b + β ΔT{angles}. The summary's residual \
+         after calibration is the thermal fit's; the last row is the nine-parameter fit's of the \
+         same rows."
+    )
 }
 
 /// `value ± σ` with σ to two significant digits and the value to the same decimal place, the
@@ -221,6 +304,14 @@ fn markdown(input: &ReportInput, tables: &Tables, figures: &[FigureFiles]) -> St
         md.push_str("## Calibration\n\n");
         md.push_str(&md_table(parameters, 2));
     }
+    if let Some(thermal) = &tables.thermal {
+        md.push_str("## Temperature terms\n\n");
+        md.push_str(&format!(
+            "{}\n\n",
+            md_line(&thermal_sentence(&input.thermal))
+        ));
+        md.push_str(&md_table(thermal, 2));
+    }
     if !input.notes.is_empty() {
         md.push_str("## Notes\n\n");
         for note in &input.notes {
@@ -292,6 +383,14 @@ fn html(input: &ReportInput, tables: &Tables, figures: &[FigureFiles]) -> String
     if let Some(parameters) = &tables.parameters {
         html.push_str("<h2>Calibration</h2>\n");
         html.push_str(&html_table(parameters, 2, "parameters"));
+    }
+    if let Some(thermal) = &tables.thermal {
+        html.push_str("<h2>Temperature terms</h2>\n");
+        html.push_str(&format!(
+            "<p>{}</p>\n",
+            escape_html(&thermal_sentence(&input.thermal))
+        ));
+        html.push_str(&html_table(thermal, 2, "thermal"));
     }
     if !input.notes.is_empty() {
         html.push_str("<h2>Notes</h2>\n<ul>\n");

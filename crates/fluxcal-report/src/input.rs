@@ -24,6 +24,54 @@ pub struct ReportInput {
     /// Set when the caller found that the scalar reference's noise sets every probe's residual
     /// after calibration; the index then says so under the summary.
     pub reference_noise: Option<ReferenceNoiseLimit>,
+    /// Every probe's temperature terms ± σ, for the temperature table; empty (a session
+    /// calibrated without temperature terms): no table. When given, the summary rows and the
+    /// residual series are the thermal fit's.
+    pub thermal: Vec<ThermalRow>,
+    /// Every probe's residual against its temperature for the nine-parameter and the thermal fit
+    /// of the same rows; empty: no figure.
+    pub temperature_residuals: Vec<TemperatureResiduals>,
+}
+
+/// One probe's temperature terms as estimated, in the units of the calibration file: the model
+/// `K(T) = diag(kᵢ (1 + αᵢ ΔT))`, `b(T) = b + β ΔT`, `θ(T) = θ + γ ΔT` with `ΔT = T − T0`.
+/// The table shows α in ppm/°C and γ in µrad/°C.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ThermalRow {
+    /// Probe name.
+    pub name: String,
+    /// The reference temperature T0 the terms are relative to, °C.
+    pub t0_c: f64,
+    /// The lowest and highest probe temperature of the fitted rows, °C.
+    pub span_c: [f64; 2],
+    /// α: relative change of each scale factor, 1/°C.
+    pub scale_per_c: [f64; 3],
+    /// Its σ, 1/°C.
+    pub scale_per_c_sigma: [f64; 3],
+    /// β: change of each offset, nT/°C.
+    pub offset_nt_per_c: [f64; 3],
+    /// Its σ, nT/°C.
+    pub offset_nt_per_c_sigma: [f64; 3],
+    /// γ: change of each non-orthogonality angle, rad/°C, with its σ; `None` when the model has
+    /// no angle terms.
+    pub theta_rad_per_c: Option<([f64; 3], [f64; 3])>,
+    /// RMS of |Bt| − B0 of the nine-parameter fit of the same rows, nT: what the temperature
+    /// terms removed.
+    pub nine_parameter_rms_nt: f64,
+}
+
+/// One probe's residual |Bt| − B0 at each fitted row against the probe's temperature there,
+/// after the nine-parameter and after the thermal fit of the same rows.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TemperatureResiduals {
+    /// Probe name.
+    pub name: String,
+    /// The probe's temperature at each row, °C.
+    pub temperature_c: Vec<f64>,
+    /// |Bt| − B0 after the nine-parameter fit, nT, row by row.
+    pub nine_parameter_nt: Vec<f64>,
+    /// |Bt| − B0 after the thermal fit, nT, row by row.
+    pub thermal_nt: Vec<f64>,
 }
 
 /// One probe's calibration as estimated: the nine parameters of `Bm = A K (Bt + b)` with their

@@ -4,7 +4,9 @@
 //! It is handed finished series — the total-field error before and after calibration per fitted
 //! sample, the direction of the corrected field, the inter-probe differences before and after
 //! alignment, the gradient along the bar before and after calibration — a summary row and the
-//! nine parameters ± σ per probe, and it only draws and writes them. It must not know the
+//! nine parameters ± σ per probe, for a thermal calibration the temperature terms ± σ and the
+//! residual against temperature of the nine-parameter and the thermal fit, and it only draws
+//! and writes them. It must not know the
 //! solver, sessions, calibration files or polars: the facade computes every number
 //! (`fluxcal::report_data`) and this crate stays an independent leaf that depends on no other fluxcal crate.
 //!
@@ -62,7 +64,7 @@ pub use decimate::MAX_DRAWN_POINTS;
 pub use error::{ReportError, Result};
 pub use input::{
     GradientSeries, PairSeries, ParameterRow, ProbeSeries, ReferenceNoiseLimit, ReportFiles,
-    ReportInput, SummaryRow,
+    ReportInput, SummaryRow, TemperatureResiduals, ThermalRow,
 };
 
 use std::path::Path;

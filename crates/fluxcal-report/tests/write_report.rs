@@ -2,7 +2,7 @@
 
 use fluxcal_report::{
     GradientSeries, PairSeries, ParameterRow, ProbeSeries, ReferenceNoiseLimit, ReportError,
-    ReportInput, SummaryRow, write_report,
+    ReportInput, SummaryRow, TemperatureResiduals, ThermalRow, write_report,
 };
 use std::path::Path;
 
@@ -125,6 +125,9 @@ fn gradiometer_report_has_every_file_and_label() {
     // Neither a calibration table, a gradient figure nor the noise sentence without their data.
     assert!(!html.contains("id=\"parameters\"") && !html.contains("reference-noise"));
     assert!(!dir.path().join("gradient-along-the-bar.svg").exists());
+    // Nor a temperature section without temperature terms.
+    assert!(!html.contains("Temperature terms") && !html.contains("id=\"thermal\""));
+    assert!(!md.contains("Temperature terms") && !md.contains("temperature"));
 }
 
 #[test]
@@ -222,6 +225,111 @@ fn calibration_table_gradient_figure_and_noise_sentence() {
     );
 }
 
+/// Width and height of a PNG, from its IHDR chunk.
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(bytes[..8], PNG_SIGNATURE);
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let be = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (be(16), be(20))
+}
+
+fn thermal_row(name: &str, angles: bool) -> ThermalRow {
+    ThermalRow {
+        name: name.into(),
+        t0_c: 20.0,
+        span_c: [-4.502927, 40.502048],
+        scale_per_c: [2.802468e-5, 1.204388e-5, -3.500860e-5],
+        scale_per_c_sigma: [3.1516e-8, 1.3011e-7, 3.0776e-8],
+        offset_nt_per_c: [0.2983764, -0.0492987, 0.4496779],
+        offset_nt_per_c_sigma: [0.0009875, 0.0018605, 0.0009947],
+        theta_rad_per_c: angles.then_some(([1.5e-6, -0.8e-6, 0.0], [2.1e-8, 2.2e-8, 1.9e-8])),
+        nine_parameter_rms_nt: 24.8533,
+    }
+}
+
+#[test]
+fn thermal_table_and_residual_against_temperature() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut input = timed(gradiometer(120));
+    input.thermal = vec![thermal_row("P1", true), thermal_row("P2", false)];
+    // Four chamber levels; the nine-parameter residual follows the temperature, the thermal one
+    // is noise.
+    let temperature_c: Vec<f64> = (0..120).map(|i| -5.0 + 15.0 * (i / 30) as f64).collect();
+    input.temperature_residuals = ["P1", "P2"]
+        .iter()
+        .map(|name| TemperatureResiduals {
+            name: name.to_string(),
+            nine_parameter_nt: temperature_c
+                .iter()
+                .zip(wave(120, 5.0, 4.0))
+                .map(|(t, w)| 0.9 * (t - 20.0) + w)
+                .collect(),
+            thermal_nt: wave(120, 0.12, 1.3),
+            temperature_c: temperature_c.clone(),
+        })
+        .collect();
+    let svgs = check_files(dir.path(), &input);
+    assert_eq!(
+        svgs.len(),
+        7,
+        "2 figures per probe + inter-probe + 2 thermal"
+    );
+
+    for stem in [
+        "probe1-p1-residual-vs-temperature",
+        "probe2-p2-residual-vs-temperature",
+    ] {
+        let png = std::fs::read(dir.path().join(format!("{stem}.png"))).unwrap();
+        assert_eq!(png_size(&png), (1000, 600), "{stem}");
+        assert!(png.len() > 20_000, "a drawn PNG: {} bytes", png.len());
+        let svg = std::fs::read_to_string(dir.path().join(format!("{stem}.svg"))).unwrap();
+        for text in [
+            "probe temperature (°C)",
+            "|Bt| − B0 (nT)",
+            "both fits, common scale",
+            "thermal fit, own scale",
+            "nine-parameter fit: RMS",
+            "thermal fit: RMS",
+        ] {
+            assert!(svg.contains(text), "{stem}: no {text:?}");
+        }
+        // 120 rows of each fit on top, the thermal fit's again below.
+        assert_eq!(svg.matches("<circle").count(), 3 * 120 + 3, "{stem}");
+    }
+
+    let html = std::fs::read_to_string(dir.path().join("index.html")).unwrap();
+    let table = &html[html.find("<table id=\"thermal\">").expect("thermal table")..];
+    let table = &table[..table.find("</table>").unwrap()];
+    for cell in [
+        "<th>term</th><th>unit</th><th>P1</th><th>P2</th>",
+        "<td class=\"text\">T0</td><td class=\"text\">°C</td><td>20.00</td><td>20.00</td>",
+        "<td>-4.50 – 40.50</td>",
+        // α × 1e6 in ppm/°C, σ to two digits.
+        "<td class=\"text\">αx</td><td class=\"text\">ppm/°C</td><td>28.025 ± 0.032</td>",
+        "<td class=\"text\">αz</td><td class=\"text\">ppm/°C</td><td>-35.009 ± 0.031</td>",
+        "<td class=\"text\">βy</td><td class=\"text\">nT/°C</td><td>-0.0493 ± 0.0019</td>",
+        // γ × 1e6 in µrad/°C; "—" for the probe whose model has none.
+        "<td class=\"text\">γx</td><td class=\"text\">µrad/°C</td><td>1.500 ± 0.021</td><td>—</td>",
+        "<td>24.85</td>",
+    ] {
+        assert!(table.contains(cell), "no {cell:?} in {table}");
+    }
+    assert!(html.contains("θ(T) = θ + γ ΔT"));
+    let md = std::fs::read_to_string(dir.path().join("index.md")).unwrap();
+    assert!(md.contains("## Temperature terms"), "{md}");
+    assert!(
+        md.contains("| βx | nT/°C | 0.29838 ± 0.00099 | 0.29838 ± 0.00099 |"),
+        "{md}"
+    );
+    assert!(md.contains("probe1-p1-residual-vs-temperature.png"));
+
+    // Without angle terms in any probe, no γ rows.
+    input.thermal = vec![thermal_row("P1", false)];
+    check_files(dir.path(), &input);
+    let html = std::fs::read_to_string(dir.path().join("index.html")).unwrap();
+    assert!(!html.contains("γx") && !html.contains("θ(T)"));
+}
+
 #[test]
 fn zero_probes_still_write_an_index() {
     let dir = tempfile::tempdir().unwrap();
@@ -295,6 +403,19 @@ fn empty_nan_constant_and_mismatched_series_do_not_panic() {
             reference_noise_nt: nan,
             ..ReferenceNoiseLimit::default()
         }),
+        thermal: vec![ThermalRow {
+            span_c: [nan, f64::INFINITY],
+            ..ThermalRow::default()
+        }],
+        temperature_residuals: vec![
+            TemperatureResiduals::default(),
+            TemperatureResiduals {
+                name: "short temperatures".into(),
+                temperature_c: vec![nan, 20.0],
+                nine_parameter_nt: vec![1.0, 2.0, 3.0],
+                thermal_nt: vec![nan; 3],
+            },
+        ],
     };
     check_files(dir.path(), &input);
 }
