@@ -8,7 +8,7 @@ use fluxcal::calfile::CalibrationFile;
 use fluxcal::read::{ReadOptions, read_columns};
 use fluxcal::sim::LabConfig;
 
-use crate::common::{fluxcal, stderr, stdout};
+use crate::common::{fluxcal, listing, shows, stderr, stdout, table};
 
 const LAB_THERMAL: &str = include_str!("../../../../configs/lab-thermal.ron");
 /// The chamber program of `configs/lab-thermal.ron`.
@@ -80,9 +80,24 @@ fn fixture() -> &'static Fixture {
             "steady",
             &[(LEVELS, "Levels([20.0, 20.0, 20.0, 20.0])")],
         );
-        let (thermal, thermal_out, _) = calibrate(&dir, &chamber, "thermal.json", &[]);
-        let (nine, _, nine_err) = calibrate(&dir, &chamber, "nine.json", &["--model", "full"]);
-        let (constant, _, _) = calibrate(&dir, &steady, "constant.json", &[]);
+        let (thermal, thermal_out, _) = calibrate(
+            &dir,
+            &chamber,
+            "thermal.json",
+            &["--report", "thermal-report"],
+        );
+        let (nine, _, nine_err) = calibrate(
+            &dir,
+            &chamber,
+            "nine.json",
+            &["--model", "full", "--report", "nine-report"],
+        );
+        let (constant, _, _) = calibrate(
+            &dir,
+            &steady,
+            "constant.json",
+            &["--report", "constant-report"],
+        );
         Fixture {
             _dir: tmp,
             dir,
@@ -152,6 +167,134 @@ fn the_thermal_fit_reaches_the_constant_temperature_noise_and_the_nine_parameter
         "{}",
         f.nine_err
     );
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Width and height of a PNG file, from its IHDR chunk.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(bytes[..8], [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A]);
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let be = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (be(16), be(20))
+}
+
+/// The number after `label` in `text`, e.g. the RMS in a figure's legend.
+fn number_after<'a>(text: &'a str, label: &str) -> &'a str {
+    let rest = &text[text.find(label).unwrap_or_else(|| panic!("no {label:?}")) + label.len()..];
+    rest.split_whitespace().next().unwrap()
+}
+
+#[test]
+fn the_report_shows_the_temperature_terms_and_the_residual_against_temperature() {
+    let f = fixture();
+    let report = f.dir.join("thermal-report");
+    let html = read(&report.join("index.html"));
+    let rows = table(&html, "thermal");
+    let names: Vec<&str> = f.thermal.sensors.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(rows[0][2..], names[..], "a column per probe");
+    let labels: Vec<&str> = rows[1..].iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "T0",
+            "temperature span",
+            "αx",
+            "αy",
+            "αz",
+            "βx",
+            "βy",
+            "βz",
+            "after RMS, nine-parameter fit"
+        ],
+        "no γ rows for --model thermal"
+    );
+    let summary = table(&html, "summary");
+    let after_column = summary[0]
+        .iter()
+        .position(|h| h == "after RMS (nT)")
+        .unwrap();
+    for (j, ((entry, nine), row)) in f
+        .thermal
+        .sensors
+        .iter()
+        .zip(&f.nine.sensors)
+        .zip(&summary[1..])
+        .enumerate()
+    {
+        let t = entry.thermal.as_ref().unwrap();
+        let cell = |r: usize| rows[r][2 + j].as_str();
+        shows(cell(1), t.t0_c);
+        let (lo, hi) = cell(2).split_once(" – ").unwrap();
+        shows(lo, t.span_c[0]);
+        shows(hi, t.span_c[1]);
+        let groups = [
+            (t.scale_per_c, t.std_error.scale_per_c, 1e6, "ppm/°C"),
+            (t.offset_nt_per_c, t.std_error.offset_nt_per_c, 1.0, "nT/°C"),
+        ];
+        for (g, (value, sigma, factor, unit)) in groups.iter().enumerate() {
+            for axis in 0..3 {
+                let r = 3 + 3 * g + axis;
+                assert_eq!(rows[r][1], *unit);
+                shows(cell(r), value[axis] * factor);
+                shows(cell(r).split(" ± ").nth(1).unwrap(), sigma[axis] * factor);
+            }
+        }
+        // The nine-parameter start is the `--model full` fit of the same rows; the summary is the
+        // thermal calibration's.
+        shows(cell(9), nine.residual.rms_nt);
+        shows(&row[after_column], entry.residual.rms_nt);
+
+        let stem = format!("probe{}-{}-residual-vs-temperature", j + 1, entry.name);
+        assert_eq!(png_size(&report.join(format!("{stem}.png"))), (1000, 600));
+        let svg = read(&report.join(format!("{stem}.svg")));
+        assert!(svg.contains("probe temperature (°C)"), "{stem}");
+        shows(
+            number_after(&svg, "nine-parameter fit: RMS "),
+            nine.residual.rms_nt,
+        );
+        shows(
+            number_after(&svg, "thermal fit: RMS "),
+            entry.residual.rms_nt,
+        );
+    }
+    assert!(read(&report.join("index.md")).contains("## Temperature terms"));
+
+    // The report is not part of the calibration: the same file without it.
+    let (_, _, _) = calibrate(
+        &f.dir,
+        &f.dir.join("chamber/session.ron"),
+        "plain.json",
+        &[],
+    );
+    assert_eq!(
+        std::fs::read(f.dir.join("plain.json")).unwrap(),
+        std::fs::read(f.dir.join("thermal.json")).unwrap()
+    );
+}
+
+#[test]
+fn a_nine_parameter_report_has_no_temperature_section() {
+    let f = fixture();
+    for name in ["nine-report", "constant-report"] {
+        let report = f.dir.join(name);
+        let html = read(&report.join("index.html"));
+        assert!(
+            !html.contains("Temperature terms") && !html.contains("id=\"thermal\""),
+            "{name}"
+        );
+        let files = listing(&report);
+        assert_eq!(files.len(), 22, "{name}: {files:?}");
+        assert!(
+            files
+                .iter()
+                .all(|p| !p.to_string_lossy().contains("temperature")),
+            "{name}: {files:?}"
+        );
+    }
 }
 
 #[test]

@@ -179,3 +179,43 @@ pub fn identity_sensor(name: &str) -> SensorCalibration {
         thermal: None,
     }
 }
+
+/// The cells of the HTML table with `id`, row by row (header row first).
+pub fn table(html: &str, id: &str) -> Vec<Vec<String>> {
+    let start = html
+        .find(&format!("<table id=\"{id}\">"))
+        .unwrap_or_else(|| panic!("no table {id}"));
+    let body = &html[start..];
+    let body = &body[..body.find("</table>").unwrap()];
+    body.split("<tr>")
+        .skip(1)
+        .map(|row| {
+            row.split(['<', '>'])
+                .collect::<Vec<_>>()
+                .windows(2)
+                .filter(|w| w[0].starts_with("td") || w[0] == "th")
+                .map(|w| w[1].to_string())
+                .collect()
+        })
+        .collect()
+}
+
+/// "v ± s" → (v, decimals printed).
+fn printed(cell: &str) -> (f64, usize) {
+    let value = cell.split(" ± ").next().unwrap();
+    let decimals = value.split('.').nth(1).map_or(0, str::len);
+    (
+        value.parse().unwrap_or_else(|_| panic!("{cell:?}")),
+        decimals,
+    )
+}
+
+/// `cell` shows `want` rounded to the digits it prints.
+pub fn shows(cell: &str, want: f64) {
+    let (value, decimals) = printed(cell);
+    let half_digit = 0.5 * 10f64.powi(-(decimals as i32)) * (1.0 + 1e-9);
+    assert!(
+        (value - want).abs() <= half_digit,
+        "cell {cell:?} does not show {want}"
+    );
+}
