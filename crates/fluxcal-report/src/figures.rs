@@ -9,6 +9,7 @@ use crate::input::{GradientSeries, PairSeries, ProbeSeries, ReportInput, Tempera
 use crate::text::CleanText;
 use image::ImageEncoder;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::ops::Range;
@@ -357,27 +358,13 @@ fn dots_panel<DB: DrawingBackend>(
         padded_range(series.iter().flat_map(|s| s.points.iter().map(|&(_, y)| y))),
         series.len(),
     );
-    let mut chart = ChartBuilder::on(area)
-        .caption(caption, (FONT, 18))
-        .margin(8)
-        .margin_right(24)
-        .x_label_area_size(44)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x_range.clone(), y_range.clone())?;
-    let y_format = tick_format(&y_range);
-    let x_format = tick_format(&x_range);
-    chart
-        .configure_mesh()
-        .x_desc("probe temperature (°C)")
-        .y_desc("|Bt| − B0 (nT)")
-        .axis_desc_style((FONT, 16))
-        .label_style((FONT, 13))
-        .x_labels(8)
-        .y_labels(6)
-        .x_label_formatter(&x_format)
-        .y_label_formatter(&y_format)
-        .light_line_style(RGBColor(240, 240, 240))
-        .draw()?;
+    let mut chart = panel_chart(
+        area,
+        caption,
+        ("probe temperature (°C)", "|Bt| − B0 (nT)"),
+        (x_range, y_range),
+        Layout::LINES,
+    )?;
     if series.iter().all(|s| s.points.is_empty()) {
         draw_no_data(&chart.plotting_area().strip_coord_spec())?;
     }
@@ -389,14 +376,7 @@ fn dots_panel<DB: DrawingBackend>(
             .label(s.legend.as_str())
             .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .draw()?;
-    Ok(())
+    draw_legend(&mut chart)
 }
 
 /// Inter-probe differences before (top) and after (bottom) alignment, a line per pair.
@@ -551,6 +531,71 @@ fn x_axis<'a, 'b: 'a>(
     }
 }
 
+/// What differs between the panels' charts: the right margin and the number of x ticks.
+struct Layout {
+    margin_right: u32,
+    x_labels: usize,
+}
+
+impl Layout {
+    /// Line panels and the panels against temperature.
+    const LINES: Layout = Layout {
+        margin_right: 24,
+        x_labels: 8,
+    };
+    /// The side-by-side attitude panels.
+    const SCATTER: Layout = Layout {
+        margin_right: 20,
+        x_labels: 7,
+    };
+}
+
+type PanelChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A panel's chart with its caption and mesh drawn: axis descriptions `(x, y)`, tick labels with
+/// the decimals their spacing needs, a light grid.
+fn panel_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    (x_desc, y_desc): (&str, &str),
+    (x_range, y_range): (Range<f64>, Range<f64>),
+    layout: Layout,
+) -> std::result::Result<PanelChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 18))
+        .margin(8)
+        .margin_right(layout.margin_right)
+        .x_label_area_size(44)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x_range.clone(), y_range.clone())?;
+    let y_format = tick_format(&y_range);
+    let x_format = tick_format(&x_range);
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .axis_desc_style((FONT, 16))
+        .label_style((FONT, 13))
+        .x_labels(layout.x_labels)
+        .y_labels(6)
+        .x_label_formatter(&x_format)
+        .y_label_formatter(&y_format)
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()?;
+    Ok(chart)
+}
+
+/// The series' legend, upper right on a translucent white box.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(chart: &mut PanelChart<'a, DB>) -> DrawResult<DB> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .draw()
+}
+
 fn line_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     caption: &str,
@@ -573,27 +618,13 @@ fn line_panel<DB: DrawingBackend>(
         padded_range(decimated.iter().flatten().map(|&(_, y)| y)),
         lines.len(),
     );
-    let mut chart = ChartBuilder::on(area)
-        .caption(caption, (FONT, 18))
-        .margin(8)
-        .margin_right(24)
-        .x_label_area_size(44)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x_range.clone(), y_range.clone())?;
-    let y_format = tick_format(&y_range);
-    let x_format = tick_format(&x_range);
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .axis_desc_style((FONT, 16))
-        .label_style((FONT, 13))
-        .x_labels(8)
-        .y_labels(6)
-        .x_label_formatter(&x_format)
-        .y_label_formatter(&y_format)
-        .light_line_style(RGBColor(240, 240, 240))
-        .draw()?;
+    let mut chart = panel_chart(
+        area,
+        caption,
+        (x_desc, y_desc),
+        (x_range, y_range),
+        Layout::LINES,
+    )?;
     let mut any_point = false;
     for (line, points) in lines.iter().zip(&decimated) {
         any_point |= !points.is_empty();
@@ -610,13 +641,7 @@ fn line_panel<DB: DrawingBackend>(
         draw_no_data(&chart.plotting_area().strip_coord_spec())?;
     }
     if !lines.is_empty() {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()?;
+        draw_legend(&mut chart)?;
     }
     Ok(())
 }
@@ -629,27 +654,13 @@ fn scatter_panel<DB: DrawingBackend>(
     y_range: Range<f64>,
     points: Vec<(f64, f64)>,
 ) -> DrawResult<DB> {
-    let mut chart = ChartBuilder::on(area)
-        .caption(caption, (FONT, 18))
-        .margin(8)
-        .margin_right(20)
-        .x_label_area_size(44)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x_range.clone(), y_range.clone())?;
-    let y_format = tick_format(&y_range);
-    let x_format = tick_format(&x_range);
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc("|Bt| − B0 (nT)")
-        .axis_desc_style((FONT, 16))
-        .label_style((FONT, 13))
-        .x_labels(7)
-        .y_labels(6)
-        .x_label_formatter(&x_format)
-        .y_label_formatter(&y_format)
-        .light_line_style(RGBColor(240, 240, 240))
-        .draw()?;
+    let mut chart = panel_chart(
+        area,
+        caption,
+        (x_desc, "|Bt| − B0 (nT)"),
+        (x_range, y_range),
+        Layout::SCATTER,
+    )?;
     if points.is_empty() {
         return draw_no_data(&chart.plotting_area().strip_coord_spec());
     }
