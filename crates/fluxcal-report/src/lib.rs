@@ -4,11 +4,11 @@
 //! It is handed finished series — the total-field error before and after calibration per fitted
 //! sample, the direction of the corrected field, the inter-probe differences before and after
 //! alignment, the gradient along the bar before and after calibration — a summary row and the
-//! nine parameters ± σ per probe, for a thermal calibration the temperature terms ± σ and the
-//! residual against temperature of the nine-parameter and the thermal fit, and it only draws
-//! and writes them. It must not know the
-//! solver, sessions, calibration files or polars: the facade computes every number
-//! (`fluxcal::report_data`) and this crate stays an independent leaf that depends on no other fluxcal crate.
+//! nine parameters ± σ per probe; for a thermal calibration also the temperature terms ± σ and
+//! each probe's residual against temperature after the nine-parameter and the thermal fit — and
+//! it only draws and writes them. It must not know the solver, sessions, calibration files or
+//! polars: the facade computes every number (`fluxcal::report_data`) and this crate stays an
+//! independent leaf that depends on no other fluxcal crate.
 //!
 //! Text is rendered with the bundled DejaVu Sans through plotters' `ab_glyph` backend, so no
 //! system font library is needed. Series are decimated for drawing (min/max per bucket, at most
