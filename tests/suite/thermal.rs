@@ -2,9 +2,12 @@
 //! (`configs/lab-thermal.ron`): a Monte Carlo over seeds of the spread of α and β against their σ.
 //!
 //! The long run (`--ignored`, 100 seeds of the full configuration) gives the numbers of
-//! docs/thermal.md; the short one runs in CI on a smaller session.
+//! docs/thermal.md; the short one runs in CI on a smaller session. The planner's prediction of
+//! the σ of α and β (`fluxcal plan`) is compared with the σ the fits report and with the spread.
 
+use fluxcal::model::ModelKind;
 use fluxcal::pipeline::{CalibrateOptions, calibrate_session};
+use fluxcal::plan::{Experiment, Prediction, predict};
 use fluxcal::sim::{AttitudeSchedule, ChamberProgram, LabConfig, simulate_lab};
 use fluxcal::solve::MIN_THERMAL_SHARE;
 
@@ -214,4 +217,109 @@ fn a_single_ramp_is_fitted_with_honest_sigma_short() {
 #[ignore = "100 chamber sessions: about half a minute"]
 fn a_single_ramp_is_fitted_with_honest_sigma_monte_carlo() {
     single_ramp_is_fitted_with_honest_sigma(0..100, [0.85, 1.15]);
+}
+
+/// The planner's σ of α and β for `config`'s own attitudes, in the order of [`Draws`].
+fn predicted(config: &LabConfig) -> (Prediction, Vec<f64>) {
+    let experiment = Experiment::from_config(config).expect("a plannable configuration");
+    let prediction =
+        predict(&experiment, &config.turntable.attitudes.attitudes()).expect("predicts");
+    let sigmas = prediction
+        .probes
+        .iter()
+        .flat_map(|p| p.std_error[9..15].to_vec())
+        .collect();
+    (prediction, sigmas)
+}
+
+/// Per entry: the RMS of the fitted σ over the seeds ÷ the predicted σ, and the spread of the
+/// estimates ÷ the predicted σ; each pooled over the α and over the β entries.
+struct Against {
+    fitted: Vec<f64>,
+    pooled_fitted: [f64; 2],
+    pooled_spread: [f64; 2],
+}
+
+fn against(d: &Draws, want: &[f64]) -> Against {
+    let n = d.estimates.len() as f64;
+    let mut fitted = Vec::new();
+    let (mut f2, mut v, mut p2) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+    for (e, &p) in want.iter().enumerate() {
+        let s2 = d.sigmas.iter().map(|r| r[e] * r[e]).sum::<f64>() / n;
+        let mean = d.estimates.iter().map(|r| r[e]).sum::<f64>() / n;
+        let var = d
+            .estimates
+            .iter()
+            .map(|r| (r[e] - mean).powi(2))
+            .sum::<f64>()
+            / (n - 1.0);
+        fitted.push(s2.sqrt() / p);
+        // Entries alternate per probe: three α, then three β.
+        let term = usize::from(e % 6 >= 3);
+        f2[term] += s2;
+        v[term] += var;
+        p2[term] += p * p;
+    }
+    Against {
+        fitted,
+        pooled_fitted: [0, 1].map(|t| (f2[t] / p2[t]).sqrt()),
+        pooled_spread: [0, 1].map(|t| (v[t] / p2[t]).sqrt()),
+    }
+}
+
+fn print_against(d: &Draws, want: &[f64], a: &Against) {
+    for ((name, p), r) in d.names.iter().zip(want).zip(&a.fitted) {
+        println!("{name}: predicted σ {p:.4e}, fitted σ ÷ predicted {r:.3}");
+    }
+    println!(
+        "pooled fitted σ ÷ predicted: α {:.3}, β {:.3}; spread ÷ predicted: α {:.3}, β {:.3} \
+         ({} seeds)",
+        a.pooled_fitted[0],
+        a.pooled_fitted[1],
+        a.pooled_spread[0],
+        a.pooled_spread[1],
+        d.estimates.len()
+    );
+}
+
+/// `cargo test -p fluxcal --test suite thermal::planner_predicts -- --nocapture` prints the
+/// ratios of docs/thermal.md's short table.
+#[test]
+fn planner_predicts_the_fitted_sigma_of_alpha_and_beta() {
+    let config = small(lab_thermal());
+    let (prediction, want) = predicted(&config);
+    assert_eq!(prediction.kind, ModelKind::Thermal);
+    // 16 attitudes at each of the four chamber levels.
+    assert_eq!(prediction.plateaus, 64);
+    let d = draws(&config, 0..12);
+    assert!(d.failed.is_empty(), "{:?}", d.failed);
+    let a = against(&d, &want);
+    print_against(&d, &want, &a);
+    // Each fitted σ scatters with σ̂ (about ±9 % per seed at 64 rows and 15 parameters, ±3 % over 12).
+    for (name, r) in d.names.iter().zip(&a.fitted) {
+        assert!((0.7..=1.4).contains(r), "{name}: fitted σ ÷ predicted {r}");
+    }
+    for r in a.pooled_fitted {
+        assert!(
+            (0.85..=1.15).contains(&r),
+            "pooled fitted σ ÷ predicted {r}"
+        );
+    }
+}
+
+/// `cargo test -p fluxcal --test suite thermal::planner_prediction_monte_carlo -- --ignored
+/// --nocapture`: 100 seeds of `configs/lab-thermal.ron`, the spread of α and β against the
+/// planner's σ.
+#[test]
+#[ignore = "100 chamber sessions: a few minutes"]
+fn planner_prediction_monte_carlo() {
+    let config = lab_thermal();
+    let (_, want) = predicted(&config);
+    let d = draws(&config, 0..100);
+    println!("failed: {:?}", d.failed);
+    let a = against(&d, &want);
+    print_against(&d, &want, &a);
+    for r in a.pooled_fitted.iter().chain(&a.pooled_spread) {
+        assert!((0.85..=1.15).contains(r), "pooled ratio {r}");
+    }
 }

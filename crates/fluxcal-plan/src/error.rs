@@ -72,6 +72,19 @@ pub enum PlanError {
         /// The probe's name.
         probe: String,
     },
+    /// The planned session's temperatures cannot determine a probe's temperature terms: the
+    /// thermal fit's gate would refuse them.
+    #[error(
+        "probe {probe:?}: {reason}; `fluxcal calibrate` would keep nine parameters. Widen \
+         thermal.chamber (levels ≥ 10 °C apart, each running every attitude), or plan without the \
+         thermal block"
+    )]
+    ThermalUndetermined {
+        /// The probe's name.
+        probe: String,
+        /// What the temperatures lack.
+        reason: String,
+    },
     /// A planning option is outside its domain.
     #[error("{option} {reason}")]
     InvalidOption {

@@ -1,10 +1,11 @@
 //! What the planner takes from a lab configuration: the field, the probes' approximate errors and
 //! mountings, the turntable's timing and both noise models; and where the plateaus of a planned
-//! session will be, which sets how much each plateau mean averages.
+//! session will be, which sets how much each plateau mean averages; on a thermal configuration
+//! also the chamber program, each probe's temperature terms and the plateaus' temperatures.
 
 use fluxcal_model::linalg::mat_t_vec;
-use fluxcal_model::{ErrorModel, Mat3, Vec3};
-use fluxcal_sim::{AmbientConfig, Attitude, LabConfig};
+use fluxcal_model::{ErrorModel, Mat3, ModelKind, ThermalModel, Vec3, median};
+use fluxcal_sim::{AmbientConfig, Attitude, LabConfig, ThermalConfig};
 
 use crate::error::{PlanError, Result};
 
@@ -48,6 +49,25 @@ pub struct Experiment {
     pub reference_noise_nt: f64,
     /// Reference clock offset, s (a sample stamped `t` was taken at vector time `t − offset`).
     pub clock_offset_s: f64,
+    /// The chamber program and the probes' temperature terms (thermal configurations only).
+    pub thermal: Option<ThermalConfig>,
+    /// The model predicted for: [`ModelKind::Full`] without a thermal schedule (what
+    /// `fluxcal calibrate` fits), [`ModelKind::Thermal`] with one (its default there), and
+    /// [`ModelKind::ThermalFull`] when a probe's angles move with temperature (`γ` ≠ 0, which
+    /// `--model thermal-full` fits).
+    pub kind: ModelKind,
+}
+
+/// The temperatures of a thermal session's plateaus, as the fit will see them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlateauTemperatures {
+    /// Per probe and plateau (schedule order), the mean true probe temperature over the plateau's
+    /// time-matched samples, °C (the samples the row's field averages).
+    pub probe_c: Vec<Vec<f64>>,
+    /// The fit's reference temperature T0: the median over every probe's plateaus, °C.
+    pub t0_c: f64,
+    /// Per probe, the lowest and highest plateau temperature, °C.
+    pub span_c: Vec<[f64; 2]>,
 }
 
 /// What one plateau of the planned session averages.
@@ -61,6 +81,8 @@ pub struct Slot {
     pub plateau_samples: usize,
     /// Mid time of the reference samples, vector clock, s.
     pub time_s: f64,
+    /// Index of the first vector sample of the time-matched mean (sample `k` is at `k / rate`).
+    pub matched_first: usize,
 }
 
 impl Experiment {
@@ -87,6 +109,8 @@ impl Experiment {
             reference_rate_hz: config.reference.rate_hz,
             reference_noise_nt: config.reference.noise_nt,
             clock_offset_s: config.reference.clock_offset_s,
+            thermal: config.thermal.clone(),
+            kind: predicted_kind(config.thermal.as_ref()),
         };
         experiment.check_plateaus()?;
         Ok(experiment)
@@ -135,12 +159,83 @@ impl Experiment {
             reference_samples,
             matched_samples,
             plateau_samples,
+            matched_first: k0.max(0.0) as usize,
             time_s: if reference_samples > 0 {
                 time_s
             } else {
                 0.5 * (t0 + t1)
             },
         }
+    }
+
+    /// How many times the turntable's program runs in a session: once per chamber level (a
+    /// thermal `Levels` program), else once.
+    pub fn runs(&self) -> usize {
+        self.thermal.as_ref().map_or(1, |t| t.chamber.runs())
+    }
+
+    /// The attitudes in the order a session visits them: `attitudes` once per run (as the
+    /// simulator's `LabConfig::program`).
+    pub fn program(&self, attitudes: &[Attitude]) -> Vec<Attitude> {
+        (0..self.runs())
+            .flat_map(|_| attitudes.iter().copied())
+            .collect()
+    }
+
+    /// The plateau temperatures of a session whose plateaus are `slots` (its whole program), from
+    /// the simulator's own temperature model (chamber program, each probe's lag and offset);
+    /// `None` without a thermal schedule.
+    pub fn plateau_temperatures(&self, slots: &[Slot]) -> Option<PlateauTemperatures> {
+        let thermal = self.thermal.as_ref()?;
+        let count = slots.len() as f64;
+        // The stop-and-go session's length and the simulator's sample times `k / rate`.
+        let duration_s = count * self.dwell_s + (count - 1.0).max(0.0) * self.move_s;
+        let samples = (duration_s * self.fluxgate_rate_hz).round() as usize;
+        let time_s: Vec<f64> = (0..samples)
+            .map(|k| k as f64 / self.fluxgate_rate_hz)
+            .collect();
+        let probe_c: Vec<Vec<f64>> = thermal
+            .probe_temperatures(&time_s, duration_s)
+            .iter()
+            .map(|t| {
+                slots
+                    .iter()
+                    .map(|slot| {
+                        let from = slot.matched_first.min(t.len().saturating_sub(1));
+                        let to = (from + slot.matched_samples).min(t.len()).max(from + 1);
+                        t[from..to].iter().sum::<f64>() / (to - from) as f64
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut all: Vec<f64> = probe_c.iter().flatten().copied().collect();
+        let t0_c = median(&mut all);
+        let span_c = probe_c
+            .iter()
+            .map(|t| {
+                let lo = t.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                [lo, hi]
+            })
+            .collect();
+        Some(PlateauTemperatures {
+            probe_c,
+            t0_c,
+            span_c,
+        })
+    }
+
+    /// Probe `probe`'s approximate errors with its temperature terms, referred to `t0_c` (the
+    /// fit's T0: the static part is the configuration's model carried to `t0_c`); `None` without a
+    /// thermal schedule.
+    pub fn thermal_prior(&self, probe: usize, t0_c: f64) -> Option<ThermalModel> {
+        let thermal = self.thermal.as_ref()?;
+        let model = thermal.probe_model(probe, self.probes[probe].model);
+        Some(ThermalModel {
+            at_t0: model.at(t0_c),
+            t0_c,
+            ..model
+        })
     }
 
     /// Refuses timings whose plateaus the pipeline would drop or could not pair with a raw
@@ -177,6 +272,21 @@ impl Experiment {
             }
         }
         Ok(())
+    }
+}
+
+/// The model predicted for a configuration with `thermal` (see [`Experiment::kind`]).
+fn predicted_kind(thermal: Option<&ThermalConfig>) -> ModelKind {
+    match thermal {
+        None => ModelKind::Full,
+        Some(t)
+            if t.probes
+                .iter()
+                .any(|p| p.theta_rad_per_c.iter().any(|g| *g != 0.0)) =>
+        {
+            ModelKind::ThermalFull
+        }
+        Some(_) => ModelKind::Thermal,
     }
 }
 

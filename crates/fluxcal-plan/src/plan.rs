@@ -1,13 +1,16 @@
 //! Planning a session, or its continuation, from a lab configuration.
 
-use fluxcal_calfile::{CalibrationFile, ModelName, ParameterSigma};
+use fluxcal_calfile::{CalibrationFile, ModelName, ParameterSigma, ThermalSigma};
+use fluxcal_model::ErrorModel;
 use fluxcal_sim::{Attitude, AttitudeSchedule, LabConfig, Motion};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PlanError, Result};
 use crate::exchange::Problem;
 use crate::experiment::Experiment;
-use crate::predict::{MIN_ATTITUDES, P, Prediction, field_scale, gradient, predict};
+use crate::predict::{
+    MIN_ATTITUDES, P, Prediction, ProbePrediction, RowModel, field_scale, gradient, predict,
+};
 
 /// How the candidates are laid out.
 #[derive(Clone, Debug, PartialEq)]
@@ -64,6 +67,23 @@ pub struct PredictedSensor {
     /// reference probe).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alignment_sigma_rad: Option<f64>,
+    /// The temperature terms' predicted σ (thermal configurations only), in the calibration
+    /// file's `thermal` block shape.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<PredictedThermal>,
+}
+
+/// One probe's predicted temperature terms: where the thermal fit will refer them and their σ.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PredictedThermal {
+    /// The predicted reference temperature T0 (median plateau temperature), °C.
+    pub t0_c: f64,
+    /// The predicted lowest and highest plateau temperature of the probe, °C.
+    pub span_c: [f64; 2],
+    /// Predicted one-σ standard errors of α (1/°C), β (nT/°C) and, for `thermal_full`, γ
+    /// (rad/°C).
+    pub std_error: ThermalSigma,
 }
 
 impl Prediction {
@@ -77,9 +97,36 @@ impl Prediction {
                     name: p.name.clone(),
                     std_error: ParameterSigma::from_slice(&p.std_error).unwrap_or_default(),
                     alignment_sigma_rad: p.rotation_sigma_rad,
+                    thermal: self.thermal_entry(p),
                 })
                 .collect(),
         }
+    }
+
+    /// Probe `p`'s temperature terms in the file's shape (`None` for the static kinds).
+    fn thermal_entry(&self, p: &ProbePrediction) -> Option<PredictedThermal> {
+        if !self.kind.is_thermal() {
+            return None;
+        }
+        // The terms follow the static nine in the kind's order: α, β, then γ.
+        let three = |term: usize| -> Option<[f64; 3]> {
+            let from = ErrorModel::N_PARAMETERS + 3 * term;
+            let s = p.std_error.get(from..from + 3)?;
+            Some([s[0], s[1], s[2]])
+        };
+        Some(PredictedThermal {
+            t0_c: self.t0_c?,
+            span_c: p.temperature_span_c?,
+            std_error: ThermalSigma {
+                scale_per_c: three(0)?,
+                offset_nt_per_c: three(1)?,
+                theta_rad_per_c: if self.kind.has_angle_terms() {
+                    Some(three(2)?)
+                } else {
+                    None
+                },
+            },
+        })
     }
 }
 
@@ -154,6 +201,14 @@ pub fn plan_continuation(
     options: &PlanOptions,
 ) -> Result<Plan> {
     refuse_continuous(config)?;
+    if config.thermal.is_some() {
+        return Err(PlanError::Unplannable {
+            parameter: "thermal".into(),
+            reason: "runs the attitudes once per chamber level, so a chamber session is not \
+                     continued attitude by attitude: plan the whole session again without --from"
+                .into(),
+        });
+    }
     let mut experiment = Experiment::from_config(config)?;
     for probe in &mut experiment.probes {
         let entry = calibration
@@ -302,7 +357,8 @@ fn scaled_rows(experiment: &Experiment, attitudes: &[Attitude]) -> Vec<Vec<[f64;
                 .iter()
                 .map(|a| {
                     let bt = experiment.probe_field_nt(i, a, field);
-                    let (x, _, _) = gradient(&experiment.probes[i].model, &bt);
+                    let (x, _, _) =
+                        gradient::<P>(RowModel::Static(&experiment.probes[i].model), &bt);
                     std::array::from_fn(|j| x[j] / s[j])
                 })
                 .collect()

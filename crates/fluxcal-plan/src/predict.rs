@@ -8,22 +8,27 @@
 //! `(XᵀX)⁻¹ (Σ σ_k² x_k x_kᵀ) (XᵀX)⁻¹`, and, from the same rows, each alignment rotation's: the
 //! first-order Procrustes error from every probe's calibration error (correlated through the
 //! shared reference noise) and from the plateau means' own noise.
+//!
+//! On a thermal configuration the rows are those of the thermal fit: every plateau of the whole
+//! program (the attitudes once per chamber level), each at its predicted probe temperature, and
+//! `x` over the kind's parameters from `ThermalModel::correct_with_jacobian` (the solver's
+//! thermal Jacobian). The matrices are sized by the kind ([`Prediction::kind`]).
 
 use fluxcal_model::linalg::{mat_mul, mat_t_vec, norm, transpose};
-use fluxcal_model::{ErrorModel, Mat3, ModelKind, ParameterMatrix, Vec3};
+use fluxcal_model::{ErrorModel, Mat3, ModelKind, ParameterMatrix, ThermalModel, Vec3};
 use fluxcal_sim::Attitude;
 
 use crate::error::{PlanError, Result};
-use crate::experiment::{Experiment, Slot};
+use crate::experiment::{Experiment, PlateauTemperatures, Slot};
 use crate::linalg::{add_outer, mul, skew_t, spd_inverse};
 
 /// Fewest plateaus the nine-parameter fit accepts (`fluxcal_solve::MIN_SAMPLES`).
 pub const MIN_ATTITUDES: usize = 10;
 
-/// The model the planner predicts for: the static one, whose nine parameters `fluxcal calibrate`
-/// fits by default.
+/// The static model, whose nine parameters `fluxcal calibrate` fits by default: the planner's
+/// criterion (the attitudes are chosen on them, thermal configurations included).
 pub const PLANNED_KIND: ModelKind = ModelKind::Full;
-/// The number of its parameters: the size of every per-row gradient and per-probe matrix.
+/// The number of its parameters: the size of the criterion's per-row gradients.
 pub(crate) const P: usize = PLANNED_KIND.count();
 
 /// One probe's predicted uncertainty.
@@ -36,6 +41,8 @@ pub struct ProbePrediction {
     pub covariance: ParameterMatrix,
     /// Standard errors, same order and units.
     pub std_error: Vec<f64>,
+    /// The probe's predicted plateau temperatures: lowest and highest, °C (thermal kinds only).
+    pub temperature_span_c: Option<[f64; 2]>,
     /// Covariance of the alignment's rotation vector, rad², common frame (gradiometers only;
     /// zero for the reference probe).
     pub rotation_covariance: Option<Mat3>,
@@ -56,9 +63,15 @@ pub struct Prediction {
     pub field_nt: f64,
     /// The predicted residual σ of a row (the `σ` `fluxcal calibrate` prints), nT, per probe.
     pub row_sigma_nt: Vec<f64>,
+    /// The thermal fit's reference temperature T0 (the median plateau temperature), °C
+    /// (thermal kinds only).
+    pub t0_c: Option<f64>,
+    /// Plateaus of the whole session: the attitudes times the chamber's runs.
+    pub plateaus: usize,
 }
 
-/// The largest predicted σ, as the field error it makes (nT): `σ_k · F`, `σ_θ · F`, `σ_b`.
+/// The largest predicted σ of the nine static parameters, as the field error it makes (nT):
+/// `σ_k · F`, `σ_θ · F`, `σ_b` (the temperature terms are predicted, not part of the criterion).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Worst {
     /// Probe index.
@@ -83,7 +96,7 @@ pub fn field_scale(field_nt: f64) -> [f64; P] {
 }
 
 impl Prediction {
-    /// The worst parameter over every probe, in nT at the field.
+    /// The worst static parameter over every probe, in nT at the field.
     pub fn worst(&self) -> Worst {
         let s = field_scale(self.field_nt);
         let mut worst = Worst {
@@ -115,38 +128,76 @@ impl Prediction {
     }
 }
 
-/// One plateau row of one probe: the residual's gradient, the calibrated field's Jacobian and
-/// the row's noise variance.
-pub(crate) struct Row {
-    pub(crate) x: [f64; P],
-    pub(crate) jacobian: [[f64; P]; 3],
+/// One plateau row of one probe, over the `Q` parameters of the predicted kind: the residual's
+/// gradient, the calibrated field's Jacobian and the row's noise variance.
+pub(crate) struct Row<const Q: usize> {
+    pub(crate) x: [f64; Q],
+    pub(crate) jacobian: [[f64; Q]; 3],
     pub(crate) true_field_nt: Vec3,
     pub(crate) variance: f64,
     pub(crate) reference_variance: f64,
 }
 
-/// The residual's gradient `ûᵀ ∂Bt/∂p` and `∂Bt/∂p` at the reading of the true field `bt`.
-pub(crate) fn gradient(model: &ErrorModel, bt: &Vec3) -> ([f64; P], [[f64; P]; 3], f64) {
-    let bm = model.measure(bt);
-    let (corrected, jacobian) = model.correct_with_jacobian(&bm);
+/// A probe's approximate errors at one row.
+#[derive(Clone, Copy)]
+pub(crate) enum RowModel<'a> {
+    /// The static model.
+    Static(&'a ErrorModel),
+    /// The model with temperature terms, at the row's probe temperature (°C).
+    Thermal(&'a ThermalModel, f64),
+}
+
+/// The residual's gradient `ûᵀ ∂Bt/∂p` and `∂Bt/∂p` at the reading of the true field `bt`, over
+/// the first `Q` parameters (`Q` at most the model's: nine static, eighteen thermal), and
+/// `|Lᵀû|²`.
+pub(crate) fn gradient<const Q: usize>(
+    model: RowModel,
+    bt: &Vec3,
+) -> ([f64; Q], [[f64; Q]; 3], f64) {
+    let (corrected, jacobian, correction) = match model {
+        RowModel::Static(m) => {
+            let (c, j) = m.correct_with_jacobian(&m.measure(bt));
+            (c, first_columns(&j), m.correction_matrix())
+        }
+        RowModel::Thermal(m, t_c) => {
+            let (c, j) = m.correct_with_jacobian(&m.measure(bt, t_c), t_c);
+            (c, first_columns(&j), m.at(t_c).correction_matrix())
+        }
+    };
     let magnitude = norm(&corrected);
     let u = corrected.map(|c| c / magnitude);
     let x = std::array::from_fn(|j| (0..3).map(|i| u[i] * jacobian[i][j]).sum());
-    let ltu = mat_t_vec(&model.correction_matrix(), &u);
+    let ltu = mat_t_vec(&correction, &u);
     (x, jacobian, ltu.iter().map(|v| v * v).sum())
 }
 
-fn rows(experiment: &Experiment, probe: usize, attitudes: &[Attitude], slots: &[Slot]) -> Vec<Row> {
+/// The first `Q` columns of a Jacobian (zero beyond its own).
+fn first_columns<const Q: usize, const N: usize>(j: &[[f64; N]; 3]) -> [[f64; Q]; 3] {
+    std::array::from_fn(|i| std::array::from_fn(|c| j[i].get(c).copied().unwrap_or(0.0)))
+}
+
+fn rows<const Q: usize>(
+    experiment: &Experiment,
+    probe: usize,
+    program: &[Attitude],
+    slots: &[Slot],
+    thermal: Option<(&ThermalModel, &[f64])>,
+) -> Vec<Row<Q>> {
     let model = &experiment.probes[probe].model;
     let reference_variance_one = experiment.reference_noise_nt.powi(2);
     let vector_variance_one = experiment.fluxgate_noise_nt.powi(2);
-    attitudes
+    program
         .iter()
         .zip(slots)
-        .map(|(a, slot)| {
+        .enumerate()
+        .map(|(k, (a, slot))| {
             let field = experiment.ambient.magnitude_nt(slot.time_s);
             let bt = experiment.probe_field_nt(probe, a, field);
-            let (x, jacobian, ltu2) = gradient(model, &bt);
+            let at = match thermal {
+                Some((m, temperatures)) => RowModel::Thermal(m, temperatures[k]),
+                None => RowModel::Static(model),
+            };
+            let (x, jacobian, ltu2) = gradient::<Q>(at, &bt);
             let reference_variance = reference_variance_one / slot.reference_samples as f64;
             Row {
                 x,
@@ -173,42 +224,80 @@ pub(crate) fn slots(experiment: &Experiment, count: usize) -> Result<Vec<Slot>> 
 }
 
 /// Predicts the uncertainty of `fluxcal calibrate` on a session of `experiment` visiting
-/// `attitudes` in order (one plateau each).
+/// `attitudes` in order (one plateau each; once per chamber level on a thermal configuration),
+/// for the parameters of [`Experiment::kind`].
 pub fn predict(experiment: &Experiment, attitudes: &[Attitude]) -> Result<Prediction> {
-    let n = attitudes.len();
-    if n < MIN_ATTITUDES {
+    match experiment.kind {
+        ModelKind::Full | ModelKind::OffsetsOnly => {
+            predict_sized::<{ ModelKind::Full.count() }>(experiment, attitudes)
+        }
+        ModelKind::Thermal => {
+            predict_sized::<{ ModelKind::Thermal.count() }>(experiment, attitudes)
+        }
+        ModelKind::ThermalFull => {
+            predict_sized::<{ ModelKind::ThermalFull.count() }>(experiment, attitudes)
+        }
+    }
+}
+
+/// [`predict`] with `Q`, the kind's parameter count, as the matrices' size.
+fn predict_sized<const Q: usize>(
+    experiment: &Experiment,
+    attitudes: &[Attitude],
+) -> Result<Prediction> {
+    if attitudes.len() < MIN_ATTITUDES {
         return Err(PlanError::TooFewAttitudes {
-            asked: n,
+            asked: attitudes.len(),
             needed: MIN_ATTITUDES,
         });
     }
+    let program = experiment.program(attitudes);
+    let n = program.len();
     let slots = slots(experiment, n)?;
-    let all_rows: Vec<Vec<Row>> = (0..experiment.probes.len())
-        .map(|i| rows(experiment, i, attitudes, &slots))
+    let temperatures = experiment.plateau_temperatures(&slots);
+    let thermal_models: Option<Vec<ThermalModel>> = temperatures.as_ref().map(|t| {
+        (0..experiment.probes.len())
+            .filter_map(|i| experiment.thermal_prior(i, t.t0_c))
+            .collect()
+    });
+    let all_rows: Vec<Vec<Row<Q>>> = (0..experiment.probes.len())
+        .map(|i| {
+            let thermal = thermal_models
+                .as_ref()
+                .zip(temperatures.as_ref())
+                .map(|(m, t)| (&m[i], t.probe_c[i].as_slice()));
+            rows(experiment, i, &program, &slots, thermal)
+        })
         .collect();
     let mut normal_inverse = Vec::with_capacity(all_rows.len());
     let mut probes = Vec::with_capacity(all_rows.len());
     let mut row_sigma_nt = Vec::with_capacity(all_rows.len());
     let mut covariances = Vec::with_capacity(all_rows.len());
     for (i, rows) in all_rows.iter().enumerate() {
-        let mut normal = [[0.0; P]; P];
-        let mut meat = [[0.0; P]; P];
+        let mut normal = [[0.0; Q]; Q];
+        let mut meat = [[0.0; Q]; Q];
         for r in rows {
             add_outer(&mut normal, 1.0, &r.x, &r.x);
             add_outer(&mut meat, r.variance, &r.x, &r.x);
         }
-        let inverse = spd_inverse(&normal).ok_or_else(|| PlanError::Undetermined {
-            probe: experiment.probes[i].name.clone(),
+        let name = &experiment.probes[i].name;
+        let inverse = spd_inverse(&normal);
+        if let Some(t) = &temperatures {
+            check_thermal_gate(name, t, i, inverse.as_ref(), &normal)?;
+        }
+        let inverse = inverse.ok_or_else(|| PlanError::Undetermined {
+            probe: name.clone(),
         })?;
         let covariance = mul(&mul(&inverse, &meat), &inverse);
         probes.push(ProbePrediction {
-            name: experiment.probes[i].name.clone(),
+            name: name.clone(),
             covariance: ParameterMatrix::from_array(&covariance),
             std_error: covariance
                 .iter()
                 .enumerate()
                 .map(|(j, row)| row[j].max(0.0).sqrt())
                 .collect(),
+            temperature_span_c: temperatures.as_ref().map(|t| t.span_c[i]),
             rotation_covariance: None,
             rotation_sigma_rad: None,
         });
@@ -225,22 +314,64 @@ pub fn predict(experiment: &Experiment, attitudes: &[Attitude]) -> Result<Predic
         }
     }
     Ok(Prediction {
-        kind: PLANNED_KIND,
+        kind: experiment.kind,
         attitudes: attitudes.to_vec(),
         probes,
         field_nt: experiment.ambient.field_nt,
         row_sigma_nt,
+        t0_c: temperatures.as_ref().map(|t| t.t0_c),
+        plateaus: n,
     })
+}
+
+/// The thermal fit's gate (`fluxcal_solve::fit_thermal`) on the predicted rows: the plateaus'
+/// temperature span, and each temperature term's share of information the constant parameters
+/// cannot absorb (`1 / ((XᵀX)⁻¹_jj (XᵀX)_jj)`). A session it would refuse is not planned for the
+/// thermal model.
+fn check_thermal_gate<const Q: usize>(
+    probe: &str,
+    temperatures: &PlateauTemperatures,
+    index: usize,
+    inverse: Option<&[[f64; Q]; Q]>,
+    normal: &[[f64; Q]; Q],
+) -> Result<()> {
+    let [lo, hi] = temperatures.span_c[index];
+    let refuse = |reason: String| PlanError::ThermalUndetermined {
+        probe: probe.to_string(),
+        reason,
+    };
+    if !(hi - lo >= fluxcal_solve::MIN_SPAN_C) {
+        return Err(refuse(format!(
+            "its plateaus would cover {lo:.1}–{hi:.1} °C, less than the {:.0} °C the temperature \
+             terms need",
+            fluxcal_solve::MIN_SPAN_C
+        )));
+    }
+    let statics = ErrorModel::N_PARAMETERS;
+    let share = match inverse {
+        Some(inv) => (statics..Q)
+            .map(|j| 1.0 / (inv[j][j] * normal[j][j]))
+            .fold(f64::INFINITY, f64::min),
+        None => 0.0,
+    };
+    if !(share >= fluxcal_solve::MIN_THERMAL_SHARE) {
+        return Err(refuse(format!(
+            "its temperatures follow the attitudes (a temperature term keeps {share:.1e} of its \
+             information, below {:.0e}): each attitude must be seen at several temperatures",
+            fluxcal_solve::MIN_THERMAL_SHARE
+        )));
+    }
+    Ok(())
 }
 
 /// The alignment rotations' covariances (docs/alignment.md, linearised): with `c_k` the reference
 /// probe's calibrated plateau mean and `e_k = R_i G_ik δp_i − G_0k δp_0 + noise`, the Procrustes
 /// error is `δ_i = J⁻¹ Σ_k [c_k]×ᵀ e_k`, `J = Σ_k (|c_k|² I − c_k c_kᵀ)`.
-fn rotation_covariances(
+fn rotation_covariances<const Q: usize>(
     experiment: &Experiment,
-    rows: &[Vec<Row>],
-    normal_inverse: &[[[f64; P]; P]],
-    covariances: &[[[f64; P]; P]],
+    rows: &[Vec<Row<Q>>],
+    normal_inverse: &[[[f64; Q]; Q]],
+    covariances: &[[[f64; Q]; Q]],
     slots: &[Slot],
 ) -> Vec<Mat3> {
     let reference = 0;
@@ -264,9 +395,9 @@ fn rotation_covariances(
         return vec![[[f64::INFINITY; 3]; 3]; rows.len()];
     };
     // A_i = J⁻¹ Σ_k [c_k]×ᵀ R_i G_ik, with R_0 = I.
-    let sensitivity = |probe: usize| -> [[f64; P]; 3] {
+    let sensitivity = |probe: usize| -> [[f64; Q]; 3] {
         let r_i = mat_mul(&q0t, &experiment.probes[probe].mounting);
-        let mut sum = [[0.0; P]; 3];
+        let mut sum = [[0.0; Q]; 3];
         for (r0, ri) in rows[reference].iter().zip(&rows[probe]) {
             let s = mul(&skew_t(&r0.true_field_nt), &mul(&r_i, &ri.jacobian));
             for (row, add) in sum.iter_mut().zip(&s) {
@@ -287,7 +418,7 @@ fn rotation_covariances(
             let ai = sensitivity(i);
             // Cross-covariance of probe i's and the reference probe's parameters: the shared
             // reference noise, C_i0 = N_i⁻¹ (Σ_k σ_ref,k² x_ik x_0kᵀ) N_0⁻¹.
-            let mut shared = [[0.0; P]; P];
+            let mut shared = [[0.0; Q]; Q];
             for (ri, r0) in rows[i].iter().zip(&rows[reference]) {
                 add_outer(&mut shared, ri.reference_variance, &ri.x, &r0.x);
             }

@@ -129,8 +129,9 @@ impl ThermalConfig {
     }
 
     /// Each probe's true temperature at every time of `time_s` (uniform steps), °C: a
-    /// first-order lag behind chamber + offset, starting settled.
-    pub(crate) fn probe_temperatures(&self, time_s: &[f64], duration_s: f64) -> Vec<Vec<f64>> {
+    /// first-order lag behind chamber + offset, starting settled (the simulator's, and what the
+    /// planner predicts a session's plateau temperatures from).
+    pub fn probe_temperatures(&self, time_s: &[f64], duration_s: f64) -> Vec<Vec<f64>> {
         self.probes
             .iter()
             .map(|p| {

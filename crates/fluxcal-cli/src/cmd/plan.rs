@@ -206,6 +206,9 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
         "the plan minimises the worst σ as a field error (σ of k and θ × the field, σ of b; \
          nT), marked *; other parameters may rise"
     );
+    if planned.prediction.kind.is_thermal() {
+        print_thermal_note(config, &planned.prediction);
+    }
     say_part!("{:<10} {:<9}", "sensor", "parameter");
     for (name, _) in &columns {
         say_part!(" {name:>12}");
@@ -247,6 +250,39 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
                 .map_or("no probe", |p| p.name.as_str()),
             p.row_sigma_nt.iter().fold(0.0, |a: f64, &b| a.max(b)),
             p.worst_rotation_rad()
+        );
+    }
+}
+
+/// What a thermal prediction is of: the whole chamber program and the temperatures the fit sees.
+fn print_thermal_note(config: &LabConfig, p: &Prediction) {
+    let runs = p.plateaus / p.attitudes.len().max(1);
+    say!(
+        "thermal ({} model): the attitudes run once per chamber level, {runs} × {} = {} plateaus; \
+         the temperature terms are predicted, not optimised (the attitudes are chosen on the nine \
+         parameters)",
+        p.kind.flag_name(),
+        p.attitudes.len(),
+        p.plateaus
+    );
+    let spans: Vec<String> = p
+        .probes
+        .iter()
+        .filter_map(|probe| {
+            probe
+                .temperature_span_c
+                .map(|[lo, hi]| format!("{} {lo:.1}–{hi:.1} °C", probe.name))
+        })
+        .collect();
+    say!(
+        "predicted plateau temperatures: {}; T0 {:.2} °C (their median)",
+        spans.join(", "),
+        p.t0_c.unwrap_or(f64::NAN)
+    );
+    if config.probes.len() > 1 {
+        say!(
+            "the rotation σ propagates the thermal calibrations; `fluxcal calibrate` reports the \
+             aligner's own σ for a thermal session (a lower bound)"
         );
     }
 }

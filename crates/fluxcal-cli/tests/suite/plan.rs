@@ -270,3 +270,124 @@ fn bad_requests_are_refused_and_write_nothing() {
     );
     assert_eq!(std::fs::read_to_string(dir.join("p.ron")).unwrap(), "keep");
 }
+
+/// The fixtures of tests/data/plan: the outputs of the nine-parameter planner.
+fn fixture(name: &str) -> Vec<u8> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/plan")
+        .join(name);
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn a_nine_parameter_plan_is_byte_identical_to_the_fixture() {
+    let (_guard, dir) = tmp();
+    lab_config(&dir);
+    let o = fluxcal(
+        &[
+            "plan",
+            "lab.ron",
+            "--attitudes",
+            "30",
+            "--out",
+            "planned.ron",
+            "--prediction",
+            "pred.json",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        o.stdout == fixture("gradiometer-30.txt"),
+        "terminal output changed:\n{}",
+        stdout(&o)
+    );
+    for (written, want) in [
+        ("planned.ron", "gradiometer-30.ron"),
+        ("pred.json", "gradiometer-30.json"),
+    ] {
+        let got = std::fs::read(dir.join(written)).unwrap();
+        assert!(got == fixture(want), "{written} differs from {want}");
+    }
+    let pred = prediction(&dir.join("pred.json"));
+    assert!(pred["sensors"][0].get("thermal").is_none());
+}
+
+#[test]
+fn a_thermal_plan_predicts_the_temperature_terms() {
+    let (_guard, dir) = tmp();
+    let text = include_str!("../../../../configs/lab-thermal.ron");
+    std::fs::write(dir.join("lab.ron"), text).unwrap();
+    let o = fluxcal(
+        &[
+            "plan",
+            "lab.ron",
+            "--attitudes",
+            "16",
+            "--out",
+            "planned.ron",
+            "--prediction",
+            "pred.json",
+            "--step-deg",
+            "30",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("4 × 16 = 64 plateaus") && out.contains("αx") && out.contains("nT/°C"),
+        "{out}"
+    );
+    let pred = prediction(&dir.join("pred.json"));
+    for sensor in pred["sensors"].as_array().unwrap() {
+        let thermal = &sensor["thermal"];
+        let alpha = thermal["std_error"]["scale_per_c"].as_array().unwrap();
+        let beta = thermal["std_error"]["offset_nt_per_c"].as_array().unwrap();
+        assert_eq!((alpha.len(), beta.len()), (3, 3), "{sensor}");
+        // ppm/°C-level α and hundredths of a nT/°C: a 45 °C span and 0.13 nT rows.
+        assert!(
+            alpha
+                .iter()
+                .all(|a| (1e-8..1e-5).contains(&a.as_f64().unwrap())),
+            "{alpha:?}"
+        );
+        assert!(
+            beta.iter()
+                .all(|b| (1e-4..0.1).contains(&b.as_f64().unwrap())),
+            "{beta:?}"
+        );
+        assert!(thermal["std_error"].get("theta_rad_per_c").is_none());
+        let span = thermal["span_c"].as_array().unwrap();
+        assert!(
+            span[1].as_f64().unwrap() - span[0].as_f64().unwrap() > 40.0,
+            "{span:?}"
+        );
+    }
+    // A chamber program too narrow for the thermal fit is refused, naming the fix.
+    let narrow = text.replace(
+        "Levels([-5.0, 10.0, 25.0, 40.0])",
+        "Levels([20.0, 22.0, 24.0, 26.0])",
+    );
+    std::fs::write(dir.join("narrow.ron"), narrow).unwrap();
+    let o = fluxcal(
+        &[
+            "plan",
+            "narrow.ron",
+            "--attitudes",
+            "16",
+            "--out",
+            "n.ron",
+            "--step-deg",
+            "30",
+        ],
+        &dir,
+    );
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("thermal.chamber") && err.contains("°C"),
+        "{err}"
+    );
+    assert!(!dir.join("n.ron").exists());
+}
