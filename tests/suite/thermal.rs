@@ -305,6 +305,14 @@ fn planner_predicts_the_fitted_sigma_of_alpha_and_beta() {
             "pooled fitted σ ÷ predicted {r}"
         );
     }
+    // The fitted σ is σ̂ times the fit's geometry: where the predicted geometry is the fit's, a
+    // probe's six ratios differ by σ̂'s scatter alone, i.e. not at all.
+    for (probe, six) in a.fitted.chunks(6).enumerate() {
+        let (lo, hi) = six
+            .iter()
+            .fold((f64::INFINITY, 0.0_f64), |(l, h), r| (l.min(*r), h.max(*r)));
+        assert!(hi / lo < 1.01, "probe {probe}: ratios {six:?}");
+    }
 }
 
 /// `cargo test -p fluxcal --test suite thermal::planner_prediction_monte_carlo -- --ignored

@@ -255,6 +255,19 @@ fn predict_sized<const Q: usize>(
     let n = program.len();
     let slots = slots(experiment, n)?;
     let temperatures = experiment.plateau_temperatures(&slots);
+    if temperatures.is_some() && n <= Q {
+        return Err(PlanError::ThermalUndetermined {
+            probe: experiment
+                .probes
+                .first()
+                .map_or_else(String::new, |p| p.name.clone()),
+            reason: format!(
+                "{n} plateaus cannot determine the {Q} parameters of --model {} (the fit needs \
+                 more rows than parameters); ask for more attitudes",
+                experiment.kind.flag_name()
+            ),
+        });
+    }
     let thermal_models: Option<Vec<ThermalModel>> = temperatures.as_ref().map(|t| {
         (0..experiment.probes.len())
             .filter_map(|i| experiment.thermal_prior(i, t.t0_c))
@@ -439,4 +452,89 @@ fn rotation_covariances<const Q: usize>(
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fluxcal_sim::{AttitudeSchedule, LabConfig};
+
+    fn lab_thermal() -> LabConfig {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/lab-thermal.ron");
+        LabConfig::from_ron_file(std::path::Path::new(path)).unwrap()
+    }
+
+    #[test]
+    fn a_thermal_configuration_predicts_every_parameter_of_its_kind() {
+        let mut config = lab_thermal();
+        config.turntable.attitudes = AttitudeSchedule::Spiral { count: 12 };
+        let e = Experiment::from_config(&config).unwrap();
+        assert_eq!(e.kind, ModelKind::Thermal);
+        let p = predict(&e, &config.turntable.attitudes.attitudes()).unwrap();
+        assert_eq!(p.plateaus, 48);
+        assert_eq!(p.attitudes.len(), 12);
+        for probe in &p.probes {
+            assert_eq!(probe.std_error.len(), ModelKind::Thermal.count());
+            assert!(probe.std_error.iter().all(|s| s.is_finite() && *s > 0.0));
+            let [lo, hi] = probe.temperature_span_c.unwrap();
+            assert!(lo < -2.0 && hi > 38.0, "{lo}–{hi}");
+        }
+        let t0 = p.t0_c.unwrap();
+        assert!((-5.0..=40.0).contains(&t0), "{t0}");
+        // The worst stays on the static nine: the criterion does not change with the kind.
+        assert!(p.worst().parameter < ErrorModel::N_PARAMETERS);
+
+        // A probe whose angles move: the eighteen parameters of thermal-full, γ in the file.
+        let mut full = config.clone();
+        if let Some(t) = &mut full.thermal {
+            t.probes[1].theta_rad_per_c = [2e-6, 0.0, -1e-6];
+        }
+        let e = Experiment::from_config(&full).unwrap();
+        assert_eq!(e.kind, ModelKind::ThermalFull);
+        let p = predict(&e, &full.turntable.attitudes.attitudes()).unwrap();
+        assert!(p.probes.iter().all(|q| q.std_error.len() == 18));
+        let file = p.to_file();
+        let thermal = file.sensors[0].thermal.as_ref().unwrap();
+        let gamma = thermal.std_error.theta_rad_per_c.unwrap();
+        assert!(gamma.iter().all(|g| *g > 0.0));
+        assert_eq!(thermal.std_error.scale_per_c[0], p.probes[0].std_error[9]);
+    }
+
+    #[test]
+    fn the_thermal_gate_refuses_what_the_fit_would() {
+        // Four levels 2 °C apart: a span below the fit's 10 °C.
+        let mut config = lab_thermal();
+        config.turntable.attitudes = AttitudeSchedule::Spiral { count: 12 };
+        if let Some(t) = &mut config.thermal {
+            t.chamber = fluxcal_sim::ChamberProgram::Levels(vec![20.0, 22.0, 24.0, 26.0]);
+        }
+        let e = Experiment::from_config(&config).unwrap();
+        let err = predict(&e, &config.turntable.attitudes.attitudes())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("less than the 10 °C"), "{err}");
+        // One run of a ramp over 12 attitudes: fewer rows than the fifteen parameters.
+        if let Some(t) = &mut config.thermal {
+            t.chamber = fluxcal_sim::ChamberProgram::Ramp {
+                from_c: 0.0,
+                to_c: 40.0,
+            };
+        }
+        let e = Experiment::from_config(&config).unwrap();
+        let err = predict(&e, &config.turntable.attitudes.attitudes())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("12 plateaus cannot determine the 15"), "{err}");
+    }
+
+    #[test]
+    fn without_a_thermal_block_the_nine_are_predicted_as_before() {
+        let config = LabConfig::default_gradiometer();
+        let e = Experiment::from_config(&config).unwrap();
+        assert_eq!(e.kind, ModelKind::Full);
+        let p = predict(&e, &config.turntable.attitudes.attitudes()).unwrap();
+        assert_eq!(p.plateaus, config.turntable.attitudes.len());
+        assert!(p.t0_c.is_none() && p.probes.iter().all(|q| q.std_error.len() == 9));
+        assert!(p.to_file().sensors.iter().all(|s| s.thermal.is_none()));
+    }
 }

@@ -158,7 +158,19 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
     let n = planned.attitudes.len();
     let t = &config.turntable;
     let duration = n as f64 * t.dwell_s + (n as f64 - 1.0) * t.move_s;
+    let plateaus = planned.prediction.plateaus;
     match cal {
+        // A chamber program runs the attitudes once per level: the session is that much longer.
+        None if plateaus > n => say!(
+            "planned {n} attitudes for {} ({} probes; run once per chamber level: {plateaus} × {} s \
+             dwell + {} × {} s moves = {} s)",
+            args.config.display(),
+            config.probes.len(),
+            t.dwell_s,
+            plateaus - 1,
+            t.move_s,
+            plateaus as f64 * t.dwell_s + (plateaus as f64 - 1.0) * t.move_s
+        ),
         None => say!(
             "planned {n} attitudes for {} ({} probes; {n} × {} s dwell + {} × {} s moves = {duration} s)",
             args.config.display(),
