@@ -82,22 +82,34 @@ fn draws(config: &LabConfig, seeds: std::ops::Range<u64>) -> Draws {
     d
 }
 
+/// Entry `e` over the seeds: the estimates' mean and variance, and the mean squared σ.
+struct Moments {
+    mean: f64,
+    var: f64,
+    s2: f64,
+}
+
+fn moments(d: &Draws, e: usize) -> Moments {
+    let n = d.estimates.len() as f64;
+    let mean = d.estimates.iter().map(|r| r[e]).sum::<f64>() / n;
+    let var = d
+        .estimates
+        .iter()
+        .map(|r| (r[e] - mean).powi(2))
+        .sum::<f64>()
+        / (n - 1.0);
+    let s2 = d.sigmas.iter().map(|r| r[e] * r[e]).sum::<f64>() / n;
+    Moments { mean, var, s2 }
+}
+
 /// Spread ÷ σ per entry (standard deviation over seeds ÷ RMS σ), and pooled over the α entries
 /// and over the β entries (`√(Σ var / Σ σ²)`).
 fn ratios(d: &Draws) -> (Vec<f64>, f64, f64) {
-    let n = d.estimates.len() as f64;
     let entries = d.truth.len();
     let mut per = Vec::with_capacity(entries);
     let (mut var_a, mut s2_a, mut var_b, mut s2_b) = (0.0, 0.0, 0.0, 0.0);
     for e in 0..entries {
-        let mean = d.estimates.iter().map(|r| r[e]).sum::<f64>() / n;
-        let var = d
-            .estimates
-            .iter()
-            .map(|r| (r[e] - mean).powi(2))
-            .sum::<f64>()
-            / (n - 1.0);
-        let s2 = d.sigmas.iter().map(|r| r[e] * r[e]).sum::<f64>() / n;
+        let Moments { var, s2, .. } = moments(d, e);
         per.push((var / s2).sqrt());
         // Entries alternate per probe: three α, then three β.
         if e % 6 < 3 {
@@ -112,9 +124,8 @@ fn ratios(d: &Draws) -> (Vec<f64>, f64, f64) {
 }
 
 fn print(d: &Draws, per: &[f64]) {
-    let n = d.estimates.len() as f64;
     for (e, name) in d.names.iter().enumerate() {
-        let mean = d.estimates.iter().map(|r| r[e]).sum::<f64>() / n;
+        let mean = moments(d, e).mean;
         println!(
             "{name}: truth {:+.4e}, mean {:+.4e}, spread/σ {:.3}",
             d.truth[e], mean, per[e]
@@ -241,18 +252,10 @@ struct Against {
 }
 
 fn against(d: &Draws, want: &[f64]) -> Against {
-    let n = d.estimates.len() as f64;
     let mut fitted = Vec::new();
     let (mut f2, mut v, mut p2) = ([0.0; 2], [0.0; 2], [0.0; 2]);
     for (e, &p) in want.iter().enumerate() {
-        let s2 = d.sigmas.iter().map(|r| r[e] * r[e]).sum::<f64>() / n;
-        let mean = d.estimates.iter().map(|r| r[e]).sum::<f64>() / n;
-        let var = d
-            .estimates
-            .iter()
-            .map(|r| (r[e] - mean).powi(2))
-            .sum::<f64>()
-            / (n - 1.0);
+        let Moments { var, s2, .. } = moments(d, e);
         fitted.push(s2.sqrt() / p);
         // Entries alternate per probe: three α, then three β.
         let term = usize::from(e % 6 >= 3);

@@ -465,6 +465,8 @@ mod tests {
     }
 
     #[test]
+    // The file's entry is a copy of the prediction's: equality is the point.
+    #[allow(clippy::float_cmp)]
     fn a_thermal_configuration_predicts_every_parameter_of_its_kind() {
         let mut config = lab_thermal();
         config.turntable.attitudes = AttitudeSchedule::Spiral { count: 12 };
