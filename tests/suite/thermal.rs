@@ -289,16 +289,28 @@ fn print_against(d: &Draws, want: &[f64], a: &Against) {
 /// ratios of docs/thermal.md's short table.
 #[test]
 fn planner_predicts_the_fitted_sigma_of_alpha_and_beta() {
-    let config = small(lab_thermal());
-    let (prediction, want) = predicted(&config);
-    assert_eq!(prediction.kind, ModelKind::Thermal);
     // 16 attitudes at each of the four chamber levels.
-    assert_eq!(prediction.plateaus, 64);
-    let d = draws(&config, 0..12);
+    prediction_matches_the_fits(&small(lab_thermal()), 64, 0..12);
+}
+
+/// The single ramp (each attitude at one temperature) is predicted as well as the levels.
+#[test]
+fn planner_predicts_the_fitted_sigma_of_a_single_ramp() {
+    prediction_matches_the_fits(&single_ramp(), 30, 0..12);
+}
+
+/// The planner's σ of α and β for `config` (a session of `plateaus` plateaus) against the σ the
+/// thermal fits of `seeds` report.
+fn prediction_matches_the_fits(config: &LabConfig, plateaus: usize, seeds: std::ops::Range<u64>) {
+    let (prediction, want) = predicted(config);
+    assert_eq!(prediction.kind, ModelKind::Thermal);
+    assert_eq!(prediction.plateaus, plateaus);
+    let d = draws(config, seeds);
     assert!(d.failed.is_empty(), "{:?}", d.failed);
     let a = against(&d, &want);
     print_against(&d, &want, &a);
-    // Each fitted σ scatters with σ̂ (about ±9 % per seed at 64 rows and 15 parameters, ±3 % over 12).
+    // Each fitted σ scatters with σ̂ (±9 % per seed at 64 rows and 15 parameters, ±13 % at 30;
+    // a third of that over 12 seeds).
     for (name, r) in d.names.iter().zip(&a.fitted) {
         assert!((0.7..=1.4).contains(r), "{name}: fitted σ ÷ predicted {r}");
     }
@@ -319,18 +331,20 @@ fn planner_predicts_the_fitted_sigma_of_alpha_and_beta() {
 }
 
 /// `cargo test -p fluxcal --test suite thermal::planner_prediction_monte_carlo -- --ignored
-/// --nocapture`: 100 seeds of `configs/lab-thermal.ron`, the spread of α and β against the
-/// planner's σ.
+/// --nocapture`: 100 seeds each of `configs/lab-thermal.ron` and of its single ramp, the fitted σ
+/// and the spread of α and β against the planner's σ.
 #[test]
-#[ignore = "100 chamber sessions: a few minutes"]
+#[ignore = "200 chamber sessions: about a minute"]
 fn planner_prediction_monte_carlo() {
-    let config = lab_thermal();
-    let (_, want) = predicted(&config);
-    let d = draws(&config, 0..100);
-    println!("failed: {:?}", d.failed);
-    let a = against(&d, &want);
-    print_against(&d, &want, &a);
-    for r in a.pooled_fitted.iter().chain(&a.pooled_spread) {
-        assert!((0.85..=1.15).contains(r), "pooled ratio {r}");
+    for (name, config) in [("levels", lab_thermal()), ("single ramp", single_ramp())] {
+        let (_, want) = predicted(&config);
+        let d = draws(&config, 0..100);
+        assert!(d.failed.is_empty(), "{name}: {:?}", d.failed);
+        let a = against(&d, &want);
+        println!("{name}:");
+        print_against(&d, &want, &a);
+        for r in a.pooled_fitted.iter().chain(&a.pooled_spread) {
+            assert!((0.85..=1.15).contains(r), "{name}: pooled ratio {r}");
+        }
     }
 }
