@@ -365,6 +365,8 @@ fn check_thermal_gate<const Q: usize>(
         Some(inv) => (statics..Q)
             .map(|j| 1.0 / (inv[j][j] * normal[j][j]))
             .fold(f64::INFINITY, f64::min),
+        // Singular because the attitudes cannot determine the nine: said as such by the caller.
+        None if !static_block_is_determined(normal) => return Ok(()),
         None => 0.0,
     };
     if !(share >= fluxcal_solve::MIN_THERMAL_SHARE) {
@@ -375,6 +377,14 @@ fn check_thermal_gate<const Q: usize>(
         )));
     }
     Ok(())
+}
+
+/// Whether the static nine parameters' block of the information `normal` is invertible.
+fn static_block_is_determined<const Q: usize>(normal: &[[f64; Q]; Q]) -> bool {
+    const N: usize = ErrorModel::N_PARAMETERS;
+    let block: [[f64; N]; N] =
+        std::array::from_fn(|i| std::array::from_fn(|j| normal.get(i).map_or(0.0, |r| r[j])));
+    spd_inverse(&block).is_some()
 }
 
 /// The alignment rotations' covariances (docs/alignment.md, linearised): with `c_k` the reference
@@ -527,6 +537,22 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("12 plateaus cannot determine the 15"), "{err}");
+        // Attitudes that cannot determine the nine are refused as such, not blamed on the
+        // temperatures.
+        let mut config = lab_thermal();
+        let one = fluxcal_sim::Attitude {
+            azimuth_deg: 0.0,
+            tilt_deg: 0.0,
+        };
+        config.turntable.attitudes = AttitudeSchedule::List(vec![one; 12]);
+        let e = Experiment::from_config(&config).unwrap();
+        let err = predict(&e, &config.turntable.attitudes.attitudes())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("do not determine the nine parameters"),
+            "{err}"
+        );
     }
 
     #[test]
