@@ -334,7 +334,7 @@ fn prediction_matches_the_fits(config: &LabConfig, plateaus: usize, seeds: std::
 /// --nocapture`: 100 seeds each of `configs/lab-thermal.ron` and of its single ramp, the fitted σ
 /// and the spread of α and β against the planner's σ.
 #[test]
-#[ignore = "200 chamber sessions: about a minute"]
+#[ignore = "200 chamber sessions: about 20 s"]
 fn planner_prediction_monte_carlo() {
     for (name, config) in [("levels", lab_thermal()), ("single ramp", single_ramp())] {
         let (_, want) = predicted(&config);

@@ -184,9 +184,12 @@ impl Experiment {
 
     /// The plateau temperatures of a session whose plateaus are `slots` (its whole program), from
     /// the simulator's own temperature model (chamber program, each probe's lag and offset);
-    /// `None` without a thermal schedule.
+    /// `None` without a thermal schedule or plateaus.
     pub fn plateau_temperatures(&self, slots: &[Slot]) -> Option<PlateauTemperatures> {
         let thermal = self.thermal.as_ref()?;
+        if slots.is_empty() {
+            return None;
+        }
         let count = slots.len() as f64;
         // The stop-and-go session's length and the simulator's sample times `k / rate`.
         let duration_s = count * self.dwell_s + (count - 1.0).max(0.0) * self.move_s;
@@ -201,9 +204,11 @@ impl Experiment {
                 slots
                     .iter()
                     .map(|slot| {
+                        // The matched window, clipped to the session (the last sample at most).
                         let from = slot.matched_first.min(t.len().saturating_sub(1));
-                        let to = (from + slot.matched_samples).min(t.len()).max(from + 1);
-                        t[from..to].iter().sum::<f64>() / (to - from) as f64
+                        let to = (from + slot.matched_samples.max(1)).min(t.len());
+                        let window = t.get(from..to).unwrap_or_default();
+                        window.iter().sum::<f64>() / window.len().max(1) as f64
                     })
                     .collect()
             })
