@@ -204,8 +204,9 @@ pub fn plan_continuation(
     if config.thermal.is_some() {
         return Err(PlanError::Unplannable {
             parameter: "thermal".into(),
-            reason: "runs the attitudes once per chamber level, so a chamber session is not \
-                     continued attitude by attitude: plan the whole session again without --from"
+            reason: "is a chamber program, and a chamber session is planned whole (a continuation \
+                     starts from a calibration's nine parameters and adds attitudes, not levels): \
+                     plan the whole session again without --from"
                 .into(),
         });
     }

@@ -504,7 +504,11 @@ mod tests {
         let e = Experiment::from_config(&full).unwrap();
         assert_eq!(e.kind, ModelKind::ThermalFull);
         let p = predict(&e, &full.turntable.attitudes.attitudes()).unwrap();
-        assert!(p.probes.iter().all(|q| q.std_error.len() == 18));
+        assert!(
+            p.probes
+                .iter()
+                .all(|q| q.std_error.len() == ModelKind::ThermalFull.count())
+        );
         let file = p.to_file();
         let thermal = file.sensors[0].thermal.as_ref().unwrap();
         let gamma = thermal.std_error.theta_rad_per_c.unwrap();

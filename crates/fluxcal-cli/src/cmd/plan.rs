@@ -269,13 +269,19 @@ fn print_plan(args: &PlanArgs, config: &LabConfig, planned: &Plan, cal: Option<&
 /// What a thermal prediction is of: the whole chamber program and the temperatures the fit sees.
 fn print_thermal_note(config: &LabConfig, p: &Prediction) {
     let runs = p.plateaus / p.attitudes.len().max(1);
+    let sessions = if runs > 1 {
+        format!(
+            "the attitudes run once per chamber level, {runs} × {} = {} plateaus",
+            p.attitudes.len(),
+            p.plateaus
+        )
+    } else {
+        format!("{} plateaus through the chamber's ramp", p.plateaus)
+    };
     say!(
-        "thermal ({} model): the attitudes run once per chamber level, {runs} × {} = {} plateaus; \
-         the temperature terms are predicted, not optimised (the attitudes are chosen on the nine \
-         parameters)",
-        p.kind.flag_name(),
-        p.attitudes.len(),
-        p.plateaus
+        "thermal configuration, --model {}: {sessions}; the temperature terms are predicted, not \
+         optimised (the attitudes are chosen on the nine parameters)",
+        p.kind.flag_name()
     );
     let spans: Vec<String> = p
         .probes
