@@ -2,9 +2,12 @@
 //! (`configs/lab-thermal.ron`): a Monte Carlo over seeds of the spread of α and β against their σ.
 //!
 //! The long run (`--ignored`, 100 seeds of the full configuration) gives the numbers of
-//! docs/thermal.md; the short one runs in CI on a smaller session.
+//! docs/thermal.md; the short one runs in CI on a smaller session. The planner's prediction of
+//! the σ of α and β (`fluxcal plan`) is compared with the σ the fits report and with the spread.
 
+use fluxcal::model::ModelKind;
 use fluxcal::pipeline::{CalibrateOptions, calibrate_session};
+use fluxcal::plan::{Experiment, Prediction, predict};
 use fluxcal::sim::{AttitudeSchedule, ChamberProgram, LabConfig, simulate_lab};
 use fluxcal::solve::MIN_THERMAL_SHARE;
 
@@ -79,22 +82,34 @@ fn draws(config: &LabConfig, seeds: std::ops::Range<u64>) -> Draws {
     d
 }
 
+/// Entry `e` over the seeds: the estimates' mean and variance, and the mean squared σ.
+struct Moments {
+    mean: f64,
+    var: f64,
+    s2: f64,
+}
+
+fn moments(d: &Draws, e: usize) -> Moments {
+    let n = d.estimates.len() as f64;
+    let mean = d.estimates.iter().map(|r| r[e]).sum::<f64>() / n;
+    let var = d
+        .estimates
+        .iter()
+        .map(|r| (r[e] - mean).powi(2))
+        .sum::<f64>()
+        / (n - 1.0);
+    let s2 = d.sigmas.iter().map(|r| r[e] * r[e]).sum::<f64>() / n;
+    Moments { mean, var, s2 }
+}
+
 /// Spread ÷ σ per entry (standard deviation over seeds ÷ RMS σ), and pooled over the α entries
 /// and over the β entries (`√(Σ var / Σ σ²)`).
 fn ratios(d: &Draws) -> (Vec<f64>, f64, f64) {
-    let n = d.estimates.len() as f64;
     let entries = d.truth.len();
     let mut per = Vec::with_capacity(entries);
     let (mut var_a, mut s2_a, mut var_b, mut s2_b) = (0.0, 0.0, 0.0, 0.0);
     for e in 0..entries {
-        let mean = d.estimates.iter().map(|r| r[e]).sum::<f64>() / n;
-        let var = d
-            .estimates
-            .iter()
-            .map(|r| (r[e] - mean).powi(2))
-            .sum::<f64>()
-            / (n - 1.0);
-        let s2 = d.sigmas.iter().map(|r| r[e] * r[e]).sum::<f64>() / n;
+        let Moments { var, s2, .. } = moments(d, e);
         per.push((var / s2).sqrt());
         // Entries alternate per probe: three α, then three β.
         if e % 6 < 3 {
@@ -109,9 +124,8 @@ fn ratios(d: &Draws) -> (Vec<f64>, f64, f64) {
 }
 
 fn print(d: &Draws, per: &[f64]) {
-    let n = d.estimates.len() as f64;
     for (e, name) in d.names.iter().enumerate() {
-        let mean = d.estimates.iter().map(|r| r[e]).sum::<f64>() / n;
+        let mean = moments(d, e).mean;
         println!(
             "{name}: truth {:+.4e}, mean {:+.4e}, spread/σ {:.3}",
             d.truth[e], mean, per[e]
@@ -214,4 +228,123 @@ fn a_single_ramp_is_fitted_with_honest_sigma_short() {
 #[ignore = "100 chamber sessions: about half a minute"]
 fn a_single_ramp_is_fitted_with_honest_sigma_monte_carlo() {
     single_ramp_is_fitted_with_honest_sigma(0..100, [0.85, 1.15]);
+}
+
+/// The planner's σ of α and β for `config`'s own attitudes, in the order of [`Draws`].
+fn predicted(config: &LabConfig) -> (Prediction, Vec<f64>) {
+    let experiment = Experiment::from_config(config).expect("a plannable configuration");
+    let prediction =
+        predict(&experiment, &config.turntable.attitudes.attitudes()).expect("predicts");
+    let sigmas = prediction
+        .probes
+        .iter()
+        .flat_map(|p| p.std_error[9..15].to_vec())
+        .collect();
+    (prediction, sigmas)
+}
+
+/// Per entry: the RMS of the fitted σ over the seeds ÷ the predicted σ, and the spread of the
+/// estimates ÷ the predicted σ; each pooled over the α and over the β entries.
+struct Against {
+    fitted: Vec<f64>,
+    pooled_fitted: [f64; 2],
+    pooled_spread: [f64; 2],
+}
+
+fn against(d: &Draws, want: &[f64]) -> Against {
+    let mut fitted = Vec::new();
+    let (mut f2, mut v, mut p2) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+    for (e, &p) in want.iter().enumerate() {
+        let Moments { var, s2, .. } = moments(d, e);
+        fitted.push(s2.sqrt() / p);
+        // Entries alternate per probe: three α, then three β.
+        let term = usize::from(e % 6 >= 3);
+        f2[term] += s2;
+        v[term] += var;
+        p2[term] += p * p;
+    }
+    Against {
+        fitted,
+        pooled_fitted: [0, 1].map(|t| (f2[t] / p2[t]).sqrt()),
+        pooled_spread: [0, 1].map(|t| (v[t] / p2[t]).sqrt()),
+    }
+}
+
+fn print_against(d: &Draws, want: &[f64], a: &Against) {
+    for ((name, p), r) in d.names.iter().zip(want).zip(&a.fitted) {
+        println!("{name}: predicted σ {p:.4e}, fitted σ ÷ predicted {r:.3}");
+    }
+    println!(
+        "pooled fitted σ ÷ predicted: α {:.3}, β {:.3}; spread ÷ predicted: α {:.3}, β {:.3} \
+         ({} seeds)",
+        a.pooled_fitted[0],
+        a.pooled_fitted[1],
+        a.pooled_spread[0],
+        a.pooled_spread[1],
+        d.estimates.len()
+    );
+}
+
+/// `cargo test -p fluxcal --test suite thermal::planner_predicts -- --nocapture` prints the
+/// ratios of docs/thermal.md's short table.
+#[test]
+fn planner_predicts_the_fitted_sigma_of_alpha_and_beta() {
+    // 16 attitudes at each of the four chamber levels.
+    prediction_matches_the_fits(&small(lab_thermal()), 64, 0..12);
+}
+
+/// The single ramp (each attitude at one temperature) is predicted as well as the levels.
+#[test]
+fn planner_predicts_the_fitted_sigma_of_a_single_ramp() {
+    prediction_matches_the_fits(&single_ramp(), 30, 0..12);
+}
+
+/// The planner's σ of α and β for `config` (a session of `plateaus` plateaus) against the σ the
+/// thermal fits of `seeds` report.
+fn prediction_matches_the_fits(config: &LabConfig, plateaus: usize, seeds: std::ops::Range<u64>) {
+    let (prediction, want) = predicted(config);
+    assert_eq!(prediction.kind, ModelKind::Thermal);
+    assert_eq!(prediction.plateaus, plateaus);
+    let d = draws(config, seeds);
+    assert!(d.failed.is_empty(), "{:?}", d.failed);
+    let a = against(&d, &want);
+    print_against(&d, &want, &a);
+    // Each fitted σ scatters with σ̂ (±9 % per seed at 64 rows and 15 parameters, ±13 % at 30;
+    // a third of that over 12 seeds).
+    for (name, r) in d.names.iter().zip(&a.fitted) {
+        assert!((0.7..=1.4).contains(r), "{name}: fitted σ ÷ predicted {r}");
+    }
+    for r in a.pooled_fitted {
+        assert!(
+            (0.85..=1.15).contains(&r),
+            "pooled fitted σ ÷ predicted {r}"
+        );
+    }
+    // The fitted σ is σ̂ times the fit's geometry: where the predicted geometry is the fit's, a
+    // probe's six ratios differ by σ̂'s scatter alone, i.e. not at all.
+    for (probe, six) in a.fitted.chunks(6).enumerate() {
+        let (lo, hi) = six
+            .iter()
+            .fold((f64::INFINITY, 0.0_f64), |(l, h), r| (l.min(*r), h.max(*r)));
+        assert!(hi / lo < 1.01, "probe {probe}: ratios {six:?}");
+    }
+}
+
+/// `cargo test -p fluxcal --test suite thermal::planner_prediction_monte_carlo -- --ignored
+/// --nocapture`: 100 seeds each of `configs/lab-thermal.ron` and of its single ramp, the fitted σ
+/// and the spread of α and β against the planner's σ.
+#[test]
+#[ignore = "200 chamber sessions: about 20 s"]
+fn planner_prediction_monte_carlo() {
+    for (name, config) in [("levels", lab_thermal()), ("single ramp", single_ramp())] {
+        let (_, want) = predicted(&config);
+        let d = draws(&config, 0..100);
+        assert!(d.failed.is_empty(), "{name}: {:?}", d.failed);
+        let a = against(&d, &want);
+        println!("{name}:");
+        print_against(&d, &want, &a);
+        for r in a.pooled_fitted.iter().chain(&a.pooled_spread) {
+            assert!((0.85..=1.15).contains(r), "{name}: pooled ratio {r}");
+        }
+    }
 }
