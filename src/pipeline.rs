@@ -290,6 +290,9 @@ pub enum AlignmentSigmaMethod {
     TimeBlockBootstrap(usize),
     /// Not resampled: the joint fit's covariance (`--alignment joint`).
     Joint,
+    /// The delete-one-plateau jackknife, every probe refitted with its temperature model on the
+    /// other plateaus (a thermal session in `Plateaus` mode).
+    Jackknife,
 }
 
 /// Everything a session calibration produced.
@@ -432,18 +435,21 @@ pub fn calibrate_session_with_steps(
         &mut warnings,
         on_step,
     )?;
-    // The propagation and the bootstraps refit nine parameters: a thermal session keeps the
-    // aligner's own σ (docs/thermal.md, "Limits").
-    let replace_sigma = thermal_fits.is_none();
-    let (alignment_uncertainty, sample_bootstrap) = replace_alignment_sigma(
-        &samples,
-        &fits,
-        alignment.as_mut().filter(|_| replace_sigma),
-        within_plateau_noise.as_ref().ok(),
-        reference_index,
-        checked,
-        on_step,
-    );
+    let (alignment_uncertainty, sample_bootstrap) = match &thermal_fits {
+        None => replace_alignment_sigma(
+            &samples,
+            &fits,
+            alignment.as_mut(),
+            within_plateau_noise.as_ref().ok(),
+            reference_index,
+            checked,
+            on_step,
+        ),
+        Some(t) => (
+            thermal_alignment_sigma(&samples, t, alignment.as_mut(), checked, on_step),
+            None,
+        ),
+    };
     // The joint fit refines nine parameters: a thermal session keeps the two-step result.
     if thermal_fits.is_some() && options.alignment == AlignmentMethod::Joint {
         return Err(JointError::Model.into());
@@ -696,6 +702,38 @@ fn replace_alignment_sigma(
     (uncertainty, sample_bootstrap)
 }
 
+/// The alignment σ of a thermal session in `Plateaus` mode: the delete-one-plateau jackknife,
+/// every probe's thermal model refitted without each plateau in turn (the propagation linearises
+/// the nine-parameter fit only). In the sample modes the aligner's own σ stays, a lower bound
+/// (docs/thermal.md).
+fn thermal_alignment_sigma(
+    samples: &FitSamples,
+    fits: &[fluxcal_solve::ThermalFit],
+    alignment: Option<&mut Alignment>,
+    checked: &CheckedCalibrateOptions,
+    on_step: &mut dyn FnMut(Step),
+) -> Option<AlignmentUncertainty> {
+    let a = alignment?;
+    if checked.get().bootstrap_replicates == 0 || samples.report.mode != SampleMode::Plateaus {
+        return None;
+    }
+    on_step(Step::AlignmentSigma);
+    let options = thermal::refit_options(fits, &checked.get().fit)?;
+    let sigma = alignment_sigma::jackknife(samples, a, &checked.fit, Some(&options))?;
+    let u = AlignmentUncertainty {
+        method: AlignmentSigmaMethod::Jackknife,
+        replicates: samples.plateau_means.len(),
+        replicates_failed: 0,
+        sigma_rad: sigma.sigma_rad,
+        covariance: sigma.covariance,
+        noise_only_sigma_rad: a.sigma_rad.clone(),
+        noise_only_covariance: a.rotation_covariance.clone(),
+    };
+    a.sigma_rad.clone_from(&u.sigma_rad);
+    a.rotation_covariance.clone_from(&u.covariance);
+    Some(u)
+}
+
 /// The plateau bootstrap of fit + alignment (see [`AlignmentUncertainty`]).
 ///
 /// Replicates run in parallel; each one is sequential and seeded by its index alone, and the sums
@@ -715,14 +753,14 @@ fn bootstrap_alignment(
     let centre = if samples.report.mode == fluxcal_prep::SampleMode::Plateaus {
         Some(alignment.rotations.clone())
     } else {
-        replicate_rotations(samples, &identity, reference, fit_options)
+        replicate_rotations(samples, &identity, reference, fit_options, None)
     };
     let replicates: Vec<Option<Vec<Mat3>>> = (0..options.bootstrap_replicates)
         .into_par_iter()
         .map(|b| {
             let mut rng = SplitMix64::new(options.bootstrap_seed, b as u64);
             let rows: Vec<usize> = (0..plateaus).map(|_| rng.below(plateaus)).collect();
-            replicate_rotations(samples, &rows, reference, fit_options)
+            replicate_rotations(samples, &rows, reference, fit_options, None)
         })
         .collect();
 
@@ -751,12 +789,15 @@ fn bootstrap_alignment(
 
 /// One replicate: fits every probe on the plateau-mean rows `rows` (indices into
 /// `samples.plateau_means`, repeats allowed; plateaus without a reference are not fitted) and
-/// aligns the calibrated means of the same plateaus. `None` when a fit or the alignment fails.
+/// aligns the calibrated means of the same plateaus. With `thermal` the probes are refitted with
+/// the session's temperature model, each row at its mean probe temperature. `None` when a fit or
+/// the alignment fails.
 fn replicate_rotations(
     samples: &FitSamples,
     rows: &[usize],
     reference: usize,
     fit_options: &CheckedFitOptions,
+    thermal: Option<&fluxcal_solve::ThermalOptions>,
 ) -> Option<Vec<Mat3>> {
     let means = &samples.plateau_means;
     let fitted: Vec<usize> = rows
@@ -775,23 +816,63 @@ fn replicate_rotations(
             .iter()
             .map(|&k| means[k].matched_vector_nt[probe])
             .collect();
-        let s = Samples {
-            vector_nt: &vector_nt,
-            reference: Reference::PerSample(&reference_nt),
-            cluster: None,
-            temperature_c: None,
+        // The fit pairs the matched window's means, the aligner the whole plateau's.
+        let matched_temperature = |k: usize| -> Option<f64> {
+            means[k].matched_temperature_c.as_ref()?.get(probe).copied()
         };
-        let model = fit_checked(&s, fit_options).ok()?.model;
+        let temperature =
+            |k: usize| -> Option<f64> { means[k].temperature_c.as_ref()?.get(probe).copied() };
+        let model = match thermal {
+            None => {
+                let s = Samples {
+                    vector_nt: &vector_nt,
+                    reference: Reference::PerSample(&reference_nt),
+                    cluster: None,
+                    temperature_c: None,
+                };
+                let model = fit_checked(&s, fit_options).ok()?.model;
+                RowModel::Static(model)
+            }
+            Some(options) => {
+                let temperature_c: Vec<f64> = fitted
+                    .iter()
+                    .map(|&k| matched_temperature(k))
+                    .collect::<Option<_>>()?;
+                let s = Samples {
+                    vector_nt: &vector_nt,
+                    reference: Reference::PerSample(&reference_nt),
+                    cluster: None,
+                    temperature_c: Some(&temperature_c),
+                };
+                RowModel::Thermal(fluxcal_solve::fit_thermal(&s, options).ok()?.model)
+            }
+        };
         calibrated.push(
             rows.iter()
-                .map(|&k| model.correct(&means[k].vector_nt[probe]))
-                .collect::<Vec<_>>(),
+                .map(|&k| model.correct(&means[k].vector_nt[probe], temperature(k)))
+                .collect::<Option<Vec<_>>>()?,
         );
     }
     let slices: Vec<&[[f64; 3]]> = calibrated.iter().map(Vec::as_slice).collect();
     align(&slices, reference, &AlignOptions::default())
         .ok()
         .map(|a| a.rotations)
+}
+
+/// A replicate's model of one probe: static, or corrected at the row's temperature.
+enum RowModel {
+    Static(ErrorModel),
+    Thermal(fluxcal_model::ThermalModel),
+}
+
+impl RowModel {
+    /// The corrected vector, nT; `None` for a thermal model without the row's temperature.
+    fn correct(&self, vector_nt: &[f64; 3], temperature_c: Option<f64>) -> Option<[f64; 3]> {
+        match self {
+            RowModel::Static(m) => Some(m.correct(vector_nt)),
+            RowModel::Thermal(m) => Some(m.correct(vector_nt, temperature_c?)),
+        }
+    }
 }
 
 fn reference_index(session: &Session) -> Result<usize, PipelineError> {

@@ -40,6 +40,7 @@ use fluxcal_model::linalg::{mat_mul, norm, transpose};
 use fluxcal_model::{ErrorModel, Mat3, Vec3};
 use fluxcal_prep::{FitSamples, WithinPlateauNoise};
 use fluxcal_solve::{BirgeRule, CheckedFitOptions, Fit, SigmaSource};
+use rayon::prelude::*;
 
 use super::SessionCalibration;
 
@@ -128,12 +129,23 @@ pub fn jackknife_rotation_sigma(
     fit_options: &CheckedFitOptions,
 ) -> Option<RotationSigma> {
     let a = cal.alignment.as_ref()?;
-    let n = cal.samples.plateau_means.len();
+    jackknife(&cal.samples, a, fit_options, None)
+}
+
+/// [`jackknife_rotation_sigma`] on `samples` and `a`, refitting the thermal model with `thermal`.
+pub(crate) fn jackknife(
+    samples: &FitSamples,
+    a: &Alignment,
+    fit_options: &CheckedFitOptions,
+    thermal: Option<&fluxcal_solve::ThermalOptions>,
+) -> Option<RotationSigma> {
+    let n = samples.plateau_means.len();
     let deltas: Vec<Vec<Vec3>> = (0..n)
+        .into_par_iter()
         .map(|k| {
             let rows: Vec<usize> = (0..n).filter(|&j| j != k).collect();
             let rotations =
-                super::replicate_rotations(&cal.samples, &rows, a.reference, fit_options)?;
+                super::replicate_rotations(samples, &rows, a.reference, fit_options, thermal)?;
             Some(
                 rotations
                     .iter()

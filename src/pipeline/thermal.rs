@@ -59,15 +59,7 @@ fn fit_all_thermal(
     t0_c: f64,
     fit: &FitOptions,
 ) -> Vec<Result<ThermalFit, SolveError>> {
-    let options = ThermalOptions {
-        kind,
-        t0_c: Some(t0_c),
-        fit: FitOptions {
-            model: ModelKind::Full,
-            robust: None,
-            ..*fit
-        },
-    };
+    let options = thermal_options(kind, t0_c, fit);
     samples
         .probes
         .par_iter()
@@ -83,6 +75,27 @@ fn fit_all_thermal(
             fit_thermal(&s, &options)
         })
         .collect()
+}
+
+/// The options of every probe's thermal fit: `kind` at `t0_c`, started from a plain
+/// nine-parameter fit with the session's solver options.
+fn thermal_options(kind: ModelKind, t0_c: f64, fit: &FitOptions) -> ThermalOptions {
+    ThermalOptions {
+        kind,
+        t0_c: Some(t0_c),
+        fit: FitOptions {
+            model: ModelKind::Full,
+            robust: None,
+            ..*fit
+        },
+    }
+}
+
+/// The options that refit the session's thermal model on other rows (the alignment bootstrap):
+/// the kind and T0 of `fits`, the solver options of the session.
+pub(crate) fn refit_options(fits: &[ThermalFit], fit: &FitOptions) -> Option<ThermalOptions> {
+    let first = fits.first()?;
+    Some(thermal_options(first.kind, first.model.t0_c, fit))
 }
 
 /// The thermal model for the session, as `fit.model` and `thermal_default` ask (module docs).
@@ -208,7 +221,7 @@ pub(crate) fn calibrated_plateau_means(
                 .plateau_means
                 .iter()
                 .filter_map(|m| {
-                    let t_c = m.matched_temperature_c.as_ref()?.get(probe).copied()?;
+                    let t_c = m.temperature_c.as_ref()?.get(probe).copied()?;
                     Some(f.model.correct(m.vector_nt.get(probe)?, t_c))
                 })
                 .collect()

@@ -17,7 +17,7 @@ fn simulate(config: &LabConfig) -> LabSimulation {
 }
 
 /// The error `δ = rotation_vector(R̂ R_trueᵀ)` of every probe, common frame (the aligner's convention).
-fn rotation_errors(alignment: &Alignment, truth: &LabTruth) -> Vec<Vec3> {
+pub(crate) fn rotation_errors(alignment: &Alignment, truth: &LabTruth) -> Vec<Vec3> {
     truth
         .true_rotations(alignment.reference)
         .iter()
@@ -153,7 +153,7 @@ fn rotation_sigma_is_deterministic_whatever_the_thread_count() {
 /// Per rotation component, pooled over probes and sessions: `Σ δ²` and `Σ σ²` (spread / σ is
 /// their ratio's root) and how often `|δ_c| ≤ 1.96 σ_c`.
 #[derive(Default)]
-struct Components {
+pub(crate) struct Components {
     sum_err2: f64,
     sum_var: f64,
     covered: usize,
@@ -161,7 +161,7 @@ struct Components {
 }
 
 impl Components {
-    fn add(&mut self, d: &Vec3, cov: &Mat3) {
+    pub(crate) fn add(&mut self, d: &Vec3, cov: &Mat3) {
         for c in 0..3 {
             self.sum_err2 += d[c] * d[c];
             self.sum_var += cov[c][c];
@@ -170,11 +170,11 @@ impl Components {
         }
     }
 
-    fn spread_over_sigma(&self) -> f64 {
+    pub(crate) fn spread_over_sigma(&self) -> f64 {
         (self.sum_err2 / self.sum_var).sqrt()
     }
 
-    fn coverage(&self) -> f64 {
+    pub(crate) fn coverage(&self) -> f64 {
         self.covered as f64 / self.n as f64
     }
 }

@@ -348,3 +348,78 @@ fn planner_prediction_monte_carlo() {
         }
     }
 }
+
+/// The alignment σ of thermal sessions against the spread of the rotations about the truth, over
+/// `seeds` of `configs/lab-thermal.ron` calibrated with the default options (the delete-one-plateau
+/// jackknife refitting the thermal model): (aligner's own, reported).
+fn alignment_sigma_over(
+    seeds: std::ops::Range<u64>,
+) -> (crate::alignment::Components, crate::alignment::Components) {
+    let (mut own, mut reported) = (
+        crate::alignment::Components::default(),
+        crate::alignment::Components::default(),
+    );
+    for seed in seeds {
+        let sim = simulate_lab(&lab_thermal().with_seed(seed)).expect("simulates");
+        let cal =
+            calibrate_session(&sim.session, &CalibrateOptions::default()).expect("calibrates");
+        assert!(cal.thermal.is_some(), "seed {seed}: thermal model fitted");
+        let a = cal.alignment.as_ref().expect("aligned");
+        let u = cal
+            .alignment_uncertainty
+            .as_ref()
+            .expect("the jackknife ran");
+        for (i, d) in crate::alignment::rotation_errors(a, &sim.truth)
+            .iter()
+            .enumerate()
+        {
+            if i != a.reference {
+                own.add(d, &u.noise_only_covariance[i]);
+                reported.add(d, &u.covariance[i]);
+            }
+        }
+    }
+    (own, reported)
+}
+
+#[test]
+fn alignment_sigma_of_a_thermal_session_is_honest_short() {
+    let (own, reported) = alignment_sigma_over(0..8);
+    println!(
+        "thermal alignment, 8 seeds: spread/σ aligner's own {:.3}, reported {:.3} (coverage {:.3})",
+        own.spread_over_sigma(),
+        reported.spread_over_sigma(),
+        reported.coverage()
+    );
+    assert!(
+        (0.6..=1.5).contains(&reported.spread_over_sigma()),
+        "{}",
+        reported.spread_over_sigma()
+    );
+    // The aligner's own σ (the plateau means' scatter) leaves the calibrations' errors out.
+    assert!(
+        own.spread_over_sigma() > 1.5,
+        "aligner's own {}",
+        own.spread_over_sigma()
+    );
+}
+
+/// `cargo test -p fluxcal --test suite thermal::alignment_sigma_of_a_thermal_session_is_honest_monte_carlo
+/// -- --ignored --nocapture`: 60 seeds.
+#[test]
+#[ignore = "60 chamber sessions with the jackknife: about 20 s"]
+fn alignment_sigma_of_a_thermal_session_is_honest_monte_carlo() {
+    let (own, reported) = alignment_sigma_over(0..60);
+    println!(
+        "thermal alignment, 60 seeds: spread/σ aligner's own {:.3} (coverage {:.3}), reported {:.3} (coverage {:.3})",
+        own.spread_over_sigma(),
+        own.coverage(),
+        reported.spread_over_sigma(),
+        reported.coverage()
+    );
+    assert!(
+        (0.85..=1.15).contains(&reported.spread_over_sigma()),
+        "{}",
+        reported.spread_over_sigma()
+    );
+}

@@ -218,6 +218,10 @@ pub struct PlateauMean {
     /// Each probe's mean temperature over the same samples as `matched_vector_nt`, °C, in
     /// session order; `None` when the session gives no temperatures.
     pub matched_temperature_c: Option<Vec<f64>>,
+    /// Each probe's mean temperature over the same samples as `vector_nt` (the whole plateau),
+    /// °C: what corrects `vector_nt`. A probe still warming after a chamber step drifts inside the
+    /// plateau, so the two windows' means differ.
+    pub temperature_c: Option<Vec<f64>>,
     /// The reference over the plateau, nT, and where it came from; `None` if it has none.
     pub reference: Option<PlateauReference>,
 }
@@ -548,7 +552,7 @@ fn plateau_mean(
             .filter(|&i| aligned.reference_nt(i).is_some())
             .collect();
         if kept.is_empty() {
-            (None, range)
+            (None, range.clone())
         } else {
             let interpolated: Vec<f64> = kept
                 .iter()
@@ -588,18 +592,25 @@ fn plateau_mean(
         matched_vector_nt,
         matched_count: matched.len(),
         matched_detrended_ss_nt2,
-        matched_temperature_c: has_temperatures(vector).then(|| {
-            vector
-                .probes
-                .iter()
-                .map(|p| {
-                    let t = p.temperature_c.as_deref().unwrap_or_default();
-                    mean(&matched.iter().map(|&i| t[i]).collect::<Vec<_>>())
-                })
-                .collect()
-        }),
+        matched_temperature_c: probe_temperatures(vector, &matched),
+        temperature_c: probe_temperatures(vector, &range),
         reference,
     }
+}
+
+/// Each probe's mean temperature over the samples `indices`, °C; `None` when the stream has no
+/// temperature for every probe and sample.
+fn probe_temperatures(vector: &VectorStream, indices: &[usize]) -> Option<Vec<f64>> {
+    has_temperatures(vector).then(|| {
+        vector
+            .probes
+            .iter()
+            .map(|p| {
+                let t = p.temperature_c.as_deref().unwrap_or_default();
+                mean(&indices.iter().map(|&i| t[i]).collect::<Vec<_>>())
+            })
+            .collect()
+    })
 }
 
 /// Whether every probe of the stream has a temperature per sample.
