@@ -91,12 +91,13 @@ pub enum CorrelatedRowsError {
 
 /// `|L Bm − b| − B0` of each row, in row order.
 pub fn residuals(fit: &Fit, samples: &Samples) -> Vec<f64> {
+    let correct = fit.model.corrector();
     samples
         .vector_nt
         .iter()
         .enumerate()
         .map(|(i, bm)| {
-            let bt = fit.model.correct(bm);
+            let bt = correct(bm);
             let reference = match samples.reference {
                 Reference::PerSample(r) => r[i],
                 Reference::Constant(c) => c,

@@ -134,6 +134,13 @@ impl ErrorModel {
         correct_with(&self.correction_matrix(), &self.offset, bm)
     }
 
+    /// [`ErrorModel::correct`] for many readings: the correction matrix (three sines and cosines)
+    /// computed once, each result bit-identical to `correct`'s.
+    pub fn corrector(&self) -> impl Fn(&Vec3) -> Vec3 + '_ {
+        let l = self.correction_matrix();
+        move |bm| correct_with(&l, &self.offset, bm)
+    }
+
     /// The measured-frame centre of the ellipsoid traced by the readings: `U b`, the reading at `Bt = 0`.
     pub fn measured_centre(&self) -> Vec3 {
         mat_vec(&self.sensitivity_matrix(), &self.offset)
