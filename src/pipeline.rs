@@ -445,10 +445,19 @@ pub fn calibrate_session_with_steps(
             checked,
             on_step,
         ),
-        Some(t) => (
-            thermal_alignment_sigma(&samples, t, alignment.as_mut(), checked, on_step),
-            None,
-        ),
+        Some(t) => {
+            let uncertainty =
+                thermal_alignment_sigma(&samples, t, alignment.as_mut(), checked, on_step);
+            if uncertainty.is_none() && alignment.is_some() && options.bootstrap_replicates > 0 {
+                warnings.push(
+                    "the alignment σ of this thermal session is the aligner's own (the scatter of \
+                     the calibrated vectors about the rotations), a lower bound: the \
+                     temperature terms are refitted for it only in the plateau mode"
+                        .into(),
+                );
+            }
+            (uncertainty, None)
+        }
     };
     // The joint fit refines nine parameters: a thermal session keeps the two-step result.
     if thermal_fits.is_some() && options.alignment == AlignmentMethod::Joint {
@@ -482,7 +491,12 @@ pub fn calibrate_session_with_steps(
         warnings.extend(row_noise::model_error_warnings(&fits, &names));
     }
     if every_sample {
-        warnings.extend(consistency::all_mode_warnings(&fits, &names));
+        // The σ̂ of the model each probe was calibrated with: the thermal one where fitted.
+        let sigma_nt: Vec<f64> = match &thermal_fits {
+            Some(t) => t.iter().map(|f| f.sigma_nt).collect(),
+            None => fits.iter().map(|f| f.sigma_nt).collect(),
+        };
+        warnings.extend(consistency::all_mode_warnings(&sigma_nt, &names));
     }
     Ok(SessionCalibration {
         file,
@@ -968,11 +982,8 @@ fn estimate_offset(
     // The calibrated modulus hardly moves while the turntable does, so spikes that a rotation hides
     // in the components stand out in it.
     let spikes = vector_spikes(&session.vector, &plateaus.spikes).map_err(spike_error)?;
-    let modulus: Vec<f64> = probe
-        .field_nt
-        .iter()
-        .map(|bm| norm(&model.correct(bm)))
-        .collect();
+    let correct = model.corrector();
+    let modulus: Vec<f64> = probe.field_nt.iter().map(|bm| norm(&correct(bm))).collect();
     let modulus_spikes =
         series_spikes(&session.vector.time_s, &modulus, &plateaus.spikes).map_err(spike_error)?;
     let clean: Vec<usize> = (0..spikes.len())

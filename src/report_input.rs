@@ -38,7 +38,7 @@ pub fn corrected_rows_nt(result: &SessionCalibration) -> Vec<Vec<[f64; 3]>> {
             .probes
             .iter()
             .zip(&result.fits)
-            .map(|(p, fit)| p.vector_nt.iter().map(|bm| fit.model.correct(bm)).collect())
+            .map(|(p, fit)| p.vector_nt.iter().map(fit.model.corrector()).collect())
             .collect(),
     }
 }
@@ -68,7 +68,7 @@ pub fn nine_parameter_residuals_nt(result: &SessionCalibration) -> Option<Vec<Ve
                 let bt: Vec<[f64; 3]> = p
                     .vector_nt
                     .iter()
-                    .map(|bm| fit.start.model.correct(bm))
+                    .map(fit.start.model.corrector())
                     .collect();
                 scalar_residuals_nt(&bt, &p.reference_nt)
             })

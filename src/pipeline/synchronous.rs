@@ -75,7 +75,7 @@ pub(crate) fn calibrated_samples(samples: &FitSamples, fits: &[Fit]) -> Vec<Vec<
         .probes
         .iter()
         .zip(fits)
-        .map(|(p, f)| p.vector_nt.iter().map(|bm| f.model.correct(bm)).collect())
+        .map(|(p, f)| p.vector_nt.iter().map(f.model.corrector()).collect())
         .collect()
 }
 
@@ -166,12 +166,7 @@ fn replicate(
         let model = fit_checked(&s, fit_options).ok()?.model;
         parameters.push(model.to_params());
         if reference.is_some() {
-            calibrated.push(
-                vector_nt
-                    .iter()
-                    .map(|bm| model.correct(bm))
-                    .collect::<Vec<_>>(),
-            );
+            calibrated.push(vector_nt.iter().map(model.corrector()).collect::<Vec<_>>());
         }
     }
     let rotations = match reference {

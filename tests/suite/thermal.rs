@@ -423,3 +423,40 @@ fn alignment_sigma_of_a_thermal_session_is_honest_monte_carlo() {
         reported.spread_over_sigma()
     );
 }
+
+/// Every sample of a thermal session (`--mode all`): the residual consistency test judges the
+/// thermal fits' σ̂ (a nine-parameter σ̂ follows the temperature and would name probes for it), and
+/// the alignment σ, which only the plateau mode refits the temperature terms for, is said to be a
+/// lower bound.
+#[test]
+fn every_sample_of_a_thermal_session_is_judged_by_the_thermal_fits() {
+    use fluxcal::prep::{PlateauSpec, SampleMode};
+    let sim = simulate_lab(&small(lab_thermal()).with_seed(3)).expect("simulates");
+    let options = CalibrateOptions {
+        plateaus: Some(PlateauSpec {
+            mode: SampleMode::All,
+            ..PlateauSpec::default()
+        }),
+        ..CalibrateOptions::default()
+    };
+    let result = calibrate_session(&sim.session, &options).expect("calibrates");
+    assert_eq!(result.prepare.mode, SampleMode::All);
+    assert!(result.thermal.is_some(), "the thermal model is fitted");
+    println!("{:#?}", result.warnings);
+    assert!(
+        !result
+            .warnings
+            .iter()
+            .any(|w| w.contains("scatter") && w.contains("more than")),
+        "{:?}",
+        result.warnings
+    );
+    assert!(
+        result
+            .warnings
+            .iter()
+            .any(|w| w.starts_with("the alignment σ of this thermal session is the aligner's own")),
+        "{:?}",
+        result.warnings
+    );
+}
