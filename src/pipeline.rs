@@ -43,7 +43,7 @@ mod joint;
 pub use joint::{AlignmentMethod, JointError};
 mod row_noise;
 pub use row_noise::sigma_source_line;
-mod synchronous;
+pub(crate) mod synchronous;
 pub use synchronous::SampleBootstrap;
 pub(crate) mod thermal;
 

@@ -33,13 +33,7 @@ const MIN_ROWS: usize = 8;
 pub fn corrected_rows_nt(result: &SessionCalibration) -> Vec<Vec<[f64; 3]>> {
     match &result.thermal {
         Some(fits) => crate::pipeline::thermal::calibrated_samples(&result.samples, fits),
-        None => result
-            .samples
-            .probes
-            .iter()
-            .zip(&result.fits)
-            .map(|(p, fit)| p.vector_nt.iter().map(fit.model.corrector()).collect())
-            .collect(),
+        None => crate::pipeline::synchronous::calibrated_samples(&result.samples, &result.fits),
     }
 }
 
